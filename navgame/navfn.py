@@ -42,6 +42,7 @@ from navgame.world import SphereWorld
 __all__ = [
     "NavEval",
     "evaluate",
+    "evaluate_batch",
     "phi",
     "log_phi",
     "grad_phi",
@@ -51,6 +52,15 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _PARALLEL_MIN = 4096
+"""Batches at least this large run on numba's thread pool (``prange``); smaller ones serially."""
+
+# beta is accumulated as a product, flushed into a log whenever it leaves [_SMALL, _BIG]; factors outside that
+# range go to the log directly. One log per point instead of m + 1, and no over- or underflow for any m.
+_BIG = 1e150
+_SMALL = 1e-150
+_TINY_GRAD = 1e-290  # below this phi * w * |g| may have lost digits to underflow: use exp(log |grad|)
+
+_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
 
 
 class NavEval(NamedTuple):
@@ -68,165 +78,383 @@ class NavEval(NamedTuple):
     """log ||grad phi||, exact where ``grad`` underflows; ``-inf`` where the gradient vanishes."""
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
-def _softplus(y: float) -> float:
-    if y > 0:
-        return y + math.log1p(math.exp(-y))
-    return math.log1p(math.exp(y))
+# ----------------------------------------------------------------------------- numba kernels
 
 
-@numba.njit(cache=True, fastmath=False)
-def _eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-untyped-def]
-    """Evaluate one point; writes the direction into ``out_dir[p]``; returns (log_phi, log_grad_norm)."""
-    n = x.shape[0]
-    m = orad.shape[0]
+@numba.njit(inline="always", **_JIT)
+def _body(x0, x1, x2, three, oc, orad, t0, t1, t2, r_t, rho0, k):  # type: ignore[no-untyped-def]
+    """One point, n = 2 (``three`` False, ``x2 = t2 = 0``) or n = 3; ``oc`` is this world's ``(m, n)``.
+
+    Returns ``(log_phi, log_grad_norm, phi, |grad phi|, u0, u1, u2)`` with ``u`` the gradient's direction.
+    A single pass over the obstacles accumulates ``beta`` (as a range-guarded product) and
+    ``a = x / beta_0 - sum_j (x - o_j) / beta_j`` (so that ``grad log beta = -2 a``).
+    """
     nan = math.nan
-    # --- target: s = ||x - xT||^2 - rT^2, computed as (d - r)(d + r) for accuracy near the sphere
-    dt2 = 0.0
-    for a in range(n):
-        v = x[a] - tc[a]
-        dt2 += v * v
-    dt = math.sqrt(dt2)
-    s = (dt - r_t) * (dt + r_t)
-    # --- workspace boundary
-    xx = 0.0
-    for a in range(n):
-        xx += x[a] * x[a]
-    xn = math.sqrt(xx)
+    xn = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     b0 = (rho0 - xn) * (rho0 + xn)
     if not (b0 >= 0.0):
-        for a in range(n):
-            out_dir[p, a] = nan
-        return nan, nan
-    zero_idx = -1  # which beta_i vanishes (-1: none; 0: boundary; j+1: obstacle j)
-    log_beta = 0.0
-    if b0 == 0.0:
-        zero_idx = 0
+        return nan, nan, nan, nan, nan, nan, nan
+    zero = -1  # which beta_i vanishes: -1 none, 0 the workspace boundary, j + 1 obstacle j
+    lb = 0.0
+    prod = 1.0
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    if b0 > 0.0:
+        inv = 1.0 / b0
+        a0 = x0 * inv
+        a1 = x1 * inv
+        a2 = x2 * inv
+        if _SMALL < b0 < _BIG:
+            prod = b0
+        else:
+            lb = math.log(b0)
     else:
-        log_beta += math.log(b0)
-    for j in range(m):
-        d2 = 0.0
-        for a in range(n):
-            v = x[a] - oc[j, a]
-            d2 += v * v
-        d = math.sqrt(d2)
-        bj = (d - orad[j]) * (d + orad[j])
-        if not (bj >= 0.0):
-            for a in range(n):
-                out_dir[p, a] = nan
-            return nan, nan
-        if bj == 0.0:
-            zero_idx = j + 1
+        zero = 0
+    for j in range(orad.shape[0]):
+        v0 = x0 - oc[j, 0]
+        v1 = x1 - oc[j, 1]
+        v2 = x2 - oc[j, 2] if three else 0.0
+        d = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        rj = orad[j]
+        bj = (d - rj) * (d + rj)  # ||x - o_j||^2 - rho_j^2 without cancelling near the sphere
+        if bj > 0.0:
+            inv = 1.0 / bj
+            a0 -= v0 * inv
+            a1 -= v1 * inv
+            a2 -= v2 * inv
+            if _SMALL < bj < _BIG:
+                prod *= bj
+                if not (_SMALL < prod < _BIG):
+                    lb += math.log(prod)
+                    prod = 1.0
+            else:
+                lb += math.log(bj)
+        elif bj == 0.0:
+            zero = j + 1
+        else:  # inside obstacle j (or NaN)
+            return nan, nan, nan, nan, nan, nan, nan
+    lb += math.log(prod)  # log beta, or log of the omitted product beta_bar_i on the boundary
+    w0 = x0 - t0
+    w1 = x1 - t1
+    w2 = x2 - t2
+    dt = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    s = (dt - r_t) * (dt + r_t)  # ||x - x_T||^2 - r_T^2, J = s^2
+    if s == 0.0:  # on the target sphere: phi = 0, the gradient vanishes (Proposition 1)
+        return -math.inf, -math.inf, 0.0, 0.0, 0.0, 0.0, 0.0
+    lj = 2.0 * math.log(abs(s))
+    if zero >= 0:
+        # On the free-space boundary: phi = 1 and grad phi = -grad(beta) / (k J^k), where
+        # grad(beta) = beta_bar_i grad(beta_i) (lb holds log beta_bar_i here).
+        if zero == 0:
+            u0 = x0  # -grad beta_0 = 2x
+            u1 = x1
+            u2 = x2
         else:
-            log_beta += math.log(bj)
-    if s == 0.0:
-        # On the target sphere: phi = 0 and the gradient vanishes (Proposition 1).
-        for a in range(n):
-            out_dir[p, a] = 0.0
-        return -math.inf, -math.inf
-    log_j = 2.0 * math.log(abs(s))
-    if zero_idx >= 0:
-        # On the free-space boundary: phi = 1, grad phi = -grad(beta) / (k J^k), grad(beta) = beta_bar_i grad beta_i.
-        g2 = 0.0
-        if zero_idx == 0:
-            for a in range(n):
-                out_dir[p, a] = x[a]  # -grad beta_0 = 2x
-                g2 += x[a] * x[a]
-        else:
-            j = zero_idx - 1
-            for a in range(n):
-                v = -(x[a] - oc[j, a])  # -grad beta_j = -2(x - o_j)
-                out_dir[p, a] = v
-                g2 += v * v
-        gn = math.sqrt(g2)
-        for a in range(n):
-            out_dir[p, a] /= gn
-        # log|grad phi| = log beta_bar_i + log(2 gn) - log k - k log J ; log_beta holds log beta_bar_i here
-        return 0.0, log_beta + math.log(2.0 * gn) - math.log(k) - k * log_j
-    z = k * log_j - log_beta
-    lphi = -_softplus(-z) / k
-    lw = -_softplus(z)
-    # g = grad log J - grad log beta / k
-    inv_k = 1.0 / k
-    g2 = 0.0
-    for a in range(n):
-        ga = 4.0 * (x[a] - tc[a]) / s + 2.0 * x[a] / b0 * inv_k
-        out_dir[p, a] = ga
-    for j in range(m):
-        d2 = 0.0
-        for a in range(n):
-            v = x[a] - oc[j, a]
-            d2 += v * v
-        d = math.sqrt(d2)
-        bj = (d - orad[j]) * (d + orad[j])
-        c = 2.0 * inv_k / bj
-        for a in range(n):
-            out_dir[p, a] -= c * (x[a] - oc[j, a])
-    for a in range(n):
-        g2 += out_dir[p, a] * out_dir[p, a]
-    gn = math.sqrt(g2)
+            j = zero - 1
+            u0 = oc[j, 0] - x0  # -grad beta_j = -2 (x - o_j)
+            u1 = oc[j, 1] - x1
+            u2 = (oc[j, 2] - x2) if three else 0.0
+        un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        lg = lb + math.log(2.0 * un) - math.log(k) - k * lj
+        inv = 1.0 / un
+        return 0.0, lg, 1.0, math.exp(lg), u0 * inv, u1 * inv, u2 * inv
+    # z = k log J - log beta; log phi = -softplus(-z) / k; w = beta / (J^k + beta) = sigmoid(-z)
+    z = k * lj - lb
+    e = math.exp(-abs(z))
+    l1 = math.log1p(e)
+    if z > 0.0:
+        sp_neg = l1
+        sp_pos = z + l1
+        w = e / (1.0 + e)
+    else:
+        sp_neg = l1 - z
+        sp_pos = l1
+        w = 1.0 / (1.0 + e)
+    lphi = -sp_neg / k
+    ph = math.exp(lphi)
+    # g = grad log J - grad log beta / k = 4 (x - x_T) / s + (2 / k) a
+    c = 2.0 / k
+    t = 4.0 / s
+    g0 = t * w0 + c * a0
+    g1 = t * w1 + c * a1
+    g2 = t * w2 + c * a2
+    gn = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
     if gn == 0.0:
-        return lphi, -math.inf
-    for a in range(n):
-        out_dir[p, a] /= gn
-    return lphi, lphi + lw + math.log(gn)
+        return lphi, -math.inf, ph, 0.0, 0.0, 0.0, 0.0
+    lg = lphi - sp_pos + math.log(gn)
+    mag = ph * w * gn
+    if not (mag > _TINY_GRAD):
+        mag = math.exp(lg)
+    inv = 1.0 / gn
+    return lphi, lg, ph, mag, g0 * inv, g1 * inv, g2 * inv
 
 
-@numba.njit(cache=True)
-def _eval_serial(x, oc, orad, tc, r_t, rho0, k, out_lphi, out_dir, out_lg):  # type: ignore[no-untyped-def]
-    for p in range(x.shape[0]):
-        lp, lg = _eval_point(x[p], oc[p], orad, tc[p], r_t, rho0, k, out_dir, p)
-        out_lphi[p] = lp
-        out_lg[p] = lg
+@numba.njit(**_JIT)
+def _eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-untyped-def]
+    """Numba-level entry point for other kernels: point ``x`` (n,), world ``oc`` (m, n), ``tc`` (n,).
+
+    Writes the gradient's direction into ``out_dir[p]`` and returns ``(log_phi, log_grad_norm)``. No checks.
+    """
+    three = x.shape[0] == 3
+    lp, lg, _ph, _mag, u0, u1, u2 = _body(
+        x[0], x[1], x[2] if three else 0.0, three, oc, orad,
+        tc[0], tc[1], tc[2] if three else 0.0, r_t, rho0, k,
+    )  # fmt: skip
+    out_dir[p, 0] = u0
+    out_dir[p, 1] = u1
+    if three:
+        out_dir[p, 2] = u2
+    return lp, lg
 
 
-@numba.njit(cache=True, parallel=True)
-def _eval_parallel(x, oc, orad, tc, r_t, rho0, k, out_lphi, out_dir, out_lg):  # type: ignore[no-untyped-def]
-    for p in numba.prange(x.shape[0]):
-        lp, lg = _eval_point(x[p], oc[p], orad, tc[p], r_t, rho0, k, out_dir, p)
-        out_lphi[p] = lp
-        out_lg[p] = lg
+@numba.njit(**_JIT)
+def _eval_one(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
+    """One point, one world; outputs are 0-d (phi, log phi, log |grad|) and (n,) arrays."""
+    three = x.shape[0] == 3
+    lp, lg, ph, mag, u0, u1, u2 = _body(
+        x[0], x[1], x[2] if three else 0.0, three, oc, orad,
+        tc[0], tc[1], tc[2] if three else 0.0, r_t, rho0, k,
+    )  # fmt: skip
+    o_phi[()] = ph
+    o_lphi[()] = lp
+    o_lg[()] = lg
+    o_dir[0] = u0
+    o_dir[1] = u1
+    o_grad[0] = mag * u0
+    o_grad[1] = mag * u1
+    if three:
+        o_dir[2] = u2
+        o_grad[2] = mag * u2
+
+
+@numba.njit(inline="always", **_JIT)
+def _row(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, p, ix, io, it, three):  # type: ignore[no-untyped-def]
+    lp, lg, ph, mag, u0, u1, u2 = _body(
+        x[ix, 0], x[ix, 1], x[ix, 2] if three else 0.0, three, oc[io], orad,
+        tc[it, 0], tc[it, 1], tc[it, 2] if three else 0.0, r_t, rho0, k,
+    )  # fmt: skip
+    o_phi[p] = ph
+    o_lphi[p] = lp
+    o_lg[p] = lg
+    o_dir[p, 0] = u0
+    o_dir[p, 1] = u1
+    o_grad[p, 0] = mag * u0
+    o_grad[p, 1] = mag * u1
+    if three:
+        o_dir[p, 2] = u2
+        o_grad[p, 2] = mag * u2
+
+
+@numba.njit(**_JIT)
+def _eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
+    three = x.shape[1] == 3
+    # a leading axis of length 1 is shared by every point (x, obstacle centers, target centers independently)
+    sx = 1 if x.shape[0] > 1 else 0
+    so = 1 if oc.shape[0] > 1 else 0
+    st = 1 if tc.shape[0] > 1 else 0
+    for p in range(o_phi.shape[0]):
+        _row(
+            x,
+            oc,
+            orad,
+            tc,
+            r_t,
+            rho0,
+            k,
+            o_phi,
+            o_lphi,
+            o_grad,
+            o_dir,
+            o_lg,
+            p,
+            p * sx,
+            p * so,
+            p * st,
+            three,
+        )  # noqa: E501
+
+
+@numba.njit(parallel=True, **_JIT)
+def _eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
+    three = x.shape[1] == 3
+    sx = 1 if x.shape[0] > 1 else 0
+    so = 1 if oc.shape[0] > 1 else 0
+    st = 1 if tc.shape[0] > 1 else 0
+    for p in numba.prange(o_phi.shape[0]):
+        _row(
+            x,
+            oc,
+            orad,
+            tc,
+            r_t,
+            rho0,
+            k,
+            o_phi,
+            o_lphi,
+            o_grad,
+            o_dir,
+            o_lg,
+            p,
+            p * sx,
+            p * so,
+            p * st,
+            three,
+        )  # noqa: E501
+
+
+# ----------------------------------------------------------------------------- Python entry points
 
 
 def _check_k(k: float) -> float:
-    k = float(k)
-    if not (math.isfinite(k) and k >= 1.0):
-        raise ValueError(f"k must be a finite number >= 1 (the paper's tuning parameter), got {k}")
-    return k
+    try:
+        kf = float(k)
+    except (TypeError, ValueError):
+        kf = math.nan
+    if not (1.0 <= kf < math.inf):
+        raise ValueError(f"k must be a finite number >= 1 (the paper's tuning parameter), got {k!r}")
+    return kf
 
 
-def _broadcast(world: SphereWorld, x: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, tuple[int, ...]]:
-    x = np.asarray(x, dtype=np.float64)
-    n = world.n
-    if x.ndim < 1 or x.shape[-1] != n:
-        raise ValueError(f"x must have shape (..., {n}) for this {n}-D world, got shape {x.shape}")
-    shape = np.broadcast_shapes(x.shape[:-1], world.target_center.shape[:-1], world.obstacle_centers.shape[:-2])
-    xs = np.broadcast_to(x, shape + (n,)).reshape(-1, n)
-    tc = np.broadcast_to(world.target_center, shape + (n,)).reshape(-1, n)
-    oc = np.broadcast_to(world.obstacle_centers, shape + (world.m, n)).reshape(-1, world.m, n)
-    return xs, oc, tc, shape
+def _rows(a: FloatArray, batch: tuple[int, ...], shape: tuple[int, ...], tail: tuple[int, ...]) -> FloatArray:
+    """``a`` (batch + tail) as rows for the kernel: 1 row if shared by all points, else one per point."""
+    size = math.prod(batch)
+    if size == 1:
+        return a.reshape((1,) + tail)
+    if batch == shape:
+        return a.reshape((size,) + tail)
+    return np.broadcast_to(a, shape + tail).reshape((math.prod(shape),) + tail)
+
+
+def _run(x, oc, orad, tc, r_t, rho0, k, P, n):  # type: ignore[no-untyped-def]
+    o_phi = np.empty(P)
+    o_lphi = np.empty(P)
+    o_grad = np.empty((P, n))
+    o_dir = np.empty((P, n))
+    o_lg = np.empty(P)
+    fn = _eval_parallel if P >= _PARALLEL_MIN else _eval_serial
+    fn(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg)
+    return o_phi, o_lphi, o_grad, o_dir, o_lg
 
 
 def evaluate(world: SphereWorld, x: ArrayLike, k: float) -> NavEval:
-    """phi, log phi, grad phi, its direction and log-magnitude at ``x``; see the module docstring."""
+    """phi, log phi, grad phi, its direction and log-magnitude at ``x``; see the module docstring.
+
+    ``x`` of shape ``(..., n)`` broadcasts against ``world.batch_shape``. A single point in a single
+    world (``x`` of shape ``(n,)``) returns 0-d arrays and costs about a microsecond or two; for a hot
+    loop over a batch of worlds see :func:`evaluate_batch`.
+    """
     k = _check_k(k)
-    xs, oc, tc, shape = _broadcast(world, x)
-    n = world.n
-    P = xs.shape[0]
-    lphi = np.empty(P)
-    lg = np.empty(P)
-    d = np.empty((P, n))
-    fn = _eval_parallel if P >= _PARALLEL_MIN else _eval_serial
-    fn(xs, oc, world.obstacle_radii, tc, world.target_radius, world.rho0, k, lphi, d, lg)
-    ph = np.exp(lphi)  # underflow to 0 is silent under numpy's default errstate
-    grad = np.exp(lg)[:, None] * d
+    if type(x) is not np.ndarray or x.dtype != np.float64:
+        x = np.asarray(x, dtype=np.float64)
+    oc = world.obstacle_centers
+    tc = world.target_center
+    n = tc.shape[-1]
+    if x.shape[-1:] != (n,):
+        raise ValueError(f"x must have shape (..., {n}) for this {n}-D world, got shape {x.shape}")
+    orad = world.obstacle_radii
+    r_t = world.target_radius
+    rho0 = world.rho0
+    if x.ndim == 1 and tc.ndim == 1 and oc.ndim == 2:  # one point, one world
+        o_phi = np.empty(())
+        o_lphi = np.empty(())
+        o_grad = np.empty(n)
+        o_dir = np.empty(n)
+        o_lg = np.empty(())
+        _eval_one(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg)
+        return NavEval(o_phi, o_lphi, o_grad, o_dir, o_lg)
+    bx = x.shape[:-1]
+    bt = tc.shape[:-1]
+    bo = oc.shape[:-2]
+    if bx == bt == bo and x.ndim == 2:  # (B, n) points in B worlds: no reshaping at all
+        return NavEval(*_run(x, oc, orad, tc, r_t, rho0, k, x.shape[0], n))
+    shape = bx if bx == bt == bo else tuple(np.broadcast_shapes(bx, bt, bo))
+    m = orad.shape[0]
+    P = math.prod(shape)
+    outs = _run(
+        _rows(x, bx, shape, (n,)), _rows(oc, bo, shape, (m, n)), orad, _rows(tc, bt, shape, (n,)),
+        r_t, rho0, k, P, n,
+    )  # fmt: skip
+    o_phi, o_lphi, o_grad, o_dir, o_lg = outs
     return NavEval(
-        ph.reshape(shape),
-        lphi.reshape(shape),
-        grad.reshape(shape + (n,)),
-        d.reshape(shape + (n,)),
-        lg.reshape(shape),
+        o_phi.reshape(shape),
+        o_lphi.reshape(shape),
+        o_grad.reshape(shape + (n,)),
+        o_dir.reshape(shape + (n,)),
+        o_lg.reshape(shape),
     )
+
+
+def evaluate_batch(
+    rho0: float,
+    obstacle_centers: FloatArray,
+    obstacle_radii: FloatArray,
+    target_center: FloatArray,
+    target_radius: float,
+    x: FloatArray,
+    k: float,
+    out: NavEval | None = None,
+) -> NavEval:
+    """Low-level entry point for hot loops: one point per world, no world validation, no broadcasting.
+
+    Parameters
+    ----------
+    rho0, obstacle_radii, target_radius:
+        As in :class:`~navgame.world.SphereWorld` (float, ``(m,)`` float64, float).
+    obstacle_centers:
+        float64 array ``(B, m, n)``, or ``(1, m, n)`` shared by all points; ``n`` is 2 or 3.
+    target_center:
+        float64 array ``(B, n)`` or ``(1, n)``.
+    x:
+        float64 array ``(B, n)`` (or ``(1, n)``): ``x[b]`` is evaluated in world ``b``.
+    k:
+        The tuning parameter, finite and ``>= 1``.
+    out:
+        Optional :class:`NavEval` of preallocated float64 arrays with shapes ``(B,)``, ``(B,)``,
+        ``(B, n)``, ``(B, n)``, ``(B,)``, written in place and returned (no allocation at all).
+
+    Only the shapes and ``k`` are checked (a few hundred nanoseconds); the caller promises a valid world
+    (:meth:`SphereWorld.check`). Results are those of :func:`evaluate`, bit for bit.
+    """
+    k = _check_k(k)
+    if x.ndim != 2 or obstacle_centers.ndim != 3 or target_center.ndim != 2 or obstacle_radii.ndim != 1:
+        raise ValueError(
+            "evaluate_batch needs x (B, n), obstacle_centers (B, m, n), obstacle_radii (m,), "
+            f"target_center (B, n); got {x.shape}, {obstacle_centers.shape}, {obstacle_radii.shape}, "
+            f"{target_center.shape}"
+        )
+    B = max(x.shape[0], obstacle_centers.shape[0], target_center.shape[0])
+    n = x.shape[1]
+    m = obstacle_radii.shape[0]
+    if (
+        n not in (2, 3)
+        or obstacle_centers.shape[1:] != (m, n)
+        or target_center.shape[1] != n
+        or x.shape[0] not in (1, B)
+        or obstacle_centers.shape[0] not in (1, B)
+        or target_center.shape[0] not in (1, B)
+    ):
+        raise ValueError(
+            f"evaluate_batch: inconsistent shapes x {x.shape}, obstacle_centers {obstacle_centers.shape}, "
+            f"obstacle_radii {obstacle_radii.shape}, target_center {target_center.shape}; need (B, n), "
+            "(B, m, n), (m,), (B, n) with n in (2, 3) (a leading 1 is shared)"
+        )
+    fn = _eval_parallel if B >= _PARALLEL_MIN else _eval_serial
+    if out is None:
+        out = NavEval(np.empty(B), np.empty(B), np.empty((B, n)), np.empty((B, n)), np.empty(B))
+    elif (
+        out.phi.shape != (B,)
+        or out.log_phi.shape != (B,)
+        or out.log_grad_norm.shape != (B,)
+        or out.grad.shape != (B, n)
+        or out.direction.shape != (B, n)
+    ):
+        raise ValueError(f"evaluate_batch: out arrays must have shapes (B,) and (B, n) = ({B},), ({B}, {n})")
+    fn(
+        x, obstacle_centers, obstacle_radii, target_center, float(target_radius), float(rho0), k,
+        out.phi, out.log_phi, out.grad, out.direction, out.log_grad_norm,
+    )  # fmt: skip
+    return out
 
 
 def phi(world: SphereWorld, x: ArrayLike, k: float) -> FloatArray:

@@ -1,0 +1,290 @@
+"""Obstacle policies: scripted (static, oscillating, circling, random, swarming, blocking) and learned.
+
+Every adversary is built from a spec string with options, e.g. ``"swarm:nu1=3,nu2=9"``; unknown options are
+an error. An adversary maps the simulator's state to obstacle velocities (B, m, n) in world units; the
+simulator clips them to ``v_obstacle_max`` and keeps the obstacles valid. Lengths in options are in units of
+``rho0``.
+
+==============  ===========================================================================================
+name            behaviour
+==============  ===========================================================================================
+``static``      obstacles stay put
+``oscillate``   back and forth along ``axis`` with a common frequency, neighbours in antiphase (Fig. 3)
+``circle``      each obstacle circles the origin at full speed
+``random``      a random heading at full speed, redrawn every ``hold`` steps (seeded per world)
+``swarm``       negated gradient of ``sum_j V(d_ij)``, ``V(d) = 1/(nu1 d)^2 + log^2(nu2 d)`` over the fully
+                connected network of obstacles, target and robot (Figs. 4-5), ``d`` in units of rho0
+``blocker``     each obstacle heads for a slot on the robot-target segment just in front of the robot
+``ppo:PATH``    a learned (SB3) policy shared by all obstacles, on :mod:`navgame.obs` observations
+==============  ===========================================================================================
+"""
+
+from __future__ import annotations
+
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navgame import rng
+from navgame.obs import obstacle_observations
+
+if TYPE_CHECKING:
+    from navgame.sim import BatchSim
+
+__all__ = [
+    "Adversary",
+    "StaticAdversary",
+    "OscillatingAdversary",
+    "CirclingAdversary",
+    "RandomAdversary",
+    "SwarmAdversary",
+    "BlockerAdversary",
+    "PolicyAdversary",
+    "ADVERSARIES",
+    "make_adversary",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+class Adversary:
+    """Base class for obstacle policies."""
+
+    name = "adversary"
+
+    def reset(self, sim: BatchSim) -> None:  # noqa: B027 - optional hook
+        """Called after the simulator resets (remember start positions, ...)."""
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        """Obstacle velocities (B, m, n) in world units per time."""
+        raise NotImplementedError
+
+    def spec(self) -> str:
+        """The string that rebuilds this adversary."""
+        return self.name
+
+
+def _track(sim: BatchSim, ref: FloatArray) -> FloatArray:
+    """Velocity that reaches ``ref`` in one step, capped at the speed limit by the simulator."""
+    s = sim._require()
+    return (ref - s.obstacles) / sim.params.dt
+
+
+@dataclass
+class StaticAdversary(Adversary):
+    """Obstacles stay where they start."""
+
+    name = "static"
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        s = sim._require()
+        return np.zeros_like(s.obstacles)
+
+
+@dataclass
+class OscillatingAdversary(Adversary):
+    """``o_j(t) = o_j(0) + A sin(omega t + j pi) axis`` with ``omega = speed * v_max / A`` (Fig. 3)."""
+
+    amplitude: float = 0.2
+    axis_x: float = 1.0
+    axis_y: float = 0.0
+    speed: float = 1.0
+    name = "oscillate"
+
+    def reset(self, sim: BatchSim) -> None:
+        s = sim._require()
+        self._start = s.obstacles.copy()
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        s = sim._require()
+        p = sim.params
+        ax = np.zeros(p.n)
+        ax[0], ax[1] = self.axis_x, self.axis_y
+        ax /= np.linalg.norm(ax)
+        A = self.amplitude * p.rho0
+        omega = self.speed * p.v_obstacle_max / A
+        phase = np.pi * np.arange(p.m)
+        t1 = (s.t + p.dt)[:, None]
+        ref = self._start + (A * np.sin(omega * t1 + phase))[..., None] * ax
+        return _track(sim, ref)
+
+
+@dataclass
+class CirclingAdversary(Adversary):
+    """Each obstacle circles the origin at ``speed * v_max``, alternate obstacles in opposite senses; the
+    first ``n_static`` obstacles stay put (the Sphero lab has one static, one circling obstacle)."""
+
+    speed: float = 1.0
+    n_static: int = 0
+    name = "circle"
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        s = sim._require()
+        p = sim.params
+        o = s.obstacles
+        tang = np.zeros_like(o)
+        tang[..., 0], tang[..., 1] = -o[..., 1], o[..., 0]
+        nrm = np.linalg.norm(tang, axis=-1, keepdims=True)
+        sense = np.where(np.arange(p.m) % 2 == 0, 1.0, -1.0)
+        sense[: int(self.n_static)] = 0.0
+        return sense[None, :, None] * self.speed * p.v_obstacle_max * tang / np.maximum(nrm, 1e-300)
+
+
+@dataclass
+class RandomAdversary(Adversary):
+    """A random heading at full speed per obstacle, redrawn every ``hold`` steps, seeded per world."""
+
+    hold: int = 20
+    name = "random"
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        s = sim._require()
+        p = sim.params
+        # one draw per (world, block of `hold` steps), keyed by the world's seed: batch-independent
+        block = s.steps // max(int(self.hold), 1)
+        g = rng.normal(s.seeds * 100_003 + block, 9000, (p.m, p.n))
+        g /= np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
+        return p.v_obstacle_max * g
+
+
+@dataclass
+class SwarmAdversary(Adversary):
+    """Swarming cohesion and separation (Figs. 4-5, refs [52, 53] of the paper).
+
+    Obstacle ``i`` follows ``-gain * v_max * grad_i sum_j w_j V(d_ij / rho0)``, ``V(d) = 1/(nu1 d)^2 +
+    log^2(nu2 d)``, over the other obstacles (weight 1), the target (``w_target``) and the robot
+    (``w_robot``); target and robot ignore it. ``V`` has its minimum where ``nu2 d`` solves
+    ``log(nu2 d) (nu2 d)^2 = (nu2 / nu1)^2``.
+    """
+
+    nu1: float = 3.0
+    nu2: float = 2.5
+    gain: float = 1.0
+    w_robot: float = 1.0
+    w_target: float = 1.0
+    name = "swarm"
+
+    def __post_init__(self) -> None:
+        if not (self.nu1 > 0 and self.nu2 > 0 and self.gain > 0):
+            raise ValueError("swarm needs nu1 > 0, nu2 > 0, gain > 0")
+
+    def force(self, sim: BatchSim) -> FloatArray:
+        """``-grad sum_j w_j V`` per obstacle, in normalized units (B, m, n)."""
+        s = sim._require()
+        p = sim.params
+        o = s.obstacles / p.rho0
+        B, m, n = o.shape
+        others = [s.robot[:, None, :] / p.rho0, s.target[:, None, :] / p.rho0]
+        pts = np.concatenate([o] + others, axis=1)  # (B, m + 2, n)
+        w = np.concatenate([np.ones(m), [self.w_robot, self.w_target]])
+        diff = o[:, :, None, :] - pts[:, None, :, :]  # (B, m, m+2, n)
+        d = np.linalg.norm(diff, axis=-1)
+        mask = np.ones((m, m + 2), bool)
+        mask[np.arange(m), np.arange(m)] = False
+        d_safe = np.where(mask, np.maximum(d, 1e-9), 1.0)
+        dV = -2.0 / (self.nu1**2 * d_safe**3) + 2.0 * np.log(self.nu2 * d_safe) / d_safe
+        coef = np.where(mask, w * dV / d_safe, 0.0)
+        return -(coef[..., None] * diff).sum(axis=2)
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        return self.gain * sim.params.v_obstacle_max * self.force(sim)
+
+
+@dataclass
+class BlockerAdversary(Adversary):
+    """Obstacles head for slots just in front of the robot on its segment to the target.
+
+    Slot ``j`` sits ``standoff`` (units of rho0, beyond the obstacle's radius) from the robot towards the
+    target, spread sideways by ``spread`` radii so several obstacles form a wall.
+    """
+
+    standoff: float = 0.05
+    spread: float = 2.1
+    name = "blocker"
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        s = sim._require()
+        p = sim.params
+        orad = np.asarray(p.obstacle_radii)
+        d = s.target - s.robot
+        u = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+        perp = np.zeros_like(u)
+        perp[:, 0], perp[:, 1] = -u[:, 1], u[:, 0]
+        off = (np.arange(p.m) - (p.m - 1) / 2.0) * self.spread * orad.mean()
+        ahead = (orad + self.standoff * p.rho0)[None, :, None] * u[:, None, :]
+        ref = s.robot[:, None, :] + ahead + off[None, :, None] * perp[:, None, :]
+        return _track(sim, ref)
+
+
+class PolicyAdversary(Adversary):
+    """Runs a policy shared by all obstacles on :func:`navgame.obs.obstacle_observations`.
+
+    ``policy`` is an SB3 model (anything with ``predict(obs, deterministic=True)``) or a callable mapping
+    observations (N, obs_dim) to actions (N, n) in [-1, 1]; actions are scaled by ``v_obstacle_max``.
+    """
+
+    name = "policy"
+
+    def __init__(self, policy: Any, deterministic: bool = True, name: str = "policy") -> None:
+        self.policy = policy
+        self.deterministic = deterministic
+        self.name = name
+
+    def act(self, sim: BatchSim) -> FloatArray:
+        p = sim.params
+        obs = obstacle_observations(sim)
+        B, m, d = obs.shape
+        flat = obs.reshape(B * m, d)
+        if hasattr(self.policy, "predict"):
+            act, _ = self.policy.predict(flat, deterministic=self.deterministic)
+        else:
+            act = self.policy(flat)
+        act = np.asarray(act, dtype=np.float64).reshape(B, m, p.n)
+        if not np.all(np.isfinite(act)):
+            raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
+        return np.clip(act, -1.0, 1.0) * p.v_obstacle_max
+
+
+def load_ppo_adversary(path: str) -> PolicyAdversary:
+    """An SB3 PPO model saved as ``.zip`` wrapped as an adversary."""
+    from pathlib import Path
+
+    from stable_baselines3 import PPO
+
+    f = Path(path)
+    if not f.exists() and not f.with_suffix(".zip").exists():
+        raise FileNotFoundError(
+            f"no PPO checkpoint at {path!r}; train one with `navgame train-adversary --out DIR` and pass "
+            "'ppo:DIR/model.zip'"
+        )
+    model = PPO.load(str(f), device="cpu")
+    return PolicyAdversary(model, name=f"ppo:{path}")
+
+
+ADVERSARIES: dict[str, type[Adversary]] = {
+    "static": StaticAdversary,
+    "oscillate": OscillatingAdversary,
+    "circle": CirclingAdversary,
+    "random": RandomAdversary,
+    "swarm": SwarmAdversary,
+    "blocker": BlockerAdversary,
+}
+
+
+def make_adversary(spec: str | Adversary) -> Adversary:
+    """Build an adversary from ``"name:key=value,..."`` or ``"ppo:PATH"``; see the module table."""
+    from navgame.spec import build_from_spec
+
+    if isinstance(spec, Adversary):
+        return spec
+    if isinstance(spec, str) and spec.startswith("ppo:"):
+        return load_ppo_adversary(spec[4:])
+    adv = build_from_spec(spec, ADVERSARIES, "adversary")
+    adv._spec = spec  # type: ignore[attr-defined]
+    return adv  # type: ignore[no-any-return]
+
+
+

@@ -1,0 +1,64 @@
+"""``"name:key=value,..."`` strings for adversaries, controllers and target motions."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from typing import Any
+
+__all__ = ["parse_spec", "build_from_spec"]
+
+
+def _value(text: str) -> Any:
+    t = text.strip()
+    low = t.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("inf", "+inf"):
+        return float("inf")
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        return t
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"swarm:nu1=3,nu2=9"`` -> ``("swarm", {"nu1": 3, "nu2": 9})``."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"expected a non-empty spec string like 'swarm:nu1=3', got {spec!r}")
+    name, _, rest = spec.strip().partition(":")
+    opts: dict[str, Any] = {}
+    if rest:
+        for item in rest.split(","):
+            key, eq, val = item.partition("=")
+            if not eq or not key.strip():
+                raise ValueError(f"bad option {item!r} in {spec!r}: write key=value, e.g. '{name}:gain=2'")
+            opts[key.strip()] = _value(val)
+    return name.strip(), opts
+
+
+def _options(cls: type) -> list[str]:
+    if dataclasses.is_dataclass(cls):
+        return [f.name for f in dataclasses.fields(cls) if f.init]
+    sig = inspect.signature(cls)
+    return [p for p in sig.parameters if p not in ("self",)]
+
+
+def build_from_spec(spec: str, registry: dict[str, type], kind: str) -> Any:
+    """Instantiate ``registry[name](**options)``; unknown names and options are errors naming the choices."""
+    name, opts = parse_spec(spec)
+    if name not in registry:
+        raise ValueError(f"unknown {kind} {name!r}; choose one of {sorted(registry)}")
+    cls = registry[name]
+    allowed = _options(cls)
+    unknown = set(opts) - set(allowed)
+    if unknown:
+        raise ValueError(f"unknown option(s) {sorted(unknown)} for {kind} {name!r}; it takes {allowed}")
+    try:
+        return cls(**opts)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"bad {kind} spec {spec!r}: {exc}") from exc

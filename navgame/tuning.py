@@ -1,0 +1,811 @@
+r"""Choosing ``eps`` and ``k``: the paper's Tables 1-2, a provable ``k``, and an empirical check.
+
+The design process of Section 3.3 picks the proximity parameter ``eps`` below every upper bound of
+Table 1, then the tuning parameter ``k`` above every lower bound of Table 2 (evaluated at that ``eps``).
+The bounds come from worst-case estimates (Appendix B.3-B.6) and are very conservative: for a two-obstacle
+planar world Table 2 asks for ``k`` in the hundreds, while the critical points of ``phi`` computed
+numerically show that ``k = 1`` or ``2`` already leaves no spurious local minimum.  This module computes both.
+
+=====================  ======================================================================================
+function               what it returns
+=====================  ======================================================================================
+:func:`eps_upper_bounds`  Table 1: ``{"prop4": ..., "prop6": ...}`` (upper bounds on ``eps``)
+:func:`k_lower_bounds`    Table 2: ``{"prop3": ..., "prop5": ...}`` (lower bounds on ``k``)
+:func:`provable_k`        the smallest integer ``k`` meeting Table 2 (``>=`` for Prop. 3, ``>`` for Prop. 5)
+:func:`certify`           search over ``delta`` for the smallest provable ``k`` of one world, plus the
+                          empirical check; a :class:`Certificate`
+:func:`empirical_k`       critical points of ``phi`` found numerically for increasing ``k``, classified by the
+                          Hessian; the smallest ``k`` without a spurious local minimum; an
+                          :class:`EmpiricalResult`
+:func:`critical_points`   the critical points of ``phi`` at one ``k``
+=====================  ======================================================================================
+
+Notation: ``r_d`` in the tables is the target radius ``r_T``; ``m`` is the number of interior obstacles;
+``delta`` and ``eps`` are those of Assumption 2 (every pair of boundaries at least ``delta + sqrt(eps)``
+apart).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from navgame.navfn import evaluate, hess_log_phihat
+from navgame.world import SphereWorld
+
+__all__ = [
+    "Certificate",
+    "CriticalPoint",
+    "EmpiricalResult",
+    "KCheck",
+    "certify",
+    "critical_points",
+    "default_k_values",
+    "empirical_k",
+    "eps_upper_bounds",
+    "expected_index_sum",
+    "k_lower_bounds",
+    "provable_k",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Relative eigenvalue size below which a critical point is called degenerate.
+DEGENERATE_RTOL = 1e-8
+
+
+# ============================================================================ input validation
+
+
+def _positive(name: str, value: float, hint: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number, got {value!r}; {hint}") from exc
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {v}; {hint}")
+    return v
+
+
+def _count(name: str, value: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(
+            f"{name} must be a non-negative integer (the number of interior obstacles), got {value!r}"
+        )
+    return int(value)
+
+
+def _check_common(rho0: float, m: int, r_T: float, delta: float) -> tuple[float, int, float, float]:
+    rho0 = _positive("rho0", rho0, "pass the workspace radius")
+    m = _count("m", m)
+    r_T = _positive("r_T", r_T, "pass the target radius (r_d in the paper's tables)")
+    delta = _positive("delta", delta, "pick delta in (0, min pairwise gap) (Assumption 2)")
+    if r_T >= rho0:
+        raise ValueError(f"r_T = {r_T} must be < rho0 = {rho0}: the target sphere must fit in the workspace")
+    if delta >= rho0:
+        raise ValueError(
+            f"delta = {delta} must be < rho0 = {rho0} (the bounds use powers of rho0 - delta); "
+            "pick delta below the world's smallest pairwise gap"
+        )
+    return rho0, m, r_T, delta
+
+
+# ============================================================================ Table 1
+
+
+def _eps_prop4(rho0: float, m: int, r_T: float, delta: ArrayLike) -> FloatArray:
+    """Prop. 4 bound of Table 1, vectorized over ``delta``; see :func:`eps_upper_bounds`."""
+    d = np.asarray(delta, dtype=np.float64)
+    if m == 0:
+        return np.full(d.shape, math.inf)
+    a = rho0 - d  # rho0 - delta
+    c = 2.0 * rho0 - r_T - d  # 2 rho0 - r_T - delta
+    numer = 2.0 * d**4 * a ** (m - 1) * (((r_T + d) / c) ** 2 + 1.0)
+    bracket = a ** (m - 1) + (m - 1) * a ** (m - 2) + m * (m * m - 2 * m + 2) * a ** (m - 3) + (m - 1) ** 2
+    denom = (
+        6.0 * m * a ** (m - 1) * c**5 / (d + r_T)
+        + 32.0 * m * a**5 / d**2
+        + 2.0 * c**4 * a ** (m - 1) * bracket
+    )
+    return numer / denom
+
+
+def _eps_prop6(rho0: float, m: int, zeta: ArrayLike) -> FloatArray:
+    """Prop. 6 bound of Table 1, vectorized over ``zeta``; see :func:`eps_upper_bounds`."""
+    z = np.asarray(zeta, dtype=np.float64)
+    if m <= 1:
+        return np.full(z.shape, math.inf)
+    return (1.0 - np.sqrt((1.0 + z**2) / 2.0)) / (2.0 ** (2 * m - 3) * (m - 1) * rho0 ** (m - 3))
+
+
+def eps_upper_bounds(rho0: float, m: int, r_T: float, delta: float, zeta: float) -> dict[str, float]:
+    r"""Table 1: the upper bounds on ``eps`` of Propositions 4 and 6.
+
+    **Proposition 4** (no local minima in ``F_0(eps)``), as printed in Table 1 and at the end of B.4:
+
+    .. math::
+
+        \epsilon < 2\delta^4 a^{m-1}\Big[\Big(\tfrac{r_T+\delta}{c}\Big)^2 + 1\Big]
+        \Big\{\tfrac{6m a^{m-1} c^5}{\delta + r_T} + \tfrac{32 m a^5}{\delta^2}
+        + 2 c^4 a^{m-1}\big[a^{m-1} + (m-1)a^{m-2} + m(m^2-2m+2)a^{m-3} + (m-1)^2\big]\Big\}^{-1}
+
+    with ``a = rho0 - delta`` and ``c = 2 rho0 - r_T - delta``.
+
+    *Reading chosen.*  In Table 1 (and the last display of B.4) the square bracket opened before
+    ``(rho0-delta)^(m-1)`` on the third line is never closed.  We close it just before the curly brace, so it
+    holds all four terms ``a^(m-1) + (m-1) a^(m-2) + m(m^2-2m+2) a^(m-3) + (m-1)^2``.  That is the bound
+    (A5) on ``||hess beta||`` with ``m`` replaced by ``m - 1`` (the omitted product ``beta_bar_j`` has one
+    factor fewer; ``(m-1)^2 + 1 = m^2 - 2m + 2``), times ``J <= c^4``: the last term of B's bound (B21).
+    (B21 itself is typeset with the bracket closing after its second term and the last two terms outside;
+    read against (A5) that is a typesetting slip, and the two readings differ only in the factor
+    ``2 c^4 a^(m-1)`` on those two terms.)  The result equals ``-(rho0-delta)^(m-1) A / B`` with ``A``'s bound
+    from (B20) and ``B``'s from (B21), the step ``beta_j <= -(rho0-delta)^(m-1) A / B`` of B.4.
+
+    **Proposition 6** (critical points in ``F_0(eps)`` are non-degenerate), as printed:
+
+    .. math::
+
+        \epsilon < \frac{1 - \sqrt{(1 + \zeta^2)/2}}{2^{2m-3}(m-1)\rho_0^{m-3}}
+
+    where ``zeta < 1`` is defined in B.6 by ``r_T = zeta * inf_{B_j(eps)} ||x_c - x_T||``.
+
+    Cases ``m <= 1``: the Prop. 6 bound comes from the bound ``||alpha_j|| < (m-1)(2 rho0)^(2m-3)`` on the
+    contribution of the *other* obstacles to ``grad beta``; with ``m <= 1`` there is no other interior
+    obstacle, that bound is 0 and Prop. 6 puts no constraint on ``eps``: ``math.inf`` is returned (the
+    printed formula would divide by zero).  With ``m = 0`` the set ``F_0(eps)`` near interior obstacles is
+    empty, so Prop. 4 is vacuous as well: ``math.inf``.
+
+    :param rho0: workspace radius, > 0
+    :param m: number of interior obstacles, >= 0
+    :param r_T: target radius (``r_d`` in the tables), in ``(0, rho0)``
+    :param delta: the ``delta`` of Assumption 2, in ``(0, rho0)``
+    :param zeta: the ``zeta`` of B.6, in ``(0, 1)``
+    :return: ``{"prop4": eps_max_4, "prop6": eps_max_6}``; an admissible ``eps`` is below both (strictly)
+    :raises ValueError: on a non-finite, non-positive or out-of-range argument, naming it
+    """
+    rho0, m, r_T, delta = _check_common(rho0, m, r_T, delta)
+    try:
+        z = float(zeta)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"zeta must be a real number in (0, 1), got {zeta!r}") from exc
+    if not (0.0 < z < 1.0):
+        raise ValueError(
+            f"zeta must lie in (0, 1), got {z}; zeta = r_T / inf ||x_c - x_T|| over the obstacle "
+            "neighbourhoods (B.6), e.g. r_T / (r_T + smallest obstacle-target gap)"
+        )
+    return {"prop4": float(_eps_prop4(rho0, m, r_T, delta)), "prop6": float(_eps_prop6(rho0, m, z))}
+
+
+# ============================================================================ Table 2
+
+
+def _k_prop3(rho0: float, m: int, r_T: float, delta: ArrayLike, eps: ArrayLike) -> FloatArray:
+    d = np.asarray(delta, dtype=np.float64)
+    return 2.0 * (2 * m + 1) * (rho0 - d) ** 3 / (r_T * (np.sqrt(eps) + d) ** 2)
+
+
+def _k_prop5(rho0: float, m: int, delta: ArrayLike) -> FloatArray:
+    d = np.asarray(delta, dtype=np.float64)
+    return 2.0 * m * (rho0 - d) ** 2 / d**2
+
+
+def k_lower_bounds(rho0: float, m: int, r_T: float, delta: float, eps: float) -> dict[str, float]:
+    r"""Table 2: the lower bounds on ``k`` of Propositions 3 and 5.
+
+    * Prop. 3 (no critical points in ``F_3(eps)``): ``k >= 2(2m+1)(rho0-delta)^3 / (r_T (sqrt(eps)+delta)^2)``
+      (the ``N(eps)`` of B.3).
+    * Prop. 5 (no critical points in ``F_1(eps)``): ``k > k_1 = 2m(rho0-delta)^2 / delta^2`` (the table prints
+      ``>=``; the proposition and B.5 ask for ``>``; :func:`provable_k` uses ``>``).  ``m = 0`` gives 0.
+
+    :param rho0: workspace radius, > 0
+    :param m: number of interior obstacles, >= 0
+    :param r_T: target radius (``r_d`` in the tables), in ``(0, rho0)``
+    :param delta: the ``delta`` of Assumption 2, in ``(0, rho0)``
+    :param eps: the chosen ``eps`` (below the bounds of :func:`eps_upper_bounds`), > 0
+    :return: ``{"prop3": k_min_3, "prop5": k_min_5}``
+    :raises ValueError: on a non-finite, non-positive or out-of-range argument, naming it
+    """
+    rho0, m, r_T, delta = _check_common(rho0, m, r_T, delta)
+    eps = _positive("eps", eps, "pick eps below the bounds of eps_upper_bounds()")
+    return {"prop3": float(_k_prop3(rho0, m, r_T, delta, eps)), "prop5": float(_k_prop5(rho0, m, delta))}
+
+
+def _provable_k(prop3: ArrayLike, prop5: ArrayLike) -> NDArray[np.int64]:
+    k3 = np.ceil(np.asarray(prop3, dtype=np.float64))  # k >= N(eps)
+    k5 = np.floor(np.asarray(prop5, dtype=np.float64)) + 1.0  # k > k_1
+    return np.maximum(np.maximum(k3, k5), 1.0).astype(np.int64)
+
+
+def provable_k(bounds: dict[str, float]) -> int:
+    """The smallest integer ``k >= 1`` with ``k >= bounds["prop3"]`` and ``k > bounds["prop5"]``.
+
+    :param bounds: the output of :func:`k_lower_bounds`
+    :return: the provable integer ``k``
+    """
+    return int(_provable_k(bounds["prop3"], bounds["prop5"]))
+
+
+# ============================================================================ empirical check
+
+
+@dataclass(frozen=True)
+class CriticalPoint:
+    """One critical point of ``phi`` off the target sphere, classified by the Hessian of ``L``.
+
+    ``kind`` is ``"minimum"`` (all eigenvalues > 0), ``"maximum"`` (all < 0), ``"saddle"`` (mixed) or
+    ``"degenerate"`` (some ``|eigenvalue| < DEGENERATE_RTOL * max |eigenvalue|``).  The eigenvalues are those
+    of :func:`navgame.navfn.hess_log_phihat`, whose signs equal those of ``hess phi`` there.
+    """
+
+    x: tuple[float, ...]
+    kind: str
+    index: int
+    """Morse index: the number of negative eigenvalues."""
+    eigenvalues: tuple[float, ...]
+    phi: float
+    in_target: bool
+    """True for the critical point inside the target ball (the maximum near ``x_T``)."""
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-friendly dictionary."""
+        return {
+            "x": list(self.x),
+            "kind": self.kind,
+            "index": self.index,
+            "eigenvalues": list(self.eigenvalues),
+            "phi": self.phi,
+            "in_target": self.in_target,
+        }
+
+
+@dataclass(frozen=True)
+class KCheck:
+    """The critical points found at one ``k``."""
+
+    k: float
+    points: tuple[CriticalPoint, ...]
+    index_sum: int
+    """Sum of ``(-1)^index`` over the isolated critical points found."""
+    index_sum_expected: int
+    """What Poincare-Hopf demands (see :func:`expected_index_sum`); a mismatch means points were missed."""
+
+    @property
+    def spurious_minima(self) -> tuple[CriticalPoint, ...]:
+        """Local minima other than the target sphere (degenerate points with no negative eigenvalue too)."""
+        return tuple(
+            p for p in self.points if p.kind == "minimum" or (p.kind == "degenerate" and p.index == 0)
+        )
+
+    @property
+    def complete(self) -> bool:
+        """The index sum matches Poincare-Hopf (necessary, not sufficient, for a complete search)."""
+        return self.index_sum == self.index_sum_expected
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-friendly dictionary."""
+        kinds = [p.kind for p in self.points]
+        return {
+            "k": self.k,
+            "n_minima": kinds.count("minimum"),
+            "n_saddles": kinds.count("saddle"),
+            "n_maxima": kinds.count("maximum"),
+            "n_degenerate": kinds.count("degenerate"),
+            "n_spurious_minima": len(self.spurious_minima),
+            "index_sum": self.index_sum,
+            "index_sum_expected": self.index_sum_expected,
+            "complete": self.complete,
+            "points": [p.to_dict() for p in self.points],
+        }
+
+
+@dataclass(frozen=True)
+class EmpiricalResult:
+    """Outcome of :func:`empirical_k`."""
+
+    k_empirical: float | None
+    """Smallest tested ``k`` with no spurious local minimum (``None`` if every tested ``k`` had one)."""
+    checks: tuple[KCheck, ...]
+    """One entry per tested ``k``, in increasing ``k``."""
+    n_starts: int
+    seed: int
+
+    def check(self, k: float) -> KCheck:
+        """The :class:`KCheck` of a tested ``k``."""
+        for c in self.checks:
+            if c.k == k:
+                return c
+        raise KeyError(f"k = {k} was not tested; tested: {[c.k for c in self.checks]}")
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-friendly dictionary."""
+        return {
+            "k_empirical": self.k_empirical,
+            "n_starts": self.n_starts,
+            "seed": self.seed,
+            "checks": [c.to_dict() for c in self.checks],
+        }
+
+
+def default_k_values(k_max: float = 4096) -> list[int]:
+    """``1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, ...`` (``2^i`` and ``3 * 2^i``) up to ``k_max``."""
+    out: list[int] = [1]
+    p = 2
+    while p <= k_max:
+        out.append(p)
+        if p + p // 2 <= k_max:
+            out.append(p + p // 2)
+        p *= 2
+    return [k for k in out if k <= k_max]
+
+
+def expected_index_sum(n: int, m: int) -> int:
+    """Sum of ``(-1)^index`` over the isolated critical points of a navigation-like ``phi`` on a sphere world.
+
+    Poincare-Hopf on the free space ``F`` (``grad phi`` points out of ``F`` on its boundary, Prop. 2), with
+    the target sphere a Morse-Bott minimum manifold contributing ``chi(S^(n-1))``: the isolated critical
+    points (the maximum inside the target ball included) sum to ``chi(F) - chi(S^(n-1))``, i.e. ``1 - m`` for
+    ``n = 2`` and ``m - 1`` for ``n = 3`` (``m`` saddles and the target-ball maximum when ``phi`` is a
+    navigation function).
+    """
+    if n % 2 == 0:
+        return 1 - m  # chi(F) = 1 - m, chi(S^{n-1}) = 0
+    return (1 + m) - 2  # chi(F) = chi(dF)/2 = m + 1, chi(S^{n-1}) = 2
+
+
+def _grad_L(world: SphereWorld, x: FloatArray, k: float) -> tuple[FloatArray, FloatArray]:
+    """``g = grad(log J - log(beta)/k)`` at ``x`` (shape ``(N, n)``) and a per-point scale of its terms."""
+    dT = x - world.target_center
+    dt = np.linalg.norm(dT, axis=-1)
+    s = (dt - world.target_radius) * (dt + world.target_radius)
+    xn = np.linalg.norm(x, axis=-1)
+    b0 = (world.rho0 - xn) * (world.rho0 + xn)
+    g = 4.0 * dT / s[:, None] + 2.0 * x / (k * b0[:, None])
+    scale = 4.0 * dt / np.abs(s) + 2.0 * xn / (k * np.abs(b0))
+    if world.m:
+        dO = x[:, None, :] - world.obstacle_centers
+        do = np.linalg.norm(dO, axis=-1)
+        bj = (do - world.obstacle_radii) * (do + world.obstacle_radii)
+        g = g - (2.0 * dO / (k * bj[..., None])).sum(axis=1)
+        scale = scale + (2.0 * do / (k * np.abs(bj))).sum(axis=1)
+    return g, scale
+
+
+def _free(world: SphereWorld, x: FloatArray) -> NDArray[np.bool_]:
+    """Open free space, off the target sphere."""
+    dt = np.linalg.norm(x - world.target_center, axis=-1)
+    return world.contains(x) & (np.abs(dt - world.target_radius) > 1e-12 * world.rho0)
+
+
+def _unit_directions(n: int, count: int, rng: np.random.Generator) -> FloatArray:
+    if n == 2:
+        th = 2 * np.pi * (np.arange(count) + rng.uniform()) / count
+        return np.stack([np.cos(th), np.sin(th)], axis=-1)
+    v = rng.normal(size=(count, n))
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _starts(world: SphereWorld, n_starts: int, rng: np.random.Generator) -> FloatArray:
+    """Random points in free space, shells near each obstacle and the boundary, and the target center."""
+    n, rho0 = world.n, world.rho0
+    pts: list[FloatArray] = []
+    # uniform in the ball, rejection to free space
+    need = n_starts
+    while need > 0:
+        v = rng.normal(size=(4 * need + 16, n))
+        v /= np.linalg.norm(v, axis=-1, keepdims=True)
+        r = rho0 * rng.uniform(size=(v.shape[0], 1)) ** (1.0 / n)
+        cand = v * r
+        cand = cand[_free(world, cand)][:need]
+        pts.append(cand)
+        need -= cand.shape[0]
+    # shells at geometrically spaced clearances from each obstacle (critical points hug obstacles at large k)
+    per_shell = 16 if n == 2 else 24
+    clearances = np.geomspace(1e-5, 0.5, 12)
+    for j in range(world.m):
+        rj = world.obstacle_radii[j]
+        for c in clearances:
+            u = _unit_directions(n, per_shell, rng)
+            pts.append(world.obstacle_centers[j] + (rj + c * rj) * u)
+    for c in clearances[:6]:
+        u = _unit_directions(n, per_shell, rng)
+        pts.append((rho0 - c * rho0 * 0.1) * u)
+    pts.append(world.target_center[None, :] + 1e-3 * world.target_radius * _unit_directions(n, 2, rng))
+    x = np.concatenate(pts, axis=0)
+    return x[_free(world, x)]
+
+
+def _newton(
+    world: SphereWorld, x0: FloatArray, k: float, max_iter: int = 50, rtol: float = 1e-11
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Vectorized damped Newton on ``g = grad L``; returns final points and a converged mask.
+
+    The Newton step uses the analytic Jacobian ``hess L`` (:func:`navgame.navfn.hess_log_phihat`), solved
+    through its eigen-decomposition so that saddles and maxima are found as well as minima.  Steps are
+    halved until ``||g||`` decreases and the point stays in the free space; a point where no Newton step
+    decreases ``||g||`` takes a step along ``-hess L g`` (descent on ``||g||^2``) instead.
+    """
+    x = x0.copy()
+    n = world.n
+    g, sc = _grad_L(world, x, k)
+    gn = np.linalg.norm(g, axis=-1)
+    conv = gn <= rtol * sc
+    active = ~conv
+    max_step = 0.2 * world.rho0
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        xa, ga, gna = x[idx], g[idx], gn[idx]
+        H = hess_log_phihat(world, xa, k)
+        lam, V = np.linalg.eigh(H)
+        lmax = np.abs(lam).max(axis=-1, keepdims=True)
+        lam_safe = np.where(np.abs(lam) < 1e-14 * lmax, np.copysign(1e-14 * lmax, lam), lam)
+        coef = np.einsum("pij,pi->pj", V, ga) / lam_safe
+        dx_newton = -np.einsum("pij,pj->pi", V, coef)
+        # Cauchy step of the linear model: minimise ||g + t H d|| along d = -H g (descent on ||g||^2)
+        d = -np.einsum("pij,pj->pi", H, ga)
+        hd = np.einsum("pij,pj->pi", H, d)
+        t_c = -np.einsum("pi,pi->p", ga, hd) / np.maximum(np.einsum("pi,pi->p", hd, hd), 1e-300)
+        dx_desc = t_c[:, None] * d
+        new_x = xa.copy()
+        new_g = ga.copy()
+        new_gn = gna.copy()
+        moved = np.zeros(idx.size, dtype=bool)
+        for dx in (dx_newton, dx_desc):
+            norm = np.linalg.norm(dx, axis=-1, keepdims=True)
+            dx = dx * np.minimum(1.0, max_step / np.maximum(norm, 1e-300))
+            t = np.ones(idx.size)
+            todo = ~moved
+            for _ in range(30):
+                if not todo.any():
+                    break
+                ti = np.flatnonzero(todo)
+                xt = xa[ti] + t[ti, None] * dx[ti]
+                ok = _free(world, xt)
+                gt = np.full((ti.size, n), np.inf)
+                gnt = np.full(ti.size, np.inf)
+                if ok.any():
+                    gt_ok, _ = _grad_L(world, xt[ok], k)
+                    gt[ok] = gt_ok
+                    gnt[ok] = np.linalg.norm(gt_ok, axis=-1)
+                acc = ok & (gnt < gna[ti])
+                ai = ti[acc]
+                new_x[ai], new_g[ai], new_gn[ai] = xt[acc], gt[acc], gnt[acc]
+                moved[ai] = True
+                todo[ai] = False
+                t[ti[~acc]] *= 0.5
+        x[idx], g[idx], gn[idx] = new_x, new_g, new_gn
+        _, sc_a = _grad_L(world, new_x, k)
+        c = new_gn <= rtol * sc_a
+        conv[idx] = c
+        active[idx] = moved & ~c
+    return x, conv
+
+
+def _classify(world: SphereWorld, x: FloatArray, k: float) -> list[CriticalPoint]:
+    out: list[CriticalPoint] = []
+    if x.shape[0] == 0:
+        return out
+    H = hess_log_phihat(world, x, k)
+    lam = np.linalg.eigvalsh(H)
+    ph = evaluate(world, x, k).phi
+    dt = np.linalg.norm(x - world.target_center, axis=-1)
+    for p in range(x.shape[0]):
+        ev = lam[p]
+        scale = np.abs(ev).max()
+        index = int((ev < -DEGENERATE_RTOL * scale).sum())
+        if np.any(np.abs(ev) < DEGENERATE_RTOL * scale):
+            kind = "degenerate"
+        elif index == 0:
+            kind = "minimum"
+        elif index == world.n:
+            kind = "maximum"
+        else:
+            kind = "saddle"
+        out.append(
+            CriticalPoint(
+                x=tuple(float(v) for v in x[p]),
+                kind=kind,
+                index=index,
+                eigenvalues=tuple(float(v) for v in ev),
+                phi=float(ph[p]),
+                in_target=bool(dt[p] < world.target_radius),
+            )
+        )
+    return out
+
+
+def _dedup(x: FloatArray, tol: float) -> FloatArray:
+    reps: list[FloatArray] = []
+    for p in x:
+        if not reps or np.min(np.linalg.norm(np.asarray(reps) - p, axis=-1)) > tol:
+            reps.append(p)
+    return np.asarray(reps).reshape(-1, x.shape[-1])
+
+
+def _unbatched(world: SphereWorld, who: str) -> None:
+    if world.batch_shape:
+        raise ValueError(
+            f"{who} takes one unbatched world, got batch shape {world.batch_shape}; pass world[i] for each i"
+        )
+
+
+def critical_points(
+    world: SphereWorld,
+    k: float,
+    *,
+    n_starts: int = 256,
+    seed: int = 0,
+    starts: ArrayLike | None = None,
+) -> KCheck:
+    """Critical points of ``phi`` off the target sphere at one ``k``, found numerically and classified.
+
+    Zeros of ``g = grad(log J - log(beta)/k)`` (the direction of ``grad phi``) are sought by damped Newton
+    from ``n_starts`` random free-space points, shells of points at clearances ``1e-5 .. 0.5`` obstacle radii
+    around each obstacle, points near the workspace boundary and near the target center (plus ``starts``).
+    Converged points (``||g|| <= 1e-11`` times the sum of its terms' magnitudes) in the free space are
+    deduplicated and classified by the eigenvalues of :func:`navgame.navfn.hess_log_phihat`.
+
+    :param world: one unbatched sphere world (``n = 2`` or ``3``)
+    :param k: the tuning parameter, >= 1
+    :param n_starts: number of random starts (the structured starts come on top)
+    :param seed: seed of the random starts
+    :param starts: extra start points, shape ``(P, n)``
+    :return: a :class:`KCheck` with the points sorted by ``phi``
+    """
+    _unbatched(world, "critical_points")
+    if n_starts < 0:
+        raise ValueError(f"n_starts must be >= 0, got {n_starts}")
+    rng = np.random.default_rng(seed)
+    x0 = _starts(world, n_starts, rng)
+    if starts is not None:
+        extra = np.asarray(starts, dtype=np.float64).reshape(-1, world.n)
+        x0 = np.concatenate([x0, extra[_free(world, extra)]], axis=0)
+    x, conv = _newton(world, x0, float(k))
+    x = x[conv & _free(world, x)]
+    x = _dedup(x, 1e-7 * world.rho0)
+    pts = sorted(_classify(world, x, float(k)), key=lambda p: p.phi)
+    index_sum = sum((-1) ** p.index for p in pts if p.kind != "degenerate")
+    return KCheck(float(k), tuple(pts), int(index_sum), expected_index_sum(world.n, world.m))
+
+
+def empirical_k(
+    world: SphereWorld,
+    k_values: Sequence[float] | None = None,
+    *,
+    n_starts: int = 256,
+    seed: int = 0,
+    k_max: float = 4096,
+    stop_at_first: bool = True,
+) -> EmpiricalResult:
+    """The smallest ``k`` (of a list) for which ``phi`` has no spurious local minimum, found numerically.
+
+    For each ``k`` in increasing order the critical points are found with :func:`critical_points` and
+    classified; a *spurious* minimum is a local minimum other than the target sphere.  This is evidence, not
+    proof: a search can miss points (each :class:`KCheck` reports the Poincare-Hopf index sum as a check).
+
+    :param world: one unbatched sphere world (``n = 2`` or ``3``)
+    :param k_values: the ``k`` to test (default :func:`default_k_values` up to ``k_max``)
+    :param n_starts: random starts per ``k`` (structured starts come on top)
+    :param seed: seed of the random starts (the same starts are used for every ``k``)
+    :param k_max: largest default ``k`` (ignored when ``k_values`` is given)
+    :param stop_at_first: stop at the first ``k`` without a spurious minimum (otherwise test them all)
+    :return: an :class:`EmpiricalResult`
+    """
+    _unbatched(world, "empirical_k")
+    ks = sorted({float(k) for k in (default_k_values(k_max) if k_values is None else k_values)})
+    if not ks:
+        raise ValueError("k_values is empty; pass at least one k >= 1")
+    if ks[0] < 1:
+        raise ValueError(f"every k must be >= 1, got {ks[0]}")
+    checks: list[KCheck] = []
+    k_emp: float | None = None
+    for k in ks:
+        c = critical_points(world, k, n_starts=n_starts, seed=seed)
+        checks.append(c)
+        if not c.spurious_minima and k_emp is None:
+            k_emp = k
+            if stop_at_first:
+                break
+    return EmpiricalResult(k_emp, tuple(checks), n_starts, seed)
+
+
+# ============================================================================ certificate
+
+
+def _finite_or_none(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What :func:`certify` found for one world.  ``to_dict()`` gives JSON (``None`` stands for ``inf``)."""
+
+    n: int
+    m: int
+    min_gap: float
+    min_gap_pair: str
+    zeta: float | None
+    """The ``zeta`` of B.6 used (at the chosen ``eps``); ``None`` when ``m <= 1`` (Prop. 6 does not bind)."""
+    zeta_source: str
+    delta: float
+    eps: float
+    eps_bounds: dict[str, float]
+    """Upper bounds on ``eps`` at the chosen ``delta``: ``prop4``, ``prop6`` (Table 1), ``assumption2``."""
+    eps_binding: str
+    k_bounds: dict[str, float]
+    """Lower bounds on ``k`` at the chosen ``delta`` and ``eps`` (Table 2)."""
+    k_binding: str
+    k_provable: int
+    separation: float
+    """``delta + sqrt(eps)``, at most ``min_gap`` (Assumption 2)."""
+    n_delta: int
+    empirical: EmpiricalResult | None = field(default=None)
+
+    @property
+    def k_empirical(self) -> float | None:
+        """Smallest tested ``k`` without a spurious minimum, if the empirical check ran."""
+        return None if self.empirical is None else self.empirical.k_empirical
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-friendly dictionary (non-finite bounds become ``None``)."""
+        return {
+            "n": self.n,
+            "m": self.m,
+            "min_gap": self.min_gap,
+            "min_gap_pair": self.min_gap_pair,
+            "zeta": self.zeta,
+            "zeta_source": self.zeta_source,
+            "delta": self.delta,
+            "eps": self.eps,
+            "separation": self.separation,
+            "eps_bounds": {k: _finite_or_none(v) for k, v in self.eps_bounds.items()},
+            "eps_binding": self.eps_binding,
+            "k_bounds": {k: _finite_or_none(v) for k, v in self.k_bounds.items()},
+            "k_binding": self.k_binding,
+            "k_provable": self.k_provable,
+            "k_empirical": self.k_empirical,
+            "n_delta": self.n_delta,
+            "empirical": None if self.empirical is None else self.empirical.to_dict(),
+        }
+
+
+_EPS_SAFETY = 1.0 - 1e-9
+
+
+def certify(
+    world: SphereWorld,
+    *,
+    zeta: float | None = None,
+    n_delta: int = 2000,
+    empirical: bool = True,
+    k_max_empirical: float = 4096,
+    n_starts: int = 256,
+    seed: int = 0,
+) -> Certificate:
+    """The smallest provable ``k`` for one world (Tables 1-2, optimised over ``delta``), and an empirical one.
+
+    Steps:
+
+    1. ``g = world.min_gap()``; Assumption 2 needs ``delta + sqrt(eps) <= g``.
+    2. For each ``delta`` of a grid in ``(0, g)`` (``n_delta`` values, half log-spaced from ``1e-6 g``, half
+       linear), ``eps = (1 - 1e-9) * min(eps_prop4, eps_prop6, (g - delta)^2)`` (strictly below every bound).
+    3. ``k = max(ceil(prop3), floor(prop5) + 1)`` (Prop. 3 asks ``k >= N(eps)``, Prop. 5 ``k > k_1``); the
+       ``delta`` giving the smallest ``k`` is kept (ties: the smaller real-valued bound).
+
+    ``zeta`` (B.6: ``r_T = zeta * inf ||x_c - x_T||`` over the obstacle neighbourhoods ``B_j(eps)``): when
+    not given, ``zeta(eps) = r_T / min_j (||o_j - x_T|| - sqrt(rho_j^2 + eps))``, the exact infimum over the
+    shells ``B_j(eps)``; as ``eps -> 0`` it is ``r_T / (r_T + smallest obstacle-target gap)``.  Because it
+    grows with ``eps`` while the Prop. 6 bound falls with it, ``eps`` is the largest value below
+    ``eps_prop6(zeta(eps))`` (bisection), so the chosen pair is self-consistent.
+
+    :param world: one unbatched, valid sphere world
+    :param zeta: the ``zeta`` of B.6 in ``(0, 1)``; ``None`` for the choice above
+    :param n_delta: number of ``delta`` values searched
+    :param empirical: also run :func:`empirical_k` (up to ``k_max_empirical``)
+    :param k_max_empirical: largest ``k`` of the empirical check
+    :param n_starts: random starts of the empirical check
+    :param seed: seed of the empirical check
+    :return: a :class:`Certificate`
+    :raises ValueError: for a batched world, a bad ``zeta`` or ``n_delta``
+    """
+    _unbatched(world, "certify")
+    if n_delta < 2:
+        raise ValueError(f"n_delta must be >= 2, got {n_delta}")
+    m, n, rho0, r_T = world.m, world.n, world.rho0, world.target_radius
+    gaps, names = world.gaps()
+    p_min = int(np.argmin(gaps))
+    g = float(gaps[p_min])
+    if not g > 0:
+        raise ValueError(
+            f"world is not valid: {names[p_min]} gap is {g}; no delta > 0 satisfies Assumption 2"
+        )
+    n_log = n_delta // 2
+    deltas = np.unique(
+        np.concatenate(
+            [g * np.geomspace(1e-6, 1.0, n_log + 1)[:-1], np.linspace(0, g, n_delta - n_log + 1)[1:-1]]
+        )
+    )
+    deltas = deltas[(deltas > 0) & (deltas < g) & (deltas < rho0)]
+
+    eps4 = _eps_prop4(rho0, m, r_T, deltas)
+    cap = (g - deltas) ** 2
+    if m >= 1:
+        d_ot = np.linalg.norm(world.obstacle_centers - world.target_center, axis=-1)
+    if m <= 1:
+        eps6 = np.full(deltas.shape, math.inf)
+        zeta_used = None if zeta is None else float(zeta)
+        zeta_source = "not needed (m <= 1: Prop. 6 does not constrain eps)"
+        if zeta is not None and not (0.0 < float(zeta) < 1.0):
+            raise ValueError(f"zeta must lie in (0, 1), got {zeta}")
+        eps = _EPS_SAFETY * np.minimum(eps4, cap)
+    elif zeta is not None:
+        z = float(zeta)
+        if not (0.0 < z < 1.0):
+            raise ValueError(f"zeta must lie in (0, 1), got {z}; see eps_upper_bounds")
+        eps6 = _eps_prop6(rho0, m, np.full(deltas.shape, z))
+        eps = _EPS_SAFETY * np.minimum(np.minimum(eps4, cap), eps6)
+        zeta_source = "given"
+    else:
+        zeta_source = (
+            "r_T / min_j(||o_j - x_T|| - sqrt(rho_j^2 + eps)) (exact inf over B_j(eps), B.6); "
+            "-> r_T / (r_T + min obstacle-target gap) as eps -> 0"
+        )
+
+        def zeta_of(e: FloatArray) -> FloatArray:
+            nearest = np.min(d_ot[None, :] - np.sqrt(world.obstacle_radii[None, :] ** 2 + e[:, None]), axis=1)
+            return r_T / nearest
+
+        hi0 = np.minimum(eps4, cap)
+        # largest e <= hi0 with e <= eps6(zeta(e)); eps6(zeta(e)) - e falls as e grows: bisection
+        ok_hi = hi0 <= _eps_prop6(rho0, m, zeta_of(hi0))
+        lo, hi = np.zeros_like(hi0), hi0.copy()
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            ok = mid <= _eps_prop6(rho0, m, zeta_of(mid))
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        e_star = np.where(ok_hi, hi0, lo)
+        eps = _EPS_SAFETY * e_star
+        eps6 = _eps_prop6(rho0, m, zeta_of(eps))
+
+    k3 = _k_prop3(rho0, m, r_T, deltas, eps)
+    k5 = _k_prop5(rho0, m, deltas)
+    ks = _provable_k(k3, k5)
+    real = np.maximum(k3, k5)
+    best = int(np.lexsort((real, ks))[0])
+
+    delta = float(deltas[best])
+    e = float(eps[best])
+    eps_bounds = {"prop4": float(eps4[best]), "prop6": float(eps6[best]), "assumption2": float(cap[best])}
+    eps_binding = min(eps_bounds, key=lambda key: eps_bounds[key])
+    k_bounds = {"prop3": float(k3[best]), "prop5": float(k5[best])}
+    k3i = int(_provable_k(k3[best], 0.0))
+    k5i = int(_provable_k(0.0, k5[best]))
+    k_binding = "prop3" if k3i >= k5i else "prop5"
+    if m >= 2 and zeta is None:
+        zeta_used = float(r_T / np.min(d_ot - np.sqrt(world.obstacle_radii**2 + e)))
+    elif m >= 2:
+        zeta_used = float(zeta)  # type: ignore[arg-type]
+    emp = empirical_k(world, n_starts=n_starts, seed=seed, k_max=k_max_empirical) if empirical else None
+    return Certificate(
+        n=n,
+        m=m,
+        min_gap=g,
+        min_gap_pair=names[p_min],
+        zeta=zeta_used,
+        zeta_source=zeta_source,
+        delta=delta,
+        eps=e,
+        eps_bounds=eps_bounds,
+        eps_binding=eps_binding,
+        k_bounds=k_bounds,
+        k_binding=k_binding,
+        k_provable=int(ks[best]),
+        separation=delta + math.sqrt(e),
+        n_delta=int(deltas.size),
+        empirical=emp,
+    )
