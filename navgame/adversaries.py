@@ -21,7 +21,6 @@ name            behaviour
 
 from __future__ import annotations
 
-
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -285,6 +284,3 @@ def make_adversary(spec: str | Adversary) -> Adversary:
     adv = build_from_spec(spec, ADVERSARIES, "adversary")
     adv._spec = spec  # type: ignore[attr-defined]
     return adv  # type: ignore[no-any-return]
-
-
-

@@ -9,10 +9,22 @@ import sys
 
 # (subcommand, module, one-line help)
 SUBCOMMANDS = [
-    ("bench", "navgame.bench", "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)"),
+    (
+        "bench",
+        "navgame.bench",
+        "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)",
+    ),
     ("plot", "navgame.bench_plot", "redraw a benchmark's plots and report from its CSVs"),
-    ("certify", "navgame.tuning", "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k"),
-    ("render", "navgame.render", "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)"),
+    (
+        "certify",
+        "navgame.tuning",
+        "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k",
+    ),
+    (
+        "render",
+        "navgame.render",
+        "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)",
+    ),
     ("train-adversary", "training.adversary", "train PPO obstacles against the navigation-function robot"),
     ("train-robot", "baselines.train_robot", "train the PPO robot baseline against scripted obstacles"),
     ("scenarios", "navgame.cli", "list the scenarios with what each shows"),
@@ -48,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
             mod = importlib.import_module(module)
         except ImportError as exc:  # a subcommand whose module is missing stays listed with the reason
             sp.set_defaults(_import_error=str(exc))
+            continue
+        if not hasattr(mod, "add_arguments"):
+            sp.set_defaults(_import_error=f"{module} has no command-line interface yet")
             continue
         mod.add_arguments(sp)
     return parser

@@ -60,6 +60,9 @@ _BIG = 1e150
 _SMALL = 1e-150
 _TINY_GRAD = 1e-290  # below this phi * w * |g| may have lost digits to underflow: use exp(log |grad|)
 
+_F64 = np.dtype(np.float64)
+_new_eval = tuple.__new__  # NavEval(...) without the NamedTuple's Python-level __new__
+
 _JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
 
 
@@ -209,23 +212,24 @@ def _eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-u
 
 
 @numba.njit(**_JIT)
-def _eval_one(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
-    """One point, one world; outputs are 0-d (phi, log phi, log |grad|) and (n,) arrays."""
+def _eval_one(x, oc, orad, tc, r_t, rho0, k, buf):  # type: ignore[no-untyped-def]
+    """One point, one world; ``buf`` (2n + 3,) gets grad, direction, phi, log phi, log |grad|."""
     three = x.shape[0] == 3
+    n = x.shape[0]
     lp, lg, ph, mag, u0, u1, u2 = _body(
         x[0], x[1], x[2] if three else 0.0, three, oc, orad,
         tc[0], tc[1], tc[2] if three else 0.0, r_t, rho0, k,
     )  # fmt: skip
-    o_phi[()] = ph
-    o_lphi[()] = lp
-    o_lg[()] = lg
-    o_dir[0] = u0
-    o_dir[1] = u1
-    o_grad[0] = mag * u0
-    o_grad[1] = mag * u1
+    buf[0] = mag * u0
+    buf[1] = mag * u1
+    buf[n] = u0
+    buf[n + 1] = u1
     if three:
-        o_dir[2] = u2
-        o_grad[2] = mag * u2
+        buf[2] = mag * u2
+        buf[5] = u2
+    buf[2 * n] = ph
+    buf[2 * n + 1] = lp
+    buf[2 * n + 2] = lg
 
 
 @numba.njit(inline="always", **_JIT)
@@ -345,7 +349,7 @@ def evaluate(world: SphereWorld, x: ArrayLike, k: float) -> NavEval:
     loop over a batch of worlds see :func:`evaluate_batch`.
     """
     k = _check_k(k)
-    if type(x) is not np.ndarray or x.dtype != np.float64:
+    if type(x) is not np.ndarray or x.dtype is not _F64:
         x = np.asarray(x, dtype=np.float64)
     oc = world.obstacle_centers
     tc = world.target_center
@@ -356,13 +360,10 @@ def evaluate(world: SphereWorld, x: ArrayLike, k: float) -> NavEval:
     r_t = world.target_radius
     rho0 = world.rho0
     if x.ndim == 1 and tc.ndim == 1 and oc.ndim == 2:  # one point, one world
-        o_phi = np.empty(())
-        o_lphi = np.empty(())
-        o_grad = np.empty(n)
-        o_dir = np.empty(n)
-        o_lg = np.empty(())
-        _eval_one(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg)
-        return NavEval(o_phi, o_lphi, o_grad, o_dir, o_lg)
+        buf = np.empty(2 * n + 3)
+        _eval_one(x, oc, orad, tc, r_t, rho0, k, buf)
+        i = 2 * n
+        return _new_eval(NavEval, (buf[i, ...], buf[i + 1, ...], buf[:n], buf[n:i], buf[i + 2, ...]))
     bx = x.shape[:-1]
     bt = tc.shape[:-1]
     bo = oc.shape[:-2]

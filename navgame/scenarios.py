@@ -156,8 +156,16 @@ class Scenario:
 def _fig3() -> Scenario:
     return Scenario(
         name="fig3",
-        params=SimParams(rho0=1.0, obstacle_radii=(0.2, 0.2), target_radius=0.08, v_robot_max=0.3,
-                         v_obstacle_max=0.1, v_target_max=0.05, horizon=1200, separation=0.02),  # fmt: skip
+        params=SimParams(
+            rho0=1.0,
+            obstacle_radii=(0.2, 0.2),
+            target_radius=0.08,
+            v_robot_max=0.3,
+            v_obstacle_max=0.1,
+            v_target_max=0.05,
+            horizon=1200,
+            separation=0.02,
+        ),  # fmt: skip
         adversary="oscillate:amplitude=0.2",
         target_motion="circle:center_x=0,center_y=0.6",
         controller="navfn:k=10",
@@ -174,8 +182,16 @@ def _fig3() -> Scenario:
 def _swarm_pair(name: str, ratio: float) -> Scenario:
     return Scenario(
         name=name,
-        params=SimParams(rho0=1.0, obstacle_radii=(0.15, 0.15), target_radius=0.08, v_obstacle_max=0.1,
-                         v_robot_max=0.1 * ratio, v_target_max=0.0, horizon=1200, separation=0.02),  # fmt: skip
+        params=SimParams(
+            rho0=1.0,
+            obstacle_radii=(0.15, 0.15),
+            target_radius=0.08,
+            v_obstacle_max=0.1,
+            v_robot_max=0.1 * ratio,
+            v_target_max=0.0,
+            horizon=1200,
+            separation=0.02,
+        ),  # fmt: skip
         adversary="swarm:nu1=3,nu2=5",
         target_motion="static",
         controller="navfn:k=10",
@@ -185,18 +201,24 @@ def _swarm_pair(name: str, ratio: float) -> Scenario:
         jitter=0.05,
         description="Two obstacles swarm (cohesion/separation potential V) around robot and target between "
         f"them; speed ratio {ratio:g}.",
-        shows="the paper's two-obstacle swarm: the robot outmaneuvers it" + (
-            "" if ratio >= 3 else " here too (the paper reports a block at ratio 2; see the calibration)"
-        ),
+        shows="the paper's two-obstacle swarm: the robot outmaneuvers it"
+        + ("" if ratio >= 3 else " here too (the paper reports a block at ratio 2; see the calibration)"),
     )
 
 
 def _swarm4(ratio: float = 2.0) -> Scenario:
     return Scenario(
         name="swarm4",
-        params=SimParams(rho0=1.0, obstacle_radii=(0.12, 0.12, 0.12, 0.12), target_radius=0.08,
-                         v_obstacle_max=0.1, v_robot_max=0.1 * ratio, v_target_max=0.0, horizon=1200,
-                         separation=0.02),  # fmt: skip
+        params=SimParams(
+            rho0=1.0,
+            obstacle_radii=(0.12, 0.12, 0.12, 0.12),
+            target_radius=0.08,
+            v_obstacle_max=0.1,
+            v_robot_max=0.1 * ratio,
+            v_target_max=0.0,
+            horizon=1200,
+            separation=0.02,
+        ),  # fmt: skip
         adversary="swarm:nu1=3,nu2=5",
         target_motion="static",
         controller="navfn:k=2",
@@ -213,10 +235,21 @@ def _swarm4(ratio: float = 2.0) -> Scenario:
 def _sphero_lab() -> Scenario:
     return Scenario(
         name="sphero_lab",
-        params=SimParams(rho0=150.0, obstacle_radii=(20.0, 20.0), target_radius=25.0, v_robot_max=30.0,
-                         v_obstacle_max=10.0, v_target_max=10.0, horizon=1200, separation=2.0,
-                         capture_tol=2.5, kinematics="unicycle", lookahead=2.0, omega_max=8.0,
-                         report_k=4.0),  # fmt: skip
+        params=SimParams(
+            rho0=150.0,
+            obstacle_radii=(20.0, 20.0),
+            target_radius=25.0,
+            v_robot_max=30.0,
+            v_obstacle_max=10.0,
+            v_target_max=10.0,
+            horizon=1200,
+            separation=2.0,
+            capture_tol=2.5,
+            kinematics="unicycle",
+            lookahead=2.0,
+            omega_max=8.0,
+            report_k=4.0,
+        ),  # fmt: skip
         adversary="circle:n_static=1",
         target_motion="circle",
         controller="navfn:k=4",
@@ -235,8 +268,17 @@ def _random(m: int = 4, n: int = 2) -> Scenario:
     r = 0.12 if n == 2 else 0.15
     return Scenario(
         name="random",
-        params=SimParams(rho0=1.0, obstacle_radii=(r,) * m, target_radius=0.08, n=n, v_obstacle_max=0.1,
-                         v_robot_max=0.3, v_target_max=0.0, horizon=1200, separation=0.02),  # fmt: skip
+        params=SimParams(
+            rho0=1.0,
+            obstacle_radii=(r,) * m,
+            target_radius=0.08,
+            n=n,
+            v_obstacle_max=0.1,
+            v_robot_max=0.3,
+            v_target_max=0.0,
+            horizon=1200,
+            separation=0.02,
+        ),  # fmt: skip
         adversary="random",
         controller="navfn:k=10",
         description=f"{m} obstacles of radius {r} rho0 in {n} dimensions, a random valid start per seed.",

@@ -75,7 +75,11 @@ class SimParams:
     lookahead: float = 0.02
     omega_max: float = 8.0
     report_k: float = 10.0
-    """k used to report phi (state ``phi``) whatever the controller is."""
+    """k used to report phi (state ``phi``) whatever the controller is.
+
+    The navigation function is always evaluated on the world scaled to ``rho0 = 1`` (phi is not
+    scale-invariant: in centimetres ``J`` is ``1e8`` times larger), so a given k means the same in every
+    scenario. ``navgame certify`` reports the provable k for the world in its own units and scaled."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacle_radii", tuple(float(r) for r in self.obstacle_radii))
@@ -215,12 +219,16 @@ def _target_ref(mode, tp, t, cur, out):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
-def _robot_velocity(ctrl, cp, x, heading_pt, obst, orad, target, r_t, rho0, vmax, ext, scratch):  # type: ignore[no-untyped-def]
+def _robot_velocity(
+    ctrl, cp, x, heading_pt, obst, orad, orad_s, target, r_t, rho0, vmax, ext, scratch, nbuf, nobs
+):  # type: ignore[no-untyped-def]  # noqa: E501
     """Desired velocity of the (look-ahead point of the) robot for controller ``ctrl``; writes ``scratch[1]``."""
     n = x.shape[0]
     u = scratch[1]
     if ctrl == 0:  # navigation function: u = -min(vmax, c |grad phi|) grad phi / |grad phi|
-        _lp, lg = _eval_point(heading_pt, obst, orad, target, r_t, rho0, cp[0], scratch, 0)
+        _lp, lg = _eval_scaled(heading_pt, obst, orad_s, target, r_t, rho0, cp[0], scratch, nbuf, nobs)
+        if cp[1] < math.inf:
+            lg -= math.log(rho0)  # chain rule: grad in world units = grad in rho0 units / rho0
         if not (lg > -math.inf) or lg != lg:
             for a in range(n):
                 u[a] = 0.0
@@ -270,6 +278,24 @@ def _robot_velocity(ctrl, cp, x, heading_pt, obst, orad, target, r_t, rho0, vmax
 
 
 @numba.njit(cache=True)
+def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  # type: ignore[no-untyped-def]
+    """phi on the world scaled to rho0 = 1, so that k means the same in every scenario.
+
+    Returns (log phi, log |grad phi| in rho0 units) and writes the direction into ``scratch[0]``;
+    ``orad_s`` are the radii over rho0, ``nbuf`` (2, n) and ``nobs`` (m, n) work buffers.
+    """
+    n = x.shape[0]
+    inv = 1.0 / rho0
+    for a in range(n):
+        nbuf[0, a] = x[a] * inv
+        nbuf[1, a] = target[a] * inv
+    for j in range(orad_s.shape[0]):
+        for a in range(n):
+            nobs[j, a] = obst[j, a] * inv
+    return _eval_point(nbuf[0], nobs, orad_s, nbuf[1], r_t * inv, 1.0, k, scratch, 0)
+
+
+@numba.njit(cache=True)
 def _seg_min_dist(p0, dp, n):  # type: ignore[no-untyped-def]
     """min over tau in [0,1] of |p0 + tau dp| and the end distance."""
     pp = 0.0
@@ -298,6 +324,9 @@ def _step_world(
     if outcome[b] != 0:
         return
     scratch = np.empty((2, n))
+    nbuf = np.empty((2, n))
+    nobs = np.empty((m, n))
+    orad_s = orad / rho0
     ref = np.empty(n)
     pt = np.empty(n)
     newpos = np.empty(n)
@@ -333,7 +362,7 @@ def _step_world(
         else:
             for a in range(n):
                 pt[a] = xb[a]
-        _robot_velocity(ctrl, cp, xb, pt, ob, orad, tb, r_t, rho0, vr, ext[b], scratch)
+        _robot_velocity(ctrl, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr, ext[b], scratch, nbuf, nobs)
         u = scratch[1]
         vlin = 0.0
         omega = 0.0
@@ -471,7 +500,7 @@ def _step_world(
     if outcome[b] == 2:
         phi_out[b] = 1.0
     else:
-        lp, _lg = _eval_point(xb, ob, orad, tb, r_t, rho0, report_k, scratch, 0)
+        lp, _lg = _eval_scaled(xb, ob, orad_s, tb, r_t, rho0, report_k, scratch, nbuf, nobs)
         phi_out[b] = math.exp(lp) if lp == lp else 1.0
 
 
@@ -609,10 +638,10 @@ class BatchSim:
         from navgame.navfn import evaluate
 
         s = self._require()
-        w = SphereWorld(
-            self.params.rho0, s.obstacles, self._orad, s.target, self.params.target_radius, validate=False
-        )
-        s.phi[:] = evaluate(w, s.robot, self.params.report_k).phi
+        r0 = self.params.rho0
+        w = SphereWorld(1.0, s.obstacles / r0, self._orad / r0, s.target / r0, self.params.target_radius / r0,
+                        validate=False)  # fmt: skip
+        s.phi[:] = evaluate(w, s.robot / r0, self.params.report_k).phi
 
     def _require(self) -> SimState:
         if self.state is None:
@@ -636,7 +665,9 @@ class BatchSim:
                 f"obstacle velocities must have shape (B, m, n) = {(s.robot.shape[0], p.m, p.n)}, got {v.shape}"
             )
         if not np.all(np.isfinite(v)):
-            raise ValueError("obstacle velocities contain NaN or inf; the adversary must output finite numbers")
+            raise ValueError(
+                "obstacle velocities contain NaN or inf; the adversary must output finite numbers"
+            )
         sp = np.linalg.norm(v, axis=-1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(sp > p.v_obstacle_max, p.v_obstacle_max / np.where(sp > 0, sp, 1.0), 1.0)
@@ -657,7 +688,9 @@ class BatchSim:
             rv = self.controller.velocity(self) if robot_velocity is None else robot_velocity
             rv = np.asarray(rv, dtype=np.float64)
             if rv.shape != s.robot.shape or not np.all(np.isfinite(rv)):
-                raise ValueError(f"robot velocities must be finite with shape {s.robot.shape}, got {rv.shape}")
+                raise ValueError(
+                    f"robot velocities must be finite with shape {s.robot.shape}, got {rv.shape}"
+                )
             sp = np.linalg.norm(rv, axis=-1, keepdims=True)
             ext = rv * np.where(sp > p.v_robot_max, p.v_robot_max / np.maximum(sp, 1e-300), 1.0)
         fn = _step_parallel if s.robot.shape[0] >= _PARALLEL_MIN else _step_serial

@@ -308,6 +308,9 @@ class EmpiricalResult:
 
     k_empirical: float | None
     """Smallest tested ``k`` with no spurious local minimum (``None`` if every tested ``k`` had one)."""
+    k_stable: float | None
+    """Smallest tested ``k`` such that no tested ``k' >= k`` has a spurious minimum (``None``: the largest
+    tested ``k`` has one)."""
     checks: tuple[KCheck, ...]
     """One entry per tested ``k``, in increasing ``k``."""
     n_starts: int
@@ -324,6 +327,7 @@ class EmpiricalResult:
         """JSON-friendly dictionary."""
         return {
             "k_empirical": self.k_empirical,
+            "k_stable": self.k_stable,
             "n_starts": self.n_starts,
             "seed": self.seed,
             "checks": [c.to_dict() for c in self.checks],
@@ -356,22 +360,41 @@ def expected_index_sum(n: int, m: int) -> int:
     return (1 + m) - 2  # chi(F) = chi(dF)/2 = m + 1, chi(S^{n-1}) = 2
 
 
-def _grad_L(world: SphereWorld, x: FloatArray, k: float) -> tuple[FloatArray, FloatArray]:
-    """``g = grad(log J - log(beta)/k)`` at ``x`` (shape ``(N, n)``) and a per-point scale of its terms."""
+def _terms(world: SphereWorld, x: FloatArray) -> tuple[FloatArray, ...]:
     dT = x - world.target_center
     dt = np.linalg.norm(dT, axis=-1)
     s = (dt - world.target_radius) * (dt + world.target_radius)
     xn = np.linalg.norm(x, axis=-1)
     b0 = (world.rho0 - xn) * (world.rho0 + xn)
-    g = 4.0 * dT / s[:, None] + 2.0 * x / (k * b0[:, None])
-    scale = 4.0 * dt / np.abs(s) + 2.0 * xn / (k * np.abs(b0))
-    if world.m:
-        dO = x[:, None, :] - world.obstacle_centers
-        do = np.linalg.norm(dO, axis=-1)
-        bj = (do - world.obstacle_radii) * (do + world.obstacle_radii)
-        g = g - (2.0 * dO / (k * bj[..., None])).sum(axis=1)
-        scale = scale + (2.0 * do / (k * np.abs(bj))).sum(axis=1)
+    dO = x[:, None, :] - world.obstacle_centers
+    do = np.linalg.norm(dO, axis=-1)
+    bj = (do - world.obstacle_radii) * (do + world.obstacle_radii)
+    return dT, dt, s, xn, b0, dO, do, bj
+
+
+def _grad_L(world: SphereWorld, x: FloatArray, kinv: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``g = grad(log J - log(beta)/k)`` at ``x`` (shape ``(N, n)``, ``kinv = 1/k`` of shape ``(N,)``) and a
+    per-point scale (the sum of its terms' magnitudes)."""
+    dT, dt, s, xn, b0, dO, do, bj = _terms(world, x)
+    ki = kinv[:, None]
+    g = 4.0 * dT / s[:, None] + 2.0 * ki * x / b0[:, None] - 2.0 * ki * (dO / bj[..., None]).sum(axis=1)
+    scale = 4.0 * dt / np.abs(s) + 2.0 * kinv * (xn / np.abs(b0) + (do / np.abs(bj)).sum(axis=1))
     return g, scale
+
+
+def _hess_L(world: SphereWorld, x: FloatArray, kinv: FloatArray) -> FloatArray:
+    """Jacobian of :func:`_grad_L` (the Hessian of ``L``) with a per-point ``k``; shape ``(N, n, n)``.
+
+    The same expression as :func:`navgame.navfn.hess_log_phihat`, which takes one scalar ``k``; used only as
+    the Newton Jacobian (classification uses ``hess_log_phihat`` itself)."""
+    dT, dt, s, xn, b0, dO, do, bj = _terms(world, x)
+    eye = np.eye(world.n)
+    ki = kinv[:, None, None]
+    outer = lambda u: u[..., :, None] * u[..., None, :]  # noqa: E731
+    h = 4.0 * eye / s[:, None, None] - 8.0 * outer(dT) / (s**2)[:, None, None]
+    h = h + ki * (2.0 * eye / b0[:, None, None] + 4.0 * outer(x) / (b0**2)[:, None, None])
+    hj = 2.0 * eye / bj[..., None, None] - 4.0 * outer(dO) / (bj**2)[..., None, None]
+    return h - ki * hj.sum(axis=1)
 
 
 def _free(world: SphereWorld, x: FloatArray) -> NDArray[np.bool_]:
@@ -392,45 +415,42 @@ def _starts(world: SphereWorld, n_starts: int, rng: np.random.Generator) -> Floa
     """Random points in free space, shells near each obstacle and the boundary, and the target center."""
     n, rho0 = world.n, world.rho0
     pts: list[FloatArray] = []
-    # uniform in the ball, rejection to free space
-    need = n_starts
+    need = n_starts  # uniform in the ball, rejection to free space
     while need > 0:
         v = rng.normal(size=(4 * need + 16, n))
         v /= np.linalg.norm(v, axis=-1, keepdims=True)
-        r = rho0 * rng.uniform(size=(v.shape[0], 1)) ** (1.0 / n)
-        cand = v * r
+        cand = v * rho0 * rng.uniform(size=(v.shape[0], 1)) ** (1.0 / n)
         cand = cand[_free(world, cand)][:need]
         pts.append(cand)
         need -= cand.shape[0]
-    # shells at geometrically spaced clearances from each obstacle (critical points hug obstacles at large k)
-    per_shell = 16 if n == 2 else 24
+    # shells at geometric clearances around each obstacle: the critical points hug obstacles at large k
+    per_shell = 16 if n == 2 else 32
     clearances = np.geomspace(1e-5, 0.5, 12)
     for j in range(world.m):
         rj = world.obstacle_radii[j]
         for c in clearances:
-            u = _unit_directions(n, per_shell, rng)
-            pts.append(world.obstacle_centers[j] + (rj + c * rj) * u)
+            pts.append(world.obstacle_centers[j] + rj * (1.0 + c) * _unit_directions(n, per_shell, rng))
     for c in clearances[:6]:
-        u = _unit_directions(n, per_shell, rng)
-        pts.append((rho0 - c * rho0 * 0.1) * u)
+        pts.append(rho0 * (1.0 - 0.1 * c) * _unit_directions(n, per_shell, rng))
     pts.append(world.target_center[None, :] + 1e-3 * world.target_radius * _unit_directions(n, 2, rng))
     x = np.concatenate(pts, axis=0)
     return x[_free(world, x)]
 
 
 def _newton(
-    world: SphereWorld, x0: FloatArray, k: float, max_iter: int = 50, rtol: float = 1e-11
+    world: SphereWorld, x0: FloatArray, kinv: FloatArray, max_iter: int = 50, rtol: float = 1e-11
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Vectorized damped Newton on ``g = grad L``; returns final points and a converged mask.
+    """Vectorized damped Newton on ``g = grad L`` (one ``k`` per point); final points and a converged mask.
 
-    The Newton step uses the analytic Jacobian ``hess L`` (:func:`navgame.navfn.hess_log_phihat`), solved
-    through its eigen-decomposition so that saddles and maxima are found as well as minima.  Steps are
-    halved until ``||g||`` decreases and the point stays in the free space; a point where no Newton step
-    decreases ``||g||`` takes a step along ``-hess L g`` (descent on ``||g||^2``) instead.
+    The Newton step solves with the analytic Jacobian ``hess L`` through its eigen-decomposition, so saddles
+    and maxima are found as well as minima.  Steps are halved until ``||g||`` decreases and the point stays
+    in the free space; where no Newton step decreases ``||g||`` the Cauchy step of the linear model along
+    ``-hess L g`` (descent on ``||g||^2``) is tried instead.  A point is converged when ``||g||`` is below
+    ``rtol`` times the sum of its terms' magnitudes.
     """
     x = x0.copy()
     n = world.n
-    g, sc = _grad_L(world, x, k)
+    g, sc = _grad_L(world, x, kinv)
     gn = np.linalg.norm(g, axis=-1)
     conv = gn <= rtol * sc
     active = ~conv
@@ -439,21 +459,17 @@ def _newton(
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        xa, ga, gna = x[idx], g[idx], gn[idx]
-        H = hess_log_phihat(world, xa, k)
+        xa, ga, gna, ka = x[idx], g[idx], gn[idx], kinv[idx]
+        H = _hess_L(world, xa, ka)
         lam, V = np.linalg.eigh(H)
         lmax = np.abs(lam).max(axis=-1, keepdims=True)
         lam_safe = np.where(np.abs(lam) < 1e-14 * lmax, np.copysign(1e-14 * lmax, lam), lam)
-        coef = np.einsum("pij,pi->pj", V, ga) / lam_safe
-        dx_newton = -np.einsum("pij,pj->pi", V, coef)
-        # Cauchy step of the linear model: minimise ||g + t H d|| along d = -H g (descent on ||g||^2)
+        dx_newton = -np.einsum("pij,pj->pi", V, np.einsum("pij,pi->pj", V, ga) / lam_safe)
         d = -np.einsum("pij,pj->pi", H, ga)
         hd = np.einsum("pij,pj->pi", H, d)
         t_c = -np.einsum("pi,pi->p", ga, hd) / np.maximum(np.einsum("pi,pi->p", hd, hd), 1e-300)
         dx_desc = t_c[:, None] * d
-        new_x = xa.copy()
-        new_g = ga.copy()
-        new_gn = gna.copy()
+        new_x, new_g, new_gn = xa.copy(), ga.copy(), gna.copy()
         moved = np.zeros(idx.size, dtype=bool)
         for dx in (dx_newton, dx_desc):
             norm = np.linalg.norm(dx, axis=-1, keepdims=True)
@@ -469,9 +485,8 @@ def _newton(
                 gt = np.full((ti.size, n), np.inf)
                 gnt = np.full(ti.size, np.inf)
                 if ok.any():
-                    gt_ok, _ = _grad_L(world, xt[ok], k)
-                    gt[ok] = gt_ok
-                    gnt[ok] = np.linalg.norm(gt_ok, axis=-1)
+                    gt[ok], _ = _grad_L(world, xt[ok], ka[ti[ok]])
+                    gnt[ok] = np.linalg.norm(gt[ok], axis=-1)
                 acc = ok & (gnt < gna[ti])
                 ai = ti[acc]
                 new_x[ai], new_g[ai], new_gn[ai] = xt[acc], gt[acc], gnt[acc]
@@ -479,7 +494,7 @@ def _newton(
                 todo[ai] = False
                 t[ti[~acc]] *= 0.5
         x[idx], g[idx], gn[idx] = new_x, new_g, new_gn
-        _, sc_a = _grad_L(world, new_x, k)
+        _, sc_a = _grad_L(world, new_x, ka)
         c = new_gn <= rtol * sc_a
         conv[idx] = c
         active[idx] = moved & ~c
@@ -487,18 +502,17 @@ def _newton(
 
 
 def _classify(world: SphereWorld, x: FloatArray, k: float) -> list[CriticalPoint]:
-    out: list[CriticalPoint] = []
     if x.shape[0] == 0:
-        return out
-    H = hess_log_phihat(world, x, k)
-    lam = np.linalg.eigvalsh(H)
+        return []
+    lam = np.linalg.eigvalsh(hess_log_phihat(world, x, k))
     ph = evaluate(world, x, k).phi
     dt = np.linalg.norm(x - world.target_center, axis=-1)
+    out: list[CriticalPoint] = []
     for p in range(x.shape[0]):
         ev = lam[p]
-        scale = np.abs(ev).max()
-        index = int((ev < -DEGENERATE_RTOL * scale).sum())
-        if np.any(np.abs(ev) < DEGENERATE_RTOL * scale):
+        tiny = DEGENERATE_RTOL * np.abs(ev).max()
+        index = int((ev < -tiny).sum())
+        if np.any(np.abs(ev) <= tiny):
             kind = "degenerate"
         elif index == 0:
             kind = "minimum"
@@ -534,6 +548,41 @@ def _unbatched(world: SphereWorld, who: str) -> None:
         )
 
 
+def _check_ks(k_values: Sequence[float]) -> list[float]:
+    ks = sorted({float(k) for k in k_values})
+    if not ks:
+        raise ValueError("k_values is empty; pass at least one k >= 1")
+    if not all(math.isfinite(k) and k >= 1.0 for k in ks):
+        raise ValueError(f"every k must be a finite number >= 1, got {ks}")
+    return ks
+
+
+def _find_critical_points(
+    world: SphereWorld, ks: list[float], n_starts: int, seed: int, starts: ArrayLike | None
+) -> list[KCheck]:
+    if n_starts < 0:
+        raise ValueError(f"n_starts must be >= 0, got {n_starts}")
+    rng = np.random.default_rng(seed)
+    x0 = _starts(world, n_starts, rng)
+    if starts is not None:
+        extra = np.asarray(starts, dtype=np.float64).reshape(-1, world.n)
+        x0 = np.concatenate([x0, extra[_free(world, extra)]], axis=0)
+    P = x0.shape[0]
+    # every start at every k in one vectorized Newton run
+    kinv = np.repeat(1.0 / np.asarray(ks), P)
+    x, conv = _newton(world, np.tile(x0, (len(ks), 1)), kinv)
+    good = conv & _free(world, x)
+    expected = expected_index_sum(world.n, world.m)
+    out: list[KCheck] = []
+    for i, k in enumerate(ks):
+        sl = slice(i * P, (i + 1) * P)
+        xk = _dedup(x[sl][good[sl]], 1e-7 * world.rho0)
+        pts = sorted(_classify(world, xk, k), key=lambda p: p.phi)
+        index_sum = sum((-1) ** p.index for p in pts if p.kind != "degenerate")
+        out.append(KCheck(k, tuple(pts), int(index_sum), expected))
+    return out
+
+
 def critical_points(
     world: SphereWorld,
     k: float,
@@ -544,33 +593,22 @@ def critical_points(
 ) -> KCheck:
     """Critical points of ``phi`` off the target sphere at one ``k``, found numerically and classified.
 
-    Zeros of ``g = grad(log J - log(beta)/k)`` (the direction of ``grad phi``) are sought by damped Newton
-    from ``n_starts`` random free-space points, shells of points at clearances ``1e-5 .. 0.5`` obstacle radii
-    around each obstacle, points near the workspace boundary and near the target center (plus ``starts``).
-    Converged points (``||g|| <= 1e-11`` times the sum of its terms' magnitudes) in the free space are
-    deduplicated and classified by the eigenvalues of :func:`navgame.navfn.hess_log_phihat`.
+    Zeros of ``g = grad(log J - log(beta)/k)`` (the direction of ``grad phi``; its zeros off the target
+    sphere are the critical points of ``phi``) are sought by damped Newton from ``n_starts`` random
+    free-space points, shells of points at clearances ``1e-5 .. 0.5`` obstacle radii around each obstacle,
+    points near the workspace boundary and near the target center (plus ``starts``).  Converged points in
+    the free space are deduplicated and classified by the eigenvalues of
+    :func:`navgame.navfn.hess_log_phihat`.
 
     :param world: one unbatched sphere world (``n = 2`` or ``3``)
     :param k: the tuning parameter, >= 1
     :param n_starts: number of random starts (the structured starts come on top)
     :param seed: seed of the random starts
     :param starts: extra start points, shape ``(P, n)``
-    :return: a :class:`KCheck` with the points sorted by ``phi``
+    :return: a :class:`KCheck`, points sorted by ``phi``
     """
     _unbatched(world, "critical_points")
-    if n_starts < 0:
-        raise ValueError(f"n_starts must be >= 0, got {n_starts}")
-    rng = np.random.default_rng(seed)
-    x0 = _starts(world, n_starts, rng)
-    if starts is not None:
-        extra = np.asarray(starts, dtype=np.float64).reshape(-1, world.n)
-        x0 = np.concatenate([x0, extra[_free(world, extra)]], axis=0)
-    x, conv = _newton(world, x0, float(k))
-    x = x[conv & _free(world, x)]
-    x = _dedup(x, 1e-7 * world.rho0)
-    pts = sorted(_classify(world, x, float(k)), key=lambda p: p.phi)
-    index_sum = sum((-1) ** p.index for p in pts if p.kind != "degenerate")
-    return KCheck(float(k), tuple(pts), int(index_sum), expected_index_sum(world.n, world.m))
+    return _find_critical_points(world, _check_ks([k]), n_starts, seed, starts)[0]
 
 
 def empirical_k(
@@ -580,38 +618,34 @@ def empirical_k(
     n_starts: int = 256,
     seed: int = 0,
     k_max: float = 4096,
-    stop_at_first: bool = True,
 ) -> EmpiricalResult:
     """The smallest ``k`` (of a list) for which ``phi`` has no spurious local minimum, found numerically.
 
-    For each ``k`` in increasing order the critical points are found with :func:`critical_points` and
-    classified; a *spurious* minimum is a local minimum other than the target sphere.  This is evidence, not
-    proof: a search can miss points (each :class:`KCheck` reports the Poincare-Hopf index sum as a check).
+    Every ``k`` of the list is tested (all at once, in one vectorized Newton run) with the search of
+    :func:`critical_points`; a *spurious* minimum is a local minimum other than the target sphere.  The
+    answer need not be monotone in ``k``: a minimum can disappear and reappear (three obstacles in a row
+    show it), hence both ``k_empirical`` (smallest tested ``k`` without one) and ``k_stable`` (smallest tested
+    ``k`` from which no larger tested ``k`` has one).  This is evidence, not proof: a search can miss points
+    (each :class:`KCheck` reports the Poincare-Hopf index sum as a check).
 
     :param world: one unbatched sphere world (``n = 2`` or ``3``)
     :param k_values: the ``k`` to test (default :func:`default_k_values` up to ``k_max``)
-    :param n_starts: random starts per ``k`` (structured starts come on top)
-    :param seed: seed of the random starts (the same starts are used for every ``k``)
+    :param n_starts: random starts per ``k`` (structured starts come on top; the same starts for every ``k``)
+    :param seed: seed of the random starts
     :param k_max: largest default ``k`` (ignored when ``k_values`` is given)
-    :param stop_at_first: stop at the first ``k`` without a spurious minimum (otherwise test them all)
     :return: an :class:`EmpiricalResult`
     """
     _unbatched(world, "empirical_k")
-    ks = sorted({float(k) for k in (default_k_values(k_max) if k_values is None else k_values)})
-    if not ks:
-        raise ValueError("k_values is empty; pass at least one k >= 1")
-    if ks[0] < 1:
-        raise ValueError(f"every k must be >= 1, got {ks[0]}")
-    checks: list[KCheck] = []
-    k_emp: float | None = None
-    for k in ks:
-        c = critical_points(world, k, n_starts=n_starts, seed=seed)
-        checks.append(c)
-        if not c.spurious_minima and k_emp is None:
-            k_emp = k
-            if stop_at_first:
-                break
-    return EmpiricalResult(k_emp, tuple(checks), n_starts, seed)
+    ks = _check_ks(default_k_values(k_max) if k_values is None else k_values)
+    checks = _find_critical_points(world, ks, n_starts, seed, None)
+    bad = [bool(c.spurious_minima) for c in checks]
+    k_emp = next((c.k for c, b in zip(checks, bad) if not b), None)
+    k_stable: float | None = None
+    for c, b in zip(reversed(checks), reversed(bad)):
+        if b:
+            break
+        k_stable = c.k
+    return EmpiricalResult(k_emp, k_stable, tuple(checks), n_starts, seed)
 
 
 # ============================================================================ certificate

@@ -265,7 +265,14 @@ class SphereWorld:
     @classmethod
     def from_dict(cls, d: dict[str, object]) -> SphereWorld:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        allowed = {"rho0", "obstacle_centers", "obstacle_radii", "target_center", "target_radius", "separation"}
+        allowed = {
+            "rho0",
+            "obstacle_centers",
+            "obstacle_radii",
+            "target_center",
+            "target_radius",
+            "separation",
+        }
         unknown = set(d) - allowed
         if unknown:
             raise InvalidWorldError(f"unknown world key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
