@@ -634,6 +634,59 @@ class BatchSim:
         self._update_phi()
         return self.state
 
+    def reset_worlds(
+        self,
+        idx: ArrayLike,
+        seeds: ArrayLike,
+        robot: ArrayLike,
+        obstacles: ArrayLike,
+        target: ArrayLike,
+        heading: ArrayLike | None = None,
+    ) -> None:
+        """Restart the worlds ``idx`` (in place, e.g. the auto-reset of a VecEnv); the others are untouched.
+
+        ``seeds`` (K,), ``robot`` (K, n), ``obstacles`` (K, m, n), ``target`` (K, n) for the K worlds.
+        """
+        s = self._require()
+        p = self.params
+        idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
+        K = idx.shape[0]
+        if K == 0:
+            return
+        seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
+        robot = np.asarray(robot, np.float64).reshape(K, p.n)
+        obstacles = np.asarray(obstacles, np.float64).reshape(K, p.m, p.n)
+        target = np.asarray(target, np.float64).reshape(K, p.n)
+        world = SphereWorld(p.rho0, obstacles, self._orad, target, p.target_radius, separation=p.separation)
+        if not np.all(world.contains(robot)):
+            raise InvalidWorldError("a robot start passed to reset_worlds is not in the free space")
+        if heading is None:
+            d = target - robot
+            heading = np.arctan2(d[:, 1], d[:, 0])
+        s.robot[idx] = robot
+        s.obstacles[idx] = obstacles
+        s.target[idx] = target
+        s.heading[idx] = heading
+        s.seeds[idx] = seeds
+        s.t[idx] = 0.0
+        s.steps[idx] = 0
+        s.outcome[idx] = RUNNING
+        s.collided_with[idx] = -1
+        s.min_clearance[idx] = np.inf
+        s.robot_velocity[idx] = 0.0
+        s.obstacle_velocity[idx] = 0.0
+        _mode, tparams, waypoints = self.target_motion.setup(p, target, seeds)
+        self._tparams[idx] = tparams
+        self._waypoints[idx] = waypoints
+        self._wp_idx[idx] = 0
+        r0 = p.rho0
+        w = SphereWorld(
+            1.0, obstacles / r0, self._orad / r0, target / r0, p.target_radius / r0, validate=False
+        )
+        from navgame.navfn import evaluate
+
+        s.phi[idx] = evaluate(w, robot / r0, p.report_k).phi
+
     def _update_phi(self) -> None:
         from navgame.navfn import evaluate
 
