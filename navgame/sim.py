@@ -6,7 +6,8 @@ integrates the robot's feedback law in *substeps* bounded by the clearance:
 * the robot never moves more than ``substep_fraction`` (default 0.5) of its current clearance in one
   substep, so its own motion can never carry it across an obstacle or the boundary (no tunnelling, at any k);
   if the clearance is so small that the substep budget ``max_substeps`` would run out, the robot is slowed
-  instead of stepping further;
+  instead of stepping further; coming within ``1e-10 rho0`` of a surface counts as contact (a collision), so
+  a law that drives into an obstacle is counted, not stalled;
 * collisions are detected *continuously*: within a substep robot and obstacles move on straight lines, and the
   closest approach of the relative segment is checked against the obstacle radius;
 * capture is detected the same way: the robot reaches the target sphere's surface (within ``capture_tol``)
@@ -48,6 +49,11 @@ RUNNING, CAPTURE, COLLISION, TIMEOUT = 0, 1, 2, 3
 OUTCOME_NAMES = {RUNNING: "running", CAPTURE: "capture", COLLISION: "collision", TIMEOUT: "timeout"}
 
 KINEMATICS = {"single": 0, "unicycle": 1}
+_CONTACT = 1e-10
+"""Contact distance, relative to rho0: a robot this close to a surface has collided. The clearance bound
+slows a robot geometrically as it nears a surface, so a law that drives into an obstacle (greedy, say) would
+otherwise stall a hair's breadth away instead of being counted; the navigation function's repulsive layer
+(about 0.15/k thick) stays far above it for any k up to 1e8."""
 _PARALLEL_MIN = 256
 
 
@@ -456,7 +462,8 @@ def _step_world(
                 xb[a] += scale * u[a] * h
         rem -= h
         # --- events: collision (continuous), then capture
-        if _norm(xb) >= rho0:
+        contact = _CONTACT * rho0
+        if _norm(xb) >= rho0 - contact:
             outcome[b] = 2
             hit[b] = 0
         else:
@@ -465,7 +472,7 @@ def _step_world(
                     rel[a] = x_old[a] - o_old[j, a]
                     drel[a] = (xb[a] - x_old[a]) - (ob[j, a] - o_old[j, a])
                 dmin, _de = _seg_min_dist(rel, drel, n)
-                if dmin < orad[j]:
+                if dmin < orad[j] + contact:
                     outcome[b] = 2
                     hit[b] = j + 1
                     break
