@@ -1,0 +1,110 @@
+"""A learned robot: an SB3 PPO policy on :func:`navgame.obs.robot_observations`, as a navgame controller.
+
+==================  ==========================================================================================
+what                value
+==================  ==========================================================================================
+mode                3 (external): one velocity per step, held by the simulator with clearance-bounded substeps
+observation         :func:`navgame.obs.robot_observations` (normalized by rho0 and the speed caps)
+action              ``[-1, 1]^n``, clipped, times ``v_robot_max`` (the simulator then caps the norm at
+                    ``v_robot_max``)
+policy              deterministic (the mean action)
+==================  ==========================================================================================
+
+Build it with ``make_controller("ppo:PATH/TO/model.zip")`` or :class:`PPORobotController`. The shipped model
+is ``baselines/models/ppo_robot_swarm4.zip`` (``navgame train-robot`` makes new ones).
+
+Inside :class:`~navgame.sim.BatchSim` the controller is asked for its velocity during ``step``, after the
+obstacles' commands for the step are known, so ``obstacle_velocity`` in its observation is the current one;
+in the training environment it is the previous step's. For the smooth scripted adversaries the two differ by
+one step's change.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navgame.controllers import Controller
+from navgame.obs import robot_obs_dim, robot_observations
+
+if TYPE_CHECKING:
+    from navgame.sim import BatchSim
+
+__all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _resolve(path: str | Path) -> Path:
+    """The model file for ``path`` (``.zip`` may be left off); FileNotFoundError naming the fix if absent."""
+    f = Path(path)
+    for cand in (f, f.with_name(f.name + ".zip")):
+        if cand.is_file():
+            return cand
+    raise FileNotFoundError(
+        f"no PPO robot model at {str(path)!r}; train one with `navgame train-robot --out DIR` and pass "
+        "'ppo:DIR/model.zip', or use the shipped 'ppo:baselines/models/ppo_robot_swarm4.zip'"
+    )
+
+
+def load_robot_model(path: str | Path) -> Any:
+    """Load an SB3 PPO model from ``path`` on the CPU (FileNotFoundError with the fix if it is missing)."""
+    from stable_baselines3 import PPO
+
+    return PPO.load(str(_resolve(path)), device="cpu")
+
+
+def robot_action_to_velocity(action: NDArray[Any], v_robot_max: float) -> FloatArray:
+    """Policy actions in ``[-1, 1]^n`` (clipped) to robot velocities in world units."""
+    a = np.asarray(action, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError("the robot policy returned NaN or inf actions")
+    return np.clip(a, -1.0, 1.0) * v_robot_max
+
+
+class PPORobotController(Controller):
+    """The robot driven by an SB3 PPO policy (deterministic), see the module docstring.
+
+    Parameters
+    ----------
+    path:
+        The model ``.zip`` (``navgame train-robot`` writes ``DIR/model.zip``).
+    deterministic:
+        Act with the policy's mean (default) or sample.
+    """
+
+    mode = 3
+    name = "ppo"
+
+    def __init__(self, path: str | Path, deterministic: bool = True) -> None:
+        self.path = str(path)
+        self.deterministic = deterministic
+        self.model = load_robot_model(path)
+
+    def reset(self, sim: BatchSim) -> None:
+        """Check that the model's observation and action sizes fit the scenario."""
+        p = sim.params
+        obs_shape = tuple(self.model.observation_space.shape or ())
+        act_shape = tuple(self.model.action_space.shape or ())
+        if obs_shape != (robot_obs_dim(p),) or act_shape != (p.n,):
+            raise ValueError(
+                f"PPO robot {self.path!r} was trained for observations {obs_shape} and actions {act_shape}, "
+                f"but this scenario (m={p.m}, n={p.n}) needs ({robot_obs_dim(p)},) and ({p.n},); train one "
+                "for it with `navgame train-robot --scenario NAME`"
+            )
+
+    def velocity(self, sim: BatchSim) -> FloatArray:
+        """The policy's velocity for every world, (B, n)."""
+        obs = robot_observations(sim)
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        v = robot_action_to_velocity(
+            np.asarray(action).reshape(obs.shape[0], sim.params.n), sim.params.v_robot_max
+        )
+        v[sim.done] = 0.0
+        return v
+
+    def spec(self) -> str:
+        return f"ppo:{self.path}"

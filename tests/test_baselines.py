@@ -1,0 +1,123 @@
+"""Baselines: ORCA, the PPO robot, train-robot, and the analytic baselines' known failure modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navgame.controllers import (
+    GreedyController,
+    NavFnController,
+    PotentialFieldController,
+    make_controller,
+)
+from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim, SimParams
+
+pyrvo = pytest.importorskip("pyrvo", reason="the ORCA baseline needs `pip install pyrvo`")
+
+
+def _run_static(params: SimParams, controller, robot, obstacles, target) -> BatchSim:  # type: ignore[no-untyped-def]
+    """Run B worlds with immobile obstacles to the end."""
+    robot = np.atleast_2d(np.asarray(robot, float))
+    B = robot.shape[0]
+    sim = BatchSim(params, make_controller(controller))
+    sim.reset(np.arange(B), robot, obstacles, target)
+    zero = np.zeros((B, params.m, params.n))
+    while not sim.done.all():
+        sim.step(zero)
+    return sim
+
+
+# a single obstacle dead ahead of the target; the robot starts slightly off the axis (on the axis the
+# navigation function's saddle holds it: a measure-zero set of starts, as the theory says)
+HEAD_ON = dict(
+    params=SimParams(obstacle_radii=(0.2,), target_radius=0.08, horizon=600),
+    robot=(0.03, -0.7),
+    obstacles=((0.0, 0.0),),
+    target=(0.0, 0.6),
+)
+
+# a wall of two obstacles with a narrow gap (0.06 rho0) between robot and target
+GAP_WALL = dict(
+    params=SimParams(obstacle_radii=(0.2, 0.2), target_radius=0.08, horizon=600),
+    obstacles=((-0.23, 0.0), (0.23, 0.0)),
+    target=(0.0, 0.6),
+)
+
+
+# ----------------------------------------------------------------------------- ORCA
+
+
+def test_orca_avoids_head_on_static_obstacle() -> None:
+    sim = _run_static(HEAD_ON["params"], "orca", HEAD_ON["robot"], HEAD_ON["obstacles"], HEAD_ON["target"])
+    s = sim.state
+    assert s is not None
+    assert s.outcome[0] == CAPTURE
+    assert s.min_clearance[0] > 0
+
+
+def test_make_controller_orca_options() -> None:
+    from baselines.orca import ORCAController
+
+    c = make_controller("orca:time_horizon=2,margin=0.02")
+    assert isinstance(c, ORCAController) and c.mode == 3
+    assert c.time_horizon == 2 and c.margin == 0.02
+    assert isinstance(make_controller(c.spec()), ORCAController)
+    with pytest.raises(ValueError, match="unknown option"):
+        make_controller("orca:horizon=2")
+
+
+def test_orca_against_swarm_runs_batched() -> None:
+    from navgame import scenarios
+    from navgame.adversaries import make_adversary
+
+    sc = scenarios.make("swarm4", speed_ratio=3, horizon=150)
+    sim = sc.make_sim("orca")
+    seeds = np.arange(4)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    adv = make_adversary(sc.adversary)
+    adv.reset(sim)
+    while not sim.done.all():
+        sim.step(adv.act(sim))
+    s = sim.state
+    assert s is not None
+    assert np.all(np.isin(s.outcome, [CAPTURE, COLLISION, TIMEOUT]))
+    assert np.all(np.isfinite(s.robot))
+
+
+def test_orca_rejects_3d() -> None:
+    from navgame import scenarios
+
+    sc = scenarios.make("random", n=3, m=2)
+    sim = sc.make_sim("orca")
+    with pytest.raises(ValueError, match="2-D"):
+        sim.reset([0], *sc.sample_start([0]))
+
+
+# --------------------------------------------------------------- analytic baselines
+
+
+def test_potential_field_local_minimum_where_navfn_gets_through() -> None:
+    """Khatib's field stalls in front of a narrow gap (a stable local minimum: every start, on or off the
+    axis, ends on it); the navigation function, from the same starts, reaches the target."""
+    xs = np.linspace(-0.3, 0.3, 5)
+    starts = np.stack([xs, np.full_like(xs, -0.7)], axis=1)
+    args = (GAP_WALL["params"], starts, GAP_WALL["obstacles"], GAP_WALL["target"])
+    pf = _run_static(args[0], PotentialFieldController(), *args[1:]).state
+    nf = _run_static(args[0], NavFnController(k=4), *args[1:]).state
+    assert pf is not None and nf is not None
+    assert np.all(nf.outcome == CAPTURE)
+    assert np.all(pf.outcome == TIMEOUT)
+    # stalled: all on the axis, in front of the wall (below the obstacles' centers), clear of everything
+    assert np.allclose(pf.robot[:, 0], 0.0, atol=0.01)
+    assert np.all(pf.robot[:, 1] < -0.15)
+    assert np.all(pf.min_clearance > 0.05)
+
+
+def test_greedy_collides_where_navfn_does_not() -> None:
+    p, r, o, t = (HEAD_ON[k] for k in ("params", "robot", "obstacles", "target"))
+    g = _run_static(p, GreedyController(), r, o, t).state
+    nf = _run_static(p, NavFnController(k=10), r, o, t).state
+    assert g is not None and nf is not None
+    assert g.outcome[0] == COLLISION and g.collided_with[0] == 1
+    assert nf.outcome[0] == CAPTURE and nf.min_clearance[0] > 0
