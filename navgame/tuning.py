@@ -3,22 +3,22 @@ r"""Choosing ``eps`` and ``k``: the paper's Tables 1-2, a provable ``k``, and an
 The design process of Section 3.3 picks the proximity parameter ``eps`` below every upper bound of
 Table 1, then the tuning parameter ``k`` above every lower bound of Table 2 (evaluated at that ``eps``).
 The bounds come from worst-case estimates (Appendix B.3-B.6) and are very conservative: for a two-obstacle
-planar world Table 2 asks for ``k`` in the hundreds, while the critical points of ``phi`` computed
-numerically show that ``k = 1`` or ``2`` already leaves no spurious local minimum.  This module computes both.
+planar world Table 2 asks for ``k`` in the hundreds or thousands, while the critical points of ``phi``
+computed numerically show no spurious local minimum from ``k`` of 1 to a few on.  This module computes both;
+``navgame certify`` (:func:`add_arguments`, :func:`run`) prints them for a scenario or a world.
 
-=====================  ======================================================================================
-function               what it returns
-=====================  ======================================================================================
-:func:`eps_upper_bounds`  Table 1: ``{"prop4": ..., "prop6": ...}`` (upper bounds on ``eps``)
-:func:`k_lower_bounds`    Table 2: ``{"prop3": ..., "prop5": ...}`` (lower bounds on ``k``)
-:func:`provable_k`        the smallest integer ``k`` meeting Table 2 (``>=`` for Prop. 3, ``>`` for Prop. 5)
-:func:`certify`           search over ``delta`` for the smallest provable ``k`` of one world, plus the
-                          empirical check; a :class:`Certificate`
-:func:`empirical_k`       critical points of ``phi`` found numerically for increasing ``k``, classified by the
-                          Hessian; the smallest ``k`` without a spurious local minimum; an
-                          :class:`EmpiricalResult`
-:func:`critical_points`   the critical points of ``phi`` at one ``k``
-=====================  ======================================================================================
+==========================  ===================================================================================
+function                    what it returns
+==========================  ===================================================================================
+:func:`eps_upper_bounds`    Table 1: ``{"prop4": ..., "prop6": ...}`` (upper bounds on ``eps``)
+:func:`k_lower_bounds`      Table 2: ``{"prop3": ..., "prop5": ...}`` (lower bounds on ``k``)
+:func:`provable_k`          the smallest integer ``k`` meeting Table 2 (``>=`` for Prop. 3, ``>`` for Prop. 5)
+:func:`certify`             the ``delta`` giving the smallest provable ``k`` for one world, and the empirical
+                            check: a :class:`Certificate`
+:func:`empirical_k`         critical points found numerically for a list of ``k``, classified by the Hessian;
+                            the smallest ``k`` without a spurious local minimum: an :class:`EmpiricalResult`
+:func:`critical_points`     the critical points of ``phi`` at one ``k``: a :class:`KCheck`
+==========================  ===================================================================================
 
 Notation: ``r_d`` in the tables is the target radius ``r_T``; ``m`` is the number of interior obstacles;
 ``delta`` and ``eps`` are those of Assumption 2 (every pair of boundaries at least ``delta + sqrt(eps)``
@@ -27,10 +27,14 @@ apart).
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -92,6 +96,19 @@ def _check_common(rho0: float, m: int, r_T: float, delta: float) -> tuple[float,
             "pick delta below the world's smallest pairwise gap"
         )
     return rho0, m, r_T, delta
+
+
+def _check_zeta(zeta: float) -> float:
+    try:
+        z = float(zeta)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"zeta must be a real number in (0, 1), got {zeta!r}") from exc
+    if not (0.0 < z < 1.0):
+        raise ValueError(
+            f"zeta must lie in (0, 1), got {z}; zeta = r_T / inf ||x_c - x_T|| over the obstacle "
+            "neighbourhoods B_j(eps) (B.6), e.g. r_T / (r_T + smallest obstacle-target gap)"
+        )
+    return z
 
 
 # ============================================================================ Table 1
@@ -168,15 +185,7 @@ def eps_upper_bounds(rho0: float, m: int, r_T: float, delta: float, zeta: float)
     :raises ValueError: on a non-finite, non-positive or out-of-range argument, naming it
     """
     rho0, m, r_T, delta = _check_common(rho0, m, r_T, delta)
-    try:
-        z = float(zeta)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"zeta must be a real number in (0, 1), got {zeta!r}") from exc
-    if not (0.0 < z < 1.0):
-        raise ValueError(
-            f"zeta must lie in (0, 1), got {z}; zeta = r_T / inf ||x_c - x_T|| over the obstacle "
-            "neighbourhoods (B.6), e.g. r_T / (r_T + smallest obstacle-target gap)"
-        )
+    z = _check_zeta(zeta)
     return {"prop4": float(_eps_prop4(rho0, m, r_T, delta)), "prop6": float(_eps_prop6(rho0, m, z))}
 
 
@@ -360,43 +369,6 @@ def expected_index_sum(n: int, m: int) -> int:
     return (1 + m) - 2  # chi(F) = chi(dF)/2 = m + 1, chi(S^{n-1}) = 2
 
 
-def _terms(world: SphereWorld, x: FloatArray) -> tuple[FloatArray, ...]:
-    dT = x - world.target_center
-    dt = np.linalg.norm(dT, axis=-1)
-    s = (dt - world.target_radius) * (dt + world.target_radius)
-    xn = np.linalg.norm(x, axis=-1)
-    b0 = (world.rho0 - xn) * (world.rho0 + xn)
-    dO = x[:, None, :] - world.obstacle_centers
-    do = np.linalg.norm(dO, axis=-1)
-    bj = (do - world.obstacle_radii) * (do + world.obstacle_radii)
-    return dT, dt, s, xn, b0, dO, do, bj
-
-
-def _grad_L(world: SphereWorld, x: FloatArray, kinv: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``g = grad(log J - log(beta)/k)`` at ``x`` (shape ``(N, n)``, ``kinv = 1/k`` of shape ``(N,)``) and a
-    per-point scale (the sum of its terms' magnitudes)."""
-    dT, dt, s, xn, b0, dO, do, bj = _terms(world, x)
-    ki = kinv[:, None]
-    g = 4.0 * dT / s[:, None] + 2.0 * ki * x / b0[:, None] - 2.0 * ki * (dO / bj[..., None]).sum(axis=1)
-    scale = 4.0 * dt / np.abs(s) + 2.0 * kinv * (xn / np.abs(b0) + (do / np.abs(bj)).sum(axis=1))
-    return g, scale
-
-
-def _hess_L(world: SphereWorld, x: FloatArray, kinv: FloatArray) -> FloatArray:
-    """Jacobian of :func:`_grad_L` (the Hessian of ``L``) with a per-point ``k``; shape ``(N, n, n)``.
-
-    The same expression as :func:`navgame.navfn.hess_log_phihat`, which takes one scalar ``k``; used only as
-    the Newton Jacobian (classification uses ``hess_log_phihat`` itself)."""
-    dT, dt, s, xn, b0, dO, do, bj = _terms(world, x)
-    eye = np.eye(world.n)
-    ki = kinv[:, None, None]
-    outer = lambda u: u[..., :, None] * u[..., None, :]  # noqa: E731
-    h = 4.0 * eye / s[:, None, None] - 8.0 * outer(dT) / (s**2)[:, None, None]
-    h = h + ki * (2.0 * eye / b0[:, None, None] + 4.0 * outer(x) / (b0**2)[:, None, None])
-    hj = 2.0 * eye / bj[..., None, None] - 4.0 * outer(dO) / (bj**2)[..., None, None]
-    return h - ki * hj.sum(axis=1)
-
-
 def _free(world: SphereWorld, x: FloatArray) -> NDArray[np.bool_]:
     """Open free space, off the target sphere."""
     dt = np.linalg.norm(x - world.target_center, axis=-1)
@@ -430,75 +402,267 @@ def _starts(world: SphereWorld, n_starts: int, rng: np.random.Generator) -> Floa
         rj = world.obstacle_radii[j]
         for c in clearances:
             pts.append(world.obstacle_centers[j] + rj * (1.0 + c) * _unit_directions(n, per_shell, rng))
-    for c in clearances[:6]:
+    for c in clearances[::2]:
         pts.append(rho0 * (1.0 - 0.1 * c) * _unit_directions(n, per_shell, rng))
     pts.append(world.target_center[None, :] + 1e-3 * world.target_radius * _unit_directions(n, 2, rng))
     x = np.concatenate(pts, axis=0)
     return x[_free(world, x)]
 
 
-def _newton(
-    world: SphereWorld, x0: FloatArray, kinv: FloatArray, max_iter: int = 50, rtol: float = 1e-11
-) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Vectorized damped Newton on ``g = grad L`` (one ``k`` per point); final points and a converged mask.
+@numba.njit(cache=True)
+def _g_at(x, ki, oc, orad, tc, r_t, rho0, g):  # type: ignore[no-untyped-def]
+    """``g = grad L`` at one point into ``g``; returns ``(||g||, scale, free)`` (``free``: open free space off
+    the target sphere; ``scale``: the sum of the terms' magnitudes)."""
+    n = x.shape[0]
+    xx = 0.0
+    dt2 = 0.0
+    for a in range(n):
+        xx += x[a] * x[a]
+        v = x[a] - tc[a]
+        dt2 += v * v
+    xn = math.sqrt(xx)
+    dt = math.sqrt(dt2)
+    if not (xn < rho0) or not (abs(dt - r_t) > 1e-12 * rho0):
+        return math.inf, math.inf, False
+    b0 = (rho0 - xn) * (rho0 + xn)
+    s = (dt - r_t) * (dt + r_t)
+    for a in range(n):
+        g[a] = 4.0 * (x[a] - tc[a]) / s + 2.0 * ki * x[a] / b0
+    scale = 4.0 * dt / abs(s) + 2.0 * ki * xn / b0
+    for j in range(orad.shape[0]):
+        d2 = 0.0
+        for a in range(n):
+            v = x[a] - oc[j, a]
+            d2 += v * v
+        d = math.sqrt(d2)
+        if not (d > orad[j]):
+            return math.inf, math.inf, False
+        bj = (d - orad[j]) * (d + orad[j])
+        for a in range(n):
+            g[a] -= 2.0 * ki * (x[a] - oc[j, a]) / bj
+        scale += 2.0 * ki * d / bj
+    gn = 0.0
+    for a in range(n):
+        gn += g[a] * g[a]
+    return math.sqrt(gn), scale, True
 
-    The Newton step solves with the analytic Jacobian ``hess L`` through its eigen-decomposition, so saddles
-    and maxima are found as well as minima.  Steps are halved until ``||g||`` decreases and the point stays
-    in the free space; where no Newton step decreases ``||g||`` the Cauchy step of the linear model along
-    ``-hess L g`` (descent on ``||g||^2``) is tried instead.  A point is converged when ``||g||`` is below
-    ``rtol`` times the sum of its terms' magnitudes.
-    """
-    x = x0.copy()
-    n = world.n
-    g, sc = _grad_L(world, x, kinv)
-    gn = np.linalg.norm(g, axis=-1)
-    conv = gn <= rtol * sc
-    active = ~conv
-    max_step = 0.2 * world.rho0
-    for _ in range(max_iter):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        xa, ga, gna, ka = x[idx], g[idx], gn[idx], kinv[idx]
-        H = _hess_L(world, xa, ka)
-        lam, V = np.linalg.eigh(H)
-        lmax = np.abs(lam).max(axis=-1, keepdims=True)
-        lam_safe = np.where(np.abs(lam) < 1e-14 * lmax, np.copysign(1e-14 * lmax, lam), lam)
-        dx_newton = -np.einsum("pij,pj->pi", V, np.einsum("pij,pi->pj", V, ga) / lam_safe)
-        d = -np.einsum("pij,pj->pi", H, ga)
-        hd = np.einsum("pij,pj->pi", H, d)
-        t_c = -np.einsum("pi,pi->p", ga, hd) / np.maximum(np.einsum("pi,pi->p", hd, hd), 1e-300)
-        dx_desc = t_c[:, None] * d
-        new_x, new_g, new_gn = xa.copy(), ga.copy(), gna.copy()
-        moved = np.zeros(idx.size, dtype=bool)
-        for dx in (dx_newton, dx_desc):
-            norm = np.linalg.norm(dx, axis=-1, keepdims=True)
-            dx = dx * np.minimum(1.0, max_step / np.maximum(norm, 1e-300))
-            t = np.ones(idx.size)
-            todo = ~moved
-            for _ in range(30):
-                if not todo.any():
+
+@numba.njit(cache=True)
+def _h_at(x, ki, oc, orad, tc, r_t, rho0, H):  # type: ignore[no-untyped-def]
+    """Hessian of ``L`` (the Jacobian of ``g``) at one free-space point into ``H``."""
+    n = x.shape[0]
+    xx = 0.0
+    dt2 = 0.0
+    for a in range(n):
+        xx += x[a] * x[a]
+        v = x[a] - tc[a]
+        dt2 += v * v
+    xn = math.sqrt(xx)
+    dt = math.sqrt(dt2)
+    b0 = (rho0 - xn) * (rho0 + xn)
+    s = (dt - r_t) * (dt + r_t)
+    for a in range(n):
+        for b in range(n):
+            e = 1.0 if a == b else 0.0
+            H[a, b] = (
+                4.0 * e / s
+                - 8.0 * (x[a] - tc[a]) * (x[b] - tc[b]) / (s * s)
+                + ki * (2.0 * e / b0 + 4.0 * x[a] * x[b] / (b0 * b0))
+            )
+    for j in range(orad.shape[0]):
+        d2 = 0.0
+        for a in range(n):
+            v = x[a] - oc[j, a]
+            d2 += v * v
+        d = math.sqrt(d2)
+        bj = (d - orad[j]) * (d + orad[j])
+        for a in range(n):
+            for b in range(n):
+                e = 1.0 if a == b else 0.0
+                H[a, b] -= ki * (2.0 * e / bj - 4.0 * (x[a] - oc[j, a]) * (x[b] - oc[j, b]) / (bj * bj))
+
+
+@numba.njit(cache=True)
+def _solve(H, rhs, out, work):  # type: ignore[no-untyped-def]
+    """``out = H^-1 rhs`` by Gaussian elimination with partial pivoting; False if ``H`` is numerically singular."""
+    n = rhs.shape[0]
+    hmax = 0.0
+    for a in range(n):
+        for b in range(n):
+            work[a, b] = H[a, b]
+            hmax = max(hmax, abs(H[a, b]))
+        work[a, n] = rhs[a]
+    if not (hmax > 0.0) or not math.isfinite(hmax):
+        return False
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(work[r, c]) > abs(work[piv, c]):
+                piv = r
+        if abs(work[piv, c]) <= 1e-14 * hmax:
+            return False
+        if piv != c:
+            for b in range(n + 1):
+                tmp = work[c, b]
+                work[c, b] = work[piv, b]
+                work[piv, b] = tmp
+        for r in range(c + 1, n):
+            f = work[r, c] / work[c, c]
+            for b in range(c, n + 1):
+                work[r, b] -= f * work[c, b]
+    for c in range(n - 1, -1, -1):
+        acc = work[c, n]
+        for b in range(c + 1, n):
+            acc -= work[c, b] * out[b]
+        out[c] = acc / work[c, c]
+    return True
+
+
+@numba.njit(cache=True)
+def _newton_kernel(X, kinv, oc, orad, tc, r_t, rho0, max_iter, rtol, out_x, out_conv):  # type: ignore[no-untyped-def]
+    n = X.shape[1]
+    max_step = 0.2 * rho0
+    x = np.empty(n)
+    xt = np.empty(n)
+    g = np.empty(n)
+    gt = np.empty(n)
+    dx = np.empty(n)
+    rhs = np.empty(n)
+    hd = np.empty(n)
+    H = np.empty((n, n))
+    work = np.empty((n, n + 1))
+    for p in range(X.shape[0]):
+        ki = kinv[p]
+        for a in range(n):
+            x[a] = X[p, a]
+        gn, sc, free = _g_at(x, ki, oc, orad, tc, r_t, rho0, g)
+        conv = free and gn <= rtol * sc
+        it = 0
+        while free and not conv and it < max_iter:
+            it += 1
+            _h_at(x, ki, oc, orad, tc, r_t, rho0, H)
+            moved = False
+            for attempt in range(2):
+                if attempt == 0:  # Newton step
+                    for a in range(n):
+                        rhs[a] = -g[a]
+                    if not _solve(H, rhs, dx, work):
+                        continue
+                else:  # Cauchy step of the linear model along d = -H g (descent on ||g||^2)
+                    for a in range(n):
+                        acc = 0.0
+                        for b in range(n):
+                            acc -= H[a, b] * g[b]
+                        rhs[a] = acc
+                    num = 0.0
+                    den = 0.0
+                    for a in range(n):
+                        acc = 0.0
+                        for b in range(n):
+                            acc += H[a, b] * rhs[b]
+                        hd[a] = acc
+                        num -= g[a] * acc
+                        den += acc * acc
+                    if not (den > 0.0):
+                        continue
+                    for a in range(n):
+                        dx[a] = num / den * rhs[a]
+                norm = 0.0
+                for a in range(n):
+                    norm += dx[a] * dx[a]
+                norm = math.sqrt(norm)
+                if not math.isfinite(norm) or norm == 0.0:
+                    continue
+                t = min(1.0, max_step / norm)
+                for _ in range(12):
+                    for a in range(n):
+                        xt[a] = x[a] + t * dx[a]
+                    gnt, sct, ok = _g_at(xt, ki, oc, orad, tc, r_t, rho0, gt)
+                    if ok and gnt < gn:
+                        for a in range(n):
+                            x[a] = xt[a]
+                            g[a] = gt[a]
+                        gn = gnt
+                        sc = sct
+                        moved = True
+                        break
+                    t *= 0.5
+                if moved:
                     break
-                ti = np.flatnonzero(todo)
-                xt = xa[ti] + t[ti, None] * dx[ti]
-                ok = _free(world, xt)
-                gt = np.full((ti.size, n), np.inf)
-                gnt = np.full(ti.size, np.inf)
-                if ok.any():
-                    gt[ok], _ = _grad_L(world, xt[ok], ka[ti[ok]])
-                    gnt[ok] = np.linalg.norm(gt[ok], axis=-1)
-                acc = ok & (gnt < gna[ti])
-                ai = ti[acc]
-                new_x[ai], new_g[ai], new_gn[ai] = xt[acc], gt[acc], gnt[acc]
-                moved[ai] = True
-                todo[ai] = False
-                t[ti[~acc]] *= 0.5
-        x[idx], g[idx], gn[idx] = new_x, new_g, new_gn
-        _, sc_a = _grad_L(world, new_x, ka)
-        c = new_gn <= rtol * sc_a
-        conv[idx] = c
-        active[idx] = moved & ~c
-    return x, conv
+            if not moved:
+                break
+            conv = gn <= rtol * sc
+        for a in range(n):
+            out_x[p, a] = x[a]
+        out_conv[p] = conv
+
+
+def _world_args(world: SphereWorld) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """The kernels' world arguments: fresh writable C-contiguous float64 arrays (one numba specialisation)."""
+    oc = np.array(world.obstacle_centers, dtype=np.float64, order="C").reshape(world.m, world.n)
+    orad = np.array(world.obstacle_radii, dtype=np.float64, order="C")
+    tc = np.array(world.target_center, dtype=np.float64, order="C").reshape(world.n)
+    return oc, orad, tc, float(world.target_radius), float(world.rho0)
+
+
+def _grad_L(world: SphereWorld, x: ArrayLike, k: float) -> FloatArray:
+    """``g = grad(log J - log(beta)/k)`` at points ``x`` (shape ``(N, n)``) via the kernel's own code; NaN
+    outside the open free space (or on the target sphere)."""
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, world.n)
+    out = np.full(x.shape, np.nan)
+    g = np.empty(world.n)
+    wa = _world_args(world)
+    for p in range(x.shape[0]):
+        _, _, ok = _g_at(
+            x[p],
+            1.0 / k,
+            *wa,
+            g,
+        )
+        if ok:
+            out[p] = g
+    return out
+
+
+def _hess_L(world: SphereWorld, x: ArrayLike, k: float) -> FloatArray:
+    """The kernel's Hessian of ``L`` at free-space points ``x`` (shape ``(N, n)``)."""
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, world.n)
+    out = np.empty((x.shape[0], world.n, world.n))
+    wa = _world_args(world)
+    for p in range(x.shape[0]):
+        _h_at(
+            x[p],
+            1.0 / k,
+            *wa,
+            out[p],
+        )
+    return out
+
+
+def _newton(
+    world: SphereWorld, x0: FloatArray, kinv: FloatArray, max_iter: int = 60, rtol: float = 1e-11
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Damped Newton on ``g = grad L`` from each start (one ``k`` per start); final points, converged mask.
+
+    The Newton step uses the analytic Jacobian ``hess L``, so saddles and maxima are found as well as minima.
+    Steps (at most ``0.2 rho0``) are halved, up to 12 times, until ``||g||`` decreases and the point stays in
+    the free space; where no Newton step does, the Cauchy step of the linear model along ``-hess L g``
+    (descent on ``||g||^2``) is tried; a start with neither stops.  Converged: ``||g||`` at most ``rtol``
+    times the sum of its terms' magnitudes.
+    """
+    x0 = np.array(x0, dtype=np.float64, order="C")
+    out_x = np.empty_like(x0)
+    out_conv = np.zeros(x0.shape[0], dtype=np.bool_)
+    _newton_kernel(
+        x0,
+        np.array(kinv, dtype=np.float64, order="C"),
+        *_world_args(world),
+        int(max_iter),
+        float(rtol),
+        out_x,
+        out_conv,
+    )
+    return out_x, out_conv
 
 
 def _classify(world: SphereWorld, x: FloatArray, k: float) -> list[CriticalPoint]:
@@ -659,6 +823,7 @@ def _finite_or_none(v: float) -> float | None:
 class Certificate:
     """What :func:`certify` found for one world.  ``to_dict()`` gives JSON (``None`` stands for ``inf``)."""
 
+    world: SphereWorld
     n: int
     m: int
     min_gap: float
@@ -688,6 +853,7 @@ class Certificate:
     def to_dict(self) -> dict[str, object]:
         """JSON-friendly dictionary (non-finite bounds become ``None``)."""
         return {
+            "world": self.world.to_dict(),
             "n": self.n,
             "m": self.m,
             "min_gap": self.min_gap,
@@ -707,8 +873,74 @@ class Certificate:
             "empirical": None if self.empirical is None else self.empirical.to_dict(),
         }
 
+    def summary(self) -> str:
+        """A few human-readable lines (what the CLI prints)."""
+        f = lambda v: "inf" if not math.isfinite(v) else f"{v:.6g}"  # noqa: E731
+        lines = [
+            f"sphere world: n = {self.n}, m = {self.m}, smallest gap {self.min_gap:.6g} ({self.min_gap_pair})",
+            f"delta = {self.delta:.6g}, eps = {self.eps:.6g} (delta + sqrt(eps) = {self.separation:.6g})",
+            "eps bounds: "
+            + ", ".join(f"{k} {f(v)}" for k, v in self.eps_bounds.items())
+            + f"; binding: {self.eps_binding}",
+            "k bounds: "
+            + ", ".join(f"{k} {f(v)}" for k, v in self.k_bounds.items())
+            + f"; binding: {self.k_binding}",
+            f"zeta = {'-' if self.zeta is None else f'{self.zeta:.6g}'} ({self.zeta_source})",
+            f"provable k (Tables 1-2): {self.k_provable}",
+        ]
+        if self.empirical is not None:
+            e = self.empirical
+            tested = f"{len(e.checks)} values of k in [{e.checks[0].k:g}, {e.checks[-1].k:g}]"
+            incomplete = [c.k for c in e.checks if not c.complete]
+            lines.append(
+                f"empirical k (no spurious minimum found): {e.k_empirical}, stable from {e.k_stable} "
+                f"({tested}; index-sum mismatch at k = {incomplete or 'none'})"
+            )
+        return "\n".join(lines)
+
 
 _EPS_SAFETY = 1.0 - 1e-9
+
+
+def _choose_eps(
+    world: SphereWorld, eps4: FloatArray, cap: FloatArray, zeta: float | None
+) -> tuple[FloatArray, FloatArray, Callable[[FloatArray], FloatArray] | None, str]:
+    """``eps`` strictly below ``eps4``, ``cap`` and the Prop. 6 bound, per ``delta``; see :func:`certify`.
+
+    Returns ``(eps, eps6 at eps, zeta as a function of eps or None, description of zeta)``.
+    """
+    m, rho0, r_T = world.m, world.rho0, world.target_radius
+    if zeta is not None:
+        z = _check_zeta(zeta)
+    if m <= 1:
+        eps6 = np.full(eps4.shape, math.inf)
+        return _EPS_SAFETY * np.minimum(eps4, cap), eps6, None, "not needed (m <= 1: Prop. 6 is vacuous)"
+    if zeta is not None:
+        eps6 = _eps_prop6(rho0, m, np.full(eps4.shape, z))
+        return (
+            _EPS_SAFETY * np.minimum(np.minimum(eps4, cap), eps6),
+            eps6,
+            lambda e: np.full(e.shape, z),
+            "given",
+        )
+    d_ot = np.linalg.norm(world.obstacle_centers - world.target_center, axis=-1)
+    radii2 = world.obstacle_radii**2
+
+    def zeta_of(e: FloatArray) -> FloatArray:
+        # inf of ||x - x_T|| over the shells rho_j^2 < ||x - o_j||^2 < rho_j^2 + e
+        return r_T / np.min(d_ot[None, :] - np.sqrt(radii2[None, :] + e[:, None]), axis=1)
+
+    hi0 = np.minimum(eps4, cap)
+    # the largest e <= hi0 with e <= eps6(zeta(e)): eps6(zeta(e)) - e falls as e grows, so bisect
+    ok_hi = hi0 <= _eps_prop6(rho0, m, zeta_of(hi0))
+    lo, hi = np.zeros_like(hi0), hi0.copy()
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        ok = mid <= _eps_prop6(rho0, m, zeta_of(mid))
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    eps = _EPS_SAFETY * np.where(ok_hi, hi0, lo)
+    source = "r_T / inf_{B_j(eps)} ||x - x_T|| (B.6) ~ r_T / (r_T + smallest obstacle-target gap)"
+    return eps, _eps_prop6(rho0, m, zeta_of(eps)), zeta_of, source
 
 
 def certify(
@@ -768,43 +1000,7 @@ def certify(
 
     eps4 = _eps_prop4(rho0, m, r_T, deltas)
     cap = (g - deltas) ** 2
-    if m >= 1:
-        d_ot = np.linalg.norm(world.obstacle_centers - world.target_center, axis=-1)
-    if m <= 1:
-        eps6 = np.full(deltas.shape, math.inf)
-        zeta_used = None if zeta is None else float(zeta)
-        zeta_source = "not needed (m <= 1: Prop. 6 does not constrain eps)"
-        if zeta is not None and not (0.0 < float(zeta) < 1.0):
-            raise ValueError(f"zeta must lie in (0, 1), got {zeta}")
-        eps = _EPS_SAFETY * np.minimum(eps4, cap)
-    elif zeta is not None:
-        z = float(zeta)
-        if not (0.0 < z < 1.0):
-            raise ValueError(f"zeta must lie in (0, 1), got {z}; see eps_upper_bounds")
-        eps6 = _eps_prop6(rho0, m, np.full(deltas.shape, z))
-        eps = _EPS_SAFETY * np.minimum(np.minimum(eps4, cap), eps6)
-        zeta_source = "given"
-    else:
-        zeta_source = (
-            "r_T / min_j(||o_j - x_T|| - sqrt(rho_j^2 + eps)) (exact inf over B_j(eps), B.6); "
-            "-> r_T / (r_T + min obstacle-target gap) as eps -> 0"
-        )
-
-        def zeta_of(e: FloatArray) -> FloatArray:
-            nearest = np.min(d_ot[None, :] - np.sqrt(world.obstacle_radii[None, :] ** 2 + e[:, None]), axis=1)
-            return r_T / nearest
-
-        hi0 = np.minimum(eps4, cap)
-        # largest e <= hi0 with e <= eps6(zeta(e)); eps6(zeta(e)) - e falls as e grows: bisection
-        ok_hi = hi0 <= _eps_prop6(rho0, m, zeta_of(hi0))
-        lo, hi = np.zeros_like(hi0), hi0.copy()
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            ok = mid <= _eps_prop6(rho0, m, zeta_of(mid))
-            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-        e_star = np.where(ok_hi, hi0, lo)
-        eps = _EPS_SAFETY * e_star
-        eps6 = _eps_prop6(rho0, m, zeta_of(eps))
+    eps, eps6, zeta_of, zeta_source = _choose_eps(world, eps4, cap, zeta)
 
     k3 = _k_prop3(rho0, m, r_T, deltas, eps)
     k5 = _k_prop5(rho0, m, deltas)
@@ -820,12 +1016,10 @@ def certify(
     k3i = int(_provable_k(k3[best], 0.0))
     k5i = int(_provable_k(0.0, k5[best]))
     k_binding = "prop3" if k3i >= k5i else "prop5"
-    if m >= 2 and zeta is None:
-        zeta_used = float(r_T / np.min(d_ot - np.sqrt(world.obstacle_radii**2 + e)))
-    elif m >= 2:
-        zeta_used = float(zeta)  # type: ignore[arg-type]
+    zeta_used = None if zeta_of is None else float(zeta_of(np.array([e]))[0])
     emp = empirical_k(world, n_starts=n_starts, seed=seed, k_max=k_max_empirical) if empirical else None
     return Certificate(
+        world=world,
         n=n,
         m=m,
         min_gap=g,
@@ -843,3 +1037,79 @@ def certify(
         n_delta=int(deltas.size),
         empirical=emp,
     )
+
+
+# ============================================================================ command line
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``navgame certify``."""
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
+        "--scenario",
+        default="fig4",
+        help="certify a scenario's nominal start world (default fig4; `navgame scenarios` lists them)",
+    )
+    src.add_argument(
+        "--world",
+        help="a world as JSON (SphereWorld.to_dict keys) or the path of a JSON file holding one",
+    )
+    p.add_argument("--seed", type=int, default=0, help="start seed for scenarios without a nominal start")
+    p.add_argument("--zeta", type=float, default=None, help="zeta of B.6 in (0, 1); default: from the world")
+    p.add_argument("--no-empirical", action="store_true", help="skip the numerical critical-point check")
+    p.add_argument("--k-max", type=float, default=4096, help="largest k of the empirical check")
+    p.add_argument("--n-starts", type=int, default=256, help="random starts per k of the empirical check")
+    p.add_argument("--json", metavar="PATH", help="also write the certificate(s) as JSON ('-': stdout)")
+
+
+def _cli_world(args: argparse.Namespace) -> tuple[str, SphereWorld]:
+    if args.world:
+        text = args.world
+        if not text.lstrip().startswith("{"):
+            with open(text, encoding="utf-8") as fh:
+                text = fh.read()
+        return "world", SphereWorld.from_dict(json.loads(text))
+    from navgame import scenarios
+
+    sc = scenarios.make(args.scenario)
+    p = sc.params
+    if sc.obstacles is not None and sc.target is not None:
+        obst, targ = np.asarray(sc.obstacles, np.float64).reshape(p.m, p.n), np.asarray(sc.target, np.float64)
+    else:
+        _, o, t = sc.sample_start([args.seed])
+        obst, targ = o[0], t[0]
+    radii = np.asarray(p.obstacle_radii, np.float64)
+    return f"scenario {sc.name}", SphereWorld(p.rho0, obst, radii, targ, p.target_radius)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``navgame certify``: print the certificate; the world scaled to ``rho0 = 1`` too when ``rho0 != 1``.
+
+    The bounds are not scale-invariant (nor is ``phi``; the simulator evaluates ``phi`` on the world scaled
+    to ``rho0 = 1``), so for ``rho0 != 1`` both are reported and the empirical check runs on the scaled
+    world, the one the controller uses.
+    """
+    what, world = _cli_world(args)
+    kw: dict[str, Any] = {"zeta": args.zeta, "k_max_empirical": args.k_max, "n_starts": args.n_starts}
+    certs: dict[str, Certificate] = {}
+    if world.rho0 != 1.0:
+        r0 = world.rho0
+        scaled = SphereWorld(
+            1.0, world.obstacle_centers / r0, world.obstacle_radii / r0, world.target_center / r0,
+            world.target_radius / r0,
+        )  # fmt: skip
+        certs[f"{what}, own units (rho0 = {r0:g})"] = certify(world, empirical=False, **kw)
+        certs[f"{what}, scaled to rho0 = 1"] = certify(scaled, empirical=not args.no_empirical, **kw)
+    else:
+        certs[what] = certify(world, empirical=not args.no_empirical, **kw)
+    for title, cert in certs.items():
+        print(f"== {title}")
+        print(cert.summary())
+    if args.json:
+        text = json.dumps({t: c.to_dict() for t, c in certs.items()}, indent=2, allow_nan=False)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+    return 0
