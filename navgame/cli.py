@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(_module=module)
         try:
             mod = importlib.import_module(module)
-        except ImportError as exc:  # a subcommand whose module is missing stays listed with the reason
+        except Exception as exc:  # noqa: BLE001 - a broken optional subcommand must not take the others down
             sp.set_defaults(_import_error=str(exc))
             continue
         if not hasattr(mod, "add_arguments"):
