@@ -1,0 +1,798 @@
+"""The PettingZoo game: a native :class:`pettingzoo.ParallelEnv` over :class:`navgame.sim.BatchSim` with B = 1.
+
+``parallel_env(**kwargs)`` gives the parallel form (``raw_env`` is the class), ``env(**kwargs)`` the AEC form
+(``parallel_to_aec`` plus PettingZoo's order-enforcing wrapper). See :class:`NavGameParallelEnv` for the
+spaces, rewards and arguments.
+
+Example (the obstacles as agents, random actions)::
+
+    from navgame.env import parallel_env
+
+    env = parallel_env("fig4")
+    obs, infos = env.reset(seed=0)
+    while env.agents:
+        actions = {a: env.action_space(a).sample() for a in env.agents}
+        obs, rewards, terminations, truncations, infos = env.step(actions)
+    print(infos["obstacle_0"]["outcome"], rewards)
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import gymnasium
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from navgame import sim as _sim
+from navgame.adversaries import Adversary, make_adversary
+from navgame.controllers import ExternalController
+from navgame.obs import obstacle_obs_dim, obstacle_observations, robot_obs_dim, robot_observations
+from navgame.scenarios import Scenario
+from navgame.scenarios import make as make_scenario
+from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT
+
+__all__ = ["NavGameParallelEnv", "raw_env", "parallel_env", "env", "ROBOT"]
+
+ROBOT = "robot"
+"""The robot's agent name (``robot_agent=True``)."""
+
+_START_KEYS = ("robot", "obstacles", "target", "heading")
+
+
+# --------------------------------------------------------------------------------- numba helpers
+# Small kernels for the B = 1 hot path. They mirror BatchSim.step's velocity clipping and navgame.obs exactly
+# (same floating-point operations in the same order); tests/test_env.py checks both bit for bit.
+
+
+@numba.njit(cache=True)
+def _prepare(act_o, scale_o, v_o, ovel, act_r, scale_r, v_r, ext, with_robot):  # type: ignore[no-untyped-def]
+    """Velocities from actions, norm-clipped to the caps, written into ``ovel`` (1, m, n) and ``ext`` (1, n).
+
+    Returns -1, or the index of the first obstacle row with a non-finite entry (``m`` for the robot); on a
+    non-finite entry nothing is written.
+    """
+    m, n = act_o.shape
+    for j in range(m):
+        for a in range(n):
+            if not math.isfinite(act_o[j, a]):
+                return j
+    if with_robot:
+        for a in range(n):
+            if not math.isfinite(act_r[a]):
+                return m
+    for j in range(m):
+        s = 0.0
+        for a in range(n):
+            v = act_o[j, a] * scale_o
+            s += v * v
+        sp = math.sqrt(s)
+        f = v_o / sp if sp > v_o else 1.0
+        for a in range(n):
+            ovel[0, j, a] = (act_o[j, a] * scale_o) * f
+    if with_robot:
+        s = 0.0
+        for a in range(n):
+            v = act_r[a] * scale_r
+            s += v * v
+        sp = math.sqrt(s)
+        f = v_r / max(sp, 1e-300) if sp > v_r else 1.0
+        for a in range(n):
+            ext[0, a] = (act_r[a] * scale_r) * f
+    return -1
+
+
+@numba.njit(cache=True)
+def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
+    """navgame.obs for world 0 of the state arrays: obstacles' rows into ``out_o`` (m, d_o), the robot's into
+    ``out_r`` (d_r,). ``c`` = (rho0, r_T, v_obstacle_max, v_robot_max, horizon * dt).
+    """
+    x, obst, target, rvel, ovel, t = x_[0], obst_[0], target_[0], rvel_[0], ovel_[0], t_[0]
+    m, n = obst.shape
+    r0, r_t, v_o, v_r, T = c[0], c[1], c[2], c[3], c[4]
+    ratio = v_o / v_r
+    tf = t / T
+    if want_o:
+        for i in range(m):
+            for a in range(n):
+                out_o[i, a] = obst[i, a] / r0
+                out_o[i, n + a] = (x[a] - obst[i, a]) / r0
+                out_o[i, 2 * n + a] = (target[a] - obst[i, a]) / r0
+            col = 3 * n
+            for q in range(1, m):
+                j = (i + q) % m
+                for a in range(n):
+                    out_o[i, col + a] = (obst[j, a] - obst[i, a]) / r0
+                col += n
+            for a in range(n):
+                out_o[i, col + a] = rvel[a] / v_r
+            col += n
+            out_o[i, col] = orad[i] / r0
+            out_o[i, col + 1] = r_t / r0
+            out_o[i, col + 2] = ratio
+            out_o[i, col + 3] = tf
+    if want_r:
+        s = 0.0
+        for a in range(n):
+            s += x[a] * x[a]
+        clear = r0 - math.sqrt(s)
+        oc = math.inf
+        for j in range(m):
+            s = 0.0
+            for a in range(n):
+                d = obst[j, a] - x[a]
+                s += d * d
+            cj = math.sqrt(s) - orad[j]
+            if cj < oc:
+                oc = cj
+        if oc < clear:
+            clear = oc
+        vdiv = max(v_o, 1e-12)
+        for a in range(n):
+            out_r[a] = x[a] / r0
+            out_r[n + a] = (target[a] - x[a]) / r0
+        col = 2 * n
+        for j in range(m):
+            for a in range(n):
+                out_r[col + a] = (obst[j, a] - x[a]) / r0
+            col += n
+        for j in range(m):
+            for a in range(n):
+                out_r[col + a] = ovel[j, a] / vdiv
+            col += n
+        for j in range(m):
+            out_r[col + j] = orad[j] / r0
+        col += m
+        out_r[col] = r_t / r0
+        out_r[col + 1] = clear / r0
+        out_r[col + 2] = ratio
+        out_r[col + 3] = tf
+
+
+def _zero_velocity(sim: _sim.BatchSim) -> NDArray[np.float64]:
+    return np.zeros_like(sim._require().robot)
+
+
+# ------------------------------------------------------------------------------------------ the env
+
+
+class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
+    """Obstacles (and optionally the robot) as PettingZoo agents in a navgame scenario.
+
+    The robot runs the paper's navigation function (the scenario's controller) unless ``robot_agent=True``
+    makes it an agent. One step is one simulator step of ``dt`` (velocities held over it, the robot's feedback
+    law integrated in clearance-bounded substeps, obstacles kept valid by the simulator).
+
+    ## Agents
+
+    ===============================  ========================================================================
+    arguments                        agents
+    ===============================  ========================================================================
+    default                          ``obstacle_0 .. obstacle_{m-1}``; the robot runs the navigation function
+    ``robot_agent=True``             the obstacles and ``"robot"`` (its action replaces the controller)
+    ``robot_agent=True, adversary``  only ``"robot"``; the adversary spec drives the obstacles (the PPO robot
+                                     baseline trains on this)
+    ===============================  ========================================================================
+
+    All agents stay alive until the episode ends, then ``agents`` becomes ``[]`` (no agent leaves early).
+
+    ## Action space
+
+    ``Box(-1, 1, (n,), float32)`` for every agent: the velocity command over the speed cap,
+    ``v = action * v_max`` with ``v_max = v_obstacle_max`` (obstacles) or ``v_robot_max`` (robot); the
+    simulator clips ``|v|`` to ``v_max`` (so ``(1, 1)`` moves at ``v_max`` along the diagonal). Any finite
+    action is accepted; NaN, inf, a wrong shape or a missing agent raise ``ValueError``.
+
+    ## Observation space
+
+    ``Box(-inf, inf, (d,), float32)``, normalized by ``rho0`` (:mod:`navgame.obs`). Obstacle ``i``
+    (``d = 4n + (m - 1)n + 4``):
+
+    =====================  ===========  ==========================================================
+    slice                  size         meaning
+    =====================  ===========  ==========================================================
+    own position           n            ``o_i / rho0``
+    robot                  n            ``(x - o_i) / rho0``
+    target                 n            ``(x_T - o_i) / rho0``
+    other obstacles        (m - 1) n    ``(o_j - o_i) / rho0`` for ``j = i+1, ..., i-1`` (cyclic)
+    robot velocity         n            ``x_dot / v_robot_max``
+    radii                  2            ``rho_i / rho0``, ``r_T / rho0``
+    speed ratio            1            ``1 / speed_ratio`` (``v_obstacle_max / v_robot_max``)
+    time                   1            ``t / (horizon dt)``
+    =====================  ===========  ==========================================================
+
+    The robot (``d = 2n + 2mn + m + 4``):
+
+    =====================  ===========  ==========================================================
+    slice                  size         meaning
+    =====================  ===========  ==========================================================
+    own position           n            ``x / rho0``
+    target                 n            ``(x_T - x) / rho0``
+    obstacles              m n          ``(o_j - x) / rho0``
+    obstacle velocities    m n          ``o_dot_j / v_obstacle_max`` (last step's commands)
+    obstacle radii         m            ``rho_j / rho0``
+    target radius          1            ``r_T / rho0``
+    clearance              1            distance to the nearest obstacle or the boundary over ``rho0``
+    speed ratio            1            ``v_obstacle_max / v_robot_max``
+    time                   1            ``t / (horizon dt)``
+    =====================  ===========  ==========================================================
+
+    ## Rewards
+
+    Zero-sum between the robot and each obstacle:
+
+    ==========================  ==============  =====================================================
+    event                       robot           each obstacle
+    ==========================  ==============  =====================================================
+    capture                     ``+1``          ``-1``
+    collision                   ``-1``          ``+collision_reward`` (default 1)
+    timeout / running           ``0``           ``0``
+    shaping (every step)        ``-s dphi``     ``+s dphi``, ``s = reward_shaping``,
+                                                ``dphi = phi_t - phi_{t-1}`` (potential-based)
+    ==========================  ==============  =====================================================
+
+    ``phi`` is the navigation function at the robot (``state.phi``, evaluated at ``report_k`` on the world
+    scaled to ``rho0 = 1``; 1 after a collision, 0 at capture).
+
+    ## Starting state
+
+    ``scenario.sample_start([seed])``: the scenario's nominal start jittered per seed, or a random valid
+    start (``random``). ``reset(seed=s)`` plays the benchmark's episode ``s``; ``reset()`` draws the episode
+    seed from the env's ``np_random``. The same seed gives the same episode bit for bit. ``options`` may
+    override ``robot``, ``obstacles`` (m, n), ``target`` and ``heading`` (validated; an invalid start raises
+    :class:`navgame.InvalidWorldError`).
+
+    ## Episode end
+
+    * **terminated** (all agents): capture (the robot reaches the target sphere) or collision (the robot
+      enters an obstacle or leaves the workspace; ``infos[a]["collided_with"]`` is 0 for the boundary, ``j + 1``
+      for obstacle ``j``);
+    * **truncated** (all agents): timeout after ``max_steps`` steps (default: the scenario's ``horizon``).
+
+    ``infos[agent]``: ``outcome`` (``"running"``, ``"capture"``, ``"collision"``, ``"timeout"``),
+    ``collided_with`` (-1 none), ``min_clearance`` (over the episode, world units), ``phi``, ``t``, ``steps``.
+
+    ## Arguments
+
+    ======================  =============  ===============================================================
+    argument                default        meaning
+    ======================  =============  ===============================================================
+    ``scenario``            ``"fig4"``     name (:mod:`navgame.scenarios`) or a :class:`Scenario`
+    ``adversary``           ``None``       spec or :class:`Adversary` for scripted obstacles; needs
+                                           ``robot_agent=True``; ``"scenario"`` uses the scenario's own
+    ``speed_ratio``         ``None``       ``v_robot_max / v_obstacle_max`` (scenario default)
+    ``robot_agent``         ``False``      the robot is an agent instead of running the navigation function
+    ``render_mode``         ``None``       ``"human"`` (matplotlib window) or ``"rgb_array"``
+    ``reward_shaping``      ``0.0``        ``s`` of the potential-based shaping ``s dphi``
+    ``collision_reward``    ``1.0``        the obstacles' reward for a collision
+    ``max_steps``           ``None``       episode length (sets the scenario's ``horizon``); alias
+                                           ``max_cycles`` (PettingZoo's name)
+    ``k``                   ``None``       the navigation function's k (scenario default)
+    ``render_contours``     ``False``      draw phi contours when rendering (``True``: at ``report_k``;
+                                           a number: that k)
+    ``**scenario_overrides``               SimParams fields (``dt``, ``horizon``...) and scenario fields
+                                           (``jitter``, ``target_motion``, ``m``, ``n``...); unknown names
+                                           are an error
+    ======================  =============  ===============================================================
+    """
+
+    metadata: dict[str, Any] = {
+        "name": "navgame_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 20,
+    }
+
+    _use_fast_path = True
+    """Step through the prepared kernel call (set False on an instance to go through ``BatchSim.step``)."""
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "fig4",
+        adversary: str | Adversary | None = None,
+        speed_ratio: float | None = None,
+        robot_agent: bool = False,
+        render_mode: str | None = None,
+        reward_shaping: float = 0.0,
+        collision_reward: float = 1.0,
+        max_steps: int | None = None,
+        k: float | None = None,
+        render_contours: bool | float = False,
+        max_cycles: int | None = None,
+        **scenario_overrides: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        if max_cycles is not None:
+            if max_steps is not None and max_steps != max_cycles:
+                raise TypeError("pass max_steps or its alias max_cycles, not both")
+            max_steps = max_cycles
+        if max_steps is not None:
+            if "horizon" in scenario_overrides:
+                raise TypeError("pass max_steps or horizon, not both (max_steps sets the horizon)")
+            if int(max_steps) < 1:
+                raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+            scenario_overrides["horizon"] = int(max_steps)
+        if speed_ratio is not None:
+            scenario_overrides["speed_ratio"] = speed_ratio
+        if k is not None:
+            scenario_overrides["k"] = k
+        if isinstance(scenario, Scenario):
+            sc = scenario.with_overrides(**scenario_overrides) if scenario_overrides else scenario
+        else:
+            sc = make_scenario(scenario, **scenario_overrides)
+        if adversary is not None and not robot_agent:
+            raise ValueError(
+                "adversary drives the obstacles, but without robot_agent=True the obstacles are the agents; "
+                "pass robot_agent=True to train a robot against a scripted adversary, or leave adversary=None"
+            )
+        if not math.isfinite(float(reward_shaping)) or not math.isfinite(float(collision_reward)):
+            raise ValueError("reward_shaping and collision_reward must be finite numbers")
+
+        self.scenario = sc
+        self.params = p = sc.params
+        self.robot_agent = bool(robot_agent)
+        self.render_mode = render_mode
+        self.reward_shaping = float(reward_shaping)
+        self.collision_reward = float(collision_reward)
+        self.render_contours = render_contours
+        self.max_steps = p.horizon
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / p.dt))}
+
+        if adversary == "scenario":
+            adversary = sc.adversary
+        self.adversary: Adversary | None = make_adversary(adversary) if adversary is not None else None
+        controller = ExternalController(_zero_velocity, name="agent") if self.robot_agent else None
+        self.sim = sc.make_sim(controller)
+
+        m, n = p.m, p.n
+        self.obstacle_agents = [f"obstacle_{j}" for j in range(m)]
+        if self.robot_agent and self.adversary is not None:
+            self.possible_agents = [ROBOT]
+        elif self.robot_agent:
+            self.possible_agents = self.obstacle_agents + [ROBOT]
+        else:
+            self.possible_agents = list(self.obstacle_agents)
+        self.agents: list[str] = []
+        self._obstacles_are_agents = self.adversary is None
+        self._n_obst_agents = m if self._obstacles_are_agents else 0
+
+        # one space object per agent (seeding one agent's space must not reseed another's), cached
+        d_o, d_r = obstacle_obs_dim(p), robot_obs_dim(p)
+        self.observation_spaces = {
+            a: gymnasium.spaces.Box(-np.inf, np.inf, (d_r if a == ROBOT else d_o,), np.float32)
+            for a in self.possible_agents
+        }
+        self.action_spaces = {
+            a: gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float32) for a in self.possible_agents
+        }
+        self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n + m * n + n + 1,), np.float32)
+
+        # hot-path constants
+        self._act_shape = (n,)
+        self._act_o = np.zeros((m, n))
+        self._act_r = np.zeros(n)
+        self._ext = np.zeros((1, n))
+        self._consts = np.array([p.rho0, p.target_radius, p.v_obstacle_max, p.v_robot_max, p.horizon * p.dt])
+        self._orad = np.asarray(p.obstacle_radii, np.float64)
+        self._fast_obs = True
+        self._obs_checks_left = 2  # the first reset and the first step compare with navgame.obs
+        self._out_o_shape = (m, obstacle_obs_dim(p)) if self._obstacles_are_agents else (1, 1)
+        self._out_r_shape = (robot_obs_dim(p),) if self.robot_agent else (1,)
+        self._with_robot = self.robot_agent or self.sim.controller.mode == 3
+        self._np_random: np.random.Generator | None = None
+        self._np_random_seed: int | None = None
+        self._episode_seed = -1
+        self._phi_prev = 0.0
+        self._kargs: tuple[Any, ...] = ()
+        self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
+        self._fig: Any = None
+        self._ax: Any = None
+        self._human = False
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The agent's observation space (the same object on every call)."""
+        try:
+            return self.observation_spaces[agent]
+        except KeyError:
+            raise KeyError(f"unknown agent {agent!r}; the agents are {self.possible_agents}") from None
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The agent's action space (the same object on every call)."""
+        try:
+            return self.action_spaces[agent]
+        except KeyError:
+            raise KeyError(f"unknown agent {agent!r}; the agents are {self.possible_agents}") from None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The env's generator (episode seeds for ``reset()`` without a seed); seeded by ``reset(seed=...)``."""
+        if self._np_random is None:
+            self._np_random, self._np_random_seed = seeding.np_random(None)
+        return self._np_random
+
+    @property
+    def episode_seed(self) -> int:
+        """The scenario seed of the current episode (-1 before the first reset)."""
+        return self._episode_seed
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
+        """Start an episode; returns ``(observations, infos)``. See the class docstring (Starting state)."""
+        if seed is not None:
+            seed = int(seed)
+            if seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed}")
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+            for i, a in enumerate(self.possible_agents):
+                self.action_spaces[a].seed(seed + i)
+                self.observation_spaces[a].seed(seed + 1000 + i)
+            ep_seed = seed
+        else:
+            ep_seed = int(self.np_random.integers(0, 2**31 - 1))
+        self._episode_seed = ep_seed
+        seeds = np.array([ep_seed], np.int64)
+        robot, obstacles, target = self.scenario.sample_start(seeds)
+        heading = None
+        if options:
+            unknown = set(options) - set(_START_KEYS)
+            if unknown:
+                warnings.warn(
+                    f"reset options {sorted(unknown)} are ignored; navgame understands {list(_START_KEYS)}",
+                    stacklevel=2,
+                )
+            if options.get("robot") is not None:
+                robot = np.asarray(options["robot"], np.float64).reshape(1, self.params.n)
+            if options.get("obstacles") is not None:
+                obstacles = np.asarray(options["obstacles"], np.float64).reshape(
+                    1, self.params.m, self.params.n
+                )
+            if options.get("target") is not None:
+                target = np.asarray(options["target"], np.float64).reshape(1, self.params.n)
+            heading = options.get("heading")
+        sim = self.sim
+        sim.reset(seeds, robot, obstacles, target, heading)
+        if self.adversary is not None:
+            self.adversary.reset(sim)
+        s = sim.state
+        assert s is not None
+        p = self.params
+        self._ext[:] = 0.0
+        self._kargs = (
+            s.robot, s.heading, s.obstacles, s.target, s.t, s.outcome, s.collided_with, s.min_clearance,
+            s.robot_velocity, s.phi, s.obstacle_velocity, self._ext, sim._tmode, sim._tparams, sim._waypoints,
+            sim._wp_idx, sim._orad, p.target_radius, p.rho0, p.dt, p.v_robot_max, p.v_target_max,
+            p.separation, p.capture_tol, p.max_substeps, p.substep_fraction, _sim.KINEMATICS[p.kinematics],
+            p.lookahead, p.omega_max, sim.controller.mode, sim.controller.params_array(), p.report_k,
+        )  # fmt: skip
+        self._phi_prev = float(s.phi[0])
+        self.agents = self.possible_agents[:]
+        if self.render_mode is not None:
+            self._history = [(s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy())]
+        obs = self._observations()
+        info = self._info(RUNNING)
+        return obs, {a: dict(info) for a in self.agents}
+
+    # ------------------------------------------------------------------- step
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
+        dict[str, NDArray[np.float32]],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, Any]],
+    ]:
+        """One simulator step with every live agent's action; see the class docstring."""
+        agents = self.agents
+        if not agents:
+            raise RuntimeError(
+                "step() called with no live agents: the episode is over (or reset() was never called); "
+                "call reset()"
+            )
+        if len(actions) != len(agents):
+            self._bad_keys(actions)
+        shp = self._act_shape
+        act_o = self._act_o
+        nob = self._n_obst_agents
+        for i in range(nob):
+            ag = agents[i]
+            a = actions[ag] if ag in actions else None
+            if a.__class__ is not np.ndarray or a.shape != shp:
+                a = self._get_action(actions, ag, shp)
+            act_o[i] = a
+        if self.robot_agent:
+            self._act_r[:] = self._get_action(actions, ROBOT, shp)
+        sim = self.sim
+        s = sim.state
+        p = self.params
+        if self._obstacles_are_agents:
+            src, scale = act_o, p.v_obstacle_max
+        else:
+            assert self.adversary is not None
+            vel = np.asarray(self.adversary.act(sim), dtype=np.float64)
+            if vel.shape != (1, p.m, p.n):
+                raise ValueError(
+                    f"adversary {self.adversary.spec()!r} returned shape {vel.shape}, expected (1, {p.m}, {p.n})"
+                )
+            src, scale = vel[0], 1.0
+        with_robot = self._with_robot
+        if with_robot and not self.robot_agent:  # an external scenario controller (ppo:, orca)
+            self._act_r[:] = np.asarray(sim.controller.velocity(sim), np.float64).reshape(p.n)
+            scale_r = 1.0
+        else:
+            scale_r = p.v_robot_max
+        if self._use_fast_path:
+            bad = _prepare(
+                src, scale, p.v_obstacle_max, s.obstacle_velocity, self._act_r, scale_r, p.v_robot_max,
+                self._ext, with_robot,
+            )  # fmt: skip
+            if bad >= 0:
+                self._raise_nonfinite(bad)
+            _sim._step_serial(*self._kargs)
+            steps = s.steps
+            steps[0] += 1
+            outcome = int(s.outcome[0])
+            if outcome == RUNNING and steps[0] >= p.horizon:
+                s.outcome[0] = TIMEOUT
+                outcome = TIMEOUT
+        else:
+            bad = _prepare(src, 1.0, math.inf, np.empty((1, p.m, p.n)), self._act_r, 1.0, math.inf,
+                           np.empty((1, p.n)), with_robot)  # fmt: skip
+            if bad >= 0:
+                self._raise_nonfinite(bad)
+            rv = (self._act_r * scale_r)[None] if with_robot else None
+            sim.step((src * scale)[None], rv)
+            outcome = int(s.outcome[0])
+
+        phi = float(s.phi[0])
+        shaped = self.reward_shaping * (phi - self._phi_prev) if self.reward_shaping else 0.0
+        self._phi_prev = phi
+        r_obst = shaped
+        if outcome == CAPTURE:
+            r_obst -= 1.0
+        elif outcome == COLLISION:
+            r_obst += self.collision_reward
+        r_robot = -shaped
+        if outcome == CAPTURE:
+            r_robot += 1.0
+        elif outcome == COLLISION:
+            r_robot -= 1.0
+
+        obs = self._observations()
+        rewards = dict.fromkeys(agents[:nob], r_obst)
+        if self.robot_agent:
+            rewards[ROBOT] = r_robot
+        term = outcome == CAPTURE or outcome == COLLISION
+        trunc = outcome == TIMEOUT
+        terminations = dict.fromkeys(agents, term)
+        truncations = dict.fromkeys(agents, trunc)
+        info = self._info(outcome)
+        infos = {a: dict(info) for a in agents}
+        if self.render_mode is not None:
+            self._history.append((s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy()))
+            if self.render_mode == "human":
+                self.render()
+        if outcome != RUNNING:
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def _get_action(self, actions: dict[str, Any], agent: str, shp: tuple[int, ...]) -> Any:
+        try:
+            a = actions[agent]
+        except KeyError:
+            raise ValueError(
+                f"no action for agent {agent!r}: step() needs one action for every live agent "
+                f"(env.agents = {self.agents})"
+            ) from None
+        if getattr(a, "shape", None) != shp:
+            try:
+                arr = np.asarray(a, dtype=np.float64)
+            except (TypeError, ValueError):
+                arr = None
+            if arr is None or arr.shape != shp:
+                raise ValueError(
+                    f"action for agent {agent!r} must be an array of shape {shp} (a velocity over the speed "
+                    f"cap, see env.action_space({agent!r})), got {a!r}"
+                )
+            return arr
+        return a
+
+    def _bad_keys(self, actions: dict[str, Any]) -> None:
+        missing = [a for a in self.agents if a not in actions]
+        extra = [a for a in actions if a not in self.agents]
+        if missing:
+            raise ValueError(
+                f"no action for agent(s) {missing}: step() needs one action for every live agent "
+                f"(env.agents = {self.agents})"
+            )
+        raise ValueError(
+            f"actions for unknown or finished agent(s) {extra}; the live agents are {self.agents}"
+        )
+
+    def _raise_nonfinite(self, idx: int) -> None:
+        m = self.params.m
+        if idx == m:
+            who = ROBOT if self.robot_agent else f"the scenario's controller {self.sim.controller.name!r}"
+        elif self._obstacles_are_agents:
+            who = self.obstacle_agents[idx]
+        else:
+            who = f"obstacle {idx} of adversary {self.adversary.spec()!r}"  # type: ignore[union-attr]
+        raise ValueError(f"action for {who} contains NaN or inf; pass finite numbers (in [-1, 1])")
+
+    # -------------------------------------------------------- observations
+    def _observations(self) -> dict[str, NDArray[np.float32]]:
+        if self._obs_checks_left:
+            return self._observations_checked()
+        return self._observations_fast() if self._fast_obs else self._observations_ref()
+
+    def _observations_fast(self) -> dict[str, NDArray[np.float32]]:
+        s = self.sim.state
+        assert s is not None
+        want_o = self._obstacles_are_agents
+        want_r = self.robot_agent
+        out_o = np.empty(self._out_o_shape, np.float32)
+        out_r = np.empty(self._out_r_shape, np.float32)
+        _observe(
+            s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, self._orad,
+            self._consts, out_o, out_r, want_o, want_r,
+        )  # fmt: skip
+        obs: dict[str, NDArray[np.float32]] = dict(zip(self.obstacle_agents, out_o)) if want_o else {}
+        if want_r:
+            obs[ROBOT] = out_r
+        return obs
+
+    def _observations_ref(self) -> dict[str, NDArray[np.float32]]:
+        obs: dict[str, NDArray[np.float32]] = {}
+        if self._obstacles_are_agents:
+            obs.update(zip(self.obstacle_agents, obstacle_observations(self.sim)[0]))
+        if self.robot_agent:
+            obs[ROBOT] = robot_observations(self.sim)[0]
+        return obs
+
+    def _observations_checked(self) -> dict[str, NDArray[np.float32]]:
+        """The first reset and step: compare the fast path with navgame.obs, keep navgame.obs if they differ."""
+        self._obs_checks_left -= 1
+        ref = self._observations_ref()
+        if not self._fast_obs:
+            return ref
+        fast = self._observations_fast()
+        if set(fast) != set(ref) or any(
+            fast[a].shape != ref[a].shape or not np.array_equal(fast[a], ref[a]) for a in ref
+        ):
+            warnings.warn(
+                "navgame.env's fast observations disagree with navgame.obs (was obs.py changed?); using "
+                "navgame.obs from now on (slower). Please report this.",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            self._fast_obs = False
+        return ref
+
+    def _info(self, outcome: int) -> dict[str, Any]:
+        s = self.sim.state
+        assert s is not None
+        return {
+            "outcome": OUTCOME_NAMES[outcome],
+            "collided_with": int(s.collided_with[0]),
+            "min_clearance": float(s.min_clearance[0]),
+            "phi": float(s.phi[0]),
+            "t": float(s.t[0]),
+            "steps": int(s.steps[0]),
+        }
+
+    def state(self) -> NDArray[np.float32]:
+        """Global state: robot, obstacles, target over rho0, robot velocity over ``v_robot_max``, time fraction."""
+        s = self.sim._require()
+        p = self.params
+        r0 = p.rho0
+        return np.concatenate(
+            [
+                s.robot[0] / r0,
+                s.obstacles[0].ravel() / r0,
+                s.target[0] / r0,
+                s.robot_velocity[0] / p.v_robot_max,
+                [s.t[0] / (p.horizon * p.dt)],
+            ]
+        ).astype(np.float32)
+
+    # ------------------------------------------------------------------ render
+    def render(self) -> NDArray[np.uint8] | None:
+        """Draw the world (workspace, obstacles, target, robot, trails; phi contours with
+        ``render_contours``): an (H, W, 3) uint8 array for ``"rgb_array"``, a window for ``"human"``."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to the env"
+            )
+            return None
+        if self.sim.state is None:
+            raise RuntimeError("call reset() before render()")
+        from navgame import render as _render
+
+        if self._fig is None:
+            self._fig, self._ax, self._human = _render.new_figure(human=self.render_mode == "human")
+        ax = self._ax
+        ax.clear()
+        s = self.sim.state
+        hist = self._history
+        trails = {
+            "robot": np.array([h[0] for h in hist]),
+            "obstacles": np.array([h[1] for h in hist]),
+            "target": np.array([h[2] for h in hist]),
+        }
+        ck: float | None = None
+        if self.render_contours is True:
+            ck = self.params.report_k
+        elif self.render_contours not in (False, None):
+            ck = float(self.render_contours)
+        frame = _render.Frame(
+            robot=s.robot[0].copy(), obstacles=s.obstacles[0].copy(), target=s.target[0].copy(),
+            t=float(s.t[0]), phi=float(s.phi[0]), heading=float(s.heading[0]),
+        )  # fmt: skip
+        _render.draw_world(ax, frame, self.params, trails=trails, contours_k=ck)
+        ax.set_title(
+            f"{self.scenario.name}  t = {frame.t:.2f}  phi = {frame.phi:.3f}  [{OUTCOME_NAMES[int(s.outcome[0])]}]"
+        )
+        if self.render_mode == "human":
+            _render.show_human(self._fig, 1.0 / self.metadata["render_fps"])
+            return None
+        return _render.figure_to_rgb(self._fig)
+
+    def close(self) -> None:
+        """Close the render figure (if any)."""
+        if self._fig is not None:
+            from navgame import render as _render
+
+            _render.close_figure(self._fig, self._human)
+            self._fig = None
+            self._ax = None
+
+
+raw_env = NavGameParallelEnv
+
+
+def parallel_env(
+    scenario: str | Scenario = "fig4",
+    adversary: str | Adversary | None = None,
+    speed_ratio: float | None = None,
+    robot_agent: bool = False,
+    render_mode: str | None = None,
+    reward_shaping: float = 0.0,
+    collision_reward: float = 1.0,
+    max_steps: int | None = None,
+    k: float | None = None,
+    **scenario_overrides: Any,
+) -> NavGameParallelEnv:
+    """The parallel environment; see :class:`NavGameParallelEnv` for every argument."""
+    return NavGameParallelEnv(
+        scenario,
+        adversary=adversary,
+        speed_ratio=speed_ratio,
+        robot_agent=robot_agent,
+        render_mode=render_mode,
+        reward_shaping=reward_shaping,
+        collision_reward=collision_reward,
+        max_steps=max_steps,
+        k=k,
+        **scenario_overrides,
+    )
+
+
+def env(**kwargs: Any) -> AECEnv:
+    """The AEC form: :func:`parallel_env` through ``parallel_to_aec`` (with PettingZoo's order enforcing).
+
+    Actions are not clipped to the box by a wrapper: like the parallel env, any finite action is accepted and
+    the simulator clips the velocity's norm to the speed cap.
+    """
+    return parallel_to_aec(parallel_env(**kwargs))
