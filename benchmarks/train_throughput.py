@@ -1,0 +1,185 @@
+"""PPO training throughput: navgame's native VecEnv vs the conventional SB3 + SuperSuit recipe, in one run.
+
+Both sides run the same PPO (``MlpPolicy`` [64, 64], same ``n_steps``, ``batch_size``, ``n_epochs``, same
+number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
+
+* **native**: :class:`navgame.vec.ObstacleVecEnv` on ``swarm4`` (4 obstacles per world, the navigation-function
+  robot simulated in the numba kernel), ``slots / 4`` worlds in one BatchSim.
+* **supersuit**: mpe2 ``simple_tag_v3`` (continuous actions; 3 chasers + 1 prey = 4 agents, observations
+  padded with ``ss.pad_observations_v0``) through ``ss.pettingzoo_env_to_vec_env_v1`` and
+  ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``, ``slots / 4`` copies. If mpe2 is not
+  installed (``pip install mpe2``, the ``bench`` extra) it falls back to navgame's own PettingZoo env
+  (``navgame.env``) through SuperSuit and says so.
+* **navgame-supersuit** (when ``navgame.env`` exists): navgame's PettingZoo env through the same recipe,
+  the same game as *native*: the ratio isolates the cost of the per-world Python path.
+
+Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
+``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped. Prints a table
+and the ratios native / supersuit. Takes about a minute::
+
+    OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--slots 64] [--n-steps 64] [--iters 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+
+def _timing_callback() -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Timing(BaseCallback):
+        """Wall time of each rollout (collect_rollouts) and of each whole iteration."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.rollout: list[float] = []
+            self.starts: list[float] = []
+            self.t_end = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self.starts.append(time.perf_counter())
+
+        def _on_rollout_end(self) -> None:
+            self.rollout.append(time.perf_counter() - self.starts[-1])
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_training_end(self) -> None:
+            self.t_end = time.perf_counter()
+
+    return Timing()
+
+
+def native_env(slots: int, seed: int) -> Any:
+    """ObstacleVecEnv on swarm4 with ``slots`` agent slots."""
+    from navgame.vec import ObstacleVecEnv
+
+    return ObstacleVecEnv(
+        "swarm4", n_worlds=max(1, slots // 4), speed_ratio=3.0, reward_shaping=1.0, seed=seed
+    )
+
+
+def mpe2_env(slots: int, seed: int) -> Any:
+    """mpe2 simple_tag_v3 through SuperSuit with ``slots`` agent slots (4 agents per copy)."""
+    import supersuit as ss
+    from mpe2 import simple_tag_v3
+
+    from navgame.vec import supersuit_vec_env
+
+    pe = simple_tag_v3.parallel_env(continuous_actions=True, max_cycles=25)
+    pe = ss.pad_observations_v0(pe)
+    return supersuit_vec_env(pe, n_copies=max(1, slots // 4), seed=seed)
+
+
+def navgame_supersuit_env(slots: int, seed: int) -> Any:
+    """navgame's PettingZoo env (obstacles as agents) through SuperSuit."""
+    import inspect
+
+    from navgame import env as pz
+    from navgame.vec import supersuit_vec_env
+
+    kw: dict[str, Any] = {"scenario": "swarm4", "speed_ratio": 3.0}
+    params = inspect.signature(pz.parallel_env).parameters
+    if "robot_agent" in params:
+        kw["robot_agent"] = False
+    return supersuit_vec_env(pz.parallel_env(**kw), n_copies=max(1, slots // 4), seed=seed)
+
+
+def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs: int) -> dict[str, float]:
+    """Run PPO for ``iters + 1`` iterations; agent-steps/s in rollouts and overall, first iteration dropped."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    torch.set_num_threads(1)
+    set_random_seed(0)
+    env = make(slots, 0)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=n_steps,
+        batch_size=batch,
+        n_epochs=epochs,
+        policy_kwargs={"net_arch": [64, 64]},
+        device="cpu",
+        verbose=0,
+    )
+    cb = _timing_callback()
+    rollout = n_steps * env.num_envs
+    model.learn(total_timesteps=rollout * (iters + 1), callback=cb)
+    env.close()
+    r = np.asarray(cb.rollout[1:])
+    iter_times = np.diff(np.asarray(cb.starts[1:] + [cb.t_end]))
+    return {
+        "slots": env.num_envs,
+        "rollout_steps_per_s": rollout * len(r) / r.sum(),
+        "overall_steps_per_s": rollout * len(iter_times) / iter_times.sum(),
+        "update_fraction": 1.0 - r.sum() / iter_times.sum(),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--slots", type=int, default=64, help="agent slots (num_envs) on each side")
+    ap.add_argument("--n-steps", type=int, default=64)
+    ap.add_argument("--batch-size", type=int, default=1024)
+    ap.add_argument("--n-epochs", type=int, default=4)
+    ap.add_argument("--iters", type=int, default=4, help="measured PPO iterations (after one warm-up)")
+    args = ap.parse_args(argv)
+
+    try:
+        import mpe2  # noqa: F401
+
+        peer, peer_make = "mpe2 simple_tag_v3 + SuperSuit", mpe2_env
+    except ImportError:
+        print(
+            "mpe2 is not installed (pip install mpe2): comparing with navgame.env through SuperSuit instead"
+        )
+        peer, peer_make = "navgame.env + SuperSuit", navgame_supersuit_env
+    rows: list[tuple[str, Any]] = [("native ObstacleVecEnv (swarm4)", native_env), (peer, peer_make)]
+    if peer_make is mpe2_env:
+        try:
+            import navgame.env  # noqa: F401
+
+            rows.append(("navgame.env + SuperSuit (swarm4)", navgame_supersuit_env))
+        except ImportError:
+            pass
+    print(
+        f"PPO MlpPolicy [64,64], n_steps={args.n_steps}, batch={args.batch_size}, epochs={args.n_epochs}, "
+        f"{args.slots} agent slots, {args.iters} measured iterations, OMP_NUM_THREADS="
+        f"{os.environ.get('OMP_NUM_THREADS')}"
+    )
+    res: dict[str, dict[str, float]] = {}
+    for name, make in rows:
+        try:
+            res[name] = measure(make, args.slots, args.n_steps, args.iters, args.batch_size, args.n_epochs)
+        except Exception as exc:  # noqa: BLE001 - a peer that fails to build is reported, not fatal
+            print(f"{name}: failed ({type(exc).__name__}: {exc})")
+    print(f"{'env':38s} {'slots':>5s} {'rollout steps/s':>16s} {'overall steps/s':>16s} {'update %':>9s}")
+    for name, r in res.items():
+        print(
+            f"{name:38s} {r['slots']:5d} {r['rollout_steps_per_s']:16,.0f} {r['overall_steps_per_s']:16,.0f} "
+            f"{100 * r['update_fraction']:8.0f}%"
+        )
+    base = rows[0][0]
+    for name, _ in rows[1:]:
+        if base in res and name in res:
+            a, b = res[base], res[name]
+            print(
+                f"native / {name}: rollout {a['rollout_steps_per_s'] / b['rollout_steps_per_s']:.1f}x, "
+                f"overall {a['overall_steps_per_s'] / b['overall_steps_per_s']:.1f}x"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,609 @@
+"""Stable-Baselines3 vector environments directly over :class:`navgame.sim.BatchSim` (no PettingZoo layer).
+
+Two envs, both batch-first (one :class:`BatchSim` of ``n_worlds`` worlds, one numba kernel call per step, no
+Python loop over worlds):
+
+* :class:`ObstacleVecEnv`: the **obstacles** learn, with parameter sharing. Every obstacle of every world is
+  one SB3 "env" slot: ``num_envs = n_worlds * m``, slot ``b * m + i`` is obstacle ``i`` of world ``b``. The
+  robot runs the scenario's controller (the navigation function by default).
+* :class:`RobotVecEnv`: the **robot** learns (one slot per world) against a scripted or learned adversary
+  (the PPO robot baseline of ``baselines/``).
+
+ObstacleVecEnv
+--------------
+
+=================  ========================================================================================
+action space       ``Box(-1, 1, (n,))`` per obstacle, times the world's obstacle speed cap; the velocity's
+                   norm is then capped at that speed (as :class:`navgame.adversaries.PolicyAdversary` does,
+                   so a trained policy behaves the same when it is used as ``adversary="ppo:PATH"``)
+observation        :func:`navgame.obs.obstacle_observations`: ego-centric, positions over ``rho0``, velocities
+                   over their caps, radii, ``1 / speed_ratio``, time fraction; ``(4n + (m-1)n + 4,)`` float32
+reward             zero-sum around capture, per world, shared by its obstacles (see below)
+starting state     :meth:`navgame.scenarios.Scenario.sample_start` with one fresh seed per episode
+episode end        capture or collision (``terminated``), timeout after ``horizon`` steps (``truncated``:
+                   ``info["TimeLimit.truncated"] = True``); finished worlds restart at once (auto-reset) and
+                   their slots' ``info["terminal_observation"]`` holds the last observation
+=================  ========================================================================================
+
+Rewards of the obstacles (per step, the same for every obstacle of a world):
+
+==================  ===================================================================================
+event               reward
+==================  ===================================================================================
+capture             ``-1``: the robot reached the target (the negative of the robot's ``+1``)
+collision           ``+collision_reward`` (default 1: zero-sum with the robot's ``-1``; set 0 to reward
+                    blocking only, not cornering)
+timeout             ``0``
+every step          ``reward_shaping * (phi_t - phi_{t-1})`` (default 0: off)
+==================  ===================================================================================
+
+Shaping: ``phi`` is the navigation function at the robot (``state.phi``, evaluated with
+``SimParams.report_k`` on the world scaled to ``rho0 = 1``): 0 at the target, 1 on obstacles and the boundary.
+The difference of a potential is *potential-based* shaping (Ng et al. 1999, with ``gamma = 1``): summed over
+an episode it telescopes to ``reward_shaping * (phi_T - phi_0)``, so it adds a dense signal (obstacles are paid
+for keeping the robot where phi is high) without changing which policies are optimal in the undiscounted game.
+``reward_shaping=0`` switches it off. The robot env uses the same term with the opposite sign.
+
+Speed-ratio curriculum
+----------------------
+
+``ratios`` (a list, or a callable ``steps_done -> list``) makes every world draw its speed ratio per episode
+(from the episode's seed). :class:`BatchSim` has one speed cap per batch, so the curriculum keeps the robot's
+cap at ``speed_ratio * v_obstacle_max`` of the scenario for every world and sets the *obstacles'* cap per world
+to ``v_robot_max / ratio`` (the simulator's cap is raised to the largest of these). The world whose ratio is
+``speed_ratio`` is exactly the plain scenario; the others are the same game with time rescaled (the robot
+moves as far per step in every world). The ``1 / speed_ratio`` feature of the observation is the world's own.
+
+Seeding
+-------
+
+``seed`` (constructor or :meth:`seed`) fixes everything: episode ``e`` of the env (counted from construction
+or the last :meth:`seed`, in the order episodes start, worlds in index order) uses start seed
+``seed * 2**32 + e``; the start (``sample_start``), the ratio draw and the adversaries' randomness depend on
+that seed only, and each world runs independently of the batch, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from navgame import rng
+from navgame.obs import obstacle_obs_dim, obstacle_observations, robot_obs_dim, robot_observations
+from navgame.scenarios import Scenario, make
+from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, TIMEOUT, BatchSim
+
+__all__ = ["ObstacleVecEnv", "RobotVecEnv", "reset_worlds", "reset_rows", "supersuit_vec_env", "RatioSpec"]
+
+FloatArray = NDArray[np.float64]
+RatioSpec = Sequence[float] | Callable[[int], Sequence[float]] | None
+
+_SEED_STRIDE = 2**32
+_RATIO_STREAM = 31_337
+
+
+# ----------------------------------------------------------------------------------- helpers
+
+
+def reset_worlds(
+    sim: BatchSim,
+    idx: NDArray[np.int64],
+    seeds: NDArray[np.int64],
+    robot: FloatArray,
+    obstacles: FloatArray,
+    target: FloatArray,
+    heading: FloatArray | None = None,
+) -> None:
+    """Restart worlds ``idx`` of ``sim`` in place from the given starts; the other worlds are untouched.
+
+    Uses :meth:`BatchSim.reset_worlds` (state arrays, per-world bookkeeping, target-motion parameters, phi).
+    Controller and adversary hooks are not called here; see :func:`reset_rows`.
+    """
+    sim.reset_worlds(idx, seeds, robot, obstacles, target, heading)
+
+
+def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
+    """Call ``obj.reset(sim)`` (an adversary's or controller's hook) for the worlds in ``mask`` only.
+
+    The hooks take the whole batch; per-world state they keep is batch-first arrays (e.g. the oscillating
+    adversary's start positions). Rows of every ``(B, ...)`` array attribute that are *not* in ``mask`` are
+    restored after the hook ran, so running worlds keep theirs. Hooks that keep non-array per-world state
+    would need a per-world reset API of their own.
+    """
+    hook = getattr(type(obj), "reset", None)
+    if hook is None:
+        return
+    from navgame.adversaries import Adversary
+    from navgame.controllers import Controller
+
+    if hook is Adversary.reset or hook is Controller.reset:
+        return  # the base classes' no-op hook
+    B = mask.shape[0]
+    before = {
+        k: v.copy()
+        for k, v in vars(obj).items()
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == B
+    }
+    obj.reset(sim)
+    keep = ~mask
+    for k, old in before.items():
+        new = getattr(obj, k, None)
+        if isinstance(new, np.ndarray) and new.shape == old.shape:
+            new[keep] = old[keep]
+
+
+class _RatioView:
+    """A view of a :class:`BatchSim` with another obstacle speed cap (for scripted adversaries).
+
+    Adversaries read ``sim.params.v_obstacle_max``; under a ratio curriculum each world has its own cap, so
+    the adversary is run once per distinct ratio through a view whose params carry that ratio's cap.
+    """
+
+    def __init__(self, sim: BatchSim, v_obstacle_max: float) -> None:
+        self._sim = sim
+        self.params = sim.params.replace(v_obstacle_max=v_obstacle_max)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._sim, name)
+
+
+def _cap_norm(vel: FloatArray, cap: FloatArray) -> FloatArray:
+    """Scale each (..., n) vector of ``vel`` down to norm ``cap`` (broadcast over the trailing axis)."""
+    sp = np.linalg.norm(vel, axis=-1, keepdims=True)
+    f = np.minimum(1.0, cap[..., None] / np.maximum(sp, 1e-300))
+    return vel * f
+
+
+# ------------------------------------------------------------------------------------- base
+
+
+def _resolve_scenario(
+    scenario: str | Scenario, speed_ratio: float | None, overrides: dict[str, Any] | None
+) -> Scenario:
+    ov = dict(overrides or {})
+    if speed_ratio is not None:
+        ov["speed_ratio"] = float(speed_ratio)
+    if isinstance(scenario, Scenario):
+        return scenario.with_overrides(**ov) if ov else scenario
+    return make(scenario, **ov)
+
+
+class _Core:
+    """The batch, per-episode seeds and ratios, shaping bookkeeping; used by both VecEnvs."""
+
+    def __init__(
+        self,
+        scen: Scenario,
+        n_worlds: int,
+        ratios: RatioSpec,
+        seed: int,
+        controller: Any,
+    ) -> None:
+        if n_worlds < 1:
+            raise ValueError(f"n_worlds must be >= 1, got {n_worlds}")
+        self.scenario = scen
+        self.B = int(n_worlds)
+        self.ratio = scen.speed_ratio
+        if not math.isfinite(self.ratio):
+            raise ValueError("the scenario's obstacles are immobile (v_obstacle_max = 0): nothing to learn")
+        self.v_robot = scen.params.v_robot_max
+        self._ratio_spec = ratios
+        params = scen.params
+        if ratios is not None:
+            lo = min(self._ratio_list(0))  # a schedule's first list must hold its smallest ratio
+            params = params.replace(v_obstacle_max=max(self.v_robot / lo, params.v_obstacle_max))
+        self.scenario_sim = dataclasses.replace(scen, params=params)
+        self.sim: BatchSim = self.scenario_sim.make_sim(controller)
+        self.seed_base = int(seed) * _SEED_STRIDE
+        self.episode_counter = 0
+        self.steps_done = 0
+        self.world_ratio = np.full(self.B, self.ratio)
+        self.world_vo = np.full(self.B, self.v_robot / self.ratio)
+        self.phi_prev = np.zeros(self.B)
+
+    def _ratio_list(self, steps: int) -> list[float]:
+        spec = self._ratio_spec
+        vals = list(spec(steps) if callable(spec) else spec)  # type: ignore[arg-type]
+        if not vals or not all(float(r) > 0 and math.isfinite(float(r)) for r in vals):
+            raise ValueError(f"ratios must be a non-empty list of positive finite speed ratios, got {vals}")
+        return [float(r) for r in vals]
+
+    def set_seed(self, seed: int) -> None:
+        if seed is None or int(seed) < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
+        self.seed_base = int(seed) * _SEED_STRIDE
+        self.episode_counter = 0
+
+    def next_seeds(self, k: int) -> NDArray[np.int64]:
+        s = self.seed_base + self.episode_counter + np.arange(k, dtype=np.int64)
+        self.episode_counter += k
+        return s
+
+    def draw_ratios(self, seeds: NDArray[np.int64]) -> FloatArray:
+        if self._ratio_spec is None:
+            return np.full(seeds.shape[0], self.ratio)
+        vals = np.asarray(self._ratio_list(self.steps_done))
+        if self.v_robot / vals.min() > self.sim.params.v_obstacle_max * (1 + 1e-12):
+            raise ValueError(
+                f"the ratio schedule asked for {vals.min():g}, below the smallest ratio the env was built for "
+                f"({self.v_robot / self.sim.params.v_obstacle_max:g}); include it in the schedule's first list"
+            )
+        u = rng.uniform(seeds, _RATIO_STREAM, ())
+        return vals[np.minimum((u * len(vals)).astype(np.int64), len(vals) - 1)]
+
+    def reset_all(self) -> NDArray[np.int64]:
+        seeds = self.next_seeds(self.B)
+        r, o, t = self.scenario_sim.sample_start(seeds)
+        self.sim.reset(seeds, r, o, t)
+        self._set_ratios(np.arange(self.B), seeds)
+        self.phi_prev = self.sim.state.phi.copy()  # type: ignore[union-attr]
+        return seeds
+
+    def reset_subset(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
+        seeds = self.next_seeds(idx.shape[0])
+        r, o, t = self.scenario_sim.sample_start(seeds)
+        reset_worlds(self.sim, idx, seeds, r, o, t)
+        self._set_ratios(idx, seeds)
+        self.phi_prev[idx] = self.sim.state.phi[idx]  # type: ignore[union-attr]
+        return seeds
+
+    def _set_ratios(self, idx: NDArray[np.int64], seeds: NDArray[np.int64]) -> None:
+        self.world_ratio[idx] = self.draw_ratios(seeds)
+        self.world_vo[idx] = self.v_robot / self.world_ratio[idx]
+
+
+class _VecEnvMixin:
+    """SB3 VecEnv plumbing for envs that are one object (no sub-envs): attributes live on the VecEnv."""
+
+    num_envs: int
+    render_mode: str | None = None
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The env's attribute ``attr_name``, once per requested slot (all slots share one env)."""
+        val = getattr(self, attr_name)
+        return [val for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute of the env (shared by all slots)."""
+        setattr(self, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call a method of the env once and return its result for every requested slot."""
+        out = getattr(self, method_name)(*method_args, **method_kwargs)
+        return [out for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """No slot is a wrapped gym env."""
+        return [False for _ in self._indices(indices)]
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+# ------------------------------------------------------------------------------ obstacle env
+
+
+class ObstacleVecEnv(_VecEnvMixin, VecEnv):
+    """Obstacles as agents with parameter sharing over a :class:`BatchSim`; see the module docstring.
+
+    Parameters
+    ----------
+    scenario:
+        A scenario name (:func:`navgame.scenarios.make`) or a :class:`Scenario`.
+    n_worlds:
+        Worlds simulated at once; ``num_envs = n_worlds * m``.
+    speed_ratio:
+        ``v_robot_max / v_obstacle_max`` (default: the scenario's).
+    ratios:
+        Curriculum: a list of ratios each world draws from per episode, or a callable ``steps_done -> list``
+        (``steps_done`` counts world-steps of this env); ``None``: every world at ``speed_ratio``.
+    reward_shaping:
+        Weight of the potential-based term ``phi_t - phi_{t-1}`` (0 switches it off).
+    collision_reward:
+        The obstacles' reward when the robot collides.
+    seed:
+        Base seed of the episode seeds (see :meth:`seed`).
+    controller:
+        The robot's controller spec (default: the scenario's).
+    overrides:
+        Further scenario overrides (``horizon``, ``k``, ...).
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "swarm4",
+        n_worlds: int = 16,
+        speed_ratio: float | None = None,
+        ratios: RatioSpec = None,
+        reward_shaping: float = 0.0,
+        collision_reward: float = 1.0,
+        seed: int = 0,
+        controller: Any = None,
+        overrides: dict[str, Any] | None = None,
+    ) -> None:
+        scen = _resolve_scenario(scenario, speed_ratio, overrides)
+        self._core = _Core(scen, n_worlds, ratios, seed, controller)
+        p = scen.params
+        self.m, self.n = p.m, p.n
+        if self.m < 1:
+            raise ValueError("the scenario has no obstacles: nothing to learn")
+        self.obs_dim = obstacle_obs_dim(p)
+        self.reward_shaping = float(reward_shaping)
+        self.collision_reward = float(collision_reward)
+        obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
+        VecEnv.__init__(self, self._core.B * self.m, obs_space, act_space)
+        self._actions: NDArray[np.float32] | None = None
+        self._needs_reset = True
+
+    # ----------------------------------------------------------------------- properties
+    @property
+    def sim(self) -> BatchSim:
+        """The underlying batch simulator (worlds in slot order: slot ``b * m + i``)."""
+        return self._core.sim
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario as configured (at ``speed_ratio``)."""
+        return self._core.scenario
+
+    @property
+    def n_worlds(self) -> int:
+        """Number of worlds B."""
+        return self._core.B
+
+    @property
+    def world_ratios(self) -> FloatArray:
+        """The speed ratio of each world's current episode (B,)."""
+        return self._core.world_ratio.copy()
+
+    # ---------------------------------------------------------------------------- API
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Set the base seed; it takes effect at the next :meth:`reset` (as in SB3)."""
+        if seed is None:
+            return [None] * self.num_envs
+        self._core.set_seed(int(seed))
+        self._needs_reset = True
+        return [int(seed)] * self.num_envs
+
+    def reset(self) -> NDArray[np.float32]:
+        """Start a fresh episode in every world; returns observations (num_envs, obs_dim)."""
+        self._core.reset_all()
+        self._needs_reset = False
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self._obs()
+
+    def step_async(self, actions: NDArray[np.float32]) -> None:
+        """Store the actions (num_envs, n) in [-1, 1] for :meth:`step_wait`."""
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every world once; finished worlds restart (auto-reset)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        c = self._core
+        B, m, n = c.B, self.m, self.n
+        a = np.asarray(self._actions, dtype=np.float64).reshape(B, m, n)
+        self._actions = None
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions contain NaN or inf")
+        vel = _cap_norm(np.clip(a, -1.0, 1.0) * c.world_vo[:, None, None], c.world_vo[:, None])
+        s = c.sim.step(vel)
+        c.steps_done += B
+        out = s.outcome.copy()
+        r_world = self.reward_shaping * (s.phi - c.phi_prev) if self.reward_shaping else np.zeros(B)
+        r_world = r_world - (out == CAPTURE) + self.collision_reward * (out == COLLISION)
+        c.phi_prev = s.phi.copy()
+        obs = self._obs()
+        rewards = np.repeat(r_world, m).astype(np.float32)
+        done_w = out != 0
+        dones = np.repeat(done_w, m)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if done_w.any():
+            idx = np.flatnonzero(done_w)
+            term = obs.reshape(B, m, -1)
+            for b in idx.tolist():  # only the finished worlds: SB3 wants one info dict per slot
+                o = int(out[b])
+                for i in range(m):
+                    infos[b * m + i] = {
+                        "terminal_observation": term[b, i].copy(),
+                        "TimeLimit.truncated": o == TIMEOUT,
+                        "outcome": OUTCOME_NAMES[o],
+                        "is_capture": float(o == CAPTURE),
+                        "is_collision": float(o == COLLISION),
+                    }
+            c.reset_subset(idx)
+            fresh = self._obs()
+            obs = obs.reshape(B, m, -1)
+            obs[idx] = fresh.reshape(B, m, -1)[idx]
+            obs = obs.reshape(B * m, -1)
+        return obs, rewards, dones, infos
+
+    def _obs(self) -> NDArray[np.float32]:
+        c = self._core
+        o = obstacle_observations(c.sim)
+        if c._ratio_spec is not None:
+            o[:, :, -2] = (1.0 / c.world_ratio)[:, None]
+        return o.reshape(c.B * self.m, self.obs_dim)
+
+
+# --------------------------------------------------------------------------------- robot env
+
+
+class RobotVecEnv(_VecEnvMixin, VecEnv):
+    """The robot as the agent (one slot per world) against an adversary, over a :class:`BatchSim`.
+
+    =================  ====================================================================================
+    action space       ``Box(-1, 1, (n,))`` times ``v_robot_max``, norm capped at ``v_robot_max`` (held over
+                       the step by the kernel, clearance-bounded substeps as for every controller)
+    observation        :func:`navgame.obs.robot_observations`, ``(2n + 2mn + m + 4,)`` float32
+    reward             ``+1`` capture, ``-1`` collision, ``0`` timeout,
+                       ``- reward_shaping * (phi_t - phi_{t-1})`` every step (off at 0)
+    episode end        as :class:`ObstacleVecEnv`
+    =================  ====================================================================================
+
+    ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an
+    :class:`navgame.adversaries.Adversary`; default the scenario's. Other arguments as :class:`ObstacleVecEnv`.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "swarm4",
+        n_worlds: int = 16,
+        adversary: Any = None,
+        speed_ratio: float | None = None,
+        ratios: RatioSpec = None,
+        reward_shaping: float = 0.0,
+        seed: int = 0,
+        overrides: dict[str, Any] | None = None,
+    ) -> None:
+        from navgame.adversaries import make_adversary
+        from navgame.controllers import ExternalController
+
+        scen = _resolve_scenario(scenario, speed_ratio, overrides)
+        ctrl = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")
+        self._core = _Core(scen, n_worlds, ratios, seed, ctrl)
+        self.adversary = make_adversary(adversary if adversary is not None else scen.adversary)
+        p = scen.params
+        self.m, self.n = p.m, p.n
+        self.obs_dim = robot_obs_dim(p)
+        self.reward_shaping = float(reward_shaping)
+        obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
+        VecEnv.__init__(self, self._core.B, obs_space, act_space)
+        self._actions: NDArray[np.float32] | None = None
+        self._needs_reset = True
+
+    @property
+    def sim(self) -> BatchSim:
+        """The underlying batch simulator (world b is slot b)."""
+        return self._core.sim
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario as configured (at ``speed_ratio``)."""
+        return self._core.scenario
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Set the base seed; it takes effect at the next :meth:`reset`."""
+        if seed is None:
+            return [None] * self.num_envs
+        self._core.set_seed(int(seed))
+        self._needs_reset = True
+        return [int(seed)] * self.num_envs
+
+    def reset(self) -> NDArray[np.float32]:
+        """Start a fresh episode in every world."""
+        self._core.reset_all()
+        self.adversary.reset(self._core.sim)
+        self._needs_reset = False
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self._obs()
+
+    def step_async(self, actions: NDArray[np.float32]) -> None:
+        """Store the robot actions (B, n) in [-1, 1]."""
+        self._actions = np.asarray(actions)
+
+    def _adversary_velocity(self) -> FloatArray:
+        c = self._core
+        if c._ratio_spec is None:
+            return np.asarray(self.adversary.act(c.sim), dtype=np.float64)
+        vel = np.zeros((c.B, self.m, self.n))
+        for r in np.unique(c.world_ratio):
+            rows = c.world_ratio == r
+            v = np.asarray(self.adversary.act(_RatioView(c.sim, c.v_robot / r)), dtype=np.float64)  # type: ignore[arg-type]
+            vel[rows] = _cap_norm(v[rows], np.full(int(rows.sum()), c.v_robot / r)[:, None])
+        return vel
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every world once; finished worlds restart (auto-reset)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        c = self._core
+        a = np.asarray(self._actions, dtype=np.float64).reshape(c.B, self.n)
+        self._actions = None
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions contain NaN or inf")
+        vr = np.full(c.B, c.v_robot)
+        rv = _cap_norm(np.clip(a, -1.0, 1.0) * c.v_robot, vr)
+        s = c.sim.step(self._adversary_velocity(), robot_velocity=rv)
+        c.steps_done += c.B
+        out = s.outcome.copy()
+        rew = -self.reward_shaping * (s.phi - c.phi_prev) if self.reward_shaping else np.zeros(c.B)
+        rew = rew + (out == CAPTURE) - (out == COLLISION)
+        c.phi_prev = s.phi.copy()
+        obs = self._obs()
+        dones = out != 0
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            idx = np.flatnonzero(dones)
+            for b in idx.tolist():
+                o = int(out[b])
+                infos[b] = {
+                    "terminal_observation": obs[b].copy(),
+                    "TimeLimit.truncated": o == TIMEOUT,
+                    "outcome": OUTCOME_NAMES[o],
+                    "is_capture": float(o == CAPTURE),
+                    "is_collision": float(o == COLLISION),
+                }
+            c.reset_subset(idx)
+            mask = np.zeros(c.B, bool)
+            mask[idx] = True
+            reset_rows(self.adversary, c.sim, mask)
+            obs[idx] = self._obs()[idx]
+        return obs, rew.astype(np.float32), dones, infos
+
+    def _obs(self) -> NDArray[np.float32]:
+        c = self._core
+        o = robot_observations(c.sim)
+        if c._ratio_spec is not None:
+            n, m = self.n, self.m
+            lo = 2 * n + m * n
+            o[:, lo : lo + m * n] *= (c.sim.params.v_obstacle_max / c.world_vo)[:, None]
+            o[:, -2] = 1.0 / c.world_ratio
+        return o
+
+
+# ---------------------------------------------------------------------------- SuperSuit path
+
+
+def supersuit_vec_env(par_env: Any, n_copies: int = 1, seed: int | None = None) -> VecEnv:
+    """The conventional recipe: a PettingZoo ``ParallelEnv`` through SuperSuit into an SB3 VecEnv.
+
+    ``ss.pettingzoo_env_to_vec_env_v1`` (one slot per agent, parameter sharing) then
+    ``ss.concat_vec_envs_v1(..., n_copies, num_cpus=0, base_class="stable_baselines3")``. The agents must
+    share one observation and one action space (pad them first otherwise: ``ss.pad_observations_v0``,
+    ``ss.pad_action_space_v0``) and must not leave before the episode ends (``ss.black_death_v3`` otherwise).
+
+    Seeding: SuperSuit's ``ConcatVecEnv`` has no ``seed()``, so ``PPO(..., seed=s)`` and ``VecEnv.seed`` raise
+    AttributeError on it. Seed with ``stable_baselines3.common.utils.set_random_seed(s)`` and pass ``seed`` here:
+    the copies are reset with ``seed + i`` once, and later (unseeded) resets continue their generators.
+    """
+    import supersuit as ss
+
+    v = ss.pettingzoo_env_to_vec_env_v1(par_env)
+    venv = ss.concat_vec_envs_v1(v, int(n_copies), num_cpus=0, base_class="stable_baselines3")
+    if seed is not None:
+        venv.venv.reset(seed=int(seed))
+    return venv  # type: ignore[no-any-return]

@@ -1,0 +1,153 @@
+"""PPO adversary training (training.adversary): config, CLI run, checkpoints, resume, the shipped model."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from training.config import ConfigError, TrainConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "training" / "configs" / "tiny.toml"
+MODELS = ROOT / "training" / "models"
+
+
+def _args(*argv: str):  # type: ignore[no-untyped-def]
+    from navgame.cli import build_parser
+
+    return build_parser().parse_args(["train-adversary", *argv])
+
+
+# ------------------------------------------------------------------------------------- config
+
+
+def test_config_files_load() -> None:
+    for f in (ROOT / "training" / "configs").glob("*.toml"):
+        TrainConfig.from_toml(f)
+
+
+def test_config_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("n_wolds = 4\n")
+    with pytest.raises(ConfigError, match="unknown key.*n_wolds"):
+        TrainConfig.from_toml(bad)
+    bad.write_text("n_worlds = 'four'\n")
+    with pytest.raises(ConfigError, match="n_worlds must be an integer"):
+        TrainConfig.from_toml(bad)
+    bad.write_text("n_worlds = [\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        TrainConfig.from_toml(bad)
+    bad.write_text("gamma = 1.5\n")
+    with pytest.raises(ConfigError, match="gamma"):
+        TrainConfig.from_toml(bad)
+    with pytest.raises(FileNotFoundError):
+        TrainConfig.from_toml(tmp_path / "missing.toml")
+    cfg = TrainConfig(ratios=[2.0, 3.0])
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    assert TrainConfig().replace(ratios="2,2.5").ratios == [2.0, 2.5]
+
+
+def test_wilson_interval() -> None:
+    from training.adversary import wilson_interval
+
+    lo, hi = wilson_interval(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+    assert wilson_interval(0, 100)[0] == 0.0 and wilson_interval(100, 100)[1] == pytest.approx(1.0)
+
+
+# ------------------------------------------------------------------------------- train, resume
+
+
+def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from navgame.adversaries import PolicyAdversary, make_adversary
+    from training.adversary import evaluate_adversary, latest_checkpoint, run
+
+    out = tmp_path / "run"
+    # rollout = n_steps 16 x (2 worlds x 4 obstacles) = 128 timesteps; 200 -> stops at 256 ("interrupted")
+    assert run(_args("--config", str(TINY), "--timesteps", "200", "--out", str(out), "--no-progress")) == 0
+    assert (out / "model.zip").exists() and (out / "tb").is_dir()
+    assert latest_checkpoint(out) == out / "checkpoints" / "rl_model_256_steps.zip"
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["config"]["n_worlds"] == 2 and meta["config"]["timesteps"] == 200
+    assert meta["final_timesteps"] == 256 and meta["rollout_timesteps"] == 128
+    assert "stable-baselines3" in meta["versions"] and meta["command"].startswith("navgame train-adversary")
+    assert (out / "eval.csv").read_text().count("\n") >= 2
+
+    # the same --out without --resume refuses to overwrite
+    with pytest.raises(ValueError, match="--resume"):
+        run(_args("--config", str(TINY), "--out", str(out), "--no-progress"))
+
+    # resume to the full budget: continues from 256, the total stays 512
+    assert run(_args("--timesteps", "512", "--out", str(out), "--resume", "--no-progress")) == 0
+    model = PPO.load(str(out / "model.zip"), device="cpu")
+    assert model.num_timesteps == 512
+    names = sorted(p.name for p in (out / "checkpoints").iterdir())
+    assert "rl_model_384_steps.zip" in names and "rl_model_512_steps.zip" in names
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["final_timesteps"] == 512 and meta["config"]["horizon"] == 60  # the run's own config kept
+    assert [h["start_timesteps"] for h in meta["history"]] == [0, 256]
+
+    adv = make_adversary(f"ppo:{out / 'model.zip'}")
+    assert isinstance(adv, PolicyAdversary)
+    res = evaluate_adversary(adv, "swarm4", 3.0, episodes=3, seed=0, horizon=20)
+    assert res.episodes == 3 and res.captures + res.collisions + res.timeouts == 3
+
+
+def test_missing_checkpoint_and_corrupt_config(tmp_path: Path) -> None:
+    from navgame.adversaries import make_adversary
+    from training.adversary import run
+
+    with pytest.raises(FileNotFoundError, match="no PPO checkpoint"):
+        make_adversary(f"ppo:{tmp_path / 'nope' / 'model.zip'}")
+    with pytest.raises(FileNotFoundError, match="no checkpoint in"):
+        run(_args("--out", str(tmp_path / "empty"), "--resume", "--no-progress"))
+    out = tmp_path / "corrupt"
+    (out / "checkpoints").mkdir(parents=True)
+    (out / "checkpoints" / "rl_model_128_steps.zip").write_bytes(b"")
+    (out / "config.json").write_text("{ not json")
+    with pytest.raises(ValueError, match="corrupt"):
+        run(_args("--out", str(out), "--resume", "--no-progress"))
+
+
+def test_cli_reports_errors_cleanly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from navgame.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("learning_rat = 1e-3\n")
+    assert main(["train-adversary", "--config", str(bad), "--out", str(tmp_path / "x")]) == 2
+    assert "unknown key" in capsys.readouterr().err
+
+
+def test_supersuit_path_trains(tmp_path: Path) -> None:
+    pytest.importorskip("supersuit")
+    pytest.importorskip("navgame.env")
+    from training.adversary import run
+
+    out = tmp_path / "ss"
+    assert run(_args("--config", str(TINY), "--path", "supersuit", "--out", str(out), "--no-progress")) == 0
+    assert (out / "model.zip").exists()
+
+
+# ------------------------------------------------------------------------------ shipped model
+
+
+def test_shipped_model_reproduces_its_capture_rate() -> None:
+    from training.adversary import evaluate_adversary
+
+    metas = sorted(MODELS.glob("*.json"))
+    assert metas, "no shipped model in training/models"
+    for f in metas:
+        meta = json.loads(f.read_text())
+        model = MODELS / meta["model"]
+        assert model.exists() and model.stat().st_size < 400_000
+        ev = meta["evaluation"]
+        res = evaluate_adversary(
+            f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"]
+        )
+        lo, hi = ev["capture_ci95"]
+        assert lo <= res.capture_rate <= hi, (f.name, res.summary(), (lo, hi))
+        assert res.capture_rate < ev["baseline"]["capture_ci95"][0]  # beats the swarm
