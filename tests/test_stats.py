@@ -1,0 +1,102 @@
+"""navgame.stats: Wilson interval closed forms, logistic threshold recovery, not-reached cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from navgame.stats import (
+    ALWAYS,
+    CROSSED,
+    NEVER,
+    Z95,
+    _fit_many,
+    crossing_status,
+    fit_logistic,
+    fit_threshold,
+    wilson_interval,
+)
+
+
+def test_wilson_known_values() -> None:
+    lo, hi = wilson_interval([0, 5, 10], [10, 10, 10])
+    z2 = Z95**2
+    # closed forms: 0/n -> [0, z^2/(n+z^2)], n/n -> [n/(n+z^2), 1]; 5/10 symmetric about 1/2
+    assert lo[0] == 0.0 and hi[0] == pytest.approx(z2 / (10 + z2), abs=1e-12)
+    assert hi[2] == 1.0 and lo[2] == pytest.approx(10 / (10 + z2), abs=1e-12)
+    half = Z95 / (1 + z2 / 10) * math.sqrt(0.25 / 10 + z2 / 400)
+    assert lo[1] == pytest.approx(0.5 - half, abs=1e-12) and hi[1] == pytest.approx(0.5 + half, abs=1e-12)
+    # published values (e.g. Newcombe 1998 style tables), 4 decimals
+    assert (round(float(hi[0]), 4), round(float(lo[1]), 4), round(float(hi[1]), 4)) == (
+        0.2775,
+        0.2366,
+        0.7634,
+    )
+
+
+def test_wilson_edge_cases() -> None:
+    lo, hi = wilson_interval(0, 0)
+    assert math.isnan(float(lo)) and math.isnan(float(hi))
+    lo, hi = wilson_interval([1], [1000])
+    assert 0 < lo[0] < 0.001 < hi[0] < 0.01
+    with pytest.raises(ValueError):
+        wilson_interval([3], [2])
+
+
+def _synthetic(thr: float, slope: float, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r = np.array([1.0, 1.5, 2.0, 2.5, 3.0, 4.0])
+    p = 1 / (1 + np.exp(-slope * (np.log(r) - math.log(thr))))
+    k = np.random.default_rng(seed).binomial(n, p)
+    return r, k, np.full(r.size, n)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_logistic_threshold_recovered_within_ci(seed: int) -> None:
+    r, k, n = _synthetic(2.2, 6.0, 300, seed)
+    fit = fit_threshold(r, k, n, n_boot=300, seed=seed)
+    assert fit.status == CROSSED
+    assert fit.ci_low <= 2.2 <= fit.ci_high
+    assert abs(fit.threshold - 2.2) < 0.15
+    assert fit.slope == pytest.approx(6.0, rel=0.35)
+    assert fit.ci_low < fit.threshold < fit.ci_high
+
+
+def test_scipy_fit_and_vectorized_newton_agree() -> None:
+    r, k, n = _synthetic(1.7, 4.0, 200, 5)
+    x = np.log(r) - np.log(r).mean()
+    a, b = fit_logistic(x, k, n)
+    a2, b2 = _fit_many(x, k[None, :].astype(float), n.astype(float))
+    assert a2[0] == pytest.approx(a, abs=1e-6) and b2[0] == pytest.approx(b, abs=1e-6)
+
+
+def test_not_reached_always_and_never() -> None:
+    r = [1.0, 2.0, 3.0]
+    fit = fit_threshold(r, [30, 35, 40], [40, 40, 40])
+    assert fit.status == ALWAYS and math.isnan(fit.threshold) and "< 1" in fit.note
+    fit = fit_threshold(r, [0, 3, 10], [40, 40, 40])
+    assert fit.status == NEVER and math.isnan(fit.threshold) and "> 3" in fit.note
+    assert crossing_status([0.6, 0.4]) == CROSSED
+
+
+def test_separated_outcomes_give_the_grid_step() -> None:
+    fit = fit_threshold([1.0, 2.0, 2.5, 3.0], [0, 0, 50, 50], [50, 50, 50, 50], n_boot=100)
+    assert fit.status == CROSSED
+    assert 2.0 < fit.threshold < 2.5
+    assert (fit.ci_low, fit.ci_high) == (2.0, 2.5)
+
+
+def test_decreasing_capture_and_open_ci() -> None:
+    fit = fit_threshold([1.0, 2.0, 3.0, 4.0], [39, 30, 12, 2], [40, 40, 40, 40], n_boot=200)
+    assert fit.status == CROSSED and fit.slope < 0 and "decreases" in fit.note
+    # barely crossing at the last ratio: resamples that never cross push the upper bound beyond the sweep
+    fit = fit_threshold([1.0, 2.0, 3.0], [40, 30, 19], [40, 40, 40], n_boot=300)
+    assert fit.status == CROSSED and fit.ci_high == math.inf
+
+
+def test_bad_input() -> None:
+    with pytest.raises(ValueError):
+        fit_threshold([1.0, -2.0], [1, 1], [2, 2])
+    with pytest.raises(ValueError):
+        fit_threshold([1.0, 2.0], [3, 1], [2, 2])
