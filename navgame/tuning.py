@@ -1044,10 +1044,17 @@ def certify(
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``navgame certify``."""
+    p.add_argument(
+        "source",
+        nargs="?",
+        metavar="SCENARIO_OR_FILE",
+        help="a scenario name (`navgame scenarios` lists them) or a JSON file of a world (SphereWorld.to_dict "
+        "keys); default fig4",
+    )
     src = p.add_mutually_exclusive_group()
     src.add_argument(
         "--scenario",
-        default="fig4",
+        default=None,
         help="certify a scenario's nominal start world (default fig4; `navgame scenarios` lists them)",
     )
     src.add_argument(
@@ -1059,19 +1066,50 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-empirical", action="store_true", help="skip the numerical critical-point check")
     p.add_argument("--k-max", type=float, default=4096, help="largest k of the empirical check")
     p.add_argument("--n-starts", type=int, default=256, help="random starts per k of the empirical check")
-    p.add_argument("--json", metavar="PATH", help="also write the certificate(s) as JSON ('-': stdout)")
+    p.add_argument(
+        "--json",
+        metavar="PATH",
+        nargs="?",
+        const="-",
+        help="also write the certificate(s) as JSON (no PATH: stdout)",
+    )
+    p.add_argument(
+        "--plot", metavar="PNG", help="draw phi's contours and the critical points found (2-D worlds)"
+    )
+    p.add_argument("--plot-k", type=float, default=None, help="k of the --plot picture (default: provable k)")
 
 
 def _cli_world(args: argparse.Namespace) -> tuple[str, SphereWorld]:
+    from navgame import scenarios
+
+    source = getattr(args, "source", None)
+    if source and (args.world or args.scenario):
+        raise ValueError("give the world either as SCENARIO_OR_FILE or with --scenario/--world, not both")
+    if source and source not in scenarios.names():
+        args.world = source
+    elif source:
+        args.scenario = source
     if args.world:
         text = args.world
         if not text.lstrip().startswith("{"):
-            with open(text, encoding="utf-8") as fh:
-                text = fh.read()
-        return "world", SphereWorld.from_dict(json.loads(text))
-    from navgame import scenarios
+            try:
+                with open(text, encoding="utf-8") as fh:
+                    text = fh.read()
+            except FileNotFoundError:
+                raise FileNotFoundError(
+                    f"{text!r} is neither a scenario ({', '.join(scenarios.names())}) nor a world JSON file"
+                ) from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(
+                f"the world JSON is malformed ({exc}); expected SphereWorld.to_dict keys"
+            ) from exc
+        if not isinstance(data, dict):
+            raise ValueError("the world JSON must be an object with SphereWorld.to_dict keys")
+        return "world", SphereWorld.from_dict(data)
 
-    sc = scenarios.make(args.scenario)
+    sc = scenarios.make(args.scenario or "fig4")
     p = sc.params
     if sc.obstacles is not None and sc.target is not None:
         obst, targ = np.asarray(sc.obstacles, np.float64).reshape(p.m, p.n), np.asarray(sc.target, np.float64)
@@ -1105,6 +1143,11 @@ def run(args: argparse.Namespace) -> int:
     for title, cert in certs.items():
         print(f"== {title}")
         print(cert.summary())
+    if getattr(args, "plot", None):
+        title, cert = list(certs.items())[-1]
+        k_plot = float(args.plot_k) if args.plot_k else float(cert.k_provable)
+        plot_certificate(cert, k_plot, args.plot, title=title)
+        print(f"wrote {args.plot}")
     if args.json:
         text = json.dumps({t: c.to_dict() for t, c in certs.items()}, indent=2, allow_nan=False)
         if args.json == "-":
@@ -1113,3 +1156,52 @@ def run(args: argparse.Namespace) -> int:
             with open(args.json, "w", encoding="utf-8") as fh:
                 fh.write(text + "\n")
     return 0
+
+
+def plot_certificate(cert: Certificate, k: float, path: str, *, title: str = "", grid: int = 400) -> None:
+    """Contours of phi (2-D world of ``cert``) at ``k``, with the critical points the empirical check found
+    at the tested k nearest to ``k`` (saddles x, minima v, maxima ^)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navgame.navfn import phi as phi_fn
+
+    world = cert.world
+    if world.n != 2:
+        raise ValueError("--plot draws 2-D worlds only")
+    r0 = world.rho0
+    xs = np.linspace(-r0, r0, grid)
+    X, Y = np.meshgrid(xs, xs)
+    P = phi_fn(world, np.stack([X, Y], axis=-1), k)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    levels = np.linspace(0, 1, 21)
+    cs = ax.contourf(X, Y, np.where(np.isnan(P), np.nan, P), levels=levels, cmap="viridis")
+    ax.contour(X, Y, P, levels=levels, colors="k", linewidths=0.3)
+    fig.colorbar(cs, ax=ax, shrink=0.8, label=r"$\varphi$")
+    ax.add_patch(plt.Circle((0, 0), r0, fill=False, lw=2, color="k"))
+    for c, r in zip(world.obstacle_centers, world.obstacle_radii):
+        ax.add_patch(plt.Circle(tuple(c), r, color="0.35"))
+    ax.add_patch(
+        plt.Circle(tuple(world.target_center), world.target_radius, fill=False, lw=2, color="tab:red")
+    )
+    emp = cert.empirical
+    if emp is not None and emp.checks:
+        chk = min(emp.checks, key=lambda c: abs(math.log(c.k) - math.log(k)))
+        marks = {"saddle": ("x", "w"), "minimum": ("v", "tab:orange"), "maximum": ("^", "tab:pink")}
+        for pt in chk.points:
+            if pt.in_target:
+                continue
+            mk, col = marks.get(pt.kind, ("o", "w"))
+            ax.plot(pt.x[0], pt.x[1], mk, color=col, ms=9, mec="k")
+        title = f"{title}\ncritical points at k = {chk.k:g}" if title else f"critical points at k = {chk.k:g}"
+    ax.set_title(
+        f"phi at k = {k:g}; provable k = {cert.k_provable}" + (f"\n{title}" if title else ""), fontsize=9
+    )
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.05 * r0, 1.05 * r0)
+    ax.set_ylim(-1.05 * r0, 1.05 * r0)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
