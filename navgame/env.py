@@ -36,7 +36,7 @@ from navgame.controllers import ExternalController
 from navgame.obs import obstacle_obs_dim, obstacle_observations, robot_obs_dim, robot_observations
 from navgame.scenarios import Scenario
 from navgame.scenarios import make as make_scenario
-from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT
+from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT, SimState
 
 __all__ = ["NavGameParallelEnv", "raw_env", "parallel_env", "env", "ROBOT"]
 
@@ -44,6 +44,7 @@ ROBOT = "robot"
 """The robot's agent name (``robot_agent=True``)."""
 
 _START_KEYS = ("robot", "obstacles", "target", "heading")
+_SEED_BLOCK = 32
 
 
 # --------------------------------------------------------------------------------- numba helpers
@@ -391,8 +392,10 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         self._np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
         self._episode_seed = -1
+        self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._phi_prev = 0.0
         self._kargs: tuple[Any, ...] = ()
+        self._state: SimState = None  # type: ignore[assignment]  # set by reset()
         self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._fig: Any = None
         self._ax: Any = None
@@ -438,12 +441,23 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             for i, a in enumerate(self.possible_agents):
                 self.action_spaces[a].seed(seed + i)
                 self.observation_spaces[a].seed(seed + 1000 + i)
+            self._starts.clear()
             ep_seed = seed
+            seeds = np.array([ep_seed], np.int64)
+            robot, obstacles, target = self.scenario.sample_start(seeds)
         else:
-            ep_seed = int(self.np_random.integers(0, 2**31 - 1))
+            if not self._starts:
+                # episode seeds are drawn in blocks and their starts sampled in one vectorized call (the
+                # starts are batch-independent): ~1 ms per reset saved; the sequence depends only on the seed
+                block = self.np_random.integers(0, 2**31 - 1, size=_SEED_BLOCK)
+                r, o, t = self.scenario.sample_start(block)
+                self._starts.extend(
+                    (int(block[i]), r[i : i + 1], o[i : i + 1], t[i : i + 1]) for i in range(_SEED_BLOCK)
+                )
+                self._starts.reverse()
+            ep_seed, robot, obstacles, target = self._starts.pop()
+            seeds = np.array([ep_seed], np.int64)
         self._episode_seed = ep_seed
-        seeds = np.array([ep_seed], np.int64)
-        robot, obstacles, target = self.scenario.sample_start(seeds)
         heading = None
         if options:
             unknown = set(options) - set(_START_KEYS)
@@ -467,6 +481,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             self.adversary.reset(sim)
         s = sim.state
         assert s is not None
+        self._state = s
         p = self.params
         self._ext[:] = 0.0
         self._kargs = (
@@ -515,7 +530,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         if self.robot_agent:
             self._act_r[:] = self._get_action(actions, ROBOT, shp)
         sim = self.sim
-        s = sim.state
+        s = self._state
         p = self.params
         if self._obstacles_are_agents:
             src, scale = act_o, p.v_obstacle_max

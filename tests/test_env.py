@@ -257,6 +257,12 @@ def test_same_seed_same_episode() -> None:
     e2.reset(seed=3)
     assert _same(_trajectory(e1, None), _trajectory(e2, None))
     assert e1.episode_seed == e2.episode_seed != 3
+    # unseeded starts are sampled in blocks: each is the start of its episode seed alone
+    for _ in range(40):
+        e1.reset()
+        r, o, t = e1.scenario.sample_start([e1.episode_seed])
+        s = e1.sim.state
+        assert np.array_equal(s.robot, r) and np.array_equal(s.obstacles, o) and np.array_equal(s.target, t)
 
 
 def test_options_override_start() -> None:
