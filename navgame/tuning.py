@@ -1159,8 +1159,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def plot_certificate(cert: Certificate, k: float, path: str, *, title: str = "", grid: int = 400) -> None:
-    """Contours of phi (2-D world of ``cert``) at ``k``, with the critical points the empirical check found
-    at the tested k nearest to ``k`` (saddles x, minima v, maxima ^)."""
+    """Contours of phi (2-D world of ``cert``) at ``k`` with its critical points off the target sphere
+    (found by :func:`critical_points`: saddles x, spurious minima v, maxima ^)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1186,16 +1186,19 @@ def plot_certificate(cert: Certificate, k: float, path: str, *, title: str = "",
     ax.add_patch(
         plt.Circle(tuple(world.target_center), world.target_radius, fill=False, lw=2, color="tab:red")
     )
-    emp = cert.empirical
-    if emp is not None and emp.checks:
-        chk = min(emp.checks, key=lambda c: abs(math.log(c.k) - math.log(k)))
-        marks = {"saddle": ("x", "w"), "minimum": ("v", "tab:orange"), "maximum": ("^", "tab:pink")}
-        for pt in chk.points:
-            if pt.in_target:
-                continue
-            mk, col = marks.get(pt.kind, ("o", "w"))
-            ax.plot(pt.x[0], pt.x[1], mk, color=col, ms=9, mec="k")
-        title = f"{title}\ncritical points at k = {chk.k:g}" if title else f"critical points at k = {chk.k:g}"
+    chk = critical_points(world, k)
+    marks = {"saddle": ("x", "w"), "minimum": ("v", "tab:orange"), "maximum": ("^", "tab:pink")}
+    for pt in chk.points:
+        if pt.in_target:
+            continue
+        mk, col = marks.get(pt.kind, ("o", "w"))
+        ax.plot(pt.x[0], pt.x[1], mk, color=col, ms=9, mec="k", label=pt.kind)
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        uniq = dict(zip(labels, handles))
+        ax.legend(
+            list(uniq.values()), list(uniq.keys()), loc="lower right", fontsize=8, title="critical points"
+        )
     ax.set_title(
         f"phi at k = {k:g}; provable k = {cert.k_provable}" + (f"\n{title}" if title else ""), fontsize=9
     )
