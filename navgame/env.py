@@ -4,15 +4,15 @@
 (``parallel_to_aec`` plus PettingZoo's order-enforcing wrapper). See :class:`NavGameParallelEnv` for the
 spaces, rewards and arguments.
 
-Example (the obstacles as agents, random actions)::
+Example (the obstacles as agents with random actions, the robot running the navigation function)::
 
     from navgame.env import parallel_env
 
-    env = parallel_env("fig4")
-    obs, infos = env.reset(seed=0)
-    while env.agents:
-        actions = {a: env.action_space(a).sample() for a in env.agents}
-        obs, rewards, terminations, truncations, infos = env.step(actions)
+    env = parallel_env("fig4", speed_ratio=2.0)
+    observations, infos = env.reset(seed=0)
+    while env.agents:  # all agents stay alive until capture, collision or timeout
+        actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
     print(infos["obstacle_0"]["outcome"], rewards)
 """
 
