@@ -14,7 +14,9 @@ number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
   the same game as *native*: the ratio isolates the cost of the per-world Python path.
 
 Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
-``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped. Prints a table
+``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped; in process CPU
+time (everything is single-threaded, so this is what the run costs and it does not depend on what else the
+machine runs) and in wall-clock time. Prints a table
 and the ratios native / supersuit. Takes about a minute::
 
     OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--slots 64] [--n-steps 64] [--iters 4]
@@ -38,25 +40,26 @@ def _timing_callback() -> Any:
     class Timing(BaseCallback):
         """Wall time of each rollout (collect_rollouts) and of each whole iteration."""
 
-        def __init__(self) -> None:
+        def __init__(self, clock: Any) -> None:
             super().__init__()
+            self.clock = clock
             self.rollout: list[float] = []
             self.starts: list[float] = []
             self.t_end = 0.0
 
         def _on_rollout_start(self) -> None:
-            self.starts.append(time.perf_counter())
+            self.starts.append(self.clock())
 
         def _on_rollout_end(self) -> None:
-            self.rollout.append(time.perf_counter() - self.starts[-1])
+            self.rollout.append(self.clock() - self.starts[-1])
 
         def _on_step(self) -> bool:
             return True
 
         def _on_training_end(self) -> None:
-            self.t_end = time.perf_counter()
+            self.t_end = self.clock()
 
-    return Timing()
+    return Timing
 
 
 def native_env(slots: int, seed: int) -> Any:
@@ -113,18 +116,19 @@ def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs:
         device="cpu",
         verbose=0,
     )
-    cb = _timing_callback()
+    timing = _timing_callback()
+    cpu, wall = timing(time.process_time), timing(time.perf_counter)
     rollout = n_steps * env.num_envs
-    model.learn(total_timesteps=rollout * (iters + 1), callback=cb)
+    model.learn(total_timesteps=rollout * (iters + 1), callback=[cpu, wall])
     env.close()
-    r = np.asarray(cb.rollout[1:])
-    iter_times = np.diff(np.asarray(cb.starts[1:] + [cb.t_end]))
-    return {
-        "slots": env.num_envs,
-        "rollout_steps_per_s": rollout * len(r) / r.sum(),
-        "overall_steps_per_s": rollout * len(iter_times) / iter_times.sum(),
-        "update_fraction": 1.0 - r.sum() / iter_times.sum(),
-    }
+    out: dict[str, float] = {"slots": env.num_envs}
+    for tag, cb in (("", cpu), ("wall_", wall)):
+        r = np.asarray(cb.rollout[1:])
+        it = np.diff(np.asarray(cb.starts[1:] + [cb.t_end]))
+        out[f"{tag}rollout_steps_per_s"] = rollout * len(r) / r.sum()
+        out[f"{tag}overall_steps_per_s"] = rollout * len(it) / it.sum()
+        out[f"{tag}update_fraction"] = 1.0 - r.sum() / it.sum()
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,11 +168,15 @@ def main(argv: list[str] | None = None) -> int:
             res[name] = measure(make, args.slots, args.n_steps, args.iters, args.batch_size, args.n_epochs)
         except Exception as exc:  # noqa: BLE001 - a peer that fails to build is reported, not fatal
             print(f"{name}: failed ({type(exc).__name__}: {exc})")
-    print(f"{'env':38s} {'slots':>5s} {'rollout steps/s':>16s} {'overall steps/s':>16s} {'update %':>9s}")
+    print(
+        "agent-steps per second of process CPU time (wall-clock in brackets: it depends on the machine's load)"
+    )
+    print(f"{'env':34s} {'slots':>5s} {'rollout steps/s':>22s} {'overall steps/s':>22s} {'update %':>9s}")
     for name, r in res.items():
         print(
-            f"{name:38s} {r['slots']:5d} {r['rollout_steps_per_s']:16,.0f} {r['overall_steps_per_s']:16,.0f} "
-            f"{100 * r['update_fraction']:8.0f}%"
+            f"{name:34s} {int(r['slots']):5d} {r['rollout_steps_per_s']:10,.0f} [{r['wall_rollout_steps_per_s']:9,.0f}]"
+            f" {r['overall_steps_per_s']:10,.0f} [{r['wall_overall_steps_per_s']:9,.0f}]"
+            f" {100 * r['update_fraction']:8.0f}%"
         )
     base = rows[0][0]
     for name, _ in rows[1:]:
@@ -176,7 +184,9 @@ def main(argv: list[str] | None = None) -> int:
             a, b = res[base], res[name]
             print(
                 f"native / {name}: rollout {a['rollout_steps_per_s'] / b['rollout_steps_per_s']:.1f}x, "
-                f"overall {a['overall_steps_per_s'] / b['overall_steps_per_s']:.1f}x"
+                f"overall {a['overall_steps_per_s'] / b['overall_steps_per_s']:.1f}x (CPU time); wall-clock "
+                f"{a['wall_rollout_steps_per_s'] / b['wall_rollout_steps_per_s']:.1f}x, "
+                f"{a['wall_overall_steps_per_s'] / b['wall_overall_steps_per_s']:.1f}x"
             )
     return 0
 

@@ -72,6 +72,7 @@ __all__ = [
     "evaluate_adversary",
     "wilson_interval",
     "latest_checkpoint",
+    "ship_model",
     "EvalResult",
 ]
 
@@ -611,6 +612,73 @@ def train(
     print(f"timesteps {model.num_timesteps}: {final.summary()}  -> {out / 'model.zip'}")
     env.close()
     return model
+
+
+# ------------------------------------------------------------------------------------- shipping
+
+
+def ship_model(
+    run_dir: str | Path,
+    name: str,
+    dest: str | Path | None = None,
+    model_file: str = "best_model.zip",
+    episodes: int = 200,
+    seed: int = 2_000_000,
+    baseline: str | None = None,
+) -> dict[str, Any]:
+    """Copy a run's model to ``training/models/NAME.zip`` with ``NAME.json``: the command that trained it, its
+    capture rate with a 95 % Wilson interval over ``episodes`` fresh seeds (``seed, seed + 1, ...``, disjoint
+    from training and from the evaluation that picked ``best_model.zip``) and the same for ``baseline`` (default:
+    the scenario's own adversary) on the same seeds."""
+    import shutil
+
+    from navgame import scenarios
+
+    run = Path(run_dir)
+    meta = json.loads((run / "config.json").read_text())
+    cfg = TrainConfig.from_dict(meta["config"], source=str(run / "config.json"))
+    src = run / model_file
+    if not src.exists():
+        raise FileNotFoundError(f"no {model_file} in {str(run)!r}")
+    picked_at = None
+    if model_file == "best_model.zip" and (run / "eval.csv").exists():
+        with (run / "eval.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        best = min(rows, key=lambda r: float(r["capture_rate"]))  # the first row with the lowest rate
+        picked_at = int(best["timesteps"])
+    dest = Path(dest) if dest is not None else Path(__file__).resolve().parent / "models"
+    dest.mkdir(parents=True, exist_ok=True)
+    target = dest / f"{name}.zip"
+    shutil.copyfile(src, target)
+    base_spec = baseline or scenarios.make(cfg.scenario).adversary
+    res = evaluate_adversary(f"ppo:{target}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon)
+    base = evaluate_adversary(base_spec, cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon)
+    card = {
+        "model": target.name,
+        "size_bytes": target.stat().st_size,
+        "scenario": cfg.scenario,
+        "speed_ratio": cfg.speed_ratio,
+        "robot": scenarios.make(cfg.scenario).controller,
+        "use": f"adversary='ppo:training/models/{target.name}'",
+        "command": meta.get("command"),
+        "picked": (
+            f"{model_file}: the lowest capture rate of the run's evaluations (eval.csv, seeds {cfg.eval_seed}+, "
+            f"{cfg.eval_episodes} episodes), at {picked_at} timesteps"
+            if picked_at is not None
+            else model_file
+        ),
+        "picked_at_timesteps": picked_at,
+        "final_timesteps": meta.get("final_timesteps"),
+        "config": cfg.to_dict(),
+        "evaluation": {
+            "seed": seed,
+            **res.to_dict(),
+            "baseline": {"adversary": base_spec, **base.to_dict()},
+        },
+        "versions": meta.get("versions"),
+    }
+    target.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+    return card
 
 
 # ------------------------------------------------------------------------------------------ CLI
