@@ -23,7 +23,6 @@ import warnings
 from typing import Any
 
 import gymnasium
-import numba
 import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
@@ -33,7 +32,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from navgame import sim as _sim
 from navgame.adversaries import Adversary, make_adversary
 from navgame.controllers import ExternalController
-from navgame.obs import obstacle_obs_dim, obstacle_observations, robot_obs_dim, robot_observations
+from navgame.obs import observations_into, obstacle_obs_dim, robot_obs_dim
 from navgame.scenarios import Scenario
 from navgame.scenarios import make as make_scenario
 from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT, SimState
@@ -45,115 +44,6 @@ ROBOT = "robot"
 
 _START_KEYS = ("robot", "obstacles", "target", "heading")
 _SEED_BLOCK = 32
-
-
-# --------------------------------------------------------------------------------- numba helpers
-# Small kernels for the B = 1 hot path. They mirror BatchSim.step's velocity clipping and navgame.obs exactly
-# (same floating-point operations in the same order); tests/test_env.py checks both bit for bit.
-
-
-@numba.njit(cache=True)
-def _prepare(act_o, scale_o, v_o, ovel, act_r, scale_r, v_r, ext, with_robot):  # type: ignore[no-untyped-def]
-    """Velocities from actions, norm-clipped to the caps, written into ``ovel`` (1, m, n) and ``ext`` (1, n).
-
-    Returns -1, or the index of the first obstacle row with a non-finite entry (``m`` for the robot); on a
-    non-finite entry nothing is written.
-    """
-    m, n = act_o.shape
-    for j in range(m):
-        for a in range(n):
-            if not math.isfinite(act_o[j, a]):
-                return j
-    if with_robot:
-        for a in range(n):
-            if not math.isfinite(act_r[a]):
-                return m
-    for j in range(m):
-        s = 0.0
-        for a in range(n):
-            v = act_o[j, a] * scale_o
-            s += v * v
-        sp = math.sqrt(s)
-        f = v_o / sp if sp > v_o else 1.0
-        for a in range(n):
-            ovel[0, j, a] = (act_o[j, a] * scale_o) * f
-    if with_robot:
-        s = 0.0
-        for a in range(n):
-            v = act_r[a] * scale_r
-            s += v * v
-        sp = math.sqrt(s)
-        f = v_r / max(sp, 1e-300) if sp > v_r else 1.0
-        for a in range(n):
-            ext[0, a] = (act_r[a] * scale_r) * f
-    return -1
-
-
-@numba.njit(cache=True)
-def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
-    """navgame.obs for world 0 of the state arrays: obstacles' rows into ``out_o`` (m, d_o), the robot's into
-    ``out_r`` (d_r,). ``c`` = (rho0, r_T, v_obstacle_max, v_robot_max, horizon * dt).
-    """
-    x, obst, target, rvel, ovel, t = x_[0], obst_[0], target_[0], rvel_[0], ovel_[0], t_[0]
-    m, n = obst.shape
-    r0, r_t, v_o, v_r, T = c[0], c[1], c[2], c[3], c[4]
-    ratio = v_o / v_r
-    tf = t / T
-    if want_o:
-        for i in range(m):
-            for a in range(n):
-                out_o[i, a] = obst[i, a] / r0
-                out_o[i, n + a] = (x[a] - obst[i, a]) / r0
-                out_o[i, 2 * n + a] = (target[a] - obst[i, a]) / r0
-            col = 3 * n
-            for q in range(1, m):
-                j = (i + q) % m
-                for a in range(n):
-                    out_o[i, col + a] = (obst[j, a] - obst[i, a]) / r0
-                col += n
-            for a in range(n):
-                out_o[i, col + a] = rvel[a] / v_r
-            col += n
-            out_o[i, col] = orad[i] / r0
-            out_o[i, col + 1] = r_t / r0
-            out_o[i, col + 2] = ratio
-            out_o[i, col + 3] = tf
-    if want_r:
-        s = 0.0
-        for a in range(n):
-            s += x[a] * x[a]
-        clear = r0 - math.sqrt(s)
-        oc = math.inf
-        for j in range(m):
-            s = 0.0
-            for a in range(n):
-                d = obst[j, a] - x[a]
-                s += d * d
-            cj = math.sqrt(s) - orad[j]
-            if cj < oc:
-                oc = cj
-        if oc < clear:
-            clear = oc
-        vdiv = max(v_o, 1e-12)
-        for a in range(n):
-            out_r[a] = x[a] / r0
-            out_r[n + a] = (target[a] - x[a]) / r0
-        col = 2 * n
-        for j in range(m):
-            for a in range(n):
-                out_r[col + a] = (obst[j, a] - x[a]) / r0
-            col += n
-        for j in range(m):
-            for a in range(n):
-                out_r[col + a] = ovel[j, a] / vdiv
-            col += n
-        for j in range(m):
-            out_r[col + j] = orad[j] / r0
-        col += m
-        out_r[col] = r_t / r0
-        out_r[col + 1] = clear / r0
-        out_r[col + 2] = ratio
-        out_r[col + 3] = tf
 
 
 def _zero_velocity(sim: _sim.BatchSim) -> NDArray[np.float64]:
@@ -290,9 +180,6 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         "render_fps": 20,
     }
 
-    _use_fast_path = True
-    """Step through the prepared kernel call (set False on an instance to go through ``BatchSim.step``)."""
-
     def __init__(
         self,
         scenario: str | Scenario = "fig4",
@@ -381,20 +268,15 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         self._act_shape = (n,)
         self._act_o = np.zeros((m, n))
         self._act_r = np.zeros(n)
-        self._ext = np.zeros((1, n))
-        self._consts = np.array([p.rho0, p.target_radius, p.v_obstacle_max, p.v_robot_max, p.horizon * p.dt])
         self._orad = np.asarray(p.obstacle_radii, np.float64)
-        self._fast_obs = True
-        self._obs_checks_left = 2  # the first reset and the first step compare with navgame.obs
-        self._out_o_shape = (m, obstacle_obs_dim(p)) if self._obstacles_are_agents else (1, 1)
-        self._out_r_shape = (robot_obs_dim(p),) if self.robot_agent else (1,)
+        self._out_o_shape = (1, m, obstacle_obs_dim(p))
+        self._out_r_shape = (1, robot_obs_dim(p))
         self._with_robot = self.robot_agent or self.sim.controller.mode == 3
         self._np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
         self._episode_seed = -1
         self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._phi_prev = 0.0
-        self._kargs: tuple[Any, ...] = ()
         self._state: SimState = None  # type: ignore[assignment]  # set by reset()
         self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._fig: Any = None
@@ -482,15 +364,6 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         s = sim.state
         assert s is not None
         self._state = s
-        p = self.params
-        self._ext[:] = 0.0
-        self._kargs = (
-            s.robot, s.heading, s.obstacles, s.target, s.t, s.outcome, s.collided_with, s.min_clearance,
-            s.robot_velocity, s.phi, s.obstacle_velocity, self._ext, sim._tmode, sim._tparams, sim._waypoints,
-            sim._wp_idx, sim._orad, p.target_radius, p.rho0, p.dt, p.v_robot_max, p.v_target_max,
-            p.separation, p.capture_tol, p.max_substeps, p.substep_fraction, _sim.KINEMATICS[p.kinematics],
-            p.lookahead, p.omega_max, sim.controller.mode, sim.controller.params_array(), p.report_k,
-        )  # fmt: skip
         self._phi_prev = float(s.phi[0])
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
@@ -548,28 +421,13 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             scale_r = 1.0
         else:
             scale_r = p.v_robot_max
-        if self._use_fast_path:
-            bad = _prepare(
-                src, scale, p.v_obstacle_max, s.obstacle_velocity, self._act_r, scale_r, p.v_robot_max,
-                self._ext, with_robot,
-            )  # fmt: skip
-            if bad >= 0:
-                self._raise_nonfinite(bad)
-            _sim._step_serial(*self._kargs)
-            steps = s.steps
-            steps[0] += 1
-            outcome = int(s.outcome[0])
-            if outcome == RUNNING and steps[0] >= p.horizon:
-                s.outcome[0] = TIMEOUT
-                outcome = TIMEOUT
-        else:
-            bad = _prepare(src, 1.0, math.inf, np.empty((1, p.m, p.n)), self._act_r, 1.0, math.inf,
-                           np.empty((1, p.n)), with_robot)  # fmt: skip
-            if bad >= 0:
-                self._raise_nonfinite(bad)
-            rv = (self._act_r * scale_r)[None] if with_robot else None
-            sim.step((src * scale)[None], rv)
-            outcome = int(s.outcome[0])
+        if with_robot and not np.isfinite(self._act_r).all():
+            self._raise_nonfinite(p.m)
+        if not np.isfinite(src).all():
+            self._raise_nonfinite(int(np.argmin(np.isfinite(src).all(axis=-1))))
+        rv = self._act_r[None] if with_robot else None
+        sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
+        outcome = int(s.outcome[0])
 
         phi = float(s.phi[0])
         shaped = self.reward_shaping * (phi - self._phi_prev) if self.reward_shaping else 0.0
@@ -648,52 +506,17 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     # -------------------------------------------------------- observations
     def _observations(self) -> dict[str, NDArray[np.float32]]:
-        if self._obs_checks_left:
-            return self._observations_checked()
-        return self._observations_fast() if self._fast_obs else self._observations_ref()
-
-    def _observations_fast(self) -> dict[str, NDArray[np.float32]]:
-        s = self.sim.state
-        assert s is not None
         want_o = self._obstacles_are_agents
         want_r = self.robot_agent
-        out_o = np.empty(self._out_o_shape, np.float32)
-        out_r = np.empty(self._out_r_shape, np.float32)
-        _observe(
-            s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, self._orad,
-            self._consts, out_o, out_r, want_o, want_r,
-        )  # fmt: skip
-        obs: dict[str, NDArray[np.float32]] = dict(zip(self.obstacle_agents, out_o)) if want_o else {}
-        if want_r:
-            obs[ROBOT] = out_r
+        out_o = np.empty(self._out_o_shape, np.float32) if want_o else None
+        out_r = np.empty(self._out_r_shape, np.float32) if want_r else None
+        observations_into(self.sim, out_o, out_r)
+        obs: dict[str, NDArray[np.float32]] = (
+            dict(zip(self.obstacle_agents, out_o[0])) if out_o is not None else {}
+        )
+        if out_r is not None:
+            obs[ROBOT] = out_r[0]
         return obs
-
-    def _observations_ref(self) -> dict[str, NDArray[np.float32]]:
-        obs: dict[str, NDArray[np.float32]] = {}
-        if self._obstacles_are_agents:
-            obs.update(zip(self.obstacle_agents, obstacle_observations(self.sim)[0]))
-        if self.robot_agent:
-            obs[ROBOT] = robot_observations(self.sim)[0]
-        return obs
-
-    def _observations_checked(self) -> dict[str, NDArray[np.float32]]:
-        """The first reset and step: compare the fast path with navgame.obs, keep navgame.obs if they differ."""
-        self._obs_checks_left -= 1
-        ref = self._observations_ref()
-        if not self._fast_obs:
-            return ref
-        fast = self._observations_fast()
-        if set(fast) != set(ref) or any(
-            fast[a].shape != ref[a].shape or not np.array_equal(fast[a], ref[a]) for a in ref
-        ):
-            warnings.warn(
-                "navgame.env's fast observations disagree with navgame.obs (was obs.py changed?); using "
-                "navgame.obs from now on (slower). Please report this.",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            self._fast_obs = False
-        return ref
 
     def _info(self, outcome: int) -> dict[str, Any]:
         s = self.sim.state

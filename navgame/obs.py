@@ -22,12 +22,21 @@ velocity is not observed (as for the navigation function), the obstacles' last v
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from navgame.sim import BatchSim, SimParams
 
-__all__ = ["obstacle_obs_dim", "obstacle_observations", "robot_obs_dim", "robot_observations"]
+__all__ = [
+    "obstacle_obs_dim",
+    "obstacle_observations",
+    "robot_obs_dim",
+    "robot_observations",
+    "observations_into",
+]
 
 FloatArray = NDArray[np.float32]
 
@@ -38,62 +47,106 @@ def obstacle_obs_dim(params: SimParams) -> int:
     return 4 * n + (m - 1) * n + 4
 
 
-def obstacle_observations(sim: BatchSim) -> FloatArray:
-    """Observations of every obstacle of every world, shape (B, m, obs_dim), float32."""
-    p = sim.params
-    s = sim._require()
-    B, m, n = s.obstacles.shape
-    r0 = p.rho0
-    o = s.obstacles
-    parts = [
-        o / r0,
-        (s.robot[:, None, :] - o) / r0,
-        (s.target[:, None, :] - o) / r0,
-    ]
-    if m > 1:
-        idx = (np.arange(m)[:, None] + np.arange(1, m)[None, :]) % m  # (m, m-1)
-        others = (o[:, idx, :] - o[:, :, None, :]) / r0  # (B, m, m-1, n)
-        parts.append(others.reshape(B, m, (m - 1) * n))
-    parts.append(np.broadcast_to((s.robot_velocity / p.v_robot_max)[:, None, :], (B, m, n)))
-    radii = np.empty((B, m, 2))
-    radii[:, :, 0] = np.asarray(p.obstacle_radii) / r0
-    radii[:, :, 1] = p.target_radius / r0
-    parts.append(radii)
-    extra = np.empty((B, m, 2))
-    extra[:, :, 0] = p.v_obstacle_max / p.v_robot_max
-    extra[:, :, 1] = (s.t / (p.horizon * p.dt))[:, None]
-    parts.append(extra)
-    return np.concatenate(parts, axis=-1).astype(np.float32)
-
-
 def robot_obs_dim(params: SimParams) -> int:
     """Length of the robot's observation vector."""
     n, m = params.n, params.m
-    return 2 * n + 2 * m * n + m + 1 + 2 + 1
+    return 2 * n + 2 * m * n + m + 4
+
+
+@numba.njit(cache=True)
+def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
+    """Observations of every world: obstacles into ``out_o`` (B, m, d_o), the robot into ``out_r`` (B, d_r).
+
+    ``c`` = (rho0, r_T, v_obstacle_max, v_robot_max, horizon * dt).
+    """
+    B, m, n = obst_.shape
+    r0, r_t, v_o, v_r, T = c[0], c[1], c[2], c[3], c[4]
+    ratio = v_o / v_r
+    for b in range(B):
+        x, obst, target, rvel, ovel = x_[b], obst_[b], target_[b], rvel_[b], ovel_[b]
+        tf = t_[b] / T
+        if want_o:
+            oo = out_o[b]
+            for i in range(m):
+                for a in range(n):
+                    oo[i, a] = obst[i, a] / r0
+                    oo[i, n + a] = (x[a] - obst[i, a]) / r0
+                    oo[i, 2 * n + a] = (target[a] - obst[i, a]) / r0
+                col = 3 * n
+                for q in range(1, m):
+                    j = (i + q) % m
+                    for a in range(n):
+                        oo[i, col + a] = (obst[j, a] - obst[i, a]) / r0
+                    col += n
+                for a in range(n):
+                    oo[i, col + a] = rvel[a] / v_r
+                col += n
+                oo[i, col] = orad[i] / r0
+                oo[i, col + 1] = r_t / r0
+                oo[i, col + 2] = ratio
+                oo[i, col + 3] = tf
+        if want_r:
+            orr = out_r[b]
+            s = 0.0
+            for a in range(n):
+                s += x[a] * x[a]
+            clear = r0 - math.sqrt(s)
+            for j in range(m):
+                s = 0.0
+                for a in range(n):
+                    d = obst[j, a] - x[a]
+                    s += d * d
+                cj = math.sqrt(s) - orad[j]
+                if cj < clear:
+                    clear = cj
+            vdiv = max(v_o, 1e-12)
+            for a in range(n):
+                orr[a] = x[a] / r0
+                orr[n + a] = (target[a] - x[a]) / r0
+            col = 2 * n
+            for j in range(m):
+                for a in range(n):
+                    orr[col + a] = (obst[j, a] - x[a]) / r0
+                col += n
+            for j in range(m):
+                for a in range(n):
+                    orr[col + a] = ovel[j, a] / vdiv
+                col += n
+            for j in range(m):
+                orr[col + j] = orad[j] / r0
+            col += m
+            orr[col] = r_t / r0
+            orr[col + 1] = clear / r0
+            orr[col + 2] = ratio
+            orr[col + 3] = tf
+
+
+def observations_into(
+    sim: BatchSim, out_obstacles: FloatArray | None = None, out_robot: FloatArray | None = None
+) -> None:
+    """Write the obstacles' (B, m, d_o) and/or the robot's (B, d_r) observations into the given float32 arrays."""
+    p = sim.params
+    s = sim._require()
+    c = np.array([p.rho0, p.target_radius, p.v_obstacle_max, p.v_robot_max, p.horizon * p.dt])
+    want_o = out_obstacles is not None
+    want_r = out_robot is not None
+    oo = out_obstacles if want_o else np.empty((1, 1, 1), np.float32)
+    orr = out_robot if want_r else np.empty((1, 1), np.float32)
+    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim._orad, c, oo, orr,
+             want_o, want_r)  # fmt: skip
+
+
+def obstacle_observations(sim: BatchSim) -> FloatArray:
+    """Observations of every obstacle of every world, shape (B, m, obs_dim), float32."""
+    s = sim._require()
+    out = np.empty(s.obstacles.shape[:2] + (obstacle_obs_dim(sim.params),), np.float32)
+    observations_into(sim, out_obstacles=out)
+    return out
 
 
 def robot_observations(sim: BatchSim) -> FloatArray:
     """The robot's observation in every world, shape (B, obs_dim), float32."""
-    p = sim.params
     s = sim._require()
-    B, m, n = s.obstacles.shape
-    r0 = p.rho0
-    rel_o = (s.obstacles - s.robot[:, None, :]) / r0
-    vo = s.obstacle_velocity / max(p.v_obstacle_max, 1e-12)
-    orad = np.asarray(p.obstacle_radii)
-    clear = np.minimum(
-        r0 - np.linalg.norm(s.robot, axis=-1),
-        (np.linalg.norm(s.obstacles - s.robot[:, None, :], axis=-1) - orad).min(axis=-1, initial=np.inf),
-    )
-    parts = [
-        s.robot / r0,
-        (s.target - s.robot) / r0,
-        rel_o.reshape(B, m * n),
-        vo.reshape(B, m * n),
-        np.broadcast_to(orad / r0, (B, m)),
-        np.full((B, 1), p.target_radius / r0),
-        (clear / r0)[:, None],
-        np.full((B, 1), p.v_obstacle_max / p.v_robot_max),
-        (s.t / (p.horizon * p.dt))[:, None],
-    ]
-    return np.concatenate(parts, axis=-1).astype(np.float32)
+    out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
+    observations_into(sim, out_robot=out)
+    return out

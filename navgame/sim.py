@@ -323,7 +323,7 @@ def _seg_min_dist(p0, dp, n):  # type: ignore[no-untyped-def]
 def _step_world(
     b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out,
     ovel, ext, tmode, tparams, waypoints, wp_idx,
-    orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp, report_k,
+    orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp, report_k, steps, horizon,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     n = x.shape[1]
     m = orad.shape[0]
@@ -509,19 +509,22 @@ def _step_world(
     else:
         lp, _lg = _eval_scaled(xb, ob, orad_s, tb, r_t, rho0, report_k, scratch, nbuf, nobs)
         phi_out[b] = math.exp(lp) if lp == lp else 1.0
+    steps[b] += 1
+    if outcome[b] == 0 and steps[b] >= horizon:
+        outcome[b] = 3
 
 
 @numba.njit(cache=True, parallel=True)
 def _step_parallel(
     x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode, tparams,
     waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp,
-    report_k,
+    report_k, steps, horizon,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     for b in numba.prange(x.shape[0]):
         _step_world(
             b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode,
             tparams, waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look,
-            wmax, ctrl, cp, report_k,
+            wmax, ctrl, cp, report_k, steps, horizon,
         )  # fmt: skip
 
 
@@ -529,14 +532,39 @@ def _step_parallel(
 def _step_serial(
     x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode, tparams,
     waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp,
-    report_k,
+    report_k, steps, horizon,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     for b in range(x.shape[0]):
         _step_world(
             b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode,
             tparams, waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look,
-            wmax, ctrl, cp, report_k,
+            wmax, ctrl, cp, report_k, steps, horizon,
         )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _clip_rows(v, scale, vmax, outcome, per, out):  # type: ignore[no-untyped-def]
+    """``out[r] = scale * v[r]`` with its norm clipped to ``vmax``; rows of finished worlds (world ``r // per``)
+    get 0. Returns -1, or the first row with a non-finite entry (then nothing is written)."""
+    R, n = v.shape
+    for r in range(R):
+        for a in range(n):
+            if not math.isfinite(v[r, a]):
+                return r
+    for r in range(R):
+        if outcome[r // per] != 0:
+            for a in range(n):
+                out[r, a] = 0.0
+            continue
+        s2 = 0.0
+        for a in range(n):
+            w = v[r, a] * scale
+            s2 += w * w
+        sp = math.sqrt(s2)
+        f = vmax / sp if sp > vmax else 1.0
+        for a in range(n):
+            out[r, a] = (v[r, a] * scale) * f
+    return -1
 
 
 # --------------------------------------------------------------------------------------- the class
@@ -638,6 +666,7 @@ class BatchSim:
         self._wp_idx = np.zeros(B, np.int64)
         self._ext = np.zeros((B, p.n))
         self.controller.reset(self)
+        self._prepare_kernel_args()
         self._update_phi()
         return self.state
 
@@ -715,56 +744,62 @@ class BatchSim:
         return SphereWorld(p.rho0, s.obstacles, self._orad, s.target, p.target_radius, p.separation, False)
 
     # ------------------------------------------------------------------ step
-    def clip_obstacle_velocity(self, vel: ArrayLike) -> FloatArray:
-        """Validate ``vel`` (B, m, n) and clip each obstacle's speed to ``v_obstacle_max``."""
-        p = self.params
-        s = self._require()
-        v = np.asarray(vel, dtype=np.float64)
-        if v.shape != (s.robot.shape[0], p.m, p.n):
-            raise ValueError(
-                f"obstacle velocities must have shape (B, m, n) = {(s.robot.shape[0], p.m, p.n)}, got {v.shape}"
-            )
-        if not np.all(np.isfinite(v)):
-            raise ValueError(
-                "obstacle velocities contain NaN or inf; the adversary must output finite numbers"
-            )
-        sp = np.linalg.norm(v, axis=-1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            f = np.where(sp > p.v_obstacle_max, p.v_obstacle_max / np.where(sp > 0, sp, 1.0), 1.0)
-        return v * f
-
-    def step(self, obstacle_velocity: ArrayLike, robot_velocity: ArrayLike | None = None) -> SimState:
+    def step(
+        self,
+        obstacle_velocity: ArrayLike,
+        robot_velocity: ArrayLike | None = None,
+        *,
+        obstacle_scale: float = 1.0,
+        robot_scale: float = 1.0,
+    ) -> SimState:
         """Advance every running world by ``dt``.
 
-        ``obstacle_velocity`` (B, m, n) in world units per time (clipped to ``v_obstacle_max``);
-        ``robot_velocity`` (B, n) only for external controllers (clipped to ``v_robot_max``).
+        ``obstacle_velocity`` (B, m, n): velocities in world units per time, times ``obstacle_scale`` (pass
+        actions in [-1, 1] with ``obstacle_scale=v_obstacle_max``), each clipped to ``v_obstacle_max``.
+        ``robot_velocity`` (B, n): only for external controllers (default: ``controller.velocity(sim)``),
+        times ``robot_scale``, clipped to ``v_robot_max``. NaN/inf or a wrong shape raise ``ValueError``.
         """
         s = self._require()
         p = self.params
-        ov = self.clip_obstacle_velocity(obstacle_velocity)
-        s.obstacle_velocity[:] = np.where((s.outcome == 0)[:, None, None], ov, 0.0)
-        ext = self._ext
+        B = s.robot.shape[0]
+        v = obstacle_velocity if isinstance(obstacle_velocity, np.ndarray) else np.asarray(obstacle_velocity)
+        if v.shape != s.obstacle_velocity.shape:
+            raise ValueError(
+                f"obstacle velocities must have shape (B, m, n) = {(B, p.m, p.n)}, got {v.shape}"
+            )
+        if v.dtype != np.float64:
+            v = v.astype(np.float64)
+        bad = _clip_rows(v.reshape(B * p.m, p.n), float(obstacle_scale), p.v_obstacle_max, s.outcome, max(p.m, 1),
+                         s.obstacle_velocity.reshape(B * p.m, p.n))  # fmt: skip
+        if bad >= 0:
+            raise ValueError(
+                f"obstacle velocities contain NaN or inf (world {bad // p.m}, obstacle {bad % p.m}); the "
+                "adversary must output finite numbers"
+            )
         if self.controller.mode == 3:
             rv = self.controller.velocity(self) if robot_velocity is None else robot_velocity
             rv = np.asarray(rv, dtype=np.float64)
-            if rv.shape != s.robot.shape or not np.all(np.isfinite(rv)):
+            if rv.shape != s.robot.shape:
+                raise ValueError(f"robot velocities must have shape (B, n) = {s.robot.shape}, got {rv.shape}")
+            if _clip_rows(rv, float(robot_scale), p.v_robot_max, s.outcome, 1, self._ext) >= 0:
                 raise ValueError(
-                    f"robot velocities must be finite with shape {s.robot.shape}, got {rv.shape}"
+                    "robot velocities contain NaN or inf; the controller must output finite numbers"
                 )
-            sp = np.linalg.norm(rv, axis=-1, keepdims=True)
-            ext = rv * np.where(sp > p.v_robot_max, p.v_robot_max / np.maximum(sp, 1e-300), 1.0)
-        fn = _step_parallel if s.robot.shape[0] >= _PARALLEL_MIN else _step_serial
-        running = s.outcome == 0
-        fn(
+        fn = _step_parallel if B >= _PARALLEL_MIN else _step_serial
+        fn(*self._kargs)
+        return s
+
+    def _prepare_kernel_args(self) -> None:
+        s = self._require()
+        p = self.params
+        self._kargs = (
             s.robot, s.heading, s.obstacles, s.target, s.t, s.outcome, s.collided_with, s.min_clearance,
-            s.robot_velocity, s.phi, s.obstacle_velocity, ext, self._tmode, self._tparams, self._waypoints,
+            s.robot_velocity, s.phi, s.obstacle_velocity, self._ext, self._tmode, self._tparams, self._waypoints,
             self._wp_idx, self._orad, p.target_radius, p.rho0, p.dt, p.v_robot_max, p.v_target_max,
             p.separation, p.capture_tol, p.max_substeps, p.substep_fraction, KINEMATICS[p.kinematics],
             p.lookahead, p.omega_max, self.controller.mode, self.controller.params_array(), p.report_k,
+            s.steps, p.horizon,
         )  # fmt: skip
-        s.steps += running
-        s.outcome[(s.outcome == 0) & (s.steps >= p.horizon)] = TIMEOUT
-        return s
 
     @property
     def done(self) -> NDArray[np.bool_]:

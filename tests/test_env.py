@@ -16,6 +16,7 @@ from pettingzoo.test.max_cycles_test import max_cycles_test
 import navgame.env as navenv
 from navgame.env import ROBOT, env, parallel_env
 from navgame.obs import obstacle_obs_dim, robot_obs_dim
+from navgame.sim import OUTCOME_NAMES
 
 FAR = {"obstacles": [[-0.6, 0.0], [0.6, 0.0]]}  # fig4 obstacles moved off the robot-target line
 
@@ -273,32 +274,40 @@ def test_options_override_start() -> None:
     assert np.allclose(obs["obstacle_0"][:2], [-0.6, 0.0])
 
 
-# ------------------------------------------------------------------- fast path == BatchSim.step + obs.py
+# ------------------------------------------------------------------- the env is BatchSim + navgame.obs
 
 
-@pytest.mark.parametrize(
-    "kwargs",
-    [
-        {"scenario": "fig4"},
-        {"scenario": "fig3", "robot_agent": True},
-        {"scenario": "swarm4", "robot_agent": True, "adversary": "scenario"},
-        {"scenario": "sphero_lab", "robot_agent": True},
-        {"scenario": "random", "n": 3, "m": 3},
-    ],
-    ids=["fig4", "fig3-robot", "swarm4-adversary", "sphero-unicycle", "random-3d"],
-)
-def test_fast_path_matches_reference(kwargs: dict) -> None:
-    fast, ref = parallel_env(**kwargs), parallel_env(**kwargs)
-    ref._use_fast_path = False
-    ref._fast_obs = False
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)  # the fast observations' self-check must pass
-        tf, tr = _trajectory(fast, 2, 80), _trajectory(ref, 2, 80)
-    assert fast._fast_obs
-    assert _same(tf, tr)
-    sf, sr = fast.sim.state, ref.sim.state
-    for name in ("robot", "heading", "obstacles", "target", "t", "steps", "outcome", "min_clearance", "phi"):
-        assert np.array_equal(getattr(sf, name), getattr(sr, name)), name
+@pytest.mark.parametrize("scenario", ["fig4", "swarm4", "sphero_lab"])
+def test_env_is_a_thin_adapter_over_batchsim(scenario: str) -> None:
+    """Stepping the env equals stepping a BatchSim of one world with the same velocities, and its
+    observations are the positions recomputed by hand (independent of navgame.obs)."""
+    e = parallel_env(scenario)
+    obs, _ = e.reset(seed=3)
+    sc = e.scenario
+    sim = sc.make_sim()
+    sim.reset([3], *sc.sample_start([3]))
+    p = sc.params
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        if not e.agents:
+            break
+        acts = {a: rng.uniform(-1, 1, p.n).astype(np.float32) for a in e.agents}
+        obs, rewards, term, trunc, infos = e.step(acts)
+        sim.step(np.stack([acts[a] for a in e.obstacle_agents])[None].astype(np.float64) * p.v_obstacle_max)
+        s = sim.state
+        assert np.array_equal(e.sim.state.robot, s.robot) and np.array_equal(
+            e.sim.state.obstacles, s.obstacles
+        )
+        for i, a in enumerate(e.obstacle_agents):
+            o = obs[a]
+            np.testing.assert_allclose(o[: p.n], s.obstacles[0, i] / p.rho0, rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(
+                o[p.n : 2 * p.n], (s.robot[0] - s.obstacles[0, i]) / p.rho0, rtol=1e-6, atol=1e-7
+            )
+            np.testing.assert_allclose(
+                o[2 * p.n : 3 * p.n], (s.target[0] - s.obstacles[0, i]) / p.rho0, rtol=1e-6, atol=1e-7
+            )
+        assert infos[e.obstacle_agents[0]]["outcome"] == OUTCOME_NAMES[int(s.outcome[0])]
 
 
 def test_render_rgb_and_contours() -> None:
