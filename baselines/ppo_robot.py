@@ -14,9 +14,10 @@ Build it with ``make_controller("ppo:PATH/TO/model.zip")`` or :class:`PPORobotCo
 is ``baselines/models/ppo_robot_swarm4.zip`` (``navgame train-robot`` makes new ones).
 
 Inside :class:`~navgame.sim.BatchSim` the controller is asked for its velocity during ``step``, after the
-obstacles' commands for the step are known, so ``obstacle_velocity`` in its observation is the current one;
-in the training environment it is the previous step's. For the smooth scripted adversaries the two differ by
-one step's change.
+obstacles' commands for the step are stored in ``state.obstacle_velocity``; the training environment
+(:class:`navgame.vec.RobotVecEnv`) observes the state *after* a step, when that array holds the previous
+step's velocities. The controller therefore shows the policy the previous step's obstacle velocities (zero at
+an episode's first step), so its observations are exactly those it was trained on.
 """
 
 from __future__ import annotations
@@ -83,9 +84,11 @@ class PPORobotController(Controller):
         self.path = str(path)
         self.deterministic = deterministic
         self.model = load_robot_model(path)
+        self._prev_ov: FloatArray | None = None
 
     def reset(self, sim: BatchSim) -> None:
         """Check that the model's observation and action sizes fit the scenario."""
+        self._prev_ov = None
         p = sim.params
         obs_shape = tuple(self.model.observation_space.shape or ())
         act_shape = tuple(self.model.action_space.shape or ())
@@ -98,7 +101,18 @@ class PPORobotController(Controller):
 
     def velocity(self, sim: BatchSim) -> FloatArray:
         """The policy's velocity for every world, (B, n)."""
-        obs = robot_observations(sim)
+        s = sim._require()
+        cur = s.obstacle_velocity.copy()
+        prev = self._prev_ov
+        if prev is None or prev.shape != cur.shape:
+            prev = np.zeros_like(cur)
+        prev[s.steps == 0] = 0.0  # a (re)started world: RobotVecEnv observes zero velocities after reset
+        s.obstacle_velocity[:] = prev
+        try:
+            obs = robot_observations(sim)
+        finally:
+            s.obstacle_velocity[:] = cur
+        self._prev_ov = cur
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         v = robot_action_to_velocity(
             np.asarray(action).reshape(obs.shape[0], sim.params.n), sim.params.v_robot_max

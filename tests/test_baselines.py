@@ -121,3 +121,115 @@ def test_greedy_collides_where_navfn_does_not() -> None:
     assert g is not None and nf is not None
     assert g.outcome[0] == COLLISION and g.collided_with[0] == 1
     assert nf.outcome[0] == CAPTURE and nf.min_clearance[0] > 0
+
+
+# ------------------------------------------------------------------------- PPO robot
+
+
+def test_ppo_controller_loads_shipped_model_and_runs() -> None:
+    from baselines import SHIPPED_ROBOT
+    from baselines.ppo_robot import PPORobotController
+    from navgame import scenarios
+    from navgame.adversaries import make_adversary
+
+    if not SHIPPED_ROBOT.is_file():
+        pytest.skip("the shipped model is not there yet (navgame train-robot writes it)")
+    c = make_controller(f"ppo:{SHIPPED_ROBOT}")
+    assert isinstance(c, PPORobotController) and c.mode == 3
+    sc = scenarios.make("swarm4", speed_ratio=3, horizon=60)
+    sim = sc.make_sim(c)
+    seeds = np.arange(3)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    adv = make_adversary(sc.adversary)
+    adv.reset(sim)
+    while not sim.done.all():
+        sim.step(adv.act(sim))
+    s = sim.state
+    assert s is not None
+    assert np.all(s.steps >= 1) and np.all(np.isfinite(s.robot))
+    assert np.all(np.linalg.norm(s.robot_velocity, axis=-1) <= sim.params.v_robot_max * (1 + 1e-9))
+
+
+def test_ppo_missing_model_names_the_fix(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    missing = tmp_path / "nope.zip"
+    with pytest.raises(FileNotFoundError, match="navgame train-robot"):
+        make_controller(f"ppo:{missing}")
+    with pytest.raises(ValueError, match="model path"):
+        make_controller("ppo:")
+
+
+def test_ppo_controller_rejects_wrong_scenario_size() -> None:
+    from baselines import SHIPPED_ROBOT
+    from navgame import scenarios
+
+    if not SHIPPED_ROBOT.is_file():
+        pytest.skip("the shipped model is not there yet")
+    sc = scenarios.make("fig4")  # 2 obstacles; the shipped robot was trained with 4
+    sim = sc.make_sim(f"ppo:{SHIPPED_ROBOT}")
+    with pytest.raises(ValueError, match="train-robot"):
+        sim.reset([0], *sc.sample_start([0]))
+
+
+# ------------------------------------------------------------------------ train-robot
+
+
+def test_mixed_adversary_picks_rows_by_seed() -> None:
+    from baselines.train_robot import MixedAdversary
+    from navgame import scenarios
+    from navgame.adversaries import make_adversary
+
+    sc = scenarios.make("swarm4")
+    sim = sc.make_sim()
+    seeds = np.arange(6)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    mix = MixedAdversary(["static", "blocker"])
+    mix.reset(sim)
+    v = mix.act(sim)
+    blocker = make_adversary("blocker").act(sim)
+    assert np.all(v[seeds % 2 == 0] == 0.0)
+    np.testing.assert_array_equal(v[seeds % 2 == 1], blocker[seeds % 2 == 1])
+
+
+def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from baselines.train_robot import RobotTrainConfig, _split_specs
+    from training.config import ConfigError
+
+    f = tmp_path / "c.toml"
+    f.write_text(
+        '[train_robot]\ntimesteps = 1000\nadversary = "swarm:nu1=3,nu2=5,blocker"\nratios = [2, 3]\n'
+    )
+    cfg = RobotTrainConfig.from_toml(f)
+    assert cfg.timesteps == 1000 and cfg.ratios == [2.0, 3.0]
+    assert cfg.adversary_list() == ["swarm:nu1=3,nu2=5", "blocker"]
+    assert _split_specs("swarm,blocker") == ["swarm", "blocker"]
+    with pytest.raises(ConfigError, match="unknown key"):
+        RobotTrainConfig.from_dict({"timestep": 3})
+    with pytest.raises(ConfigError, match="integer"):
+        RobotTrainConfig.from_dict({"timesteps": "many"})
+
+
+def test_tiny_train_robot_run_writes_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from navgame.cli import main
+
+    out = tmp_path / "run"
+    argv = ["train-robot", "--scenario", "swarm4", "--adversary", "swarm,blocker", "--speed-ratio", "3",
+            "--timesteps", "256", "--n-worlds", "4", "--out", str(out), "--eval-episodes", "2"]  # fmt: skip
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text("n_steps = 64\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\neval_ratios = [3.0]\n")
+    assert main(argv + ["--config", str(cfg)]) == 0
+    assert (out / "model.zip").is_file()
+    assert list((out / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert (out / "eval.csv").read_text().startswith("controller,")
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["final_timesteps"] == 256 and meta["config"]["n_steps"] == 64
+    # the run's model is a robot controller
+    c = make_controller(f"ppo:{out / 'model.zip'}")
+    assert c.mode == 3
+    # resume to a larger total continues the count
+    assert (
+        main(["train-robot", "--out", str(out), "--resume", "--timesteps", "512", "--eval-episodes", "0"])
+        == 0
+    )
+    assert json.loads((out / "config.json").read_text())["final_timesteps"] == 512
