@@ -16,12 +16,20 @@ everything is computed from logarithms. With ``z = k log J - log beta``
 
 The magnitude ``phi * w * |g|`` leaves float64's range on the plateaus at large k (``1e-16000`` is common),
 so :func:`evaluate` returns the gradient's *direction* and its *log-magnitude* exactly, and ``grad`` only
-as far as float64 can hold it.
+as far as float64 can hold it (0 below ~1e-308; +-inf along the direction above ~1e308, which happens only
+on the free-space boundary of small worlds at large k, where ``|grad phi| = |grad beta| / (k J^k)``).
 
 Domain: the closed free space (workspace ball minus open obstacles; the target ball is free space).
-There every output is finite: ``phi = 0`` on the target sphere (gradient 0, direction 0), ``phi = 1`` on
-the free-space boundary (gradient ``-grad beta / (k J^k)``, nonzero). Outside the closed free space every
-output is NaN.
+There every output is finite (but for that overflow of ``grad``, and ``log phi = log |grad phi| = -inf``
+on the target sphere): ``phi = 0`` on the target sphere (gradient 0, direction 0), ``phi = 1`` on
+the free-space boundary (gradient ``-grad beta / (k J^k)``, nonzero, pointing out of the free space).
+Outside the closed free space every output is NaN.
+
+Entry points: :func:`evaluate` (a :class:`~navgame.world.SphereWorld`, any broadcastable ``x``; a
+single point costs a couple of microseconds), :func:`evaluate_batch` (the low-level one for hot loops:
+raw arrays, one point per world, no validation, optional preallocated outputs) and, for other numba
+kernels, ``_eval_point``. All three run the same per-point code and give identical bits; each point
+is independent of the others (serial and ``prange`` results agree exactly).
 
 Shapes: ``x`` has shape ``(..., n)`` and broadcasts against the world's batch: ``x`` of shape ``(B, n)`` with
 a world of batch ``(B,)`` evaluates one point per world; ``(P, 1, n)`` evaluates ``P`` points in each of
@@ -59,6 +67,7 @@ _PARALLEL_MIN = 4096
 _BIG = 1e150
 _SMALL = 1e-150
 _TINY_GRAD = 1e-290  # below this phi * w * |g| may have lost digits to underflow: use exp(log |grad|)
+_LOG_HUGE = 709.78  # exp overflows above log(1.797e308)
 
 _F64 = np.dtype(np.float64)
 _new_eval = tuple.__new__  # NavEval(...) without the NamedTuple's Python-level __new__
@@ -74,7 +83,8 @@ class NavEval(NamedTuple):
     log_phi: FloatArray
     """log phi(x); ``-inf`` on the target sphere."""
     grad: FloatArray
-    """grad phi, shape ``(..., n)``; underflows to 0 where its magnitude is below ~1e-308."""
+    """grad phi, shape ``(..., n)``; underflows to 0 where its magnitude is below ~1e-308 (plateaus at large
+    k) and is +-inf along ``direction`` where it exceeds ~1e308 (the free-space boundary of tiny worlds)."""
     direction: FloatArray
     """Unit vector along grad phi, shape ``(..., n)``; 0 where the gradient vanishes (target sphere)."""
     log_grad_norm: FloatArray
@@ -85,19 +95,23 @@ class NavEval(NamedTuple):
 
 
 @numba.njit(inline="always", **_JIT)
-def _body(x0, x1, x2, three, oc, orad, t0, t1, t2, r_t, rho0, k):  # type: ignore[no-untyped-def]
-    """One point, n = 2 (``three`` False, ``x2 = t2 = 0``) or n = 3; ``oc`` is this world's ``(m, n)``.
+def _beta(x0, x1, x2, three, oc, io, orad, rho0):  # type: ignore[no-untyped-def]
+    """The obstacle part of one point, in a single pass over the obstacles of world ``io`` of ``oc``.
 
-    Returns ``(log_phi, log_grad_norm, phi, |grad phi|, u0, u1, u2)`` with ``u`` the gradient's direction.
-    A single pass over the obstacles accumulates ``beta`` (as a range-guarded product) and
-    ``a = x / beta_0 - sum_j (x - o_j) / beta_j`` (so that ``grad log beta = -2 a``).
+    Returns ``(ok, zero, log_beta, a0, a1, a2, u0, u1, u2)``: ``ok`` False outside the closed free space;
+    ``zero`` which ``beta_i`` vanishes (-1 none, 0 the workspace boundary, ``j + 1`` obstacle ``j``);
+    ``log_beta`` is ``log beta`` (``log beta_bar_i`` when ``beta_i = 0``), accumulated as a range-guarded
+    product; ``a = x / beta_0 - sum_j (x - o_j) / beta_j`` so that ``grad log beta = -2 a``; ``u`` is
+    ``-grad beta_i / 2`` for the vanishing ``beta_i`` (unused otherwise).
+
+    Written with one exit (no early return, no ``break``) on purpose: numba's reference-count pruning
+    then removes the incref/decref of ``oc`` and ``orad`` around this inlined call, which otherwise cost
+    two atomic operations each per point (about half the kernel's time, more under ``prange``).
     """
-    nan = math.nan
     xn = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     b0 = (rho0 - xn) * (rho0 + xn)
-    if not (b0 >= 0.0):
-        return nan, nan, nan, nan, nan, nan, nan
-    zero = -1  # which beta_i vanishes: -1 none, 0 the workspace boundary, j + 1 obstacle j
+    ok = b0 >= 0.0
+    zero = -1
     lb = 0.0
     prod = 1.0
     a0 = 0.0
@@ -112,12 +126,13 @@ def _body(x0, x1, x2, three, oc, orad, t0, t1, t2, r_t, rho0, k):  # type: ignor
             prod = b0
         else:
             lb = math.log(b0)
-    else:
+    elif ok:
         zero = 0
-    for j in range(orad.shape[0]):
-        v0 = x0 - oc[j, 0]
-        v1 = x1 - oc[j, 1]
-        v2 = x2 - oc[j, 2] if three else 0.0
+    m = orad.shape[0]
+    for j in range(m):
+        v0 = x0 - oc[io, j, 0]
+        v1 = x1 - oc[io, j, 1]
+        v2 = (x2 - oc[io, j, 2]) if three else 0.0
         d = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         rj = orad[j]
         bj = (d - rj) * (d + rj)  # ||x - o_j||^2 - rho_j^2 without cancelling near the sphere
@@ -136,44 +151,60 @@ def _body(x0, x1, x2, three, oc, orad, t0, t1, t2, r_t, rho0, k):  # type: ignor
         elif bj == 0.0:
             zero = j + 1
         else:  # inside obstacle j (or NaN)
-            return nan, nan, nan, nan, nan, nan, nan
-    lb += math.log(prod)  # log beta, or log of the omitted product beta_bar_i on the boundary
-    w0 = x0 - t0
-    w1 = x1 - t1
-    w2 = x2 - t2
+            ok = False
+    lb += math.log(prod)
+    u0 = x0  # -grad beta_0 / 2 = x
+    u1 = x1
+    u2 = x2
+    if zero > 0:
+        u0 = oc[io, zero - 1, 0] - x0  # -grad beta_j / 2 = -(x - o_j)
+        u1 = oc[io, zero - 1, 1] - x1
+        u2 = (oc[io, zero - 1, 2] - x2) if three else 0.0
+    return ok, zero, lb, a0, a1, a2, u0, u1, u2
+
+
+@numba.njit(inline="always", **_JIT)
+def _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
+    """phi and its gradient from :func:`_beta`'s output and ``w = x - x_T``; scalars only.
+
+    Returns ``(log_phi, log_grad_norm, phi, grad phi (3 components), direction (3 components))``.
+    """
+    if not ok:
+        nan = math.nan
+        return nan, nan, nan, nan, nan, nan, nan, nan, nan
     dt = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     s = (dt - r_t) * (dt + r_t)  # ||x - x_T||^2 - r_T^2, J = s^2
     if s == 0.0:  # on the target sphere: phi = 0, the gradient vanishes (Proposition 1)
-        return -math.inf, -math.inf, 0.0, 0.0, 0.0, 0.0, 0.0
+        return -math.inf, -math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     lj = 2.0 * math.log(abs(s))
     if zero >= 0:
-        # On the free-space boundary: phi = 1 and grad phi = -grad(beta) / (k J^k), where
-        # grad(beta) = beta_bar_i grad(beta_i) (lb holds log beta_bar_i here).
-        if zero == 0:
-            u0 = x0  # -grad beta_0 = 2x
-            u1 = x1
-            u2 = x2
-        else:
-            j = zero - 1
-            u0 = oc[j, 0] - x0  # -grad beta_j = -2 (x - o_j)
-            u1 = oc[j, 1] - x1
-            u2 = (oc[j, 2] - x2) if three else 0.0
+        # On the free-space boundary: phi = 1 and grad phi = -grad(beta) / (k J^k) with
+        # grad(beta) = beta_bar_i grad(beta_i) = -2 beta_bar_i u (lb holds log beta_bar_i here).
         un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         lg = lb + math.log(2.0 * un) - math.log(k) - k * lj
         inv = 1.0 / un
-        return 0.0, lg, 1.0, math.exp(lg), u0 * inv, u1 * inv, u2 * inv
+        d0 = u0 * inv
+        d1 = u1 * inv
+        d2 = u2 * inv
+        if lg < _LOG_HUGE:
+            mag = math.exp(lg)
+            return 0.0, lg, 1.0, mag * d0, mag * d1, mag * d2, d0, d1, d2
+        # |grad phi| beyond float64 (tiny worlds at large k): +-inf along the direction, 0 where it is 0
+        big = math.inf
+        gr0 = math.copysign(big, d0) if d0 != 0.0 else 0.0
+        gr1 = math.copysign(big, d1) if d1 != 0.0 else 0.0
+        gr2 = math.copysign(big, d2) if d2 != 0.0 else 0.0
+        return 0.0, lg, 1.0, gr0, gr1, gr2, d0, d1, d2
     # z = k log J - log beta; log phi = -softplus(-z) / k; w = beta / (J^k + beta) = sigmoid(-z)
     z = k * lj - lb
     e = math.exp(-abs(z))
-    l1 = math.log1p(e)
-    if z > 0.0:
-        sp_neg = l1
-        sp_pos = z + l1
-        w = e / (1.0 + e)
-    else:
-        sp_neg = l1 - z
-        sp_pos = l1
-        w = 1.0 / (1.0 + e)
+    u = 1.0 + e
+    # log1p(e) through log (Kahan's trick: within a few ulps, and log is twice as fast as log1p)
+    l1 = e if u == 1.0 else math.log(u) * (e / (u - 1.0))
+    pos = z > 0.0
+    sp_neg = l1 + (0.0 if pos else -z)  # softplus(-z)
+    sp_pos = l1 + (z if pos else 0.0)  # softplus(z)
+    w = (e if pos else 1.0) / u
     lphi = -sp_neg / k
     ph = math.exp(lphi)
     # g = grad log J - grad log beta / k = 4 (x - x_T) / s + (2 / k) a
@@ -184,13 +215,16 @@ def _body(x0, x1, x2, three, oc, orad, t0, t1, t2, r_t, rho0, k):  # type: ignor
     g2 = t * w2 + c * a2
     gn = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
     if gn == 0.0:
-        return lphi, -math.inf, ph, 0.0, 0.0, 0.0, 0.0
+        return lphi, -math.inf, ph, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     lg = lphi - sp_pos + math.log(gn)
-    mag = ph * w * gn
+    inv = 1.0 / gn
+    d0 = g0 * inv
+    d1 = g1 * inv
+    d2 = g2 * inv
+    mag = ph * w * gn  # <= |g|: never overflows
     if not (mag > _TINY_GRAD):
         mag = math.exp(lg)
-    inv = 1.0 / gn
-    return lphi, lg, ph, mag, g0 * inv, g1 * inv, g2 * inv
+    return lphi, lg, ph, mag * d0, mag * d1, mag * d2, d0, d1, d2
 
 
 @numba.njit(**_JIT)
@@ -200,10 +234,13 @@ def _eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-u
     Writes the gradient's direction into ``out_dir[p]`` and returns ``(log_phi, log_grad_norm)``. No checks.
     """
     three = x.shape[0] == 3
-    lp, lg, _ph, _mag, u0, u1, u2 = _body(
-        x[0], x[1], x[2] if three else 0.0, three, oc, orad,
-        tc[0], tc[1], tc[2] if three else 0.0, r_t, rho0, k,
-    )  # fmt: skip
+    x0 = x[0]
+    x1 = x[1]
+    x2 = x[2] if three else 0.0
+    ok, zero, lb, a0, a1, a2, u0, u1, u2 = _beta(x0, x1, x2, three, oc[None], 0, orad, rho0)
+    lp, lg, _ph, _g0, _g1, _g2, u0, u1, u2 = _finish(
+        ok, zero, lb, a0, a1, a2, u0, u1, u2, x0 - tc[0], x1 - tc[1], (x2 - tc[2]) if three else 0.0, r_t, k
+    )
     out_dir[p, 0] = u0
     out_dir[p, 1] = u1
     if three:
@@ -216,38 +253,23 @@ def _eval_one(x, oc, orad, tc, r_t, rho0, k, buf):  # type: ignore[no-untyped-de
     """One point, one world; ``buf`` (2n + 3,) gets grad, direction, phi, log phi, log |grad|."""
     three = x.shape[0] == 3
     n = x.shape[0]
-    lp, lg, ph, mag, u0, u1, u2 = _body(
-        x[0], x[1], x[2] if three else 0.0, three, oc, orad,
-        tc[0], tc[1], tc[2] if three else 0.0, r_t, rho0, k,
-    )  # fmt: skip
-    buf[0] = mag * u0
-    buf[1] = mag * u1
+    x0 = x[0]
+    x1 = x[1]
+    x2 = x[2] if three else 0.0
+    ok, zero, lb, a0, a1, a2, u0, u1, u2 = _beta(x0, x1, x2, three, oc[None], 0, orad, rho0)
+    lp, lg, ph, gr0, gr1, gr2, u0, u1, u2 = _finish(
+        ok, zero, lb, a0, a1, a2, u0, u1, u2, x0 - tc[0], x1 - tc[1], (x2 - tc[2]) if three else 0.0, r_t, k
+    )
+    buf[0] = gr0
+    buf[1] = gr1
     buf[n] = u0
     buf[n + 1] = u1
     if three:
-        buf[2] = mag * u2
+        buf[2] = gr2
         buf[5] = u2
     buf[2 * n] = ph
     buf[2 * n + 1] = lp
     buf[2 * n + 2] = lg
-
-
-@numba.njit(inline="always", **_JIT)
-def _row(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, p, ix, io, it, three):  # type: ignore[no-untyped-def]
-    lp, lg, ph, mag, u0, u1, u2 = _body(
-        x[ix, 0], x[ix, 1], x[ix, 2] if three else 0.0, three, oc[io], orad,
-        tc[it, 0], tc[it, 1], tc[it, 2] if three else 0.0, r_t, rho0, k,
-    )  # fmt: skip
-    o_phi[p] = ph
-    o_lphi[p] = lp
-    o_lg[p] = lg
-    o_dir[p, 0] = u0
-    o_dir[p, 1] = u1
-    o_grad[p, 0] = mag * u0
-    o_grad[p, 1] = mag * u1
-    if three:
-        o_dir[p, 2] = u2
-        o_grad[p, 2] = mag * u2
 
 
 @numba.njit(**_JIT)
@@ -258,25 +280,26 @@ def _eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_
     so = 1 if oc.shape[0] > 1 else 0
     st = 1 if tc.shape[0] > 1 else 0
     for p in range(o_phi.shape[0]):
-        _row(
-            x,
-            oc,
-            orad,
-            tc,
-            r_t,
-            rho0,
-            k,
-            o_phi,
-            o_lphi,
-            o_grad,
-            o_dir,
-            o_lg,
-            p,
-            p * sx,
-            p * so,
-            p * st,
-            three,
-        )  # noqa: E501
+        ix = p * sx
+        it = p * st
+        x0 = x[ix, 0]
+        x1 = x[ix, 1]
+        x2 = x[ix, 2] if three else 0.0
+        ok, zero, lb, a0, a1, a2, u0, u1, u2 = _beta(x0, x1, x2, three, oc, p * so, orad, rho0)
+        w2 = (x2 - tc[it, 2]) if three else 0.0
+        lp, lg, ph, gr0, gr1, gr2, u0, u1, u2 = _finish(
+            ok, zero, lb, a0, a1, a2, u0, u1, u2, x0 - tc[it, 0], x1 - tc[it, 1], w2, r_t, k
+        )
+        o_phi[p] = ph
+        o_lphi[p] = lp
+        o_lg[p] = lg
+        o_dir[p, 0] = u0
+        o_dir[p, 1] = u1
+        o_grad[p, 0] = gr0
+        o_grad[p, 1] = gr1
+        if three:
+            o_dir[p, 2] = u2
+            o_grad[p, 2] = gr2
 
 
 @numba.njit(parallel=True, **_JIT)
@@ -286,25 +309,26 @@ def _eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, 
     so = 1 if oc.shape[0] > 1 else 0
     st = 1 if tc.shape[0] > 1 else 0
     for p in numba.prange(o_phi.shape[0]):
-        _row(
-            x,
-            oc,
-            orad,
-            tc,
-            r_t,
-            rho0,
-            k,
-            o_phi,
-            o_lphi,
-            o_grad,
-            o_dir,
-            o_lg,
-            p,
-            p * sx,
-            p * so,
-            p * st,
-            three,
-        )  # noqa: E501
+        ix = p * sx
+        it = p * st
+        x0 = x[ix, 0]
+        x1 = x[ix, 1]
+        x2 = x[ix, 2] if three else 0.0
+        ok, zero, lb, a0, a1, a2, u0, u1, u2 = _beta(x0, x1, x2, three, oc, p * so, orad, rho0)
+        w2 = (x2 - tc[it, 2]) if three else 0.0
+        lp, lg, ph, gr0, gr1, gr2, u0, u1, u2 = _finish(
+            ok, zero, lb, a0, a1, a2, u0, u1, u2, x0 - tc[it, 0], x1 - tc[it, 1], w2, r_t, k
+        )
+        o_phi[p] = ph
+        o_lphi[p] = lp
+        o_lg[p] = lg
+        o_dir[p, 0] = u0
+        o_dir[p, 1] = u1
+        o_grad[p, 0] = gr0
+        o_grad[p, 1] = gr1
+        if three:
+            o_dir[p, 2] = u2
+            o_grad[p, 2] = gr2
 
 
 # ----------------------------------------------------------------------------- Python entry points
@@ -348,28 +372,38 @@ def evaluate(world: SphereWorld, x: ArrayLike, k: float) -> NavEval:
     world (``x`` of shape ``(n,)``) returns 0-d arrays and costs about a microsecond or two; for a hot
     loop over a batch of worlds see :func:`evaluate_batch`.
     """
-    k = _check_k(k)
+    if not (type(k) is float and 1.0 <= k < math.inf):
+        k = _check_k(k)
     if type(x) is not np.ndarray or x.dtype is not _F64:
         x = np.asarray(x, dtype=np.float64)
     oc = world.obstacle_centers
     tc = world.target_center
     n = tc.shape[-1]
-    if x.shape[-1:] != (n,):
+    if x.ndim == 1 and tc.ndim == 1 and oc.ndim == 2 and x.shape[0] == n:  # one point, one world
+        buf = np.empty(2 * n + 3)
+        _eval_one(x, oc, world.obstacle_radii, tc, world.target_radius, world.rho0, k, buf)
+        i = 2 * n
+        return _new_eval(NavEval, (buf[i, ...], buf[i + 1, ...], buf[:n], buf[n:i], buf[i + 2, ...]))
+    if x.ndim < 1 or x.shape[-1] != n:
         raise ValueError(f"x must have shape (..., {n}) for this {n}-D world, got shape {x.shape}")
     orad = world.obstacle_radii
     r_t = world.target_radius
     rho0 = world.rho0
-    if x.ndim == 1 and tc.ndim == 1 and oc.ndim == 2:  # one point, one world
-        buf = np.empty(2 * n + 3)
-        _eval_one(x, oc, orad, tc, r_t, rho0, k, buf)
-        i = 2 * n
-        return _new_eval(NavEval, (buf[i, ...], buf[i + 1, ...], buf[:n], buf[n:i], buf[i + 2, ...]))
     bx = x.shape[:-1]
     bt = tc.shape[:-1]
     bo = oc.shape[:-2]
     if bx == bt == bo and x.ndim == 2:  # (B, n) points in B worlds: no reshaping at all
         return NavEval(*_run(x, oc, orad, tc, r_t, rho0, k, x.shape[0], n))
-    shape = bx if bx == bt == bo else tuple(np.broadcast_shapes(bx, bt, bo))
+    if bx == bt == bo:
+        shape = bx
+    else:
+        try:
+            shape = tuple(np.broadcast_shapes(bx, bt, bo))
+        except ValueError:
+            raise ValueError(
+                f"x of shape {x.shape} does not broadcast against the world's batch shape "
+                f"{np.broadcast_shapes(bt, bo)}: x must have shape (..., {n}) with ... broadcasting to it"
+            ) from None
     m = orad.shape[0]
     P = math.prod(shape)
     outs = _run(
