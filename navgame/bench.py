@@ -251,7 +251,13 @@ class BenchConfig:
         d.pop("description")
         d.pop("name")
         d.pop("bootstrap")  # tables only; they are recomputed on every run
-        blob = json.dumps({"format": FORMAT_VERSION, "navgame": __version__, "config": d}, sort_keys=True)
+        # a learned policy is named by its path; its checkpoint's content decides the episodes
+        models = {spec: _file_digest(spec[4:]) for spec in self.controllers + self.adversaries
+                  if spec.startswith("ppo:")}  # fmt: skip
+        key: dict[str, Any] = {"format": FORMAT_VERSION, "navgame": __version__, "config": d}
+        if models:
+            key["models"] = models
+        blob = json.dumps(key, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def scenario_kwargs(self, scenario: str) -> dict[str, Any]:
@@ -283,6 +289,14 @@ class BenchConfig:
             * len(self.speed_ratios)
             * self.episodes
         )
+
+
+def _file_digest(path: str) -> str | None:
+    """SHA-256 of ``path`` (or ``path.zip``), None if neither exists."""
+    for cand in (Path(path), Path(path + ".zip")):
+        if cand.is_file():
+            return hashlib.sha256(cand.read_bytes()).hexdigest()
+    return None
 
 
 def _fail(msg: str) -> ValueError:
@@ -548,6 +562,7 @@ def _run_chunk(ch: Chunk, chunk_dir: str) -> tuple[str, int, float]:
 def _init_worker() -> None:
     """One numba thread per worker process: the parallelism is across processes."""
     os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
     try:
         import numba
 

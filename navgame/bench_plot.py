@@ -137,6 +137,15 @@ def _thr_text(t: dict[str, str]) -> str:
     return f"{_f(t['threshold']):.2f} [{los}, {his}]"
 
 
+def _thr_short(t: dict[str, str]) -> str:
+    st = t["status"]
+    if st == "always captures":
+        return f"always (< {_f(t['ratio_min']):g})"
+    if st == "never captures":
+        return f"never (> {_f(t['ratio_max']):g})"
+    return _thr_text(t)
+
+
 def threshold_lines(out: Path) -> list[str]:
     """One line of text per threshold (for the terminal)."""
     th = read_csv(Path(out) / "thresholds.csv")
@@ -198,8 +207,22 @@ def _report(out: Path, summary: list[dict[str, str]], th: list[dict[str, str]], 
         "each ratio). *Not reached*: every ratio above 50 % (always captures) or below (never captures).",
         "",
     ]
-    trows = [[t["scenario"], t["controller"], t["adversary"], _thr_text(t), t.get("note", "")] for t in th]
-    lines += [_md_table(["scenario", "controller", "adversary", "threshold [95% CI]", "note"], trows), ""]
+    advs = _unique([t["adversary"] for t in th])
+    tp: dict[tuple[str, str], dict[str, str]] = {}
+    notes = []
+    for t in th:
+        tp.setdefault((t["scenario"], t["controller"]), {})[t["adversary"]] = _thr_short(t)
+        if t["status"] == "crossed" and t.get("note"):
+            notes.append(f"- {t['scenario']} / {t['controller']} / {t['adversary']}: {t['note']}")
+    so = {v: i for i, v in enumerate(_unique([t["scenario"] for t in th]))}
+    trows = [
+        [s, c, *(d.get(a, "") for a in advs)] for (s, c), d in sorted(tp.items(), key=lambda kv: so[kv[0][0]])
+    ]
+    lines += [_md_table(["scenario", "controller", *advs], trows), ""]
+    lines += ["Entries: threshold [95% CI]; *always* = captures at every ratio (threshold below the smallest), "
+              "*never* = below 50 % at every ratio (threshold above the largest).", ""]  # fmt: skip
+    if notes:
+        lines += ["Notes:", "", *notes, ""]
     # capture / collision rates pivot: one row per (scenario, controller, adversary), a column per ratio
     lines += ["## Capture / collision rate (%) by speed ratio", "",
               "Each cell: capture % / collision % (Wilson intervals in summary.csv).", ""]  # fmt: skip
@@ -208,7 +231,10 @@ def _report(out: Path, summary: list[dict[str, str]], th: list[dict[str, str]], 
         key = (r["scenario"], r["controller"], r["adversary"])
         cap, col = 100 * _f(r["capture_rate"]), 100 * _f(r["collision_rate"])
         piv.setdefault(key, {})[_f(r["speed_ratio"])] = f"{cap:.0f}/{col:.0f}"
-    prow = [[*k, *(d.get(x, "") for x in ratios)] for k, d in piv.items()]
+    sidx = {v: i for i, v in enumerate(_unique([r["scenario"] for r in summary]))}
+    prow = [
+        [*k, *(d.get(x, "") for x in ratios)] for k, d in sorted(piv.items(), key=lambda kv: sidx[kv[0][0]])
+    ]
     lines += [_md_table(["scenario", "controller", "adversary", *(f"{x:g}" for x in ratios)], prow), ""]
     lines += ["Files: `episodes.csv` (one row per episode), `summary.csv` (per cell, Wilson intervals, median "
               "time to capture), `thresholds.csv`, `meta.json`. Column definitions: `navgame.bench` module "

@@ -21,9 +21,10 @@ Capture-failure threshold
     re-estimated on each resample, and the 2.5 % and 97.5 % percentiles are reported. Resamples whose cells
     are all above 50 % count as a threshold below the sweep (``-inf`` in log ratio), all below 50 % as above
     it (the reverse when the fitted slope is negative); an interval bound outside the sweep is reported as
-    ``0`` (lower) or ``inf`` (upper). When the data
-    are perfectly separated the bootstrap cannot resolve the threshold inside the grid step, so the interval
-    is widened to the two bracketing ratios.
+    ``0`` (lower) or ``inf`` (upper). When the transition is sharper than the grid (one of the two ratios
+    bracketing the crossing has a capture rate of exactly 0 % or 100 %, as in a perfectly separated sweep),
+    only the logistic shape would place the crossing inside that grid step, so the interval is widened to
+    contain the step.
 
     The threshold is *not reached* when every ratio's capture rate is above 50 % ("always captures": the
     threshold is below the smallest ratio) or every one is below ("never captures": above the largest).
@@ -273,13 +274,20 @@ def fit_threshold(
         lo, hi = math.exp(qlo), math.exp(qhi)  # exp(-inf) = 0, exp(inf) = inf
         if lo == 0.0 or hi == math.inf:
             notes.append("CI extends beyond the sweep")
-    # perfect separation: all failures below some ratio, all captures above (or the reverse)
+    # a transition sharper than the grid: the crossing's bracketing ratios include a 0 % or 100 % cell, so
+    # the logistic shape (not the data) would decide where inside the grid step the curve crosses 50 %
     p = k / n
-    if np.all((p == 0) | (p == 1)):
-        jumps = np.flatnonzero(np.diff(p) != 0)
-        if jumps.size == 1:
-            i = int(jumps[0])
+    side = np.sign(p - 0.5)
+    pairs = [i for i in range(r.size - 1) if side[i] != side[i + 1] or side[i] == 0]
+    if pairs:
+        lt = math.log(thr) if thr > 0 else -math.inf
+        i = min(
+            pairs, key=lambda i: 0.0 if x[i] <= lt <= x[i + 1] else min(abs(lt - x[i]), abs(lt - x[i + 1]))
+        )
+        if {p[i], p[i + 1]} & {0.0, 1.0}:
             lo = min(lo, float(r[i])) if lo == lo else float(r[i])
             hi = max(hi, float(r[i + 1])) if hi == hi else float(r[i + 1])
-            notes.append(f"outcomes separated between ratios {r[i]:g} and {r[i + 1]:g}: CI is that grid step")
+            notes.append(
+                f"transition sharper than the grid step {r[i]:g}-{r[i + 1]:g}: CI includes that step"
+            )
     return ThresholdFit(CROSSED, thr, lo, hi, b, rmin, rmax, total, "; ".join(notes))

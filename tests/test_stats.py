@@ -87,6 +87,17 @@ def test_separated_outcomes_give_the_grid_step() -> None:
     assert (fit.ci_low, fit.ci_high) == (2.0, 2.5)
 
 
+def test_transition_sharper_than_the_grid_widens_the_ci_to_the_step() -> None:
+    # 0 % at 2.0, 80 % at 2.25: the crossing is somewhere in (2.0, 2.25); the logistic alone would pin it
+    fit = fit_threshold([1.5, 2.0, 2.25, 2.5], [0, 0, 160, 200], [200] * 4, n_boot=200)
+    assert 2.0 < fit.threshold < 2.25
+    assert fit.ci_low <= 2.0 and fit.ci_high >= 2.2 and "sharper" in fit.note
+    # a smooth curve keeps the bootstrap interval, narrower than the grid step
+    r, k, n = _synthetic(2.2, 6.0, 300, 0)
+    fit = fit_threshold(r, k, n, n_boot=200)
+    assert "sharper" not in fit.note and fit.ci_high - fit.ci_low < 0.5
+
+
 def test_decreasing_capture_and_open_ci() -> None:
     fit = fit_threshold([1.0, 2.0, 3.0, 4.0], [39, 30, 12, 2], [40, 40, 40, 40], n_boot=200)
     assert fit.status == CROSSED and fit.slope < 0 and "decreases" in fit.note
