@@ -9,7 +9,7 @@ own position           n            ``o_i / rho0``
 robot                  n            ``(x - o_i) / rho0``
 target                 n            ``(x_T - o_i) / rho0``
 other obstacles        (m - 1) n    ``(o_j - o_i) / rho0`` for ``j = i+1, ..., i-1`` (cyclic)
-robot velocity         n            ``x_dot / v_robot_max``
+robot velocity         n            ``x_dot / v_robot_max`` (the world's cap, see ``BatchSim.set_speed_caps``)
 radii                  2            ``rho_i / rho0``, ``r_T / rho0``
 speed ratio            1            ``1 / speed_ratio`` (``v_obstacle_max / v_robot_max``)
 time                   1            ``t / (horizon dt)``
@@ -54,15 +54,17 @@ def robot_obs_dim(params: SimParams) -> int:
 
 
 @numba.njit(cache=True)
-def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
+def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, vo_, vr_, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
     """Observations of every world: obstacles into ``out_o`` (B, m, d_o), the robot into ``out_r`` (B, d_r).
 
-    ``c`` = (rho0, r_T, v_obstacle_max, v_robot_max, horizon * dt).
+    ``c`` = (rho0, r_T, horizon * dt); ``vo_``, ``vr_``: the worlds' speed caps (B,).
     """
     B, m, n = obst_.shape
-    r0, r_t, v_o, v_r, T = c[0], c[1], c[2], c[3], c[4]
-    ratio = v_o / v_r
+    r0, r_t, T = c[0], c[1], c[2]
     for b in range(B):
+        v_o = vo_[b]
+        v_r = vr_[b]
+        ratio = v_o / v_r
         x, obst, target, rvel, ovel = x_[b], obst_[b], target_[b], rvel_[b], ovel_[b]
         tf = t_[b] / T
         if want_o:
@@ -127,13 +129,13 @@ def observations_into(
     """Write the obstacles' (B, m, d_o) and/or the robot's (B, d_r) observations into the given float32 arrays."""
     p = sim.params
     s = sim._require()
-    c = np.array([p.rho0, p.target_radius, p.v_obstacle_max, p.v_robot_max, p.horizon * p.dt])
+    c = np.array([p.rho0, p.target_radius, p.horizon * p.dt])
     want_o = out_obstacles is not None
     want_r = out_robot is not None
     oo = out_obstacles if want_o else np.empty((1, 1, 1), np.float32)
     orr = out_robot if want_r else np.empty((1, 1), np.float32)
-    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim._orad, c, oo, orr,
-             want_o, want_r)  # fmt: skip
+    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim._orad, c,
+             sim.v_obstacle_max, sim.v_robot_max, oo, orr, want_o, want_r)  # fmt: skip
 
 
 def obstacle_observations(sim: BatchSim) -> FloatArray:

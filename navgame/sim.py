@@ -368,7 +368,7 @@ def _step_world(
         else:
             for a in range(n):
                 pt[a] = xb[a]
-        _robot_velocity(ctrl, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr, ext[b], scratch, nbuf, nobs)
+        _robot_velocity(ctrl, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr[b], ext[b], scratch, nbuf, nobs)
         u = scratch[1]
         vlin = 0.0
         omega = 0.0
@@ -377,7 +377,7 @@ def _step_world(
             st = math.sin(theta[b])
             vlin = u[0] * ct + u[1] * st
             omega = (-u[0] * st + u[1] * ct) / look
-            vlin = min(vr, max(-vr, vlin))
+            vlin = min(vr[b], max(-vr[b], vlin))
             omega = min(wmax, max(-wmax, omega))
             speed = abs(vlin)
         else:
@@ -544,8 +544,8 @@ def _step_serial(
 
 @numba.njit(cache=True)
 def _clip_rows(v, scale, vmax, outcome, per, out):  # type: ignore[no-untyped-def]
-    """``out[r] = scale * v[r]`` with its norm clipped to ``vmax``; rows of finished worlds (world ``r // per``)
-    get 0. Returns -1, or the first row with a non-finite entry (then nothing is written)."""
+    """``out[r] = scale * v[r]`` with its norm clipped to ``vmax[w]`` of its world ``w = r // per``; rows of
+    finished worlds get 0. Returns -1, or the first row with a non-finite entry (then nothing is written)."""
     R, n = v.shape
     for r in range(R):
         for a in range(n):
@@ -561,7 +561,8 @@ def _clip_rows(v, scale, vmax, outcome, per, out):  # type: ignore[no-untyped-de
             w = v[r, a] * scale
             s2 += w * w
         sp = math.sqrt(s2)
-        f = vmax / sp if sp > vmax else 1.0
+        cap = vmax[r // per]
+        f = cap / sp if sp > cap else 1.0
         for a in range(n):
             out[r, a] = (v[r, a] * scale) * f
     return -1
@@ -665,10 +666,37 @@ class BatchSim:
         self._tmode, self._tparams, self._waypoints = self.target_motion.setup(p, target, seeds)
         self._wp_idx = np.zeros(B, np.int64)
         self._ext = np.zeros((B, p.n))
+        self._v_robot = np.full(B, p.v_robot_max)
+        self._v_obst = np.full(B, p.v_obstacle_max)
         self.controller.reset(self)
         self._prepare_kernel_args()
         self._update_phi()
         return self.state
+
+    @property
+    def v_robot_max(self) -> FloatArray:
+        """Per-world robot speed caps (B,), ``params.v_robot_max`` unless :meth:`set_speed_caps` changed them."""
+        return self._v_robot
+
+    @property
+    def v_obstacle_max(self) -> FloatArray:
+        """Per-world obstacle speed caps (B,)."""
+        return self._v_obst
+
+    def set_speed_caps(
+        self, idx: ArrayLike, v_robot_max: ArrayLike | None = None, v_obstacle_max: ArrayLike | None = None
+    ) -> None:
+        """Per-world speed caps for the worlds ``idx`` (a ratio curriculum, or all ratios of a sweep in one
+        batch); they hold until the next :meth:`reset` (``reset_worlds`` keeps them)."""
+        self._require()
+        for name, val, arr, lo in (("v_robot_max", v_robot_max, self._v_robot, 0.0),
+                                   ("v_obstacle_max", v_obstacle_max, self._v_obst, -1.0)):  # fmt: skip
+            if val is None:
+                continue
+            v = np.asarray(val, np.float64)
+            if not np.all(np.isfinite(v)) or np.any(v <= lo):
+                raise ValueError(f"{name} caps must be finite and {'> 0' if lo == 0 else '>= 0'}, got {v}")
+            arr[idx] = v
 
     def reset_worlds(
         self,
@@ -769,7 +797,7 @@ class BatchSim:
             )
         if v.dtype != np.float64:
             v = v.astype(np.float64)
-        bad = _clip_rows(v.reshape(B * p.m, p.n), float(obstacle_scale), p.v_obstacle_max, s.outcome, max(p.m, 1),
+        bad = _clip_rows(v.reshape(B * p.m, p.n), float(obstacle_scale), self._v_obst, s.outcome, max(p.m, 1),
                          s.obstacle_velocity.reshape(B * p.m, p.n))  # fmt: skip
         if bad >= 0:
             raise ValueError(
@@ -781,7 +809,7 @@ class BatchSim:
             rv = np.asarray(rv, dtype=np.float64)
             if rv.shape != s.robot.shape:
                 raise ValueError(f"robot velocities must have shape (B, n) = {s.robot.shape}, got {rv.shape}")
-            if _clip_rows(rv, float(robot_scale), p.v_robot_max, s.outcome, 1, self._ext) >= 0:
+            if _clip_rows(rv, float(robot_scale), self._v_robot, s.outcome, 1, self._ext) >= 0:
                 raise ValueError(
                     "robot velocities contain NaN or inf; the controller must output finite numbers"
                 )
@@ -795,7 +823,7 @@ class BatchSim:
         self._kargs = (
             s.robot, s.heading, s.obstacles, s.target, s.t, s.outcome, s.collided_with, s.min_clearance,
             s.robot_velocity, s.phi, s.obstacle_velocity, self._ext, self._tmode, self._tparams, self._waypoints,
-            self._wp_idx, self._orad, p.target_radius, p.rho0, p.dt, p.v_robot_max, p.v_target_max,
+            self._wp_idx, self._orad, p.target_radius, p.rho0, p.dt, self._v_robot, p.v_target_max,
             p.separation, p.capture_tol, p.max_substeps, p.substep_fraction, KINEMATICS[p.kinematics],
             p.lookahead, p.omega_max, self.controller.mode, self.controller.params_array(), p.report_k,
             s.steps, p.horizon,

@@ -43,7 +43,9 @@ def test_no_tunnelling_at_k_1e4(adversary: str) -> None:
     frames = _run(sim, make_adversary(adversary), record=True)
     for robot, obst, _t, outcome in frames:
         bad = _inside_any(sc.params, robot, obst) & (outcome != COLLISION)
-        assert not bad.any(), f"robot inside an obstacle without a reported collision in worlds {np.where(bad)}"
+        assert not bad.any(), (
+            f"robot inside an obstacle without a reported collision in worlds {np.where(bad)}"
+        )
 
 
 def test_navfn_never_collides_with_static_obstacles_at_large_k() -> None:
@@ -188,3 +190,24 @@ def test_swarm_force_is_the_negated_gradient_of_the_potential() -> None:
         x = s.obstacles[0, i] / r0
         g = np.array([(total(i, x + h * e) - total(i, x - h * e)) / (2 * h) for e in np.eye(2)])
         np.testing.assert_allclose(f[i], -g, rtol=1e-5, atol=1e-6)
+
+
+def test_per_world_speed_caps_equal_separate_runs() -> None:
+    """All speed ratios of a sweep in one batch (BatchSim.set_speed_caps) give the same episodes as one
+    batch per ratio."""
+    sc = scenarios.make("swarm4", horizon=150)
+    seeds = np.arange(6)
+    ratios = np.array([1.5, 2.0, 2.5, 3.0, 3.5, 4.0])
+    sim = sc.make_sim()
+    sim.reset(seeds, *sc.sample_start(seeds))
+    sim.set_speed_caps(np.arange(6), v_robot_max=ratios * sc.params.v_obstacle_max)
+    _run(sim, make_adversary(sc.adversary))
+    for i, r in enumerate(ratios):
+        one = scenarios.make("swarm4", horizon=150, speed_ratio=float(r))
+        s1 = one.make_sim()
+        s1.reset(seeds[i : i + 1], *one.sample_start(seeds[i : i + 1]))
+        _run(s1, make_adversary(one.adversary))
+        assert s1.state.outcome[0] == sim.state.outcome[i] and s1.state.steps[0] == sim.state.steps[i]
+        np.testing.assert_allclose(s1.state.robot[0], sim.state.robot[i], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="caps"):
+        sim.set_speed_caps([0], v_robot_max=[np.nan])
