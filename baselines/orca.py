@@ -7,8 +7,8 @@ each world:
 RVO2 element                what it is in the navgame world
 ==========================  ===================================================================================
 agent 0 (the robot)         radius ``robot_radius * rho0`` (obstacle radii already fold the robot in, so
-                            small), max speed ``v_robot_max``, preferred velocity ``v_robot_max`` towards
-                            the target center, current velocity the robot's last velocity
+                            small), max speed the world's robot cap (``sim.v_robot_max``), preferred velocity
+                            that cap towards the target center, current velocity the robot's last velocity
 agents 1..m (obstacles)     radius ``rho_j + margin * rho0``, velocity the obstacles' commanded velocity for
                             this step (``sim.state.obstacle_velocity``); what RVO2 computes for them is
                             ignored
@@ -70,6 +70,14 @@ def pyrvo_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def _robot_caps(sim: BatchSim) -> FloatArray:
+    """Per-world robot speed caps (B,): ``sim.v_robot_max`` where the simulator has them, else the params'."""
+    caps = getattr(sim, "v_robot_max", None)
+    if caps is None:
+        return np.full(sim.batch_size, sim.params.v_robot_max)
+    return np.asarray(caps, dtype=np.float64)
 
 
 @dataclass
@@ -174,17 +182,20 @@ class ORCAController(Controller):
             self._build(sim)
         B = sim.batch_size
         out = np.zeros((B, 2))
+        vmax = _robot_caps(sim)
         d = s.target - s.robot
         dist = np.linalg.norm(d, axis=-1, keepdims=True)
-        pref = p.v_robot_max * d / np.maximum(dist, 1e-300)
+        pref = vmax[:, None] * d / np.maximum(dist, 1e-300)
         running = np.flatnonzero(s.outcome == 0)
         robot = s.robot.tolist()
         rvel = s.robot_velocity.tolist()
         obst = s.obstacles.tolist()
         ovel = s.obstacle_velocity.tolist()
         prefl = pref.tolist()
+        caps = vmax.tolist()
         for b in running:
             rvo = self._sims[b]
+            rvo.set_agent_max_speed(0, caps[b])
             rvo.set_agent_position(0, robot[b])
             rvo.set_agent_velocity(0, rvel[b])
             rvo.set_agent_pref_velocity(0, prefl[b])

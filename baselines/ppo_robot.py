@@ -5,8 +5,8 @@ what                value
 ==================  ==========================================================================================
 mode                3 (external): one velocity per step, held by the simulator with clearance-bounded substeps
 observation         :func:`navgame.obs.robot_observations` (normalized by rho0 and the speed caps)
-action              ``[-1, 1]^n``, clipped, times ``v_robot_max`` (the simulator then caps the norm at
-                    ``v_robot_max``)
+action              ``[-1, 1]^n``, clipped, times the world's robot cap (``sim.v_robot_max``, per world; the
+                    simulator then caps the norm at it)
 policy              deterministic (the mean action)
 ==================  ==========================================================================================
 
@@ -58,12 +58,14 @@ def load_robot_model(path: str | Path) -> Any:
     return PPO.load(str(_resolve(path)), device="cpu")
 
 
-def robot_action_to_velocity(action: NDArray[Any], v_robot_max: float) -> FloatArray:
-    """Policy actions in ``[-1, 1]^n`` (clipped) to robot velocities in world units."""
+def robot_action_to_velocity(action: NDArray[Any], v_robot_max: float | NDArray[np.float64]) -> FloatArray:
+    """Policy actions (B, n) in ``[-1, 1]^n`` (clipped) to robot velocities in world units; ``v_robot_max`` a
+    number or per-world caps (B,)."""
     a = np.asarray(action, dtype=np.float64)
     if not np.all(np.isfinite(a)):
         raise ValueError("the robot policy returned NaN or inf actions")
-    return np.clip(a, -1.0, 1.0) * v_robot_max
+    cap = np.asarray(v_robot_max, dtype=np.float64)
+    return np.clip(a, -1.0, 1.0) * (cap[:, None] if cap.ndim == 1 else cap)
 
 
 class PPORobotController(Controller):
@@ -114,8 +116,10 @@ class PPORobotController(Controller):
             s.obstacle_velocity[:] = cur
         self._prev_ov = cur
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        caps = getattr(sim, "v_robot_max", None)  # per-world caps where the simulator has them
         v = robot_action_to_velocity(
-            np.asarray(action).reshape(obs.shape[0], sim.params.n), sim.params.v_robot_max
+            np.asarray(action).reshape(obs.shape[0], sim.params.n),
+            sim.params.v_robot_max if caps is None else np.asarray(caps, np.float64),
         )
         v[sim.done] = 0.0
         return v

@@ -95,7 +95,7 @@ class RobotTrainConfig:
     horizon: int | None = 600
     """Episode length in steps during training (``None``: the scenario's); evaluation uses the scenario's."""
     progress_shaping: float = 1.0
-    """Weight of the potential-based progress term (:class:`ProgressShaping`; 0: off)."""
+    """Weight of the potential-based progress term (:func:`progress_shaping`; 0: off)."""
     phi_shaping: float = 0.0
     """RobotVecEnv's ``reward_shaping`` (potential-based on phi; 0: off)."""
     # --- the run
@@ -546,6 +546,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation cell (0: none)")
+    p.add_argument(
+        "--eval-adversaries",
+        default=None,
+        help="adversaries of the final evaluation, comma-separated (default swarm,blocker)",
+    )
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
 
@@ -571,6 +576,8 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         "eval_episodes": args.eval_episodes,
     }
     d.update({k: v for k, v in flags.items() if v is not None})
+    if getattr(args, "eval_adversaries", None):
+        d["eval_adversaries"] = _split_specs(args.eval_adversaries)
     if args.ratios is not None:
         d["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
     return RobotTrainConfig.from_dict(d, source=args.config or "command line")

@@ -75,14 +75,19 @@ def test_orca_against_swarm_runs_batched() -> None:
     sim = sc.make_sim("orca")
     seeds = np.arange(4)
     sim.reset(seeds, *sc.sample_start(seeds))
+    sim.set_speed_caps([0], v_robot_max=0.1)  # world 0 at ratio 1: ORCA must respect per-world caps
     adv = make_adversary(sc.adversary)
     adv.reset(sim)
+    fastest = np.zeros(4)
     while not sim.done.all():
-        sim.step(adv.act(sim))
+        v = sim.controller.velocity(sim)
+        fastest = np.maximum(fastest, np.linalg.norm(v, axis=-1))
+        sim.step(adv.act(sim), robot_velocity=v)
     s = sim.state
     assert s is not None
     assert np.all(np.isin(s.outcome, [CAPTURE, COLLISION, TIMEOUT]))
     assert np.all(np.isfinite(s.robot))
+    assert fastest[0] <= 0.1 * (1 + 1e-5) and fastest[1:].max() > 0.1
 
 
 def test_orca_rejects_3d() -> None:
