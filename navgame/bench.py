@@ -688,12 +688,23 @@ def run_sweep(
     progress: bool = True,
     plots: bool = True,
     after_chunk: Callable[[int], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) the sweep ``cfg`` into ``out`` and write every output file; returns the meta data.
 
     ``jobs`` worker processes (default ``os.cpu_count()``; 1 runs in this process). ``after_chunk(n)`` is
     called after the n-th chunk finished in this invocation (tests use it to interrupt a sweep).
+    ``backend="ray"`` runs the chunks as Ray tasks (:mod:`navgame.ray_backend`) on the cluster at
+    ``address`` (default: a local Ray with ``jobs`` CPUs); the driver writes the chunk files, so the tables
+    are the local backend's, row for row.
     """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray":
+        from navgame.ray_backend import require_ray
+
+        require_ray()  # fail before any work
     t_start = time.time()
     outp = Path(out)
     validate(cfg)
@@ -712,7 +723,21 @@ def run_sweep(
     t_sim = time.time()
     finished = 0
     try:
-        if todo and n_jobs == 1:
+        if todo and backend == "ray":
+            from navgame import ray_backend
+
+            def _ray_done(i: int, text: str) -> None:
+                nonlocal finished
+                ch = todo[i]
+                _atomic_write(chunk_dir / ch.file, text)
+                bar.update(ch.stop - ch.start)
+                finished += 1
+                if after_chunk is not None:
+                    after_chunk(finished)
+
+            ray_backend.map_unordered(simulate_chunk, [(ch,) for ch in todo], address=address,
+                                      num_cpus=jobs, on_result=_ray_done)  # fmt: skip
+        elif todo and n_jobs == 1:
             import numba
 
             threads = numba.get_num_threads()
@@ -784,6 +809,7 @@ def run_sweep(
         "wall_s": round(wall, 3),
         "sim_wall_s": round(sim_wall, 3),
         "jobs": n_jobs,
+        "backend": backend if backend == "local" else f"ray ({address or 'local'})",
         "episodes_run": ep_todo,
         "episodes_reused": cfg.total_episodes - ep_todo,
         "episodes_per_s": round(ep_todo / sim_wall, 2) if ep_todo and sim_wall > 0 else None,
@@ -835,6 +861,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, metavar="S", help="base seed (overrides the config)")
     p.add_argument("--force", action="store_true", help="discard DIR's results if its config differs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--backend", choices=["local", "ray"], default="local",
+        help="run the chunks in local processes (default) or as Ray tasks (pip install -e '.[ray]')",
+    )  # fmt: skip
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address for --backend ray (default: local Ray)"
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> BenchConfig:
@@ -859,7 +892,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or ("runs/bench" if cfg.name == "default" else f"runs/bench-{cfg.name}")
     print(f"navgame bench: {cfg.name}: {cfg.total_episodes} episodes "
           f"({cfg.total_episodes // cfg.episodes} cells x {cfg.episodes}) -> {out}", file=sys.stderr)  # fmt: skip
-    meta = run_sweep(cfg, out, jobs=args.jobs, force=args.force, progress=not args.no_progress)
+    if args.address and args.backend != "ray":
+        raise ValueError("--address is for --backend ray")
+    meta = run_sweep(cfg, out, jobs=args.jobs, force=args.force, progress=not args.no_progress,
+                     backend=args.backend, address=args.address)  # fmt: skip
     last = meta["invocations"][-1]
     eps = last["episodes_per_s"]
     print(f"navgame bench: done in {last['wall_s']:.1f} s ({last['episodes_run']} episodes run, "

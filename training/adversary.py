@@ -83,15 +83,15 @@ _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 # ------------------------------------------------------------------------------------ statistics
 
 
-def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval for ``k`` successes in ``n`` trials (95 % for ``z = 1.96``)."""
+def wilson_interval(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson score interval for ``k`` successes in ``n`` trials, as floats (:mod:`navgame.stats`);
+    ``(0, 1)`` when ``n == 0``."""
+    from navgame.stats import wilson_interval as _wilson
+
     if n <= 0:
         return (0.0, 1.0)
-    p = k / n
-    den = 1.0 + z * z / n
-    center = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, center - half), min(1.0, center + half))
+    lo, hi = _wilson(k, n)
+    return (float(lo), float(hi))
 
 
 @dataclass
@@ -697,6 +697,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
+    p.add_argument(
+        "--seeds",
+        default=None,
+        metavar="SPEC",
+        help="train one run per seed, e.g. 0-7 or 0,3,5; each run in OUT/seed-S with its own checkpoints and "
+        "logs; finished runs (OUT/seed-S/model.zip) are skipped, interrupted ones resume",
+    )
+    p.add_argument(
+        "--backend", choices=["local", "ray"], default="local", help="run --seeds one after another here "
+        "(local) or as Ray tasks (ray; pip install -e '.[ray]')"
+    )  # fmt: skip
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
@@ -742,12 +755,73 @@ def command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def parse_seeds(spec: str) -> list[int]:
+    """``"0-7"`` -> 0..7, ``"0,3,5"`` -> [0, 3, 5], ``"2-4,9"`` -> [2, 3, 4, 9]."""
+    seeds: list[int] = []
+    for part in spec.split(","):
+        part = part.strip()
+        lo, dash, hi = part.partition("-")
+        try:
+            seeds.extend(range(int(lo), int(hi) + 1) if dash else [int(lo)])
+        except ValueError:
+            raise ValueError(f"bad --seeds {spec!r}: write e.g. 0-7 or 0,3,5") from None
+    if not seeds or any(x < 0 for x in seeds) or len(set(seeds)) != len(seeds):
+        raise ValueError(f"bad --seeds {spec!r}: non-negative, distinct seeds, e.g. 0-7")
+    return seeds
+
+
+def _train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
+    """One seed's run (a Ray task or a local call): trains, or resumes, ``out``; returns the model path."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    cfg = TrainConfig.from_dict(cfg_dict)
+    outp = Path(out)
+    if (outp / "model.zip").exists():
+        return str(outp / "model.zip")
+    train(cfg, outp, resume=latest_checkpoint(outp) is not None, progress=False, command=command)
+    return str(outp / "model.zip")
+
+
+def run_seeds(args: argparse.Namespace, cfg: TrainConfig) -> int:
+    """``--seeds``: one run per seed in ``OUT/seed-S``, locally in turn or as Ray tasks."""
+    seeds = parse_seeds(args.seeds)
+    base = Path(args.out)
+    base.mkdir(parents=True, exist_ok=True)
+    items = []
+    for sd in seeds:
+        sub = base / f"seed-{sd}"
+        cmd = command_line(args).replace(f"--out {args.out}", f"--out {sub}") + f" --seed {sd}"
+        items.append((cfg.replace(seed=sd).to_dict(), str(sub), cmd))
+    done: dict[int, str] = {}
+    if args.backend == "ray":
+        from navgame import ray_backend
+
+        ray_backend.map_unordered(
+            _train_seed, items, address=args.address, num_cpus=args.jobs,
+            on_result=lambda i, path: done.__setitem__(seeds[i], path),
+        )  # fmt: skip
+    else:
+        for i, item in enumerate(items):
+            done[seeds[i]] = _train_seed(*item)
+            print(f"seed {seeds[i]}: {done[seeds[i]]}")
+    for sd in seeds:
+        print(f"seed {sd}: {done[sd]}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """``navgame train-adversary``."""
     try:
         cfg = config_from_args(args)
     except ConfigError as exc:
         raise ValueError(str(exc)) from exc
+    if getattr(args, "seeds", None):
+        if args.resume:
+            raise ValueError("--seeds resumes interrupted runs by itself; drop --resume")
+        return run_seeds(args, cfg)
+    if getattr(args, "backend", "local") == "ray":
+        raise ValueError("--backend ray runs several seeds: add --seeds, e.g. --seeds 0-7")
     command = command_line(args)
     train(
         cfg,
