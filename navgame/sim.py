@@ -689,6 +689,7 @@ class BatchSim:
         """Per-world speed caps for the worlds ``idx`` (a ratio curriculum, or all ratios of a sweep in one
         batch); they hold until the next :meth:`reset` (``reset_worlds`` keeps them)."""
         self._require()
+        ii = np.asarray(idx, dtype=np.int64)
         for name, val, arr, lo in (("v_robot_max", v_robot_max, self._v_robot, 0.0),
                                    ("v_obstacle_max", v_obstacle_max, self._v_obst, -1.0)):  # fmt: skip
             if val is None:
@@ -696,7 +697,7 @@ class BatchSim:
             v = np.asarray(val, np.float64)
             if not np.all(np.isfinite(v)) or np.any(v <= lo):
                 raise ValueError(f"{name} caps must be finite and {'> 0' if lo == 0 else '>= 0'}, got {v}")
-            arr[idx] = v
+            arr[ii] = v
 
     def reset_worlds(
         self,
