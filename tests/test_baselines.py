@@ -13,7 +13,13 @@ from navgame.controllers import (
 )
 from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim, SimParams
 
-pyrvo = pytest.importorskip("pyrvo", reason="the ORCA baseline needs `pip install pyrvo`")
+try:
+    import pyrvo  # noqa: F401
+
+    HAVE_PYRVO = True
+except ImportError:  # pragma: no cover - depends on the environment
+    HAVE_PYRVO = False
+needs_pyrvo = pytest.mark.skipif(not HAVE_PYRVO, reason="the ORCA baseline needs `pip install pyrvo`")
 
 
 def _run_static(params: SimParams, controller, robot, obstacles, target) -> BatchSim:  # type: ignore[no-untyped-def]
@@ -48,6 +54,7 @@ GAP_WALL = dict(
 # ----------------------------------------------------------------------------- ORCA
 
 
+@needs_pyrvo
 def test_orca_avoids_head_on_static_obstacle() -> None:
     sim = _run_static(HEAD_ON["params"], "orca", HEAD_ON["robot"], HEAD_ON["obstacles"], HEAD_ON["target"])
     s = sim.state
@@ -56,6 +63,7 @@ def test_orca_avoids_head_on_static_obstacle() -> None:
     assert s.min_clearance[0] > 0
 
 
+@needs_pyrvo
 def test_make_controller_orca_options() -> None:
     from baselines.orca import ORCAController
 
@@ -67,6 +75,7 @@ def test_make_controller_orca_options() -> None:
         make_controller("orca:horizon=2")
 
 
+@needs_pyrvo
 def test_orca_against_swarm_runs_batched() -> None:
     from navgame import scenarios
     from navgame.adversaries import make_adversary
@@ -90,6 +99,7 @@ def test_orca_against_swarm_runs_batched() -> None:
     assert fastest[0] <= 0.1 * (1 + 1e-5) and fastest[1:].max() > 0.1
 
 
+@needs_pyrvo
 def test_orca_rejects_3d() -> None:
     from navgame import scenarios
 
