@@ -737,13 +737,16 @@ def run_sweep(
 
             ray_backend.map_unordered(simulate_chunk, [(ch,) for ch in todo], address=address,
                                       num_cpus=jobs, on_result=_ray_done)  # fmt: skip
-        elif todo and n_jobs == 1:
+        elif todo:
             import numba
 
+            # jobs=1: everything here. jobs>1: the first chunk here too, so that a cold numba cache is
+            # compiled once (and written) before the workers start, instead of once per worker
+            here = todo if n_jobs == 1 else todo[:1]
             threads = numba.get_num_threads()
             numba.set_num_threads(1)
             try:
-                for ch in todo:
+                for ch in here:
                     _f, n, _s = _run_chunk(ch, str(chunk_dir))
                     bar.update(n)
                     finished += 1
@@ -751,13 +754,13 @@ def run_sweep(
                         after_chunk(finished)
             finally:
                 numba.set_num_threads(threads)
-        elif todo:
+        if todo and backend != "ray" and n_jobs > 1 and len(todo) > 1:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=_init_worker) as pool:
                 pending: set[Future[tuple[str, int, float]]] = set()
-                it = iter(todo)
+                it = iter(todo[1:])
                 try:
                     for ch in it:  # keep the queue short so an interrupt leaves little in flight
                         pending.add(pool.submit(_run_chunk, ch, str(chunk_dir)))
