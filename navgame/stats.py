@@ -276,15 +276,16 @@ def fit_threshold(
             notes.append("CI extends beyond the sweep")
     # a transition sharper than the grid: the crossing's bracketing ratios include a 0 % or 100 % cell, so
     # the logistic shape (not the data) would decide where inside the grid step the curve crosses 50 %
-    p = k / n
-    side = np.sign(p - 0.5)
+    side = np.sign(k / n - 0.5)
     pairs = [i for i in range(r.size - 1) if side[i] != side[i + 1] or side[i] == 0]
     if pairs:
-        lt = math.log(thr) if thr > 0 else -math.inf
-        i = min(
-            pairs, key=lambda i: 0.0 if x[i] <= lt <= x[i + 1] else min(abs(lt - x[i]), abs(lt - x[i + 1]))
-        )
-        if {p[i], p[i + 1]} & {0.0, 1.0}:
+        lthr = math.log(thr) if thr > 0 else -math.inf
+
+        def dist(j: int) -> float:
+            return 0.0 if x[j] <= lthr <= x[j + 1] else min(abs(lthr - x[j]), abs(lthr - x[j + 1]))
+
+        i = min(pairs, key=dist)
+        if {k[i] / n[i], k[i + 1] / n[i + 1]} & {0.0, 1.0}:
             lo = min(lo, float(r[i])) if lo == lo else float(r[i])
             hi = max(hi, float(r[i + 1])) if hi == hi else float(r[i + 1])
             notes.append(
