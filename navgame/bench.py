@@ -101,7 +101,11 @@ config and its fingerprint), ``chunks/`` (one CSV per finished chunk).
 
 Resuming: work is split into chunks (cell x chunk index), each written atomically when finished. Running the
 same command again skips finished chunks and produces the same tables; ``episodes.csv`` is byte-identical
-whatever ``--jobs`` is or how often the sweep was interrupted.
+whatever ``--jobs`` is or how often the sweep was interrupted (even by SIGKILL). ``config.json`` holds the
+config's fingerprint: running a different config (or ``--seed``) into the same DIR is an error (use a new
+``--out`` or ``--force``). A change of the simulator's *code* only warns (finished chunks are reused), since
+the fingerprint cannot tell a bug fix from a refactoring; recompute with ``--force`` after a fix that
+changes outcomes.
 """
 
 from __future__ import annotations
@@ -652,17 +656,46 @@ def _versions() -> dict[str, str]:
     }
 
 
+_EPISODE_MODULES = ("sim", "navfn", "world", "scenarios", "adversaries", "controllers", "motion", "rng", "obs",
+                    "spec")  # fmt: skip
+
+
+def code_digest() -> str:
+    """Hash of the source of the modules that decide an episode (simulator, scenarios, policies)."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in _EPISODE_MODULES:
+        f = here / f"{name}.py"
+        h.update(name.encode() + b"\0" + (f.read_bytes() if f.is_file() else b""))
+    return h.hexdigest()[:16]
+
+
 def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
-    """Create DIR, or check that it belongs to the same config (``force``: start it afresh)."""
+    """Create DIR, or check that it belongs to the same config (``force``: start it afresh).
+
+    ``config.json`` also records :func:`code_digest` from when DIR was started; resuming after the
+    simulator's code changed is allowed (the fingerprint cannot tell a bug fix from a refactoring) but warned
+    about, since finished chunks are reused as they are.
+    """
     out.mkdir(parents=True, exist_ok=True)
     cfile = out / "config.json"
     fp = cfg.fingerprint()
+    code = code_digest()
     if cfile.exists():
         try:
             old = json.loads(cfile.read_text())
             old_fp = old.get("fingerprint")
+            old_code = old.get("code", code)
         except (json.JSONDecodeError, AttributeError):
-            old_fp = None
+            old_fp, old_code = None, code
+        if old_fp == fp and old_code != code and any((out / "chunks").glob("*.csv")):
+            print(
+                f"navgame bench: warning: the simulator's code changed since {str(out)!r} was started "
+                f"(code {old_code} -> {code}); its finished chunks are reused as they are. Use --force "
+                "(or a new --out) to recompute everything with the current code.",
+                file=sys.stderr,
+            )
+            code = old_code
         if old_fp != fp:
             if not force:
                 raise ValueError(
@@ -676,7 +709,10 @@ def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
     (out / "chunks").mkdir(exist_ok=True)
     for tmp in (out / "chunks").glob(".*.tmp"):  # left by a writer killed mid-write; never a finished chunk
         tmp.unlink(missing_ok=True)
-    _atomic_write(cfile, json.dumps({"fingerprint": fp, "config": cfg.to_dict()}, indent=2, sort_keys=True))
+    _atomic_write(
+        cfile,
+        json.dumps({"fingerprint": fp, "code": code, "config": cfg.to_dict()}, indent=2, sort_keys=True),
+    )
 
 
 def run_sweep(
@@ -826,6 +862,7 @@ def run_sweep(
         "name": cfg.name,
         "description": cfg.description,
         "fingerprint": cfg.fingerprint(),
+        "code": code_digest(),
         "versions": _versions(),
         "cpu_count": os.cpu_count(),
         "config": cfg.to_dict(),

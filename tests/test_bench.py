@@ -251,3 +251,14 @@ def test_shipped_toml_copies_match_the_packaged_defaults() -> None:
     assert all(a.split(":")[0] in {a2.split(":")[0] for a2 in QUICK_CONFIG["adversaries"]}
                for a in full.adversaries)  # fmt: skip
     bench.validate(parse_config(QUICK_CONFIG))
+
+
+def test_changed_simulator_code_warns_and_reuses_chunks(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    d = tmp_path / "code"
+    run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
+    monkeypatch.setattr(bench, "code_digest", lambda: "0123456789abcdef")
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
+    assert "code changed" in capsys.readouterr().err
+    assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)
