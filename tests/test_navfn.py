@@ -363,8 +363,7 @@ def test_hess_log_phihat_matches_finite_differences(n: int, k: float) -> None:
             ]
         )
         assert np.abs(fd - Hx).max() <= 1e-5 * (np.abs(Hx).max() + 1), (x, Hx, fd)
-        # the stand-in's sign structure: hess phi = phi w [hess L + (w - k (1 - w)) g g^T], so at k = 1 and
-        # with g tiny they agree in sign; here just check the direction of grad phi is that of g
+        # grad phi = phi w g with phi w > 0: the gradient's direction is g's (so their zeros coincide)
         d = evaluate(w, x, k).direction
         np.testing.assert_allclose(d, g / np.linalg.norm(g), atol=1e-9)
 
@@ -470,11 +469,8 @@ def test_finite_in_closed_free_space_nan_outside(n: int, rho0: float) -> None:
     for k in KS:
         ev = evaluate(w, x, k)
         for f in FIELDS:
-            assert np.all(np.isfinite(getattr(ev, f))), (
-                f,
-                k,
-                x[~np.isfinite(getattr(ev, f)).reshape(len(x), -1).all(-1)],
-            )
+            bad = ~np.isfinite(getattr(ev, f)).reshape(len(x), -1).all(axis=1)
+            assert not bad.any(), (f, k, x[bad])
         assert np.all((ev.phi >= 0) & (ev.phi <= 1))
         assert np.all(ev.log_phi <= 0)
         np.testing.assert_allclose(np.linalg.norm(ev.direction, axis=1), 1.0, atol=1e-14)
@@ -520,6 +516,17 @@ def test_batch_equals_loop(n: int, m: int) -> None:
         for f in FIELDS:
             np.testing.assert_array_equal(getattr(lo, f), getattr(ev, f))
             np.testing.assert_array_equal(getattr(lo2, f), getattr(ev, f))
+        # leading axes of length 1 are shared: one world for every point, one point for every world
+        w0 = w[0]
+        shared = evaluate_batch(
+            w.rho0, w0.obstacle_centers[None].copy(), w.obstacle_radii, w0.target_center[None].copy(),
+            w.target_radius, x, k,
+        )  # fmt: skip
+        np.testing.assert_array_equal(shared.log_phi, evaluate(w0, x, k).log_phi)
+        one_x = evaluate_batch(
+            w.rho0, w.obstacle_centers, w.obstacle_radii, w.target_center, w.target_radius, x[:1], k
+        )
+        np.testing.assert_array_equal(one_x.log_phi, evaluate(w, x[0], k).log_phi)
 
 
 @pytest.mark.parametrize("n", [2, 3])
@@ -589,6 +596,72 @@ def test_no_obstacles_world() -> None:
         assert np.all(np.isfinite(ev.phi))
         for xi in x[:5]:
             check_against_ref(w, xi, 4.0)
+
+
+def _mixed_points(rng: np.random.Generator, w: SphereWorld, count: int) -> np.ndarray:
+    """Free points mixed with every special case: on each sphere, inside obstacles, outside, NaN."""
+    n = w.n
+    pts = [free_points(rng, w, count)]
+    u = rng.normal(size=(count // 4, n))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    pts.append(w.target_center + u * w.target_radius)  # (near) the target sphere
+    pts.append(u * w.rho0 * 1.5)  # outside the workspace
+    for j in range(w.m):
+        pts.append(w.obstacle_centers[j] + u[:10] * w.obstacle_radii[j] * 0.5)  # inside obstacle j
+    exact = _dyadic_world(n, w.rho0) if w.m == 2 else None
+    if exact is not None:
+        pts.append(np.array(_surface_points(exact.target_center, exact.target_radius)))
+    pts.append(np.full((3, n), np.nan))
+    x = np.concatenate(pts)
+    return x[rng.permutation(len(x))]
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_block_path_equals_point_path(n: int) -> None:
+    """The vectorized block kernel and the one-point path give the same bits, special points included."""
+    rng = np.random.default_rng(500 + n)
+    worlds = [_dyadic_world(n), random_world(rng, n, 4), random_world(rng, n, 0, 150.0)]
+    # beta's factors beyond (1e-150, 1e150): the block kernel hands these points to the scalar path
+    worlds.append(scaled(_dyadic_world(n), 1e80))
+    worlds.append(scaled(_dyadic_world(n), 1e-80))
+    for w in worlds:
+        x = _mixed_points(rng, w, 700)  # several blocks of 256, the last one partial
+        for k in (2.0, 1e4):
+            batch = evaluate(w, x, k)
+            for i in range(len(x)):
+                one = evaluate(w, x[i], k)
+                for f in FIELDS:
+                    np.testing.assert_array_equal(
+                        getattr(batch, f)[i], getattr(one, f), err_msg=f"{f} {x[i]}"
+                    )
+    for w in worlds[-2:]:
+        for x in free_points(rng, w, 3, clearance=0.01 * w.rho0):
+            check_against_ref(w, x, 3.0)
+
+
+def test_exp_log_accuracy() -> None:
+    """The kernel's own exp and log (fdlibm's algorithms, vectorizable) are within 1 ulp of the truth."""
+    rng = np.random.default_rng(12)
+    xs = np.concatenate(
+        [np.exp(rng.uniform(-744, 709, 1500)), rng.uniform(0.5, 2.0, 300), 1 + rng.uniform(-1e-9, 1e-9, 100)]
+    )
+    xs = np.concatenate([xs, [5e-324, 1e-310, 2.2250738585072014e-308, 1.0, 2.0, np.finfo(float).max]])
+    for v in xs:
+        got = navfn._log_s(float(v))
+        true = mpmath.log(mpmath.mpf(float(v)))
+        assert abs(got - float(true)) <= np.spacing(abs(float(true))), v
+    ys = np.concatenate(
+        [rng.uniform(-745, 709.7, 1500), rng.uniform(-1, 1, 300), rng.uniform(-1e-9, 1e-9, 100)]
+    )
+    for v in ys:
+        got = navfn._exp_s(float(v))
+        true = float(mpmath.exp(mpmath.mpf(float(v))))
+        tol = np.spacing(true) if true >= 2.2250738585072014e-308 else 5e-324  # subnormal: absolute
+        assert abs(got - true) <= tol, v
+    assert navfn._log_s(0.0) == -np.inf and navfn._log_s(np.inf) == np.inf
+    assert np.isnan(navfn._log_s(-1.0)) and np.isnan(navfn._log_s(np.nan))
+    assert navfn._exp_s(-np.inf) == 0.0 and navfn._exp_s(np.inf) == np.inf and navfn._exp_s(710.0) == np.inf
+    assert navfn._exp_s(-746.0) == 0.0 and np.isnan(navfn._exp_s(np.nan)) and navfn._exp_s(0.0) == 1.0
 
 
 # ----------------------------------------------------------------------------- (f) argument checks
