@@ -248,7 +248,9 @@ def fit_threshold(
     if b < 0:
         notes.append("capture probability decreases with the speed ratio")
     if not (rmin <= thr <= rmax):
-        notes.append("fitted crossing lies outside the sweep (non-monotone rates)")
+        notes.append(
+            "fitted crossing lies outside the sweep (the rates cross 50% only marginally or non-monotonically)"
+        )
     lo = hi = nan
     if n_boot > 0:
         rng = np.random.default_rng(seed)
