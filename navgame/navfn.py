@@ -189,8 +189,10 @@ def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
     """phi and its gradient at a point strictly inside the free space, without branches.
 
     ``lb = log beta``, ``a = x / beta_0 - sum_j (x - o_j) / beta_j`` (so ``grad log beta = -2 a``),
-    ``w = x - x_T``. Returns ``(special, log_phi, log_grad_norm, phi, grad (3), direction (3))``;
-    ``special`` flags the target sphere (``s = 0``) and a vanishing ``g``, where the caller overrides.
+    ``w = x - x_T``. Returns ``(special, log_phi, log_grad_norm, phi, mag, direction (3))``;
+    ``special`` flags the target sphere (``s = 0``) and a vanishing ``g``, where the caller overrides;
+    ``mag = phi w |g|`` is ``|grad phi|`` unless it is below ``_TINY_GRAD``, where the caller takes
+    ``exp(log_grad_norm)`` instead (vectorized code then pays that exp only in blocks that need it).
     """
     dt = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     s = (dt - r_t) * (dt + r_t)  # ||x - x_T||^2 - r_T^2 without cancelling near the sphere; J = s^2
@@ -206,10 +208,11 @@ def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
     sp_neg = l1 + (0.0 if pos else -z)  # softplus(-z)
     sp_pos = l1 + (z if pos else 0.0)  # softplus(z)
     wt = (e if pos else 1.0) / u
-    lphi = -sp_neg / k
+    ik = 1.0 / k  # loop invariant in the vectorized loop
+    lphi = -sp_neg * ik
     ph = _exp(lphi)
     # g = grad log J - grad log beta / k = 4 (x - x_T) / s + (2 / k) a; grad phi = phi w g
-    c = 2.0 / k
+    c = 2.0 * ik
     t = 4.0 / s
     g0 = t * w0 + c * a0
     g1 = t * w1 + c * a1
@@ -221,10 +224,8 @@ def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
     d1 = g1 * inv
     d2 = g2 * inv
     mag = ph * wt * gn  # <= |g|: never overflows
-    mag2 = _exp(lg)
-    mag = mag if mag > _TINY_GRAD else mag2  # underflowing product: from the exact logarithm instead
     special = (s == 0.0) | (gn == 0.0) | (s != s)
-    return special, lphi, lg, ph, mag * d0, mag * d1, mag * d2, d0, d1, d2
+    return special, lphi, lg, ph, mag, d0, d1, d2
 
 
 @numba.njit(**_JIT)
@@ -347,13 +348,15 @@ def _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, w0, w1, w2, r_t, k):  # type: 
         gr1 = math.copysign(big, d1) if d1 != 0.0 else 0.0
         gr2 = math.copysign(big, d2) if d2 != 0.0 else 0.0
         return 0.0, lg, 1.0, gr0, gr1, gr2, d0, d1, d2
-    special, lphi, lg, ph, gr0, gr1, gr2, d0, d1, d2 = _core_s(lb, a0, a1, a2, w0, w1, w2, r_t, k)
+    special, lphi, lg, ph, mag, d0, d1, d2 = _core_s(lb, a0, a1, a2, w0, w1, w2, r_t, k)
+    if not (mag > _TINY_GRAD):  # the product underflowed: from the exact logarithm instead
+        mag = _exp_s(lg)
     if special:
         dt = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         if (dt - r_t) * (dt + r_t) == 0.0:  # on the target sphere: phi = 0, no gradient (Proposition 1)
             return -math.inf, -math.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         return lphi, -math.inf, ph, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # a critical point, hit exactly
-    return lphi, lg, ph, gr0, gr1, gr2, d0, d1, d2
+    return lphi, lg, ph, mag * d0, mag * d1, mag * d2, d0, d1, d2
 
 
 @numba.njit(inline="always", **_JIT)
@@ -408,7 +411,7 @@ def _eval_one(x, oc, orad, tc, r_t, rho0, k, buf):  # type: ignore[no-untyped-de
 
 
 _BLOCK = 256
-"""Points per block of the batch kernels (their scratch, 19 x 256 doubles = 38 KiB, stays in L1)."""
+"""Points per block of the batch kernels (their scratch, 17 x 256 doubles = 34 KiB, stays in L1)."""
 
 
 @numba.njit(**_JIT)
@@ -514,34 +517,40 @@ def _rows_block(  # type: ignore[no-untyped-def]
     for a in range(n):
         for i in range(L):
             V[a, i] = X[a, i] - tc[(lo + i) * st, a]
+    ntiny = 0
     for i in range(L):  # results go to scratch first: with ten output arrays LLVM would not vectorize
-        special, lp, lg, ph, g0, g1, g2, d0, d1, d2 = _core(
+        special, lp, lg, ph, mag, d0, d1, d2 = _core(
             0.0 + _log(prod[i]), A[0, i], A[1, i], A[2, i], V[0, i], V[1, i], V[2, i], r_t, k
         )
         R[0, i] = ph
         R[1, i] = lp
         R[2, i] = lg
-        R[3, i] = g0
-        R[4, i] = g1
-        R[5, i] = g2
-        R[6, i] = d0
-        R[7, i] = d1
-        R[8, i] = d2
+        R[3, i] = mag
+        R[4, i] = d0
+        R[5, i] = d1
+        R[6, i] = d2
         good[i] = good[i] & (not special)
+        ntiny += not (mag > _TINY_GRAD)
+    if ntiny:  # underflowing products: |grad phi| = exp(log |grad phi|) there, as in _finish
+        for i in range(L):
+            mag = R[3, i]
+            mag2 = _exp(R[2, i])
+            R[3, i] = mag if mag > _TINY_GRAD else mag2
     for i in range(L):
         p = lo + i
+        mag = R[3, i]
         o_phi[p] = R[0, i]
         o_lphi[p] = R[1, i]
         o_lg[p] = R[2, i]
-        o_grad[p, 0] = R[3, i]
-        o_grad[p, 1] = R[4, i]
-        o_dir[p, 0] = R[6, i]
-        o_dir[p, 1] = R[7, i]
+        o_grad[p, 0] = mag * R[4, i]
+        o_grad[p, 1] = mag * R[5, i]
+        o_dir[p, 0] = R[4, i]
+        o_dir[p, 1] = R[5, i]
     if n == 3:
         for i in range(L):
             p = lo + i
-            o_grad[p, 2] = R[5, i]
-            o_dir[p, 2] = R[8, i]
+            o_grad[p, 2] = R[3, i] * R[6, i]
+            o_dir[p, 2] = R[6, i]
     nbad = 0
     for i in range(L):
         nbad += not good[i]
@@ -567,7 +576,7 @@ def _eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_
     X = np.empty((3, _BLOCK))
     A = np.empty((3, _BLOCK))
     V = np.empty((3, _BLOCK))
-    R = np.empty((9, _BLOCK))
+    R = np.empty((7, _BLOCK))
     prod = np.empty(_BLOCK)
     good = np.empty(_BLOCK, np.bool_)
     for lo in range(0, P, _BLOCK):
@@ -589,7 +598,7 @@ def _eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, 
         hi = min(lo + _BLOCK, P)
         _rows_block(
             x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st,
-            np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((9, _BLOCK)),
+            np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((7, _BLOCK)),
             np.empty(_BLOCK), np.empty(_BLOCK, np.bool_),
         )  # fmt: skip
 
