@@ -4,7 +4,10 @@ One step of length ``dt`` holds the obstacles' velocity commands (zero-order hol
 integrates the robot's feedback law in *substeps* bounded by the clearance:
 
 * the robot never moves more than ``substep_fraction`` (default 0.5) of its current clearance in one
-  substep, so its own motion can never carry it across an obstacle or the boundary (no tunnelling, at any k);
+  substep, nor more than that fraction of its free path to any sphere *in that sphere's moving frame* (robot
+  and obstacle both move on straight lines within a substep), so neither its own motion nor an obstacle's can
+  carry it across a surface within a substep (no tunnelling, at any k); in the repulsive layer (about
+  ``0.15/k`` thick) this takes many substeps, hence the large budget ``max_substeps`` (4096 per step);
   if the clearance is so small that the substep budget ``max_substeps`` would run out, the robot is slowed
   instead of stepping further; coming within ``1e-10 rho0`` of a surface counts as contact (a collision), so
   a law that drives into an obstacle is counted, not stalled;
@@ -75,7 +78,7 @@ class SimParams:
     v_target_max: float = 0.05
     separation: float = 0.02
     capture_tol: float = 1e-3
-    max_substeps: int = 64
+    max_substeps: int = 4096
     substep_fraction: float = 0.5
     kinematics: str = "single"
     lookahead: float = 0.02
@@ -302,6 +305,43 @@ def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  #
 
 
 @numba.njit(cache=True)
+def _free_path_boundary(x, d, rho0):  # type: ignore[no-untyped-def]
+    """Distance along ``d`` (any nonzero length; 0 gives inf) from ``x`` to the workspace boundary."""
+    n = x.shape[0]
+    dd = 0.0
+    b0 = 0.0
+    xx = 0.0
+    for a in range(n):
+        dd += d[a] * d[a]
+        b0 += x[a] * d[a]
+        xx += x[a] * x[a]
+    if dd == 0.0:
+        return math.inf
+    dn = math.sqrt(dd)
+    b0 /= dn
+    return max(-b0 + math.sqrt(max(b0 * b0 - (xx - rho0 * rho0), 0.0)), 0.0)
+
+
+@numba.njit(cache=True)
+def _free_path_sphere(x, w, wn, center, radius):  # type: ignore[no-untyped-def]
+    """Distance along ``w`` (norm ``wn``) from ``x`` to the sphere (inf if the ray misses or moves away)."""
+    n = x.shape[0]
+    pb = 0.0
+    pp = 0.0
+    for a in range(n):
+        pa = x[a] - center[a]
+        pb += pa * w[a]
+        pp += pa * pa
+    pb /= wn
+    if pb >= 0.0:
+        return math.inf
+    disc = pb * pb - (pp - radius * radius)
+    if disc < 0.0:
+        return math.inf
+    return max(-pb - math.sqrt(disc), 0.0)
+
+
+@numba.njit(cache=True)
 def _seg_min_dist(p0, dp, n):  # type: ignore[no-untyped-def]
     """min over tau in [0,1] of |p0 + tau dp| and the end distance."""
     pp = 0.0
@@ -338,6 +378,7 @@ def _step_world(
     newpos = np.empty(n)
     x_old = np.empty(n)
     t_old = np.empty(n)
+    dirv = np.empty(n)
     o_old = np.empty((m, n))
     rel = np.empty(n)
     drel = np.empty(n)
@@ -346,7 +387,7 @@ def _step_world(
     ob = obst[b]
     tb = target[b]
     rem = dt
-    h_min = dt / max_sub
+    h_min = dt / (16 * max_sub)  # floor of a substep; the budget max_sub still bounds the work
     sub = 0
     while rem > 1e-15 * dt and sub < max_sub:
         sub += 1
@@ -382,19 +423,42 @@ def _step_world(
             speed = abs(vlin)
         else:
             speed = _norm(u)
-        # --- substep length bounded by the clearance
+        # --- substep length: in the frame of each obstacle (moving on a straight line within the substep)
+        # the robot moves along w_j = u - v_j; it may cover at most `eta` of the free path along w_j before
+        # that obstacle's sphere, and of the free path along u before the boundary. Moving away from a surface
+        # is not limited; closing in shrinks the substeps geometrically, so no substep crosses a surface.
         h = rem
         scale = 1.0
-        if speed > 0:
-            hc = eta * clear / speed
-            if hc < h:
-                h = hc
+        if kin == 1:
+            dirv[0] = vlin * math.cos(theta[b])
+            dirv[1] = vlin * math.sin(theta[b])
+        else:
+            for a in range(n):
+                dirv[a] = u[a]
+        free = _free_path_boundary(xb, dirv, rho0)
+        if speed > 0 and eta * free / speed < h:
+            h = eta * free / speed
+        if speed > 0 and eta * clear / speed < h:
+            h = eta * clear / speed  # accuracy: the feedback law is re-evaluated every half clearance
+        for j in range(m):
+            w2 = 0.0
+            for a in range(n):
+                rel[a] = dirv[a] - ovel[b, j, a]
+                w2 += rel[a] * rel[a]
+            if w2 > 0:
+                wn = math.sqrt(w2)
+                fj = _free_path_sphere(xb, rel, wn, ob[j], orad[j])
+                if eta * fj / wn < h:
+                    h = eta * fj / wn
+        floored = False
         if sub == max_sub:
             h = rem
+            floored = True
         elif h < h_min:
             h = min(h_min, rem)
-        if speed * h > eta * clear and speed > 0:
-            scale = eta * clear / (speed * h)
+            floored = True
+        if floored and speed > 0 and speed * h > eta * clear:
+            scale = eta * clear / (speed * h)  # out of budget: slow the robot rather than let it jump
         tnow = t[b] + (dt - rem)
         # --- target moves (yields if it would touch an obstacle)
         for a in range(n):

@@ -211,3 +211,17 @@ def test_per_world_speed_caps_equal_separate_runs() -> None:
         np.testing.assert_allclose(s1.state.robot[0], sim.state.robot[i], rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="caps"):
         sim.set_speed_caps([0], v_robot_max=[np.nan])
+
+
+@pytest.mark.parametrize("adversary", ["random:hold=20", "blocker"])
+def test_fast_navfn_robot_is_never_caught_at_large_k(adversary: str) -> None:
+    """Remark 2 of the paper: with enough control authority (ratio 4) the navigation-function robot avoids
+    moving obstacles. At k = 1e4 the repulsive layer is ~1.5e-5 thick; a step-based integrator with a fixed
+    dt of 0.05 (even with clearance-bounded substeps in the world frame) lets obstacles run the robot over."""
+    sc = scenarios.make("fig4", k=1e4, speed_ratio=4.0)
+    seeds = np.arange(200)
+    sim = sc.make_sim()
+    sim.reset(seeds, *sc.sample_start(seeds))
+    _run(sim, make_adversary(adversary))
+    assert not np.any(sim.state.outcome == COLLISION), np.where(sim.state.outcome == COLLISION)
+    assert np.all(sim.state.outcome == CAPTURE)
