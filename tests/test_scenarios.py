@@ -1,0 +1,129 @@
+"""Scenarios: they build, their starts are valid and seeded, overrides behave, and the swarm calibration holds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navgame.adversaries import make_adversary
+from navgame.scenarios import Scenario, make, names
+from navgame.sim import CAPTURE, COLLISION, BatchSim
+from navgame.world import SphereWorld
+
+
+def _run(sc: Scenario, seeds: np.ndarray) -> np.ndarray:
+    """Outcome codes of the scenario's own adversary and controller on ``seeds`` (one batch)."""
+    sim = sc.make_sim()
+    sim.reset(seeds, *sc.sample_start(seeds))
+    adv = make_adversary(sc.adversary)
+    adv.reset(sim)
+    while not sim.done.all():
+        sim.step(adv.act(sim))
+    return sim._require().outcome.copy()
+
+
+def _assert_valid_start(sc: Scenario, robot: np.ndarray, obst: np.ndarray, targ: np.ndarray) -> None:
+    p = sc.params
+    B = robot.shape[0]
+    assert robot.shape == (B, p.n) and obst.shape == (B, p.m, p.n) and targ.shape == (B, p.n)
+    w = SphereWorld(p.rho0, obst, np.asarray(p.obstacle_radii), targ, p.target_radius, p.separation, False)
+    assert np.all(w.is_valid())
+    assert np.all(w.contains(robot))
+
+
+@pytest.mark.parametrize("name", names())
+def test_scenario_builds_and_default_start_is_valid(name: str) -> None:
+    sc = make(name)
+    assert sc.name == name
+    assert sc.description and sc.shows
+    seeds = np.arange(4)
+    start = sc.sample_start(seeds)
+    _assert_valid_start(sc, *start)
+    sim = sc.make_sim()
+    sim.reset(seeds, *start)  # validates again
+    assert isinstance(sim, BatchSim) and sim.batch_size == 4
+    make_adversary(sc.adversary)
+    if sc.robot is not None:  # the nominal (unjittered) start is valid too
+        nominal = sc.with_overrides(jitter=0.0)
+        r, o, t = nominal.sample_start([0])
+        _assert_valid_start(nominal, r, o, t)
+        np.testing.assert_array_equal(r[0], sc.robot)
+
+
+def test_unknown_scenario_is_an_error() -> None:
+    with pytest.raises(ValueError, match="fig4"):
+        make("fig99")
+
+
+def test_unknown_override_raises_type_error_naming_valid_ones() -> None:
+    with pytest.raises(TypeError) as exc:
+        make("fig4", bogus=1)
+    msg = str(exc.value)
+    assert "bogus" in msg
+    for valid in ("speed_ratio", "horizon", "k", "adversary", "jitter"):
+        assert valid in msg
+
+
+@pytest.mark.parametrize("ratio", [1.5, 2.0, 3.0])
+def test_speed_ratio_override_sets_v_robot_max(ratio: float) -> None:
+    sc = make("swarm4", speed_ratio=ratio)
+    assert sc.params.v_robot_max == pytest.approx(ratio * sc.params.v_obstacle_max)
+    assert sc.speed_ratio == pytest.approx(ratio)
+    assert sc.params.v_obstacle_max == make("swarm4").params.v_obstacle_max
+
+
+def test_k_override_rewrites_the_controller() -> None:
+    sc = make("fig4", k=7)
+    assert sc.k == 7.0
+    assert sc.controller.startswith("navfn:") and "k=7" in sc.controller
+
+
+def test_fig4_fig5_differ_only_in_speed_ratio() -> None:
+    f4, f5 = make("fig4"), make("fig5")
+    assert f4.speed_ratio == pytest.approx(3.0) and f5.speed_ratio == pytest.approx(2.0)
+    assert f4.params.replace(v_robot_max=f5.params.v_robot_max) == f5.params
+    assert (f4.adversary, f4.controller, f4.robot, f4.obstacles, f4.target, f4.jitter) == (
+        f5.adversary, f5.controller, f5.robot, f5.obstacles, f5.target, f5.jitter,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("name", [n for n in names() if n != "random"])
+def test_jittered_starts_valid_and_seed_deterministic(name: str) -> None:
+    sc = make(name)
+    seeds = np.arange(32)
+    a = sc.sample_start(seeds)
+    b = sc.sample_start(seeds)
+    _assert_valid_start(sc, *a)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    # batch-independent: a world's start depends on its seed only
+    one = sc.sample_start([5])
+    for x, y in zip(a, one):
+        np.testing.assert_array_equal(x[5], y[0])
+    if sc.jitter > 0:
+        assert not np.allclose(a[0][0], a[0][1])  # different seeds, different starts
+        nominal = np.asarray(sc.robot)
+        assert np.all(np.abs(a[0] - nominal) <= sc.jitter * sc.params.rho0 + 1e-12)
+
+
+def test_random_scenario_starts_are_seeded() -> None:
+    sc = make("random", m=3)
+    a = sc.sample_start(np.arange(8))
+    _assert_valid_start(sc, *a)
+    np.testing.assert_array_equal(a[1], sc.sample_start(np.arange(8))[1])
+
+
+def test_fig3_captures() -> None:
+    out = _run(make("fig3"), np.arange(8))
+    assert (out == CAPTURE).mean() >= 0.75
+    assert not np.any(out == COLLISION)
+
+
+def test_swarm4_threshold_blocked_at_2_through_at_3() -> None:
+    """The calibrated behaviour (docs/calibration.md): through at ratio 3, blocked at ratio 2."""
+    seeds = np.arange(100, 132)
+    out3 = _run(make("swarm4", speed_ratio=3.0), seeds)
+    out2 = _run(make("swarm4", speed_ratio=2.0), seeds)
+    assert (out3 == CAPTURE).mean() >= 0.9
+    assert (out2 == CAPTURE).mean() <= 0.1
+    assert not np.any(out2 == COLLISION)  # a block, not a collision
