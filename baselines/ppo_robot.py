@@ -41,13 +41,12 @@ FloatArray = NDArray[np.float64]
 
 def _resolve(path: str | Path) -> Path:
     """The model file for ``path`` (``.zip`` may be left off); FileNotFoundError naming the fix if absent."""
-    f = Path(path)
-    for cand in (f, f.with_name(f.name + ".zip")):
-        if cand.is_file():
-            return cand
-    raise FileNotFoundError(
-        f"no PPO robot model at {str(path)!r}; train one with `navgame train-robot --out DIR` and pass "
-        "'ppo:DIR/model.zip', or use the shipped 'ppo:baselines/models/ppo_robot_swarm4.zip'"
+    from navgame.spec import resolve_model_path
+
+    return resolve_model_path(
+        path,
+        "train one with `navgame train-robot --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
+        "'ppo:baselines/models/ppo_robot_swarm4.zip'",
     )
 
 

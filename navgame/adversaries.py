@@ -249,16 +249,15 @@ class PolicyAdversary(Adversary):
 
 def load_ppo_adversary(path: str) -> PolicyAdversary:
     """An SB3 PPO model saved as ``.zip`` wrapped as an adversary."""
-    from pathlib import Path
-
     from stable_baselines3 import PPO
 
-    f = Path(path)
-    if not f.exists() and not f.with_suffix(".zip").exists():
-        raise FileNotFoundError(
-            f"no PPO checkpoint at {path!r}; train one with `navgame train-adversary --out DIR` and pass "
-            "'ppo:DIR/model.zip'"
-        )
+    from navgame.spec import resolve_model_path
+
+    f = resolve_model_path(
+        path,
+        "train one with `navgame train-adversary --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
+        "'ppo:training/models/ppo_swarm4_r3.zip'",
+    )
     model = PPO.load(str(f), device="cpu")
     return PolicyAdversary(model, name=f"ppo:{path}")
 

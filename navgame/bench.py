@@ -296,11 +296,13 @@ class BenchConfig:
 
 
 def _file_digest(path: str) -> str | None:
-    """SHA-256 of ``path`` (or ``path.zip``), None if neither exists."""
-    for cand in (Path(path), Path(path + ".zip")):
-        if cand.is_file():
-            return hashlib.sha256(cand.read_bytes()).hexdigest()
-    return None
+    """SHA-256 of the model file ``path`` resolves to (:func:`navgame.spec.resolve_model_path`), None if none."""
+    from navgame.spec import resolve_model_path
+
+    try:
+        return hashlib.sha256(resolve_model_path(path, "").read_bytes()).hexdigest()
+    except FileNotFoundError:
+        return None
 
 
 def _fail(msg: str) -> ValueError:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+from pathlib import Path
 from typing import Any
 
-__all__ = ["parse_spec", "build_from_spec"]
+__all__ = ["parse_spec", "build_from_spec", "resolve_model_path"]
 
 
 def _value(text: str) -> Any:
@@ -62,3 +63,18 @@ def build_from_spec(spec: str, registry: dict[str, type], kind: str) -> Any:
         return cls(**opts)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"bad {kind} spec {spec!r}: {exc}") from exc
+
+
+def resolve_model_path(path: str | Path, fix: str) -> Path:
+    """The ``.zip`` model file for ``path``: as given (``.zip`` may be left off), else relative to the
+    directory holding the ``navgame``, ``training`` and ``baselines`` packages, so shipped models such as
+    ``training/models/ppo_swarm4_r3.zip`` load from any working directory. FileNotFoundError with ``fix``."""
+    f = Path(path)
+    root = Path(__file__).resolve().parent.parent
+    cands = [f, f.with_name(f.name + ".zip")]
+    if not f.is_absolute():
+        cands += [root / c for c in list(cands)]
+    for cand in cands:
+        if cand.is_file():
+            return cand
+    raise FileNotFoundError(f"no PPO model at {str(path)!r}; {fix}")
