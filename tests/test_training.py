@@ -101,7 +101,7 @@ def test_missing_checkpoint_and_corrupt_config(tmp_path: Path) -> None:
     from navgame.adversaries import make_adversary
     from training.adversary import run
 
-    with pytest.raises(FileNotFoundError, match="no PPO checkpoint"):
+    with pytest.raises(FileNotFoundError, match="no PPO model .*navgame train-adversary"):
         make_adversary(f"ppo:{tmp_path / 'nope' / 'model.zip'}")
     with pytest.raises(FileNotFoundError, match="no checkpoint in"):
         run(_args("--out", str(tmp_path / "empty"), "--resume", "--no-progress"))
