@@ -50,6 +50,10 @@ def pairwise_gaps(
     A negative gap means the two closures intersect (or a sphere sticks out of the workspace).
     """
     m = obstacle_radii.shape[0]
+    batch = np.broadcast_shapes(obstacle_centers.shape[:-2], target_center.shape[:-1])
+    n = target_center.shape[-1]
+    obstacle_centers = np.broadcast_to(obstacle_centers, batch + obstacle_centers.shape[-2:])
+    target_center = np.broadcast_to(target_center, batch + (n,))
     cols: list[FloatArray] = []
     names: list[str] = []
     t_norm = np.linalg.norm(target_center, axis=-1)
@@ -201,12 +205,13 @@ class SphereWorld:
         flat_bad = bad.reshape(-1, g.shape[-1])
         w, p = np.argwhere(flat_bad)[0]
         gap = float(flat_g[w, p])
-        where = "" if flat_g.shape[0] == 1 else f" in world {np.unravel_index(w, g.shape[:-1])}"
+        idx = tuple(int(i) for i in np.unravel_index(w, g.shape[:-1]))
+        where = "" if flat_g.shape[0] == 1 else f" in world {idx[0] if len(idx) == 1 else idx}"
         if gap <= 0:
             what = "intersect or touch" if "boundary" not in names[p] else "sticks out of the workspace"
             raise InvalidWorldError(
                 f"invalid sphere world{where}: {names[p]} {what} (gap {gap:.6g}, shortfall "
-                f"{need - gap if need > 0 else -gap:.6g}); move them apart or shrink the radii"
+                f"{max(need - gap, -gap, 0.0) + 0.0:.6g}); move them apart or shrink the radii"
             )
         raise InvalidWorldError(
             f"invalid sphere world{where}: {names[p]} are {gap:.6g} apart, less than the required "

@@ -199,11 +199,6 @@ def test_batch_validated_per_world(n: int) -> None:
     np.testing.assert_array_equal(sub.obstacle_centers, base.obstacle_centers)
 
 
-@pytest.mark.xfail(
-    reason="world.pairwise_gaps stacks gap columns of different batch shapes when the target center is "
-    "shared by a batch of obstacle sets (numpy ValueError from np.stack)",
-    raises=ValueError,
-)
 def test_shared_target_broadcasts_over_obstacle_batch() -> None:
     base = _world()
     oc = np.broadcast_to(base.obstacle_centers, (3, 2, 2)).copy()
