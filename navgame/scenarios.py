@@ -6,12 +6,17 @@ name               what it is and what it shows
 ``fig3``           Fig. 3: two obstacles oscillating in antiphase on the horizontal diameter (the gap between
                    them opens and closes), the target circling in the upper half, the robot starting at the
                    bottom. Shows reactive gap-timing; the robot captures.
-``fig4``           Fig. 4 as the paper describes it: two swarming obstacles between robot and a static
-                   target, speed ratio 3. The robot gets through.
-``fig5``           Fig. 5: the same at speed ratio 2. The paper reports a block; with two obstacles and the
-                   plain swarming law we could not reproduce one (see ``benchmarks/calibrate_swarm.py``).
-``swarm4``         The calibrated variant that shows the threshold: four swarming obstacles clustered on the
-                   robot-target line, small k; blocks at ratio 2, lets the robot through at ratio 3.
+``fig4``           Fig. 4 as the paper describes it: two swarming obstacles (``nu1 = 3, nu2 = 5``: V's
+                   minimum at 0.4 rho0) between the robot and a static target, speed ratio 3, k = 10. The
+                   robot gets through (128/128 episodes).
+``fig5``           Fig. 5: the same at speed ratio 2. The paper reports a block; two obstacles and the plain
+                   swarming law do not reproduce one: none of 4,536 two-obstacle settings blocked at ratio 2
+                   and let the robot through at ratio 3 (``docs/calibration.md``). Here the robot gets
+                   through too, later (128/128, median 127 steps against 85 at ratio 3).
+``swarm4``         The calibrated variant that shows the threshold: four swarming obstacles (radius 0.12)
+                   in a 2x2 cluster on the robot-target line, V's minimum at 0.4 rho0, k = 2. Blocked at
+                   ratio 2 (0/128 captures, still at 4x the horizon), through at ratio 3 (128/128); the
+                   50 % crossing lies between 2 and 2.25; the block needs k <= 2 (``docs/calibration.md``).
 ``sphero_lab``     Fig. 6 (Section 6): rho0 = 150 cm, obstacle radii 20 cm (robot radius folded in), r_T = 25
                    cm, one static and one circling obstacle, target on a circle, unicycle robot.
 ``random``         ``m`` obstacles in ``n`` dimensions, a random valid start per seed.
