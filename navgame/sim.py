@@ -9,8 +9,9 @@ integrates the robot's feedback law in *substeps* bounded by the clearance:
   carry it across a surface within a substep (no tunnelling, at any k); in the repulsive layer (about
   ``0.15/k`` thick) this takes many substeps, hence the large budget ``max_substeps`` (4096 per step);
   if the clearance is so small that the substep budget ``max_substeps`` would run out, the robot is slowed
-  instead of stepping further; coming within ``1e-10 rho0`` of a surface counts as contact (a collision), so
-  a law that drives into an obstacle is counted, not stalled;
+  instead of stepping further; coming within ``1e-8 rho0`` of a surface counts as contact (a collision), and
+  so does running out of substeps while driving into a surface less than ``1e-6 rho0`` ahead, so a law that
+  drives into an obstacle is counted, not stalled;
 * collisions are detected *continuously*: within a substep robot and obstacles move on straight lines, and the
   closest approach of the relative segment is checked against the obstacle radius;
 * capture is detected the same way: the robot reaches the target sphere's surface (within ``capture_tol``)
@@ -52,11 +53,15 @@ RUNNING, CAPTURE, COLLISION, TIMEOUT = 0, 1, 2, 3
 OUTCOME_NAMES = {RUNNING: "running", CAPTURE: "capture", COLLISION: "collision", TIMEOUT: "timeout"}
 
 KINEMATICS = {"single": 0, "unicycle": 1}
-_CONTACT = 1e-10
-"""Contact distance, relative to rho0: a robot this close to a surface has collided. The clearance bound
-slows a robot geometrically as it nears a surface, so a law that drives into an obstacle (greedy, say) would
+_CONTACT = 1e-8
+"""Contact distance, relative to rho0: a robot this close to a surface has collided. The substep bounds
+slow a robot geometrically as it nears a surface, so a law that drives into an obstacle (greedy, say) would
 otherwise stall a hair's breadth away instead of being counted; the navigation function's repulsive layer
-(about 0.15/k thick) stays far above it for any k up to 1e8."""
+(about 0.15/k thick) stays far above it for any k up to 1e6."""
+_STALL = 1e-6
+"""A robot whose substep budget ran out while its law drives it into a surface closer than this (relative to
+rho0, along its motion) has reached it: a collision. The navigation function points out of its repulsive
+layer, so this does not apply to it for k up to 1e5."""
 _PARALLEL_MIN = 256
 
 
@@ -364,25 +369,28 @@ def _step_world(
     b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out,
     ovel, ext, tmode, tparams, waypoints, wp_idx,
     orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp, report_k, steps, horizon,
+    W, orad_s,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     n = x.shape[1]
     m = orad.shape[0]
     if outcome[b] != 0:
         return
-    scratch = np.empty((2, n))
-    nbuf = np.empty((2, n))
-    nobs = np.empty((m, n))
-    orad_s = orad / rho0
-    ref = np.empty(n)
-    pt = np.empty(n)
-    newpos = np.empty(n)
-    x_old = np.empty(n)
-    t_old = np.empty(n)
-    dirv = np.empty(n)
-    o_old = np.empty((m, n))
-    rel = np.empty(n)
-    drel = np.empty(n)
-    x_start = x[b].copy()
+    # work rows of W (allocated once per thread by the caller): no heap allocation per world-step
+    scratch = W[0:2]
+    nbuf = W[2:4]
+    ref = W[4]
+    pt = W[5]
+    newpos = W[6]
+    x_old = W[7]
+    t_old = W[8]
+    dirv = W[9]
+    rel = W[10]
+    drel = W[11]
+    x_start = W[12]
+    nobs = W[13 : 13 + m]
+    o_old = W[13 + m : 13 + 2 * m]
+    for a in range(n):
+        x_start[a] = x[b, a]
     xb = x[b]
     ob = obst[b]
     tb = target[b]
@@ -393,6 +401,7 @@ def _step_world(
         sub += 1
         # --- clearance of the robot
         clear = rho0 - _norm(xb)
+        nearest = 0  # 0: the boundary, j + 1: obstacle j
         for j in range(m):
             d2 = 0.0
             for a in range(n):
@@ -400,6 +409,7 @@ def _step_world(
             c = math.sqrt(d2) - orad[j]
             if c < clear:
                 clear = c
+                nearest = j + 1
         if clear < min_clear[b]:
             min_clear[b] = clear
         # --- robot command (at the look-ahead point for the unicycle)
@@ -438,9 +448,14 @@ def _step_world(
         free = _free_path_boundary(xb, dirv, rho0)
         if speed > 0 and eta * free / speed < h:
             h = eta * free / speed
-        if speed > 0 and eta * clear / speed < h:
-            h = eta * clear / speed  # accuracy: the feedback law is re-evaluated every half clearance
+        # accuracy: the feedback law is re-evaluated every half clearance, down to the scale it varies on
+        # (the navigation function's repulsive layer, ~0.15/k thick; 1e-3 rho0 for the other laws)
+        acc = max(clear, (1e-3 / cp[0] if ctrl == 0 else 1e-3) * rho0)
+        if speed > 0 and eta * acc / speed < h:
+            h = eta * acc / speed
         for j in range(m):
+            if speed > 0:  # the robot's own free path (static frame): bounds the slowed step below
+                free = min(free, _free_path_sphere(xb, dirv, speed, ob[j], orad[j]))
             w2 = 0.0
             for a in range(n):
                 rel[a] = dirv[a] - ovel[b, j, a]
@@ -457,8 +472,10 @@ def _step_world(
         elif h < h_min:
             h = min(h_min, rem)
             floored = True
-        if floored and speed > 0 and speed * h > eta * clear:
-            scale = eta * clear / (speed * h)  # out of budget: slow the robot rather than let it jump
+        if floored and speed > 0 and speed * h > eta * free:
+            scale = (
+                eta * free / (speed * h)
+            )  # out of budget: slow the robot rather than let it jump a surface
         tnow = t[b] + (dt - rem)
         # --- target moves (yields if it would touch an obstacle)
         for a in range(n):
@@ -527,7 +544,11 @@ def _step_world(
         rem -= h
         # --- events: collision (continuous), then capture
         contact = _CONTACT * rho0
-        if _norm(xb) >= rho0 - contact:
+        if scale < 1.0 and free < _STALL * rho0:
+            # out of substeps while the law drives into a surface a micron away: it has reached it
+            outcome[b] = 2
+            hit[b] = nearest
+        elif _norm(xb) >= rho0 - contact:
             outcome[b] = 2
             hit[b] = 0
         else:
@@ -582,14 +603,20 @@ def _step_world(
 def _step_parallel(
     x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode, tparams,
     waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp,
-    report_k, steps, horizon,
+    report_k, steps, horizon, n_chunks,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
-    for b in numba.prange(x.shape[0]):
-        _step_world(
-            b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode,
-            tparams, waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look,
-            wmax, ctrl, cp, report_k, steps, horizon,
-        )  # fmt: skip
+    B, n = x.shape
+    m = orad.shape[0]
+    orad_s = orad / rho0
+    n_chunks = max(1, min(B, n_chunks))
+    for c in numba.prange(n_chunks):
+        W = np.empty((13 + 2 * m, n))
+        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
+            _step_world(
+                b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode,
+                tparams, waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look,
+                wmax, ctrl, cp, report_k, steps, horizon, W, orad_s,
+            )  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -598,11 +625,15 @@ def _step_serial(
     waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look, wmax, ctrl, cp,
     report_k, steps, horizon,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
+    n = x.shape[1]
+    m = orad.shape[0]
+    orad_s = orad / rho0
+    W = np.empty((13 + 2 * m, n))
     for b in range(x.shape[0]):
         _step_world(
             b, x, theta, obst, target, t, outcome, hit, min_clear, vel_out, phi_out, ovel, ext, tmode,
             tparams, waypoints, wp_idx, orad, r_t, rho0, dt, vr, vt, sep, tol, max_sub, eta, kin, look,
-            wmax, ctrl, cp, report_k, steps, horizon,
+            wmax, ctrl, cp, report_k, steps, horizon, W, orad_s,
         )  # fmt: skip
 
 
@@ -878,8 +909,12 @@ class BatchSim:
                 raise ValueError(
                     "robot velocities contain NaN or inf; the controller must output finite numbers"
                 )
-        fn = _step_parallel if B >= _PARALLEL_MIN else _step_serial
-        fn(*self._kargs)
+        if (
+            B >= _PARALLEL_MIN
+        ):  # chunks of worlds, one work buffer each (8 chunks per thread balance the load)
+            _step_parallel(*self._kargs, 8 * numba.get_num_threads())
+        else:
+            _step_serial(*self._kargs)
         return s
 
     def _prepare_kernel_args(self) -> None:

@@ -157,7 +157,7 @@ def test_collision_reported() -> None:
     inf = info[ROBOT]
     assert inf["outcome"] == "collision" and inf["collided_with"] == 1  # obstacle 0
     assert all(term.values()) and inf["phi"] == 1.0 and inf["steps"] == steps
-    assert inf["min_clearance"] <= 1e-9
+    assert inf["min_clearance"] <= 1e-8  # contact distance (navgame.sim._CONTACT * rho0)
     assert rew == {"obstacle_0": 2.0, "obstacle_1": 2.0, ROBOT: -1.0}
 
 
