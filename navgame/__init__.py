@@ -20,7 +20,7 @@ def _numba_cache_dir() -> None:
         return
     here = _Path(__file__).resolve().parent
     h = _hashlib.sha256()
-    for name in ("navfn.py", "sim.py", "obs.py", "tuning.py"):
+    for name in ("navfn.py", "sim.py", "obs.py", "tuning.py", "adversaries.py"):
         try:
             h.update((here / name).read_bytes())
         except OSError:  # pragma: no cover

@@ -21,9 +21,11 @@ name            behaviour
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -149,6 +151,33 @@ class RandomAdversary(Adversary):
         return p.v_obstacle_max * g
 
 
+@numba.njit(cache=True)
+def _swarm_force(obst, robot, target, rho0, nu1, nu2, w_robot, w_target, out):  # type: ignore[no-untyped-def]
+    """``out[b, i] = -sum_j w_j V'(d_ij) (o_i - p_j) / d_ij`` over the other obstacles, robot and target, with
+    positions over rho0 and ``V'(d) = -2 / (nu1^2 d^3) + 2 log(nu2 d) / d`` (d floored at 1e-9)."""
+    B, m, n = obst.shape
+    inv = 1.0 / rho0
+    for b in range(B):
+        for i in range(m):
+            for a in range(n):
+                out[b, i, a] = 0.0
+            for j in range(m + 2):
+                if j == i:
+                    continue
+                w = 1.0 if j < m else (w_robot if j == m else w_target)
+                d2 = 0.0
+                for a in range(n):
+                    q = robot[b, a] if j == m else (target[b, a] if j == m + 1 else obst[b, j, a])
+                    diff = (obst[b, i, a] - q) * inv
+                    d2 += diff * diff
+                d = max(math.sqrt(d2), 1e-9)
+                dv = -2.0 / (nu1 * nu1 * d * d * d) + 2.0 * math.log(nu2 * d) / d
+                c = w * dv / d
+                for a in range(n):
+                    q = robot[b, a] if j == m else (target[b, a] if j == m + 1 else obst[b, j, a])
+                    out[b, i, a] -= c * (obst[b, i, a] - q) * inv
+
+
 @dataclass
 class SwarmAdversary(Adversary):
     """Swarming cohesion and separation (Figs. 4-5, refs [52, 53] of the paper).
@@ -173,20 +202,10 @@ class SwarmAdversary(Adversary):
     def force(self, sim: BatchSim) -> FloatArray:
         """``-grad sum_j w_j V`` per obstacle, in normalized units (B, m, n)."""
         s = sim._require()
-        p = sim.params
-        o = s.obstacles / p.rho0
-        B, m, n = o.shape
-        others = [s.robot[:, None, :] / p.rho0, s.target[:, None, :] / p.rho0]
-        pts = np.concatenate([o] + others, axis=1)  # (B, m + 2, n)
-        w = np.concatenate([np.ones(m), [self.w_robot, self.w_target]])
-        diff = o[:, :, None, :] - pts[:, None, :, :]  # (B, m, m+2, n)
-        d = np.linalg.norm(diff, axis=-1)
-        mask = np.ones((m, m + 2), bool)
-        mask[np.arange(m), np.arange(m)] = False
-        d_safe = np.where(mask, np.maximum(d, 1e-9), 1.0)
-        dV = -2.0 / (self.nu1**2 * d_safe**3) + 2.0 * np.log(self.nu2 * d_safe) / d_safe
-        coef = np.where(mask, w * dV / d_safe, 0.0)
-        return -(coef[..., None] * diff).sum(axis=2)
+        out = np.empty_like(s.obstacles)
+        _swarm_force(s.obstacles, s.robot, s.target, sim.params.rho0, self.nu1, self.nu2, self.w_robot,
+                     self.w_target, out)  # fmt: skip
+        return out
 
     def act(self, sim: BatchSim) -> FloatArray:
         return self.gain * sim.params.v_obstacle_max * self.force(sim)
