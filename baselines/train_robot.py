@@ -345,24 +345,20 @@ def train(
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
-    from training.adversary import CHECKPOINT_PREFIX, _callbacks, _versions, latest_checkpoint
+    from training.adversary import (
+        CHECKPOINT_PREFIX,
+        _callbacks,
+        _versions,
+        latest_checkpoint,
+        start_or_resume,
+    )
 
     torch.set_num_threads(1)
     out = Path(out)
     ckpt_dir = out / "checkpoints"
 
     # 1. a fresh run or the latest checkpoint
-    ckpt = latest_checkpoint(out)
-    if resume and ckpt is None:
-        raise FileNotFoundError(
-            f"--resume: no checkpoint in {str(ckpt_dir)!r} (looked for {CHECKPOINT_PREFIX}_<T>_steps.zip); "
-            "run without --resume to start a new run there"
-        )
-    if not resume and ckpt is not None:
-        raise ValueError(
-            f"{str(out)!r} already holds checkpoints of a run; pass --resume to continue it or choose another --out"
-        )
-    out.mkdir(parents=True, exist_ok=True)
+    ckpt = start_or_resume(out, resume)
 
     # 2. environment and model
     env = make_env(cfg)

@@ -428,6 +428,23 @@ def latest_checkpoint(out: str | Path) -> Path | None:
     return max(found)[1] if found else None
 
 
+def start_or_resume(out: Path, resume: bool) -> Path | None:
+    """The checkpoint to resume from (``None``: a fresh run), after checking ``resume`` against what ``out``
+    holds; creates ``out``. Shared by ``train-adversary`` and ``train-robot``."""
+    ckpt = latest_checkpoint(out)
+    if resume and ckpt is None:
+        raise FileNotFoundError(
+            f"--resume: no checkpoint in {str(out / 'checkpoints')!r} (looked for {CHECKPOINT_PREFIX}_<T>_steps.zip); "
+            "run without --resume to start a new run there"
+        )
+    if not resume and ckpt is not None:
+        raise ValueError(
+            f"{str(out)!r} already holds checkpoints of a run; pass --resume to continue it or choose another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    return ckpt
+
+
 def _versions() -> dict[str, str]:
     import importlib.metadata as md
 
@@ -484,17 +501,7 @@ def train(
     ckpt_dir = out / "checkpoints"
 
     # 1. where do we start: a fresh run or the latest checkpoint
-    ckpt = latest_checkpoint(out)
-    if resume and ckpt is None:
-        raise FileNotFoundError(
-            f"--resume: no checkpoint in {str(ckpt_dir)!r} (looked for {CHECKPOINT_PREFIX}_<T>_steps.zip); "
-            "run without --resume to start a new run there"
-        )
-    if not resume and ckpt is not None:
-        raise ValueError(
-            f"{str(out)!r} already holds checkpoints of a run; pass --resume to continue it or choose another --out"
-        )
-    out.mkdir(parents=True, exist_ok=True)
+    ckpt = start_or_resume(out, resume)
 
     # 2. environments
     env = make_env(cfg)
