@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import json
 import math
 import os
@@ -57,7 +56,7 @@ from numpy.typing import NDArray  # noqa: E402
 
 from navgame.adversaries import Adversary, make_adversary  # noqa: E402
 from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim  # noqa: E402
-from training.config import ConfigError  # noqa: E402
+from training.config import ConfigError, ConfigIO, read_toml_table  # noqa: E402
 
 __all__ = [
     "RobotTrainConfig",
@@ -79,9 +78,12 @@ EVAL_SEED_BASE = 7_000_000_000
 
 
 @dataclass
-class RobotTrainConfig:
+class RobotTrainConfig(ConfigIO):
     """Every setting of a robot training run (logged to ``config.json``). Timesteps are robot-steps (one
-    world for one step)."""
+    world for one step). Loading (``from_dict``, ``from_toml`` with a ``[train_robot]`` table) is
+    :class:`training.config.ConfigIO`'s."""
+
+    TOML_TABLE = "train_robot"
 
     # --- the game
     scenario: str = "swarm4"
@@ -149,34 +151,11 @@ class RobotTrainConfig:
         """The adversary specs of :attr:`adversary`."""
         return _split_specs(self.adversary)
 
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict."""
-        return dataclasses.asdict(self)
-
     @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str = "config") -> RobotTrainConfig:
-        """Build from a flat dict; unknown keys and wrong types are a ``ConfigError`` naming ``source``.
-
-        Types are checked with :mod:`training.config`'s rules (the adversary trainer's), so both trainers
-        read TOML the same way.
-        """
-        from training.config import _coerce
-
-        names = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(d) - set(names))
-        if unknown:
-            raise ConfigError(f"{source}: unknown key(s) {unknown}; allowed: {names}")
-        base = cls()
-        kw = {k: _coerce(k, v, getattr(base, k), source) for k, v in d.items()}
+    def _validate(cls, kw: dict[str, Any], source: str) -> None:
         for key in ("eval_ratios", "eval_adversaries"):
             if key in kw and not isinstance(kw[key], list):
                 raise ConfigError(f"{source}: {key} must be a list, got {kw[key]!r}")
-        return cls(**{**base.to_dict(), **kw})
-
-    @classmethod
-    def from_toml(cls, path: str | Path) -> RobotTrainConfig:
-        """Read a TOML file: a flat table of fields, or a ``[train_robot]`` table."""
-        return cls.from_dict(_read_toml(path), source=str(path))
 
 
 def _split_specs(text: str) -> list[str]:
@@ -204,21 +183,6 @@ def resolve_adversary(spec: str, scenario: str) -> str:
     if ":" not in spec and own.partition(":")[0] == spec:
         return own
     return spec
-
-
-def _read_toml(path: str | Path) -> dict[str, Any]:
-    import tomllib
-
-    f = Path(path)
-    if not f.is_file():
-        raise FileNotFoundError(f"config file {str(f)!r} not found")
-    try:
-        data = tomllib.loads(f.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file {str(f)!r} is not valid TOML: {exc}") from exc
-    if set(data) == {"train_robot"} and isinstance(data["train_robot"], dict):
-        data = data["train_robot"]
-    return dict(data)
 
 
 # ------------------------------------------------------------------------------- environment
@@ -561,7 +525,7 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         except (json.JSONDecodeError, KeyError) as exc:
             raise ConfigError(f"run config {str(saved)!r} is unreadable ({exc}); start a new --out") from exc
     if args.config:
-        d.update(_read_toml(args.config))
+        d.update(read_toml_table(args.config, RobotTrainConfig.TOML_TABLE))
     flags = {
         "scenario": args.scenario,
         "adversary": args.adversary,

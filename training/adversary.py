@@ -742,13 +742,10 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 def _toml_dict(path: str) -> dict[str, Any]:
     """The keys the TOML file sets (validated against TrainConfig)."""
-    import tomllib
+    from training.config import read_toml_table
 
     full = TrainConfig.from_toml(path)
-    data = tomllib.loads(Path(path).read_text())
-    if set(data) == {"train"} and isinstance(data["train"], dict):
-        data = data["train"]
-    return {k: getattr(full, k) for k in data}
+    return {k: getattr(full, k) for k in read_toml_table(path, TrainConfig.TOML_TABLE)}
 
 
 def command_line(args: argparse.Namespace) -> str:

@@ -23,8 +23,65 @@ class ConfigError(ValueError):
     """A config file that cannot be read, or a key or value that is not allowed."""
 
 
+class ConfigIO:
+    """Loading and saving shared by the training configs (:class:`TrainConfig`, the robot's config):
+    unknown keys and wrong types are a :class:`ConfigError` naming the source. ``TOML_TABLE`` names the
+    optional table a TOML file may nest its keys in; :meth:`_validate` adds a subclass's own checks."""
+
+    TOML_TABLE = "train"
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        """The allowed keys."""
+        return [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+
+    @classmethod
+    def _validate(cls, kw: dict[str, Any], source: str) -> None:
+        """Extra checks of a subclass on the coerced values (default: none)."""
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str = "config") -> Any:
+        """Build from a flat dict; unknown keys and wrong types are a :class:`ConfigError`."""
+        if not isinstance(d, dict):
+            raise ConfigError(f"{source}: expected a table of key = value, got {type(d).__name__}")
+        names = cls.field_names()
+        unknown = sorted(set(d) - set(names))
+        if unknown:
+            raise ConfigError(f"{source}: unknown key(s) {unknown}; allowed: {names}")
+        base = cls()
+        kw = {k: _coerce(k, v, getattr(base, k), source) for k, v in d.items()}
+        cls._validate(kw, source)
+        try:
+            return cls(**{**dataclasses.asdict(base), **kw})  # type: ignore[call-overload]
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Any:
+        """Read a TOML file: a flat table of fields, or one nested in a ``[TOML_TABLE]`` table."""
+        return cls.from_dict(read_toml_table(path, cls.TOML_TABLE), source=str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+
+def read_toml_table(path: str | Path, table: str) -> dict[str, Any]:
+    """The key = value pairs of a TOML file (those of its ``[table]`` if that is all it holds)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config file {str(p)!r} not found")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {exc}") from exc
+    if set(data) == {table} and isinstance(data[table], dict):
+        data = data[table]
+    return dict(data)
+
+
 @dataclass
-class TrainConfig:
+class TrainConfig(ConfigIO):
     """Everything that defines a PPO adversary run. Lengths are in timesteps = agent-steps (one obstacle of
     one world for one step), the unit SB3 counts in."""
 
@@ -112,43 +169,6 @@ class TrainConfig:
 
     # ------------------------------------------------------------------ I/O
     @classmethod
-    def field_names(cls) -> list[str]:
-        """The allowed keys."""
-        return [f.name for f in dataclasses.fields(cls)]
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str = "config") -> TrainConfig:
-        """Build from a flat dict; unknown keys and wrong types are a :class:`ConfigError`."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"{source}: expected a table of key = value, got {type(d).__name__}")
-        names = cls.field_names()
-        unknown = sorted(set(d) - set(names))
-        if unknown:
-            raise ConfigError(f"{source}: unknown key(s) {unknown}; allowed: {names}")
-        base = cls()
-        kw: dict[str, Any] = {}
-        for k, v in d.items():
-            kw[k] = _coerce(k, v, getattr(base, k), source)
-        try:
-            return cls(**{**dataclasses.asdict(base), **kw})
-        except ConfigError as exc:
-            raise ConfigError(f"{source}: {exc}") from exc
-
-    @classmethod
-    def from_toml(cls, path: str | Path) -> TrainConfig:
-        """Read a TOML file (a flat table; a ``[train]`` table is accepted too)."""
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"config file {str(p)!r} not found")
-        try:
-            data = tomllib.loads(p.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"config file {str(p)!r} is not valid TOML: {exc}") from exc
-        if set(data) == {"train"} and isinstance(data["train"], dict):
-            data = data["train"]
-        return cls.from_dict(data, source=str(p))
-
-    @classmethod
     def from_json(cls, path: str | Path) -> TrainConfig:
         """Read the ``config`` entry of a run's ``config.json``."""
         p = Path(path)
@@ -163,10 +183,6 @@ class TrainConfig:
         if not isinstance(data, dict) or "config" not in data:
             raise ConfigError(f"run config {str(p)!r} has no 'config' entry; it was not written by navgame")
         return cls.from_dict(data["config"], source=str(p))
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict."""
-        return dataclasses.asdict(self)
 
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with ``changes`` (validated like a file)."""
