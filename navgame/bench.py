@@ -402,10 +402,7 @@ def parse_config(raw: dict[str, Any], name: str = "custom") -> BenchConfig:
 
 def load_config(path: str | os.PathLike[str]) -> BenchConfig:
     """Read and shape-check a TOML config file (see the module docstring)."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
+    import tomllib
 
     p = Path(path)
     if not p.is_file():
