@@ -12,7 +12,7 @@ module                          what it provides
 ==============================  =============================================================================
 
 The analytic baselines (Khatib's potential field, greedy pursuit) run inside the simulator's kernel and live
-in :mod:`navgame.controllers`.
+in :mod:`navgame.policies.controllers`.
 """
 
 from __future__ import annotations

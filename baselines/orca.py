@@ -38,15 +38,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.controllers import Controller
-
-if TYPE_CHECKING:
-    from navgame.sim import BatchSim
+from navgame.policies.controllers import Controller
+from navgame.sim import BatchSim, RobotLaw
 
 __all__ = ["ORCAController", "pyrvo_available"]
 
@@ -104,7 +102,7 @@ class ORCAController(Controller):
     boundary_vertices: int = 64
     _sims: list[Any] = field(default_factory=list, init=False, repr=False)
     _key: tuple[Any, ...] | None = field(default=None, init=False, repr=False)
-    mode = 3
+    law = RobotLaw.EXTERNAL
     name = "orca"
 
     def __post_init__(self) -> None:
@@ -176,7 +174,7 @@ class ORCAController(Controller):
     # -------------------------------------------------------------------- step
     def velocity(self, sim: BatchSim) -> FloatArray:
         """ORCA's velocity for the robot in every world, (B, n); zero in finished worlds."""
-        s = sim._require()
+        s = sim.state
         p = sim.params
         if self._key != (sim.batch_size, p):
             self._build(sim)

@@ -1,10 +1,10 @@
-"""A learned robot: an SB3 PPO policy on :func:`navgame.obs.robot_observations`, as a navgame controller.
+"""A learned robot: an SB3 PPO policy on :func:`navgame.sim.observations.robot_observations`, as a navgame controller.
 
 ==================  ==========================================================================================
 what                value
 ==================  ==========================================================================================
 mode                3 (external): one velocity per step, held by the simulator with clearance-bounded substeps
-observation         :func:`navgame.obs.robot_observations` (normalized by rho0 and the speed caps)
+observation         :func:`navgame.sim.observations.robot_observations` (normalized by rho0 and the speed caps)
 action              ``[-1, 1]^n``, clipped, times the world's robot cap (``sim.v_robot_max``, per world; the
                     simulator then caps the norm at it)
 policy              deterministic (the mean action)
@@ -13,9 +13,9 @@ policy              deterministic (the mean action)
 Build it with ``make_controller("ppo:PATH/TO/model.zip")`` or :class:`PPORobotController`. The shipped model
 is ``baselines/models/ppo_robot_swarm4.zip`` (``navgame train-robot`` makes new ones).
 
-Inside :class:`~navgame.sim.BatchSim` the controller is asked for its velocity during ``step``, after the
+Inside :class:`~navgame.sim.batch.BatchSim` the controller is asked for its velocity during ``step``, after the
 obstacles' commands for the step are stored in ``state.obstacle_velocity``; the training environment
-(:class:`navgame.vec.RobotVecEnv`) observes the state *after* a step, when that array holds the previous
+(:class:`navgame.envs.vec.RobotVecEnv`) observes the state *after* a step, when that array holds the previous
 step's velocities. The controller therefore shows the policy the previous step's obstacle velocities (zero at
 an episode's first step), so its observations are exactly those it was trained on.
 """
@@ -23,16 +23,14 @@ an episode's first step), so its observations are exactly those it was trained o
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.controllers import Controller
-from navgame.obs import robot_obs_dim, robot_observations
-
-if TYPE_CHECKING:
-    from navgame.sim import BatchSim
+from navgame.policies.controllers import Controller
+from navgame.sim import BatchSim, RobotLaw
+from navgame.sim.observations import robot_obs_dim, robot_observations
 
 __all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity"]
 
@@ -41,7 +39,7 @@ FloatArray = NDArray[np.float64]
 
 def _resolve(path: str | Path) -> Path:
     """The model file for ``path`` (``.zip`` may be left off); FileNotFoundError naming the fix if absent."""
-    from navgame.spec import resolve_model_path
+    from navgame.policies.learned import resolve_model_path
 
     return resolve_model_path(
         path,
@@ -78,7 +76,7 @@ class PPORobotController(Controller):
         Act with the policy's mean (default) or sample.
     """
 
-    mode = 3
+    law = RobotLaw.EXTERNAL
     name = "ppo"
 
     def __init__(self, path: str | Path, deterministic: bool = True) -> None:
@@ -102,7 +100,7 @@ class PPORobotController(Controller):
 
     def velocity(self, sim: BatchSim) -> FloatArray:
         """The policy's velocity for every world, (B, n)."""
-        s = sim._require()
+        s = sim.state
         cur = s.obstacle_velocity.copy()
         prev = self._prev_ov
         if prev is None or prev.shape != cur.shape:

@@ -1,7 +1,7 @@
 """``navgame train-robot``: train the PPO robot baseline against swarming and blocking obstacles.
 
 Read top to bottom: the hyperparameters (:class:`RobotTrainConfig`), the environment (navgame's
-:class:`~navgame.vec.RobotVecEnv` with a per-episode mix of adversaries and a progress-shaping wrapper), PPO,
+:class:`~navgame.envs.vec.RobotVecEnv` with a per-episode mix of adversaries and a progress-shaping wrapper), PPO,
 checkpoints, and the evaluation that writes ``eval.csv``.
 
 ==================  ===========================================================================================
@@ -20,7 +20,7 @@ output in ``DIR``   what it is
 Environment
 -----------
 
-* Observation and action: :class:`navgame.vec.RobotVecEnv` (``robot_observations``; action in ``[-1, 1]^n``
+* Observation and action: :class:`navgame.envs.vec.RobotVecEnv` (``robot_observations``; action in ``[-1, 1]^n``
   times ``v_robot_max``).
 * Adversaries: ``--adversary swarm,blocker`` gives each *episode* one of the listed adversaries, chosen by
   the episode's seed (:class:`MixedAdversary`), so every batch mixes them.
@@ -54,7 +54,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is faste
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from navgame.adversaries import Adversary, make_adversary  # noqa: E402
+from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim  # noqa: E402
 from training.config import ConfigError, ConfigIO, read_toml_table  # noqa: E402
 
@@ -177,7 +177,7 @@ def resolve_adversary(spec: str, scenario: str) -> str:
     ``swarm4``'s swarm is ``swarm:nu1=3,nu2=5`` (the potential's minimum at 0.4 rho0); plain ``swarm`` there
     means that one, not the class defaults. Specs with options are used as given.
     """
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     own = scenarios.make(scenario).adversary
     if ":" not in spec and own.partition(":")[0] == spec:
@@ -209,13 +209,13 @@ class MixedAdversary(Adversary):
 
     def which(self, sim: BatchSim) -> NDArray[np.int64]:
         """Index of the adversary each world uses, (B,)."""
-        return np.asarray(sim._require().seeds % len(self.adversaries), dtype=np.int64)
+        return np.asarray(sim.state.seeds % len(self.adversaries), dtype=np.int64)
 
     def act(self, sim: BatchSim) -> NDArray[np.float64]:
         if len(self.adversaries) == 1:
             return np.asarray(self.adversaries[0].act(sim), dtype=np.float64)
         idx = self.which(sim)
-        out = np.zeros_like(sim._require().obstacles)
+        out = np.zeros_like(sim.state.obstacles)
         for i, a in enumerate(self.adversaries):
             rows = idx == i
             if rows.any():
@@ -266,11 +266,11 @@ def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
 
 
 def make_env(cfg: RobotTrainConfig) -> Any:
-    """The training VecEnv: :class:`navgame.vec.RobotVecEnv` with the adversary mix, ``VecMonitor`` (episode
+    """The training VecEnv: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, ``VecMonitor`` (episode
     statistics with ``is_capture`` / ``is_collision``) and the progress shaping."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from navgame.vec import RobotVecEnv
+    from navgame.envs.vec import RobotVecEnv
 
     env = RobotVecEnv(
         cfg.scenario,
@@ -423,9 +423,9 @@ def run_episodes(
     seed0: int = EVAL_SEED_BASE,
 ) -> dict[str, Any]:
     """``episodes`` games in one batch (seeds ``seed0, seed0 + 1, ...``); counts, rates, Wilson 95 %."""
-    from navgame import scenarios
-    from navgame.controllers import make_controller
-    from navgame.stats import wilson_interval
+    from navgame.bench.stats import wilson_interval
+    from navgame.game import scenarios
+    from navgame.policies import make_controller
 
     sc = scenarios.make(scenario, speed_ratio=speed_ratio)
     sim = BatchSim(sc.params, make_controller(controller))
@@ -461,7 +461,7 @@ def evaluate(
     """The trained robot and ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary
     at each ratio, on the same starts; rows written to ``csv_path`` if given."""
     from baselines.ppo_robot import PPORobotController
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     robot = PPORobotController(model_path)
     own = scenarios.make(scenario).controller

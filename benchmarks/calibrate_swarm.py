@@ -17,9 +17,9 @@ score is::
 i.e. the fraction that gets through at ratio 3 minus the fraction of ratio-2 episodes that are *not*
 genuinely blocked (a block must still hold at twice the horizon, and a collision is not a block).
 
-All settings of one (family, radius, k) group and ratio run in one :class:`navgame.sim.BatchSim` batch,
+All settings of one (family, radius, k) group and ratio run in one :class:`navgame.sim.batch.BatchSim` batch,
 with a per-world copy of the swarm law (:class:`PerWorldSwarm`, checked against
-:class:`navgame.adversaries.SwarmAdversary` at start-up).
+:class:`navgame.policies.adversaries.SwarmAdversary` at start-up).
 
 Examples::
 
@@ -48,10 +48,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.adversaries import Adversary, SwarmAdversary, make_adversary
-from navgame.scenarios import Scenario, make
+from navgame.core.world import SphereWorld
+from navgame.game.scenarios import Scenario, make
+from navgame.policies import Adversary, make_adversary
+from navgame.policies.adversaries import SwarmAdversary
 from navgame.sim import CAPTURE, COLLISION, BatchSim
-from navgame.world import SphereWorld
 
 FloatArray = NDArray[np.float64]
 
@@ -219,7 +220,7 @@ def sample_settings(family: str, n: int, seed: int) -> list[Setting]:
 
 
 class PerWorldSwarm(Adversary):
-    """The swarm law of :class:`navgame.adversaries.SwarmAdversary` with per-world parameters (B,) each.
+    """The swarm law of :class:`navgame.policies.adversaries.SwarmAdversary` with per-world parameters (B,) each.
 
     Lets settings that share a :class:`SimParams` (radius, speeds, horizon) and controller (k) run in one
     batch with different swarm laws.
@@ -238,7 +239,7 @@ class PerWorldSwarm(Adversary):
 
     def act(self, sim: BatchSim) -> FloatArray:
         """``-gain v_max grad_i sum_j w_j V(d_ij / rho0)`` per obstacle (B, m, n)."""
-        s = sim._require()
+        s = sim.state
         p = sim.params
         o = s.obstacles / p.rho0
         B, m, n = o.shape
@@ -322,7 +323,7 @@ def run_batch(
     adv.reset(sim)
     while not sim.done.all():
         sim.step(adv.act(sim))
-    st = sim._require()
+    st = sim.state
     return Outcomes(st.outcome.reshape(S, E).copy(), st.steps.reshape(S, E).copy())
 
 
@@ -463,8 +464,8 @@ def run_scenario(
     adv.reset(sim)
     while not sim.done.all():
         sim.step(adv.act(sim))
-    o = sim._require().outcome
-    caps = sim._require().steps[o == CAPTURE]
+    o = sim.state.outcome
+    caps = sim.state.steps[o == CAPTURE]
     counts = {"capture": int((o == CAPTURE).sum()), "collision": int((o == COLLISION).sum())}
     counts["timeout"] = episodes - counts["capture"] - counts["collision"]
     return counts, float(np.median(caps)) if caps.size else math.nan

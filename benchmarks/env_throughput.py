@@ -4,7 +4,7 @@
     robot on the navigation function) against mpe2's ``simple_tag_v3.parallel_env(continuous_actions=True)``.
     Both get pre-drawn random actions from their own action spaces (so the sampler is not timed) and are
     reset when their episode ends (resets are timed). Unit: env steps per second.
-(b) Batched simulator: :class:`navgame.sim.BatchSim` stepped with a scripted adversary (``static``: zero
+(b) Batched simulator: :class:`navgame.sim.batch.BatchSim` stepped with a scripted adversary (``static``: zero
     velocities; ``swarm``: the Figs. 4-5 swarm law) at B = 1, 64, 1024, 8192 worlds, finished worlds restarted
     in place, against VMAS (``simple_tag`` and ``navigation``, ``device="cpu"``, continuous actions, random
     actions) at the same B. Unit: world steps per second (B x steps / s).
@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from navgame.adversaries import make_adversary
-from navgame.scenarios import make
+from navgame.game.scenarios import make
+from navgame.policies import make_adversary
 
 Row = tuple[str, str, float]
 
@@ -123,7 +123,7 @@ def best_of(
 
 def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = (1, 2)) -> list[Row]:
     """(a): env steps per second of navgame's and mpe2's parallel envs."""
-    from navgame.env import parallel_env
+    from navgame.envs.pettingzoo import parallel_env
 
     loops = [("navgame fig4 parallel_env", pz_loop(parallel_env("fig4")))]
     try:
@@ -248,7 +248,7 @@ def check_goals(rows: Sequence[Row]) -> list[str]:
 
 def profile_env_step(steps: int = 3000, top: int = 18) -> str:
     """cProfile of navgame's parallel env stepping with random actions; the ``top`` lines by own time."""
-    from navgame.env import parallel_env
+    from navgame.envs.pettingzoo import parallel_env
 
     fn = pz_loop(parallel_env("fig4"))
     for _ in range(100):

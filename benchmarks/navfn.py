@@ -1,8 +1,8 @@
-"""Speed and accuracy of navgame.navfn against two numpy implementations of eq. (1), measured in one run.
+"""Speed and accuracy of navgame.core.navfn against two numpy implementations of eq. (1), measured in one run.
 
 (a) straightforward numpy: ``phi = J / (J**k + beta)**(1/k)``, gradient by the chain rule;
 (b) careful numpy in log space (``logaddexp``, exact at any k), the same maths as the kernel;
-(c) ``navgame.navfn.evaluate`` (numba, one fused pass per point; ``prange`` for batches >= 4096 points),
+(c) ``navgame.core.navfn.evaluate`` (numba, one fused pass per point; ``prange`` for batches >= 4096 points),
     also timed on one thread for a like-for-like comparison with single-threaded numpy.
 
 For m = 2, 4, 8 obstacles in a random valid 2-D world it times a batch of ``--points`` free-space points
@@ -24,8 +24,8 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from navgame.navfn import NavEval, evaluate, evaluate_batch
-from navgame.world import SphereWorld
+from navgame.core.navfn import NavEval, evaluate, evaluate_batch
+from navgame.core.world import SphereWorld
 
 Impl = Callable[[SphereWorld, np.ndarray, float], tuple[np.ndarray, ...]]
 

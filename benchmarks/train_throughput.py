@@ -3,14 +3,14 @@
 Both sides run the same PPO (``MlpPolicy`` [64, 64], same ``n_steps``, ``batch_size``, ``n_epochs``, same
 number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
 
-* **native**: :class:`navgame.vec.ObstacleVecEnv` on ``swarm4`` (4 obstacles per world, the navigation-function
+* **native**: :class:`navgame.envs.vec.ObstacleVecEnv` on ``swarm4`` (4 obstacles per world, the navigation-function
   robot simulated in the numba kernel), ``slots / 4`` worlds in one BatchSim.
 * **supersuit**: mpe2 ``simple_tag_v3`` (continuous actions; 3 chasers + 1 prey = 4 agents, observations
   padded with ``ss.pad_observations_v0``) through ``ss.pettingzoo_env_to_vec_env_v1`` and
   ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``, ``slots / 4`` copies. If mpe2 is not
   installed (``pip install mpe2``, the ``bench`` extra) it falls back to navgame's own PettingZoo env
-  (``navgame.env``) through SuperSuit and says so.
-* **navgame-supersuit** (when ``navgame.env`` exists): navgame's PettingZoo env through the same recipe,
+  (``navgame.envs.pettingzoo``) through SuperSuit and says so.
+* **navgame-supersuit** (when ``navgame.envs.pettingzoo`` exists): navgame's PettingZoo env through the same recipe,
   the same game as *native*: the ratio isolates the cost of the per-world Python path.
 
 Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
@@ -64,7 +64,7 @@ def _timing_callback() -> Any:
 
 def native_env(slots: int, seed: int) -> Any:
     """ObstacleVecEnv on swarm4 with ``slots`` agent slots."""
-    from navgame.vec import ObstacleVecEnv
+    from navgame.envs.vec import ObstacleVecEnv
 
     return ObstacleVecEnv(
         "swarm4", n_worlds=max(1, slots // 4), speed_ratio=3.0, reward_shaping=1.0, seed=seed
@@ -76,7 +76,7 @@ def mpe2_env(slots: int, seed: int) -> Any:
     import supersuit as ss
     from mpe2 import simple_tag_v3
 
-    from navgame.vec import supersuit_vec_env
+    from navgame.envs.vec import supersuit_vec_env
 
     pe = simple_tag_v3.parallel_env(continuous_actions=True, max_cycles=25)
     pe = ss.pad_observations_v0(pe)
@@ -87,8 +87,8 @@ def navgame_supersuit_env(slots: int, seed: int) -> Any:
     """navgame's PettingZoo env (obstacles as agents) through SuperSuit."""
     import inspect
 
-    from navgame import env as pz
-    from navgame.vec import supersuit_vec_env
+    from navgame.envs import pettingzoo as pz
+    from navgame.envs.vec import supersuit_vec_env
 
     kw: dict[str, Any] = {"scenario": "swarm4", "speed_ratio": 3.0}
     params = inspect.signature(pz.parallel_env).parameters
@@ -146,15 +146,15 @@ def main(argv: list[str] | None = None) -> int:
         peer, peer_make = "mpe2 simple_tag_v3 + SuperSuit", mpe2_env
     except ImportError:
         print(
-            "mpe2 is not installed (pip install mpe2): comparing with navgame.env through SuperSuit instead"
+            "mpe2 is not installed (pip install mpe2): comparing with navgame.envs.pettingzoo through SuperSuit instead"
         )
-        peer, peer_make = "navgame.env + SuperSuit", navgame_supersuit_env
+        peer, peer_make = "navgame.envs.pettingzoo + SuperSuit", navgame_supersuit_env
     rows: list[tuple[str, Any]] = [("native ObstacleVecEnv (swarm4)", native_env), (peer, peer_make)]
     if peer_make is mpe2_env:
         try:
-            import navgame.env  # noqa: F401
+            import navgame.envs.pettingzoo  # noqa: F401
 
-            rows.append(("navgame.env + SuperSuit (swarm4)", navgame_supersuit_env))
+            rows.append(("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env))
         except ImportError:
             pass
     print(

@@ -20,18 +20,17 @@ def _numba_cache_dir() -> None:
         return
     here = _Path(__file__).resolve().parent
     h = _hashlib.sha256()
-    for name in ("navfn.py", "sim.py", "obs.py", "tuning.py", "adversaries.py"):
-        try:
-            h.update((here / name).read_bytes())
-        except OSError:  # pragma: no cover
-            pass
+    for path in sorted(here.rglob("*.py")):
+        text = path.read_bytes()
+        if b"numba" in text:  # every module that compiles or calls a kernel
+            h.update(path.relative_to(here).as_posix().encode() + b"\0" + text)
     base = _Path(_os.environ.get("XDG_CACHE_HOME", _Path.home() / ".cache")) / "navgame" / "numba"
     _os.environ["NUMBA_CACHE_DIR"] = str(base / h.hexdigest()[:16])
 
 
 _numba_cache_dir()
 
-from navgame.world import InvalidWorldError, SphereWorld  # noqa: E402
+from navgame.core.world import InvalidWorldError, SphereWorld  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["InvalidWorldError", "SphereWorld", "__version__"]

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navgame.controllers import (
+from navgame.policies.controllers import (
     GreedyController,
     NavFnController,
     PotentialFieldController,
     make_controller,
 )
-from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim, SimParams
+from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim, RobotLaw, SimParams
 
 try:
     import pyrvo  # noqa: F401
@@ -68,7 +68,7 @@ def test_make_controller_orca_options() -> None:
     from baselines.orca import ORCAController
 
     c = make_controller("orca:time_horizon=2,margin=0.02")
-    assert isinstance(c, ORCAController) and c.mode == 3
+    assert isinstance(c, ORCAController) and c.law == RobotLaw.EXTERNAL
     assert c.time_horizon == 2 and c.margin == 0.02
     assert isinstance(make_controller(c.spec()), ORCAController)
     with pytest.raises(ValueError, match="unknown option"):
@@ -77,8 +77,8 @@ def test_make_controller_orca_options() -> None:
 
 @needs_pyrvo
 def test_orca_against_swarm_runs_batched() -> None:
-    from navgame import scenarios
-    from navgame.adversaries import make_adversary
+    from navgame.game import scenarios
+    from navgame.policies import make_adversary
 
     sc = scenarios.make("swarm4", speed_ratio=3, horizon=150)
     sim = sc.make_sim("orca")
@@ -101,7 +101,7 @@ def test_orca_against_swarm_runs_batched() -> None:
 
 @needs_pyrvo
 def test_orca_rejects_3d() -> None:
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     sc = scenarios.make("random", n=3, m=2)
     sim = sc.make_sim("orca")
@@ -144,13 +144,13 @@ def test_greedy_collides_where_navfn_does_not() -> None:
 def test_ppo_controller_loads_shipped_model_and_runs() -> None:
     from baselines import SHIPPED_ROBOT
     from baselines.ppo_robot import PPORobotController
-    from navgame import scenarios
-    from navgame.adversaries import make_adversary
+    from navgame.game import scenarios
+    from navgame.policies import make_adversary
 
     if not SHIPPED_ROBOT.is_file():
         pytest.skip("the shipped model is not there yet (navgame train-robot writes it)")
     c = make_controller(f"ppo:{SHIPPED_ROBOT}")
-    assert isinstance(c, PPORobotController) and c.mode == 3
+    assert isinstance(c, PPORobotController) and c.law == RobotLaw.EXTERNAL
     sc = scenarios.make("swarm4", speed_ratio=3, horizon=60)
     sim = sc.make_sim(c)
     seeds = np.arange(3)
@@ -175,7 +175,7 @@ def test_ppo_missing_model_names_the_fix(tmp_path) -> None:  # type: ignore[no-u
 
 def test_ppo_controller_rejects_wrong_scenario_size() -> None:
     from baselines import SHIPPED_ROBOT
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     if not SHIPPED_ROBOT.is_file():
         pytest.skip("the shipped model is not there yet")
@@ -190,8 +190,8 @@ def test_ppo_controller_rejects_wrong_scenario_size() -> None:
 
 def test_mixed_adversary_picks_rows_by_seed() -> None:
     from baselines.train_robot import MixedAdversary
-    from navgame import scenarios
-    from navgame.adversaries import make_adversary
+    from navgame.game import scenarios
+    from navgame.policies import make_adversary
 
     sc = scenarios.make("swarm4")
     sim = sc.make_sim()
@@ -241,7 +241,7 @@ def test_tiny_train_robot_run_writes_model(tmp_path) -> None:  # type: ignore[no
     assert meta["final_timesteps"] == 256 and meta["config"]["n_steps"] == 64
     # the run's model is a robot controller
     c = make_controller(f"ppo:{out / 'model.zip'}")
-    assert c.mode == 3
+    assert c.law == RobotLaw.EXTERNAL
     # resume to a larger total continues the count
     assert (
         main(["train-robot", "--out", str(out), "--resume", "--timesteps", "512", "--eval-episodes", "0"])

@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from navgame import bench
-from navgame.bench import (
+from navgame.bench import sweep as bench
+from navgame.bench.sweep import (
     DEFAULT_CONFIG,
     EPISODE_COLUMNS,
     QUICK_CONFIG,

@@ -13,10 +13,10 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 from pettingzoo.test.max_cycles_test import max_cycles_test
 
-import navgame.env as navenv
-from navgame.env import ROBOT, env, parallel_env
-from navgame.obs import obstacle_obs_dim, robot_obs_dim
+import navgame.envs.pettingzoo as navenv
+from navgame.envs.pettingzoo import ROBOT, env, parallel_env
 from navgame.sim import OUTCOME_NAMES
+from navgame.sim.observations import obstacle_obs_dim, robot_obs_dim
 
 FAR = {"obstacles": [[-0.6, 0.0], [0.6, 0.0]]}  # fig4 obstacles moved off the robot-target line
 
@@ -157,7 +157,7 @@ def test_collision_reported() -> None:
     inf = info[ROBOT]
     assert inf["outcome"] == "collision" and inf["collided_with"] == 1  # obstacle 0
     assert all(term.values()) and inf["phi"] == 1.0 and inf["steps"] == steps
-    assert inf["min_clearance"] <= 1e-8  # contact distance (navgame.sim._CONTACT * rho0)
+    assert inf["min_clearance"] <= 1e-8  # contact distance (navgame.sim.batch._CONTACT * rho0)
     assert rew == {"obstacle_0": 2.0, "obstacle_1": 2.0, ROBOT: -1.0}
 
 
@@ -274,13 +274,13 @@ def test_options_override_start() -> None:
     assert np.allclose(obs["obstacle_0"][:2], [-0.6, 0.0])
 
 
-# ------------------------------------------------------------------- the env is BatchSim + navgame.obs
+# ------------------------------------------------------------------- the env is BatchSim + navgame.sim.observations
 
 
 @pytest.mark.parametrize("scenario", ["fig4", "swarm4", "sphero_lab"])
 def test_env_is_a_thin_adapter_over_batchsim(scenario: str) -> None:
     """Stepping the env equals stepping a BatchSim of one world with the same velocities, and its
-    observations are the positions recomputed by hand (independent of navgame.obs)."""
+    observations are the positions recomputed by hand (independent of navgame.sim.observations)."""
     e = parallel_env(scenario)
     obs, _ = e.reset(seed=3)
     sc = e.scenario

@@ -1,4 +1,4 @@
-"""navgame.navfn against independent computations.
+"""navgame.core.navfn against independent computations.
 
 * an mpmath evaluation of eq. (1) written directly from the paper (60 digits, plain ``J**k``), the gradient
   from the quotient rule ``grad phi = (J^k + beta)^(-1/k - 1) (beta grad J - J grad beta / k)`` with
@@ -24,9 +24,18 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from navgame import navfn
-from navgame.navfn import NavEval, evaluate, evaluate_batch, grad_phi, hess_log_phihat, hess_phi, log_phi, phi
-from navgame.world import InvalidWorldError, SphereWorld
+from navgame.core import navfn
+from navgame.core.navfn import (
+    NavEval,
+    evaluate,
+    evaluate_batch,
+    grad_phi,
+    hess_log_phihat,
+    hess_phi,
+    log_phi,
+    phi,
+)
+from navgame.core.world import InvalidWorldError, SphereWorld
 
 EPS = np.finfo(float).eps
 KS = (1.0, 2.0, 5.0, 50.0, 1e3, 1e4, 1e6)
@@ -571,7 +580,7 @@ def test_serial_and_parallel_identical() -> None:
 
 
 def test_numba_point_entry_matches_evaluate() -> None:
-    """``_eval_point`` (called from the simulator's kernels) gives the same numbers as evaluate."""
+    """``eval_point`` (called from the simulator's kernels) gives the same numbers as evaluate."""
     rng = np.random.default_rng(11)
     for n in (2, 3):
         w = random_world(rng, n, 3)
@@ -580,7 +589,7 @@ def test_numba_point_entry_matches_evaluate() -> None:
             ev = evaluate(w, x, 20.0)
             scratch = np.zeros((2, n))
             for oc in (w.obstacle_centers, oc_strided):
-                lp, lg = navfn._eval_point(
+                lp, lg = navfn.eval_point(
                     x, oc, w.obstacle_radii, w.target_center, w.target_radius, w.rho0, 20.0, scratch, 0
                 )
                 assert lp == float(ev.log_phi) and lg == float(ev.log_grad_norm)

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from navgame.bench import parse_config, run_sweep
+from navgame.bench.sweep import parse_config, run_sweep
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
 
@@ -31,7 +31,7 @@ TINY: dict[str, Any] = {
 def local_ray(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     flag = tmp_path_factory.mktemp("ray") / "killed-once"
     os.environ["NAVGAME_TEST_KILL_WORKER_ONCE"] = str(flag)
-    from navgame import ray_backend
+    from navgame.bench import ray_backend
 
     ray_backend.init(None, 2)
     yield flag

@@ -13,9 +13,9 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from navgame import scenarios
 from navgame.cli import main
-from navgame.render import Frame, animate, draw_world, plot_phi, rollout, snapshot_grid
+from navgame.game import scenarios
+from navgame.viz.render import Frame, animate, draw_world, plot_phi, rollout, snapshot_grid
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navgame.adversaries import make_adversary
-from navgame.scenarios import Scenario, make, names
+from navgame.core.world import SphereWorld
+from navgame.game.scenarios import Scenario, make, names
+from navgame.policies import make_adversary
 from navgame.sim import CAPTURE, COLLISION, BatchSim
-from navgame.world import SphereWorld
 
 
 def _run(sc: Scenario, seeds: np.ndarray) -> np.ndarray:
@@ -19,7 +19,7 @@ def _run(sc: Scenario, seeds: np.ndarray) -> np.ndarray:
     adv.reset(sim)
     while not sim.done.all():
         sim.step(adv.act(sim))
-    return sim._require().outcome.copy()
+    return sim.state.outcome.copy()
 
 
 def _assert_valid_start(sc: Scenario, robot: np.ndarray, obst: np.ndarray, targ: np.ndarray) -> None:

@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navgame import scenarios
-from navgame.adversaries import SwarmAdversary, make_adversary
-from navgame.controllers import ExternalController, GreedyController, NavFnController
-from navgame.sim import CAPTURE, COLLISION, RUNNING, TIMEOUT, BatchSim, SimParams, random_valid_start
-from navgame.world import SphereWorld
+from navgame.core.world import SphereWorld
+from navgame.game import scenarios
+from navgame.game.starts import random_valid_start
+from navgame.policies import make_adversary
+from navgame.policies.adversaries import SwarmAdversary
+from navgame.policies.controllers import ExternalController, GreedyController, NavFnController
+from navgame.sim import CAPTURE, COLLISION, RUNNING, TIMEOUT, BatchSim, SimParams
 
 
 def _run(sim: BatchSim, adv, record: bool = False, max_steps: int = 10_000):
@@ -97,7 +99,7 @@ def test_obstacles_stay_valid_whatever_they_are_told() -> None:
     for _ in range(40):
         sim.step(g.normal(scale=5.0, size=(32, 3, 2)))
         s = sim.state
-        w = SphereWorld(p.rho0, s.obstacles, sim._orad, s.target, p.target_radius, validate=False)
+        w = SphereWorld(p.rho0, s.obstacles, sim.obstacle_radii, s.target, p.target_radius, validate=False)
         gaps, _ = w.gaps()
         assert gaps.min() >= p.separation - 1e-9
 

@@ -1,4 +1,4 @@
-"""navgame.stats: Wilson interval closed forms, logistic threshold recovery, not-reached cases."""
+"""navgame.bench.stats: Wilson interval closed forms, logistic threshold recovery, not-reached cases."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from navgame.stats import (
+from navgame.bench.stats import (
     ALWAYS,
     CROSSED,
     NEVER,

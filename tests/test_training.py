@@ -63,7 +63,8 @@ def test_wilson_interval() -> None:
 def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 
-    from navgame.adversaries import PolicyAdversary, make_adversary
+    from navgame.policies import make_adversary
+    from navgame.policies.learned import PolicyAdversary
     from training.adversary import evaluate_adversary, latest_checkpoint, run
 
     out = tmp_path / "run"
@@ -98,7 +99,7 @@ def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
 
 
 def test_missing_checkpoint_and_corrupt_config(tmp_path: Path) -> None:
-    from navgame.adversaries import make_adversary
+    from navgame.policies import make_adversary
     from training.adversary import run
 
     with pytest.raises(FileNotFoundError, match="no PPO model .*navgame train-adversary"):
@@ -124,7 +125,7 @@ def test_cli_reports_errors_cleanly(tmp_path: Path, capsys: pytest.CaptureFixtur
 
 def test_supersuit_path_trains(tmp_path: Path) -> None:
     pytest.importorskip("supersuit")
-    pytest.importorskip("navgame.env")
+    pytest.importorskip("navgame.envs.pettingzoo")
     from training.adversary import run
 
     out = tmp_path / "ss"

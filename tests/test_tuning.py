@@ -1,4 +1,4 @@
-"""Tests of navgame.tuning: Tables 1-2 of the paper, the provable k of a world, the empirical check."""
+"""Tests of navgame.certify.tuning: Tables 1-2 of the paper, the provable k of a world, the empirical check."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from navgame import tuning as T
-from navgame.navfn import evaluate, hess_log_phihat
-from navgame.world import SphereWorld
+from navgame.certify import tuning as T
+from navgame.core.navfn import evaluate, hess_log_phihat
+from navgame.core.world import SphereWorld
 
 # the world of the task brief: two obstacles on the horizontal diameter, target above
 TWO = SphereWorld(1.0, [[0.5, 0.0], [-0.5, 0.0]], [0.2, 0.2], [0.0, 0.6], 0.1)

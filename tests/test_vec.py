@@ -1,4 +1,4 @@
-"""The SB3 VecEnvs over BatchSim (navgame.vec) and the SuperSuit recipe."""
+"""The SB3 VecEnvs over BatchSim (navgame.envs.vec) and the SuperSuit recipe."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 from gymnasium import spaces
 from pettingzoo.utils.env import ParallelEnv
 
-from navgame.obs import obstacle_obs_dim, robot_obs_dim
-from navgame.scenarios import make
-from navgame.vec import ObstacleVecEnv, RobotVecEnv, supersuit_vec_env
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv, supersuit_vec_env
+from navgame.game.scenarios import make
+from navgame.sim.observations import obstacle_obs_dim, robot_obs_dim
 
 
 def _rollout(env, actions):  # type: ignore[no-untyped-def]
@@ -237,7 +237,7 @@ def test_supersuit_recipe_builds_steps_and_seeds() -> None:
 
 def test_supersuit_navgame_env() -> None:
     pytest.importorskip("supersuit")
-    pz = pytest.importorskip("navgame.env")
+    pz = pytest.importorskip("navgame.envs.pettingzoo")
     import inspect
 
     kw = {"scenario": "swarm4", "speed_ratio": 3.0}

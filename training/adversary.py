@@ -3,12 +3,12 @@
 A CleanRL-style script: read :func:`train` top to bottom. Hyperparameters live in one dataclass
 (:class:`training.config.TrainConfig`, loadable from TOML with ``--config``), saved with the run.
 
-The game (see :mod:`navgame.vec` for the tables)
+The game (see :mod:`navgame.envs.vec` for the tables)
 ------------------------------------------------
 
 * **Agents**: every obstacle of every world, one shared policy (parameter sharing). The robot runs the
   scenario's controller (the navigation function), which is what we red-team.
-* **Observation** of obstacle ``i`` (:mod:`navgame.obs`): ego-centric and scale-free: own position, robot and
+* **Observation** of obstacle ``i`` (:mod:`navgame.sim.observations`): ego-centric and scale-free: own position, robot and
   target relative to it, the other obstacles relative to it (cyclic order), the robot's velocity over its cap,
   radii over ``rho0``, ``1 / speed_ratio``, the time fraction.
 * **Action**: a velocity in ``[-1, 1]^n`` times the obstacle speed cap (norm capped); the simulator keeps the
@@ -84,9 +84,9 @@ _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 
 
 def wilson_interval(k: int, n: int) -> tuple[float, float]:
-    """95 % Wilson score interval for ``k`` successes in ``n`` trials, as floats (:mod:`navgame.stats`);
+    """95 % Wilson score interval for ``k`` successes in ``n`` trials, as floats (:mod:`navgame.bench.stats`);
     ``(0, 1)`` when ``n == 0``."""
-    from navgame.stats import wilson_interval as _wilson
+    from navgame.bench.stats import wilson_interval as _wilson
 
     if n <= 0:
         return (0.0, 1.0)
@@ -159,12 +159,13 @@ def evaluate_adversary(
 ) -> EvalResult:
     """Run ``episodes`` games (seeds ``seed, seed + 1, ...``) of ``scenario`` at ``speed_ratio`` in one batch.
 
-    ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``), an :class:`~navgame.adversaries.Adversary`,
-    or an SB3 model (wrapped as a deterministic :class:`~navgame.adversaries.PolicyAdversary`). The robot is the
+    ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``), an :class:`~navgame.policies.adversaries.Adversary`,
+    or an SB3 model (wrapped as a deterministic :class:`~navgame.policies.adversaries.PolicyAdversary`). The robot is the
     scenario's controller. Episodes depend only on their seed, not on the batch.
     """
-    from navgame import scenarios
-    from navgame.adversaries import Adversary, PolicyAdversary, make_adversary
+    from navgame.game import scenarios
+    from navgame.policies import Adversary, make_adversary
+    from navgame.policies.learned import PolicyAdversary
 
     ov: dict[str, Any] = {"speed_ratio": float(speed_ratio)}
     if horizon is not None:
@@ -203,8 +204,8 @@ def _scenario_overrides(cfg: TrainConfig) -> dict[str, Any]:
 def make_env(cfg: TrainConfig) -> Any:
     """The training VecEnv (wrapped in ``VecMonitor``) for ``cfg.path``.
 
-    ``native``: :class:`navgame.vec.ObstacleVecEnv` over one BatchSim of ``n_worlds`` worlds.
-    ``supersuit``: ``navgame.env.parallel_env`` (obstacles as agents) through
+    ``native``: :class:`navgame.envs.vec.ObstacleVecEnv` over one BatchSim of ``n_worlds`` worlds.
+    ``supersuit``: ``navgame.envs.pettingzoo.parallel_env`` (obstacles as agents) through
     ``ss.pettingzoo_env_to_vec_env_v1`` and ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``,
     ``n_worlds`` copies, seeded through the env's ``reset(seed=...)`` (SuperSuit's ConcatVecEnv has no
     ``seed()``, so ``PPO(seed=...)`` would raise AttributeError there).
@@ -212,7 +213,7 @@ def make_env(cfg: TrainConfig) -> Any:
     from stable_baselines3.common.vec_env import VecMonitor
 
     if cfg.path == "native":
-        from navgame.vec import ObstacleVecEnv
+        from navgame.envs.vec import ObstacleVecEnv
 
         venv: Any = ObstacleVecEnv(
             cfg.scenario,
@@ -225,19 +226,19 @@ def make_env(cfg: TrainConfig) -> Any:
             overrides=_scenario_overrides(cfg),
         )
     else:
-        from navgame.vec import supersuit_vec_env
+        from navgame.envs.vec import supersuit_vec_env
 
         venv = supersuit_vec_env(_navgame_parallel_env(cfg), n_copies=cfg.n_worlds, seed=cfg.seed)
     return VecMonitor(venv, info_keywords=("is_capture", "is_collision") if cfg.path == "native" else ())
 
 
 def _navgame_parallel_env(cfg: TrainConfig) -> Any:
-    """``navgame.env.parallel_env`` with the obstacles as agents and the config's game settings."""
+    """``navgame.envs.pettingzoo.parallel_env`` with the obstacles as agents and the config's game settings."""
     try:
-        from navgame import env as pz
+        from navgame.envs import pettingzoo as pz
     except ImportError as exc:
         raise ValueError(
-            f"--path supersuit needs navgame.env (the PettingZoo env), which failed to import: {exc}"
+            f"--path supersuit needs navgame.envs.pettingzoo (the PettingZoo env), which failed to import: {exc}"
         ) from exc
     if cfg.ratios is not None:
         raise ValueError("the speed-ratio curriculum (--ratios) needs --path native")
@@ -406,7 +407,7 @@ def _best_so_far(csv_path: Path) -> float:
 
 def _policy_for_eval(model: Any) -> Any:
     """The model as an adversary policy; with VecNormalize the observations are normalized first."""
-    from navgame.adversaries import PolicyAdversary
+    from navgame.policies.learned import PolicyAdversary
 
     vn = model.get_vec_normalize_env()
     if vn is None:
@@ -639,7 +640,7 @@ def ship_model(
     the scenario's own adversary) on the same seeds."""
     import shutil
 
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     run = Path(run_dir)
     meta = json.loads((run / "config.json").read_text())
@@ -799,7 +800,7 @@ def run_seeds(args: argparse.Namespace, cfg: TrainConfig) -> int:
         items.append((cfg.replace(seed=sd).to_dict(), str(sub), cmd))
     done: dict[int, str] = {}
     if args.backend == "ray":
-        from navgame import ray_backend
+        from navgame.bench import ray_backend
 
         ray_backend.map_unordered(
             _train_seed, items, address=args.address, num_cpus=args.jobs,

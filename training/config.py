@@ -94,7 +94,7 @@ class TrainConfig(ConfigIO):
     horizon: int | None = None
     """Episode length in steps (``None``: the scenario's)."""
     reward_shaping: float = 1.0
-    """Weight of the potential-based term ``phi_t - phi_{t-1}`` (0: off); see :mod:`navgame.vec`."""
+    """Weight of the potential-based term ``phi_t - phi_{t-1}`` (0: off); see :mod:`navgame.envs.vec`."""
     collision_reward: float = 1.0
     """The obstacles' reward when the robot collides (capture is -1, timeout 0)."""
     # --- the run
@@ -102,7 +102,7 @@ class TrainConfig(ConfigIO):
     """Total agent-steps; PPO stops at the first rollout boundary at or past it (see ``training.adversary``)."""
     seed: int = 0
     path: str = "native"
-    """``native`` (:class:`navgame.vec.ObstacleVecEnv`) or ``supersuit`` (PettingZoo env through SuperSuit)."""
+    """``native`` (:class:`navgame.envs.vec.ObstacleVecEnv`) or ``supersuit`` (PettingZoo env through SuperSuit)."""
     n_worlds: int = 16
     """Worlds simulated at once (native path) or env copies (SuperSuit path)."""
     # --- PPO

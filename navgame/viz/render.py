@@ -37,8 +37,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from navgame.adversaries import Adversary
-    from navgame.scenarios import Scenario
+    from navgame.game.scenarios import Scenario
+    from navgame.policies.adversaries import Adversary
 
 __all__ = [
     "Frame",
@@ -136,7 +136,7 @@ class Trajectory:
 
 
 def _as_frame(state: Any, b: int = 0) -> Frame:
-    """A :class:`Frame` from a Frame, a :class:`navgame.sim.SimState` (world ``b``) or a mapping of arrays."""
+    """A :class:`Frame` from a Frame, a :class:`navgame.sim.batch.SimState` (world ``b``) or a mapping of arrays."""
     if isinstance(state, Frame):
         return state
     if isinstance(state, Mapping):
@@ -164,8 +164,8 @@ def phi_grid(
 
     Evaluated, as the simulator does, on the world scaled to ``rho0 = 1``.
     """
-    from navgame.navfn import evaluate
-    from navgame.world import SphereWorld
+    from navgame.core.navfn import evaluate
+    from navgame.core.world import SphereWorld
 
     r0 = params.rho0
     g = np.linspace(-r0, r0, resolution)
@@ -200,7 +200,7 @@ def draw_world(
     ax:
         A matplotlib axes (cleared by the caller if reused).
     state:
-        A :class:`Frame`, a :class:`navgame.sim.SimState` (world ``b`` of the batch is drawn) or a mapping
+        A :class:`Frame`, a :class:`navgame.sim.batch.SimState` (world ``b`` of the batch is drawn) or a mapping
         with ``robot`` (n,), ``obstacles`` (m, n), ``target`` (n,) and optionally ``heading``.
     params:
         The simulator parameters (radii, ``rho0``, kinematics).
@@ -338,8 +338,8 @@ def rollout(
     Parameters
     ----------
     scenario:
-        A scenario name or :class:`navgame.scenarios.Scenario`; ``overrides`` go to
-        :func:`navgame.scenarios.make` (``speed_ratio=2``, ``k=20``, ...).
+        A scenario name or :class:`navgame.game.scenarios.Scenario`; ``overrides`` go to
+        :func:`navgame.game.scenarios.make` (``speed_ratio=2``, ``k=20``, ...).
     adversary:
         An adversary spec or object; ``None``: the scenario's own.
     seed:
@@ -348,9 +348,9 @@ def rollout(
         Stop after this many steps even if the episode is still running (the scenario's ``horizon`` still
         applies and is not changed: learned adversaries observe time as a fraction of it).
     """
-    from navgame.adversaries import make_adversary
-    from navgame.scenarios import Scenario
-    from navgame.scenarios import make as make_scenario
+    from navgame.game.scenarios import Scenario
+    from navgame.game.scenarios import make as make_scenario
+    from navgame.policies import make_adversary
 
     if isinstance(scenario, Scenario):
         sc = scenario.with_overrides(**overrides) if overrides else scenario
@@ -542,7 +542,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``navgame render``: roll out, write the grid (and phi(t), the animation), print paths and outcome."""
-    from navgame.scenarios import make as make_scenario
+    from navgame.game.scenarios import make as make_scenario
 
     overrides: dict[str, Any] = {}
     if args.speed_ratio is not None:

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame import rng
-from navgame.sim import SimParams
+from navgame import registry
+from navgame.core import rng
+from navgame.sim import SimParams, TargetLaw
 
 __all__ = [
     "TargetMotion",
@@ -22,12 +23,11 @@ __all__ = [
     "CircularTarget",
     "OscillatingTarget",
     "WaypointTarget",
-    "TARGET_MOTIONS",
     "make_target_motion",
 ]
 
 FloatArray = NDArray[np.float64]
-Setup = tuple[int, FloatArray, FloatArray]
+Setup = tuple[TargetLaw, FloatArray, FloatArray]
 
 
 class TargetMotion:
@@ -37,7 +37,7 @@ class TargetMotion:
 
     def setup(self, params: SimParams, start: FloatArray, seeds: NDArray[np.int64]) -> Setup:
         B, n = start.shape
-        return 0, np.zeros((B, 2 * n + 2)), np.zeros((B, 1, n))
+        return TargetLaw.STATIC, np.zeros((B, 2 * n + 2)), np.zeros((B, 1, n))
 
     def spec(self) -> str:
         return self.name
@@ -77,7 +77,7 @@ class CircularTarget(TargetMotion):
         tp[:, n] = R
         tp[:, 2 * n] = omega
         tp[:, 2 * n + 1] = np.arctan2(rel[:, 1], rel[:, 0])
-        return 1, tp, np.zeros((B, 1, n))
+        return TargetLaw.CIRCLE, tp, np.zeros((B, 1, n))
 
 
 @dataclass
@@ -103,7 +103,7 @@ class OscillatingTarget(TargetMotion):
         tp[:, :n] = start
         tp[:, n : 2 * n] = A * ax / nrm
         tp[:, 2 * n] = v / A if A > 0 else 0.0
-        return 2, tp, np.zeros((B, 1, n))
+        return TargetLaw.OSCILLATE, tp, np.zeros((B, 1, n))
 
 
 @dataclass
@@ -122,21 +122,16 @@ class WaypointTarget(TargetMotion):
         g /= np.linalg.norm(g, axis=-1, keepdims=True)
         rmax = params.rho0 - params.target_radius - 2 * params.separation
         r = rmax * rng.uniform(seeds, 4243, (K,)) ** (1.0 / n)
-        return 3, np.zeros((B, 2 * n + 2)), g * r[..., None]
+        return TargetLaw.WAYPOINTS, np.zeros((B, 2 * n + 2)), g * r[..., None]
 
 
-TARGET_MOTIONS: dict[str, type[TargetMotion]] = {
-    "static": StaticTarget,
-    "circle": CircularTarget,
-    "oscillate": OscillatingTarget,
-    "waypoints": WaypointTarget,
-}
+for _name, _cls in (("static", StaticTarget), ("circle", CircularTarget), ("oscillate", OscillatingTarget),
+                   ("waypoints", WaypointTarget)):  # fmt: skip
+    registry.register("motion", _name, _cls, source="navgame")
 
 
 def make_target_motion(spec: str | TargetMotion) -> TargetMotion:
     """Build a target motion from a spec string such as ``"circle:speed=0.05"``."""
-    from navgame.spec import build_from_spec
-
     if isinstance(spec, TargetMotion):
         return spec
-    return build_from_spec(spec, TARGET_MOTIONS, "target motion")  # type: ignore[no-any-return]
+    return registry.build("motion", spec)  # type: ignore[no-any-return]

@@ -128,19 +128,19 @@ def observations_into(
 ) -> None:
     """Write the obstacles' (B, m, d_o) and/or the robot's (B, d_r) observations into the given float32 arrays."""
     p = sim.params
-    s = sim._require()
+    s = sim.state
     c = np.array([p.rho0, p.target_radius, p.horizon * p.dt])
     want_o = out_obstacles is not None
     want_r = out_robot is not None
     oo = out_obstacles if want_o else np.empty((1, 1, 1), np.float32)
     orr = out_robot if want_r else np.empty((1, 1), np.float32)
-    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim._orad, c,
+    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim.obstacle_radii, c,
              sim.v_obstacle_max, sim.v_robot_max, oo, orr, want_o, want_r)  # fmt: skip
 
 
 def obstacle_observations(sim: BatchSim) -> FloatArray:
     """Observations of every obstacle of every world, shape (B, m, obs_dim), float32."""
-    s = sim._require()
+    s = sim.state
     out = np.empty(s.obstacles.shape[:2] + (obstacle_obs_dim(sim.params),), np.float32)
     observations_into(sim, out_obstacles=out)
     return out
@@ -148,7 +148,7 @@ def obstacle_observations(sim: BatchSim) -> FloatArray:
 
 def robot_observations(sim: BatchSim) -> FloatArray:
     """The robot's observation in every world, shape (B, obs_dim), float32."""
-    s = sim._require()
+    s = sim.state
     out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
     observations_into(sim, out_robot=out)
     return out

@@ -1,4 +1,4 @@
-"""The PettingZoo game: a native :class:`pettingzoo.ParallelEnv` over :class:`navgame.sim.BatchSim` with B = 1.
+"""The PettingZoo game: a native :class:`pettingzoo.ParallelEnv` over :class:`navgame.sim.batch.BatchSim` with B = 1.
 
 ``parallel_env(**kwargs)`` gives the parallel form (``raw_env`` is the class), ``env(**kwargs)`` the AEC form
 (``parallel_to_aec`` plus PettingZoo's order-enforcing wrapper). See :class:`NavGameParallelEnv` for the
@@ -6,7 +6,7 @@ spaces, rewards and arguments.
 
 Example (the obstacles as agents with random actions, the robot running the navigation function)::
 
-    from navgame.env import parallel_env
+    from navgame.envs.pettingzoo import parallel_env
 
     env = parallel_env("fig4", speed_ratio=2.0)
     observations, infos = env.reset(seed=0)
@@ -29,13 +29,13 @@ from numpy.typing import NDArray
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from navgame import sim as _sim
-from navgame.adversaries import Adversary, make_adversary
-from navgame.controllers import ExternalController
-from navgame.obs import observations_into, obstacle_obs_dim, robot_obs_dim
-from navgame.scenarios import Scenario
-from navgame.scenarios import make as make_scenario
-from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT, SimState
+from navgame.game.scenarios import Scenario
+from navgame.game.scenarios import make as make_scenario
+from navgame.policies import Adversary, make_adversary
+from navgame.policies.controllers import ExternalController
+from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT, RobotLaw, SimState
+from navgame.sim import batch as _sim
+from navgame.sim.observations import observations_into, obstacle_obs_dim, robot_obs_dim
 
 __all__ = ["NavGameParallelEnv", "raw_env", "parallel_env", "env", "ROBOT"]
 
@@ -47,7 +47,7 @@ _SEED_BLOCK = 32
 
 
 def _zero_velocity(sim: _sim.BatchSim) -> NDArray[np.float64]:
-    return np.zeros_like(sim._require().robot)
+    return np.zeros_like(sim.state.robot)
 
 
 # ------------------------------------------------------------------------------------------ the env
@@ -82,7 +82,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     ## Observation space
 
-    ``Box(-inf, inf, (d,), float32)``, normalized by ``rho0`` (:mod:`navgame.obs`). Obstacle ``i``
+    ``Box(-inf, inf, (d,), float32)``, normalized by ``rho0`` (:mod:`navgame.sim.observations`). Obstacle ``i``
     (``d = 4n + (m - 1)n + 4``):
 
     =====================  ===========  ==========================================================
@@ -154,7 +154,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
     ======================  =============  ===============================================================
     argument                default        meaning
     ======================  =============  ===============================================================
-    ``scenario``            ``"fig4"``     name (:mod:`navgame.scenarios`) or a :class:`Scenario`
+    ``scenario``            ``"fig4"``     name (:mod:`navgame.game.scenarios`) or a :class:`Scenario`
     ``adversary``           ``None``       spec or :class:`Adversary` for scripted obstacles; needs
                                            ``robot_agent=True``; ``"scenario"`` uses the scenario's own
     ``speed_ratio``         ``None``       ``v_robot_max / v_obstacle_max`` (scenario default)
@@ -271,7 +271,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         self._orad = np.asarray(p.obstacle_radii, np.float64)
         self._out_o_shape = (1, m, obstacle_obs_dim(p))
         self._out_r_shape = (1, robot_obs_dim(p))
-        self._with_robot = self.robot_agent or self.sim.controller.mode == 3
+        self._with_robot = self.robot_agent or self.sim.controller.law == RobotLaw.EXTERNAL
         self._np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
         self._episode_seed = -1
@@ -532,7 +532,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     def state(self) -> NDArray[np.float32]:
         """Global state: robot, obstacles, target over rho0, robot velocity over ``v_robot_max``, time fraction."""
-        s = self.sim._require()
+        s = self.sim.state
         p = self.params
         r0 = p.rho0
         return np.concatenate(
@@ -554,9 +554,9 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
                 "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to the env"
             )
             return None
-        if self.sim.state is None:
+        if self.sim.batch_size == 0:
             raise RuntimeError("call reset() before render()")
-        from navgame import render as _render
+        from navgame.viz import render as _render
 
         if self._fig is None:
             self._fig, self._ax, self._human = _render.new_figure(human=self.render_mode == "human")
@@ -590,7 +590,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
     def close(self) -> None:
         """Close the render figure (if any)."""
         if self._fig is not None:
-            from navgame import render as _render
+            from navgame.viz import render as _render
 
             _render.close_figure(self._fig, self._human)
             self._fig = None

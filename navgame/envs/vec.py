@@ -1,4 +1,4 @@
-"""Stable-Baselines3 vector environments directly over :class:`navgame.sim.BatchSim` (no PettingZoo layer).
+"""Stable-Baselines3 vector environments directly over :class:`navgame.sim.batch.BatchSim` (no PettingZoo layer).
 
 Two envs, both batch-first (one :class:`BatchSim` of ``n_worlds`` worlds, one numba kernel call per step, no
 Python loop over worlds):
@@ -14,12 +14,12 @@ ObstacleVecEnv
 
 =================  ========================================================================================
 action space       ``Box(-1, 1, (n,))`` per obstacle, times the world's obstacle speed cap; the velocity's
-                   norm is then capped at that speed (as :class:`navgame.adversaries.PolicyAdversary` does,
+                   norm is then capped at that speed (as :class:`navgame.policies.adversaries.PolicyAdversary` does,
                    so a trained policy behaves the same when it is used as ``adversary="ppo:PATH"``)
-observation        :func:`navgame.obs.obstacle_observations`: ego-centric, positions over ``rho0``, velocities
+observation        :func:`navgame.sim.observations.obstacle_observations`: ego-centric, positions over ``rho0``, velocities
                    over their caps, radii, ``1 / speed_ratio``, time fraction; ``(4n + (m-1)n + 4,)`` float32
 reward             zero-sum around capture, per world, shared by its obstacles (see below)
-starting state     :meth:`navgame.scenarios.Scenario.sample_start` with one fresh seed per episode
+starting state     :meth:`navgame.game.scenarios.Scenario.sample_start` with one fresh seed per episode
 episode end        capture or collision (``terminated``), timeout after ``horizon`` steps (``truncated``:
                    ``info["TimeLimit.truncated"] = True``); finished worlds restart at once (auto-reset) and
                    their slots' ``info["terminal_observation"]`` holds the last observation
@@ -76,10 +76,15 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from navgame import rng
-from navgame.obs import obstacle_obs_dim, obstacle_observations, robot_obs_dim, robot_observations
-from navgame.scenarios import Scenario, make
+from navgame.core import rng
+from navgame.game.scenarios import Scenario, make
 from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, TIMEOUT, BatchSim
+from navgame.sim.observations import (
+    obstacle_obs_dim,
+    obstacle_observations,
+    robot_obs_dim,
+    robot_observations,
+)
 
 __all__ = ["ObstacleVecEnv", "RobotVecEnv", "reset_worlds", "reset_rows", "supersuit_vec_env", "RatioSpec"]
 
@@ -121,8 +126,8 @@ def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
     hook = getattr(type(obj), "reset", None)
     if hook is None:
         return
-    from navgame.adversaries import Adversary
-    from navgame.controllers import Controller
+    from navgame.policies.adversaries import Adversary
+    from navgame.policies.controllers import Controller
 
     if hook is Adversary.reset or hook is Controller.reset:
         return  # the base classes' no-op hook
@@ -306,7 +311,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
     Parameters
     ----------
     scenario:
-        A scenario name (:func:`navgame.scenarios.make`) or a :class:`Scenario`.
+        A scenario name (:func:`navgame.game.scenarios.make`) or a :class:`Scenario`.
     n_worlds:
         Worlds simulated at once; ``num_envs = n_worlds * m``.
     speed_ratio:
@@ -455,14 +460,14 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     =================  ====================================================================================
     action space       ``Box(-1, 1, (n,))`` times ``v_robot_max``, norm capped at ``v_robot_max`` (held over
                        the step by the kernel, clearance-bounded substeps as for every controller)
-    observation        :func:`navgame.obs.robot_observations`, ``(2n + 2mn + m + 4,)`` float32
+    observation        :func:`navgame.sim.observations.robot_observations`, ``(2n + 2mn + m + 4,)`` float32
     reward             ``+1`` capture, ``-1`` collision, ``0`` timeout,
                        ``- reward_shaping * (phi_t - phi_{t-1})`` every step (off at 0)
     episode end        as :class:`ObstacleVecEnv`
     =================  ====================================================================================
 
     ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an
-    :class:`navgame.adversaries.Adversary`; default the scenario's. Other arguments as :class:`ObstacleVecEnv`.
+    :class:`navgame.policies.adversaries.Adversary`; default the scenario's. Other arguments as :class:`ObstacleVecEnv`.
     """
 
     def __init__(
@@ -476,8 +481,8 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         seed: int = 0,
         overrides: dict[str, Any] | None = None,
     ) -> None:
-        from navgame.adversaries import make_adversary
-        from navgame.controllers import ExternalController
+        from navgame.policies import make_adversary
+        from navgame.policies.controllers import ExternalController
 
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
         ctrl = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")

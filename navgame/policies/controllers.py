@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from navgame.sim import BatchSim
+from navgame import registry
+from navgame.sim import BatchSim, RobotLaw
 
 __all__ = [
     "Controller",
@@ -34,15 +34,15 @@ __all__ = [
     "PotentialFieldController",
     "GreedyController",
     "ExternalController",
-    "CONTROLLERS",
     "make_controller",
 ]
 
 
 class Controller:
-    """Base class. ``mode`` selects the kernel's law (0 navfn, 1 potential field, 2 greedy, 3 external)."""
+    """Base class (the simulator's :class:`~navgame.sim.KernelController`). ``law`` selects the kernel's
+    feedback law; :class:`~navgame.sim.RobotLaw` ``EXTERNAL`` controllers implement :meth:`velocity`."""
 
-    mode: int = 3
+    law: RobotLaw = RobotLaw.EXTERNAL
     name: str = "controller"
 
     def params_array(self) -> NDArray[np.float64]:
@@ -67,7 +67,7 @@ class NavFnController(Controller):
 
     k: float = 10.0
     gain: float = math.inf
-    mode = 0
+    law = RobotLaw.NAVFN
     name = "navfn"
 
     def __post_init__(self) -> None:
@@ -91,7 +91,7 @@ class PotentialFieldController(Controller):
     k_att: float = 1.0
     k_rep: float = 0.01
     d0: float = 0.15
-    mode = 1
+    law = RobotLaw.POTENTIAL_FIELD
     name = "potential_field"
 
     def __post_init__(self) -> None:
@@ -114,14 +114,14 @@ class PotentialFieldController(Controller):
 class GreedyController(Controller):
     """Straight at the target center at full speed: the lower bound any method should beat."""
 
-    mode = 2
+    law = RobotLaw.GREEDY
     name = "greedy"
 
 
 class ExternalController(Controller):
     """Wraps a function ``sim -> (B, n)`` velocities (e.g. a learned policy)."""
 
-    mode = 3
+    law = RobotLaw.EXTERNAL
 
     def __init__(self, fn: Any, name: str = "external") -> None:
         self.fn = fn
@@ -131,29 +131,20 @@ class ExternalController(Controller):
         return np.asarray(self.fn(sim), dtype=np.float64)
 
 
-CONTROLLERS: dict[str, type[Controller]] = {
-    "navfn": NavFnController,
-    "potential_field": PotentialFieldController,
-    "greedy": GreedyController,
-}
+registry.register("controller", "navfn", NavFnController, source="navgame")
+registry.register("controller", "potential_field", PotentialFieldController, source="navgame")
+registry.register("controller", "greedy", GreedyController, source="navgame")
 
 
 def make_controller(spec: str | Controller) -> Controller:
-    """Build a controller from ``"name:key=value,..."`` (e.g. ``"navfn:k=50"``), or ``"ppo:PATH"`` for a
-    PPO robot, ``"orca"`` for ORCA (``baselines``)."""
-    from navgame.spec import build_from_spec
-
+    """Build a controller from a spec: ``"navfn:k=50"``, ``"greedy"``, a plug-in such as ``"orca"`` or
+    ``"ppo:PATH"`` (from ``baselines``), or ``"package.module:Class[:key=value,...]"``."""
     if isinstance(spec, Controller):
         return spec
-    name, _, rest = spec.partition(":")
-    if name == "ppo":
-        from baselines.ppo_robot import PPORobotController
-
-        if not rest:
-            raise ValueError("ppo controller needs a model path: 'ppo:PATH/TO/model.zip'")
-        return PPORobotController(rest)
-    if name == "orca":
-        from baselines.orca import ORCAController
-
-        return build_from_spec(spec, {"orca": ORCAController}, "controller")  # type: ignore[return-value]
-    return build_from_spec(spec, CONTROLLERS, "controller")  # type: ignore[return-value]
+    ctrl = registry.build("controller", spec)
+    if not hasattr(ctrl, "law") or not hasattr(ctrl, "params_array"):
+        raise registry.RegistryError(
+            f"controller spec {spec!r} built a {type(ctrl).__name__}, which is not a navgame Controller; "
+            "subclass navgame.policies.controllers.Controller"
+        )
+    return ctrl  # type: ignore[no-any-return]

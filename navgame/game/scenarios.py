@@ -22,7 +22,7 @@ name               what it is and what it shows
 ``random``         ``m`` obstacles in ``n`` dimensions, a random valid start per seed.
 =================  ==========================================================================================
 
-Overrides: any :class:`navgame.sim.SimParams` field (``horizon=2000``, ``dt=0.02``...), ``speed_ratio``
+Overrides: any :class:`navgame.sim.batch.SimParams` field (``horizon=2000``, ``dt=0.02``...), ``speed_ratio``
 (sets ``v_robot_max = speed_ratio * v_obstacle_max``), ``k`` (the navigation function's k), and the scenario
 fields ``adversary``, ``target_motion``, ``controller``, ``jitter``, ``m`` and ``n`` (``random`` only).
 An unknown override is an error.
@@ -32,17 +32,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from navgame import rng
-from navgame.sim import BatchSim, SimParams, random_valid_start
-from navgame.world import SphereWorld
+from navgame import registry
+from navgame.core import rng
+from navgame.core.world import SphereWorld
+from navgame.game.starts import random_valid_start
+from navgame.policies import make_controller, make_target_motion
+from navgame.sim import BatchSim, SimParams
 
-__all__ = ["Scenario", "SCENARIOS", "make", "names"]
+__all__ = ["Scenario", "make", "names"]
 
 FloatArray = NDArray[np.float64]
 
@@ -66,7 +69,6 @@ class Scenario:
     jitter: float = 0.0
     description: str = ""
     shows: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def speed_ratio(self) -> float:
@@ -76,9 +78,7 @@ class Scenario:
     @property
     def k(self) -> float:
         """The navigation function's k in the default controller (``nan`` if it is not ``navfn``)."""
-        from navgame.spec import parse_spec
-
-        name, opts = parse_spec(self.controller)
+        name, _args, opts = registry.parse_spec(self.controller)
         return float(opts.get("k", 10.0)) if name == "navfn" else math.nan
 
     def sample_start(self, seeds: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -114,9 +114,6 @@ class Scenario:
 
     def make_sim(self, controller: Any = None) -> BatchSim:
         """A :class:`BatchSim` with this scenario's controller (or ``controller``) and target motion."""
-        from navgame.controllers import make_controller
-        from navgame.motion import make_target_motion
-
         return BatchSim(
             self.params,
             make_controller(controller if controller is not None else self.controller),
@@ -146,9 +143,7 @@ class Scenario:
             params = params.with_speed_ratio(float(ratio))
         out = dataclasses.replace(self, params=params, **schanges)
         if k is not None:
-            from navgame.spec import parse_spec
-
-            name, opts = parse_spec(out.controller)
+            name, _args, opts = registry.parse_spec(out.controller)
             if name != "navfn":
                 raise ValueError(f"k applies to the navfn controller, not {out.controller!r}")
             opts["k"] = float(k)
@@ -291,29 +286,48 @@ def _random(m: int = 4, n: int = 2) -> Scenario:
     )
 
 
-SCENARIOS = {
-    "fig3": _fig3,
-    "fig4": lambda: _swarm_pair("fig4", 3.0),
-    "fig5": lambda: _swarm_pair("fig5", 2.0),
-    "swarm4": _swarm4,
-    "sphero_lab": _sphero_lab,
-    "random": _random,
-}
+def _fig4() -> Scenario:
+    """Fig. 4: two swarming obstacles between robot and target, speed ratio 3."""
+    return _swarm_pair("fig4", 3.0)
+
+
+def _fig5() -> Scenario:
+    """Fig. 5: the same at speed ratio 2."""
+    return _swarm_pair("fig5", 2.0)
+
+
+for _name, _factory, _doc in (
+    ("fig3", _fig3, "Fig. 3: two obstacles oscillating in antiphase, target circling, robot at the bottom"),
+    ("fig4", _fig4, "Fig. 4: two swarming obstacles between robot and target, speed ratio 3"),
+    ("fig5", _fig5, "Fig. 5: the same at speed ratio 2"),
+    ("swarm4", _swarm4, "four swarming obstacles clustered on the robot-target line, k = 2: the threshold"),
+    ("sphero_lab", _sphero_lab, "Figs. 6-7: the Sphero testbed in cm, unicycle robot, circling target"),
+    ("random", _random, "m obstacles in n dimensions (options m, n), a random valid start per seed"),
+):
+    registry.register("scenario", _name, _factory, doc=_doc, source="navgame")
 
 
 def names() -> list[str]:
-    """The scenario names."""
-    return list(SCENARIOS)
+    """The registered scenario names."""
+    return registry.names("scenario")
 
 
 def make(name: str, **overrides: Any) -> Scenario:
-    """Scenario ``name`` with ``overrides`` (see the module docstring)."""
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; choose one of {names()}")
-    if name == "random":
-        m = int(overrides.pop("m", 4))
-        n = int(overrides.pop("n", 2))
-        base = _random(m, n)
-    else:
-        base = SCENARIOS[name]()
+    """Scenario ``name`` (a registered name, ``"random:m=6"``, or ``"package.module:factory"``) with
+    ``overrides`` (see the module docstring). Options the scenario's factory takes (``m``, ``n`` for
+    ``random``) may be given either way."""
+    base_name, args, opts = registry.parse_spec(name)
+    factory = registry.resolve("scenario", base_name)
+    takes = {o[0] for o in registry.options_of(factory)}
+    for key in list(overrides):
+        if key in takes:
+            opts[key] = overrides.pop(key)
+    try:
+        base = factory(*args, **opts)
+    except TypeError as exc:
+        raise registry.RegistryError(f"bad scenario {name!r}: {exc}") from exc
+    if not isinstance(base, Scenario):
+        raise registry.RegistryError(
+            f"scenario factory {base_name!r} returned {type(base).__name__}, not a Scenario"
+        )
     return base.with_overrides(**overrides) if overrides else base

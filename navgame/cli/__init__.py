@@ -11,18 +11,18 @@ import sys
 SUBCOMMANDS = [
     (
         "bench",
-        "navgame.bench",
+        "navgame.bench.sweep",
         "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)",
     ),
-    ("plot", "navgame.bench_plot", "redraw a benchmark's plots and report from its CSVs"),
+    ("plot", "navgame.bench.plot", "redraw a benchmark's plots and report from its CSVs"),
     (
         "certify",
-        "navgame.tuning",
+        "navgame.certify.tuning",
         "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k",
     ),
     (
         "render",
-        "navgame.render",
+        "navgame.viz.render",
         "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)",
     ),
     ("train-adversary", "training.adversary", "train PPO obstacles against the navigation-function robot"),
@@ -37,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """List scenarios."""
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     for name in scenarios.names():
         sc = scenarios.make(name)

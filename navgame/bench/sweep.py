@@ -75,7 +75,7 @@ timeout_rate, timeout_lo, timeout_hi        timeout fraction and its Wilson 95 %
 median_time_to_capture                      median simulated time over captured episodes; NaN if none
 ==========================================  ===============================================================
 
-``thresholds.csv`` — one row per (controller, adversary, scenario); method in :mod:`navgame.stats`:
+``thresholds.csv`` — one row per (controller, adversary, scenario); method in :mod:`navgame.bench.stats`:
 
 ==================  =======================================================================================
 column              meaning
@@ -265,7 +265,7 @@ class BenchConfig:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def scenario_kwargs(self, scenario: str) -> dict[str, Any]:
-        """Overrides passed to :func:`navgame.scenarios.make` for ``scenario`` (common, then specific)."""
+        """Overrides passed to :func:`navgame.game.scenarios.make` for ``scenario`` (common, then specific)."""
         out = dict(self.overrides)
         out.update(self.scenario_overrides.get(scenario, {}))
         return out
@@ -296,8 +296,8 @@ class BenchConfig:
 
 
 def _file_digest(path: str) -> str | None:
-    """SHA-256 of the model file ``path`` resolves to (:func:`navgame.spec.resolve_model_path`), None if none."""
-    from navgame.spec import resolve_model_path
+    """SHA-256 of the model file ``path`` resolves to (:func:`navgame.registry.resolve_model_path`), None if none."""
+    from navgame.policies.learned import resolve_model_path
 
     try:
         return hashlib.sha256(resolve_model_path(path, "").read_bytes()).hexdigest()
@@ -421,9 +421,8 @@ def validate(cfg: BenchConfig) -> None:
 
     Raises :class:`ValueError` before any episode runs.
     """
-    from navgame import scenarios
-    from navgame.adversaries import make_adversary
-    from navgame.controllers import make_controller
+    from navgame.game import scenarios
+    from navgame.policies import make_adversary, make_controller
 
     for spec in cfg.controllers:
         try:
@@ -503,8 +502,7 @@ _CACHE: dict[str, Any] = {}
 
 def _cached(kind: str, spec: str) -> Any:
     """Controllers and adversaries are rebuilt per process at most once (a PPO checkpoint loads once)."""
-    from navgame.adversaries import make_adversary
-    from navgame.controllers import make_controller
+    from navgame.policies import make_adversary, make_controller
 
     key = f"{kind}\0{spec}"
     if key not in _CACHE:
@@ -513,10 +511,10 @@ def _cached(kind: str, spec: str) -> Any:
 
 
 def simulate_chunk(ch: Chunk) -> str:
-    """Run one chunk's episodes in one :class:`~navgame.sim.BatchSim` and return its CSV rows (no header)."""
+    """Run one chunk's episodes in one :class:`~navgame.sim.batch.BatchSim` and return its CSV rows (no header)."""
     import numpy as np
 
-    from navgame import scenarios
+    from navgame.game import scenarios
     from navgame.sim import CAPTURE, OUTCOME_NAMES
 
     sc = scenarios.make(ch.scenario, speed_ratio=ch.speed_ratio, **ch.overrides)
@@ -585,7 +583,7 @@ def compute_tables(cfg: BenchConfig, rows: list[list[str]]) -> tuple[list[list[s
     """Summary rows and threshold rows (as CSV fields) from episode rows in canonical order."""
     import numpy as np
 
-    from navgame.stats import fit_threshold, wilson_interval
+    from navgame.bench.stats import fit_threshold, wilson_interval
 
     col = {c: i for i, c in enumerate(EPISODE_COLUMNS)}
     groups: dict[tuple[str, str, str, float], list[list[str]]] = {}
@@ -730,14 +728,14 @@ def run_sweep(
 
     ``jobs`` worker processes (default ``os.cpu_count()``; 1 runs in this process). ``after_chunk(n)`` is
     called after the n-th chunk finished in this invocation (tests use it to interrupt a sweep).
-    ``backend="ray"`` runs the chunks as Ray tasks (:mod:`navgame.ray_backend`) on the cluster at
+    ``backend="ray"`` runs the chunks as Ray tasks (:mod:`navgame.bench.ray_backend`) on the cluster at
     ``address`` (default: a local Ray with ``jobs`` CPUs); the driver writes the chunk files, so the tables
     are the local backend's, row for row.
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     if backend == "ray":
-        from navgame.ray_backend import require_ray
+        from navgame.bench.ray_backend import require_ray
 
         require_ray()  # fail before any work
     t_start = time.time()
@@ -759,7 +757,7 @@ def run_sweep(
     finished = 0
     try:
         if todo and backend == "ray":
-            from navgame import ray_backend
+            from navgame.bench import ray_backend
 
             def _ray_done(i: int, text: str) -> None:
                 nonlocal finished
@@ -879,7 +877,7 @@ def run_sweep(
     }
     _atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
     if plots:
-        from navgame.bench_plot import render
+        from navgame.bench.plot import render
 
         render(outp)
     return meta
@@ -940,7 +938,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"navgame bench: done in {last['wall_s']:.1f} s ({last['episodes_run']} episodes run, "
           f"{last['episodes_reused']} reused{f', {eps:.0f} episodes/s' if eps else ''}); "
           f"see {out}/report.md", file=sys.stderr)  # fmt: skip
-    from navgame.bench_plot import threshold_lines
+    from navgame.bench.plot import threshold_lines
 
     for line in threshold_lines(Path(out)):
         print(line)

@@ -38,8 +38,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from navgame.navfn import evaluate, hess_log_phihat
-from navgame.world import SphereWorld
+from navgame.core.navfn import evaluate, hess_log_phihat
+from navgame.core.world import SphereWorld
 
 __all__ = [
     "Certificate",
@@ -247,7 +247,7 @@ class CriticalPoint:
 
     ``kind`` is ``"minimum"`` (all eigenvalues > 0), ``"maximum"`` (all < 0), ``"saddle"`` (mixed) or
     ``"degenerate"`` (some ``|eigenvalue| < DEGENERATE_RTOL * max |eigenvalue|``).  The eigenvalues are those
-    of :func:`navgame.navfn.hess_log_phihat`, whose signs equal those of ``hess phi`` there.
+    of :func:`navgame.core.navfn.hess_log_phihat`, whose signs equal those of ``hess phi`` there.
     """
 
     x: tuple[float, ...]
@@ -762,7 +762,7 @@ def critical_points(
     free-space points, shells of points at clearances ``1e-5 .. 0.5`` obstacle radii around each obstacle,
     points near the workspace boundary and near the target center (plus ``starts``).  Converged points in
     the free space are deduplicated and classified by the eigenvalues of
-    :func:`navgame.navfn.hess_log_phihat`.
+    :func:`navgame.core.navfn.hess_log_phihat`.
 
     :param world: one unbatched sphere world (``n = 2`` or ``3``)
     :param k: the tuning parameter, >= 1
@@ -1080,7 +1080,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _cli_world(args: argparse.Namespace) -> tuple[str, SphereWorld]:
-    from navgame import scenarios
+    from navgame.game import scenarios
 
     source = getattr(args, "source", None)
     if source and (args.world or args.scenario):
@@ -1166,7 +1166,7 @@ def plot_certificate(cert: Certificate, k: float, path: str, *, title: str = "",
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navgame.navfn import phi as phi_fn
+    from navgame.core.navfn import phi as phi_fn
 
     world = cert.world
     if world.n != 2:

@@ -25,10 +25,10 @@ on the target sphere): ``phi = 0`` on the target sphere (gradient 0, direction 0
 the free-space boundary (gradient ``-grad beta / (k J^k)``, nonzero, pointing out of the free space).
 Outside the closed free space every output is NaN.
 
-Entry points: :func:`evaluate` (a :class:`~navgame.world.SphereWorld`, any broadcastable ``x``; a
+Entry points: :func:`evaluate` (a :class:`~navgame.core.world.SphereWorld`, any broadcastable ``x``; a
 single point costs a couple of microseconds), :func:`evaluate_batch` (the low-level one for hot loops:
 raw arrays, one point per world, no validation, optional preallocated outputs) and, for other numba
-kernels, ``_eval_point``. All three run the same per-point code and give identical bits; each point
+kernels, ``eval_point``. All three run the same per-point code and give identical bits; each point
 is independent of the others (serial and ``prange`` results agree exactly).
 
 Shapes: ``x`` has shape ``(..., n)`` and broadcasts against the world's batch: ``x`` of shape ``(B, n)`` with
@@ -48,7 +48,7 @@ from numba import types
 from numba.extending import intrinsic
 from numpy.typing import ArrayLike, NDArray
 
-from navgame.world import SphereWorld
+from navgame.core.world import SphereWorld
 
 __all__ = [
     "NavEval",
@@ -370,7 +370,7 @@ def _point(x0, x1, x2, three, oc, io, orad, t0, t1, t2, r_t, rho0, k):  # type: 
 
 
 @numba.njit(**_JIT)
-def _eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-untyped-def]
+def eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-untyped-def]
     """Numba-level entry point for other kernels: point ``x`` (n,), world ``oc`` (m, n), ``tc`` (n,).
 
     Writes the gradient's direction into ``out_dir[p]`` and returns ``(log_phi, log_grad_norm)``. No checks.
@@ -717,7 +717,7 @@ def evaluate_batch(
     Parameters
     ----------
     rho0, obstacle_radii, target_radius:
-        As in :class:`~navgame.world.SphereWorld` (float, ``(m,)`` float64, float).
+        As in :class:`~navgame.core.world.SphereWorld` (float, ``(m,)`` float64, float).
     obstacle_centers:
         float64 array ``(B, m, n)``, or ``(1, m, n)`` shared by all points; ``n`` is 2 or 3.
     target_center:

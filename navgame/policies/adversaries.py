@@ -15,25 +15,23 @@ name            behaviour
 ``swarm``       negated gradient of ``sum_j V(d_ij)``, ``V(d) = 1/(nu1 d)^2 + log^2(nu2 d)`` over the fully
                 connected network of obstacles, target and robot (Figs. 4-5), ``d`` in units of rho0
 ``blocker``     each obstacle heads for a slot on the robot-target segment just in front of the robot
-``ppo:PATH``    a learned (SB3) policy shared by all obstacles, on :mod:`navgame.obs` observations
 ==============  ===========================================================================================
+
+Learned adversaries (``ppo:PATH``) live in :mod:`navgame.policies.learned`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame import rng
-from navgame.obs import obstacle_observations
-
-if TYPE_CHECKING:
-    from navgame.sim import BatchSim
+from navgame import registry
+from navgame.core import rng
+from navgame.sim import BatchSim
 
 __all__ = [
     "Adversary",
@@ -43,9 +41,7 @@ __all__ = [
     "RandomAdversary",
     "SwarmAdversary",
     "BlockerAdversary",
-    "PolicyAdversary",
-    "ADVERSARIES",
-    "make_adversary",
+    "track",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -68,9 +64,9 @@ class Adversary:
         return self.name
 
 
-def _track(sim: BatchSim, ref: FloatArray) -> FloatArray:
+def track(sim: BatchSim, ref: FloatArray) -> FloatArray:
     """Velocity that reaches ``ref`` in one step, capped at the speed limit by the simulator."""
-    s = sim._require()
+    s = sim.state
     return (ref - s.obstacles) / sim.params.dt
 
 
@@ -81,7 +77,7 @@ class StaticAdversary(Adversary):
     name = "static"
 
     def act(self, sim: BatchSim) -> FloatArray:
-        s = sim._require()
+        s = sim.state
         return np.zeros_like(s.obstacles)
 
 
@@ -96,11 +92,11 @@ class OscillatingAdversary(Adversary):
     name = "oscillate"
 
     def reset(self, sim: BatchSim) -> None:
-        s = sim._require()
+        s = sim.state
         self._start = s.obstacles.copy()
 
     def act(self, sim: BatchSim) -> FloatArray:
-        s = sim._require()
+        s = sim.state
         p = sim.params
         ax = np.zeros(p.n)
         ax[0], ax[1] = self.axis_x, self.axis_y
@@ -110,7 +106,7 @@ class OscillatingAdversary(Adversary):
         phase = np.pi * np.arange(p.m)
         t1 = (s.t + p.dt)[:, None]
         ref = self._start + (A * np.sin(omega * t1 + phase))[..., None] * ax
-        return _track(sim, ref)
+        return track(sim, ref)
 
 
 @dataclass
@@ -123,7 +119,7 @@ class CirclingAdversary(Adversary):
     name = "circle"
 
     def act(self, sim: BatchSim) -> FloatArray:
-        s = sim._require()
+        s = sim.state
         p = sim.params
         o = s.obstacles
         tang = np.zeros_like(o)
@@ -142,7 +138,7 @@ class RandomAdversary(Adversary):
     name = "random"
 
     def act(self, sim: BatchSim) -> FloatArray:
-        s = sim._require()
+        s = sim.state
         p = sim.params
         # one draw per (world, block of `hold` steps), keyed by the world's seed: batch-independent
         block = s.steps // max(int(self.hold), 1)
@@ -201,7 +197,7 @@ class SwarmAdversary(Adversary):
 
     def force(self, sim: BatchSim) -> FloatArray:
         """``-grad sum_j w_j V`` per obstacle, in normalized units (B, m, n)."""
-        s = sim._require()
+        s = sim.state
         out = np.empty_like(s.obstacles)
         _swarm_force(s.obstacles, s.robot, s.target, sim.params.rho0, self.nu1, self.nu2, self.w_robot,
                      self.w_target, out)  # fmt: skip
@@ -224,7 +220,7 @@ class BlockerAdversary(Adversary):
     name = "blocker"
 
     def act(self, sim: BatchSim) -> FloatArray:
-        s = sim._require()
+        s = sim.state
         p = sim.params
         orad = np.asarray(p.obstacle_radii)
         d = s.target - s.robot
@@ -234,71 +230,9 @@ class BlockerAdversary(Adversary):
         off = (np.arange(p.m) - (p.m - 1) / 2.0) * self.spread * orad.mean()
         ahead = (orad + self.standoff * p.rho0)[None, :, None] * u[:, None, :]
         ref = s.robot[:, None, :] + ahead + off[None, :, None] * perp[:, None, :]
-        return _track(sim, ref)
+        return track(sim, ref)
 
 
-class PolicyAdversary(Adversary):
-    """Runs a policy shared by all obstacles on :func:`navgame.obs.obstacle_observations`.
-
-    ``policy`` is an SB3 model (anything with ``predict(obs, deterministic=True)``) or a callable mapping
-    observations (N, obs_dim) to actions (N, n) in [-1, 1]; actions are scaled by ``v_obstacle_max``.
-    """
-
-    name = "policy"
-
-    def __init__(self, policy: Any, deterministic: bool = True, name: str = "policy") -> None:
-        self.policy = policy
-        self.deterministic = deterministic
-        self.name = name
-
-    def act(self, sim: BatchSim) -> FloatArray:
-        p = sim.params
-        obs = obstacle_observations(sim)
-        B, m, d = obs.shape
-        flat = obs.reshape(B * m, d)
-        if hasattr(self.policy, "predict"):
-            act, _ = self.policy.predict(flat, deterministic=self.deterministic)
-        else:
-            act = self.policy(flat)
-        act = np.asarray(act, dtype=np.float64).reshape(B, m, p.n)
-        if not np.all(np.isfinite(act)):
-            raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
-        return np.clip(act, -1.0, 1.0) * p.v_obstacle_max
-
-
-def load_ppo_adversary(path: str) -> PolicyAdversary:
-    """An SB3 PPO model saved as ``.zip`` wrapped as an adversary."""
-    from stable_baselines3 import PPO
-
-    from navgame.spec import resolve_model_path
-
-    f = resolve_model_path(
-        path,
-        "train one with `navgame train-adversary --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
-        "'ppo:training/models/ppo_swarm4_r3.zip'",
-    )
-    model = PPO.load(str(f), device="cpu")
-    return PolicyAdversary(model, name=f"ppo:{path}")
-
-
-ADVERSARIES: dict[str, type[Adversary]] = {
-    "static": StaticAdversary,
-    "oscillate": OscillatingAdversary,
-    "circle": CirclingAdversary,
-    "random": RandomAdversary,
-    "swarm": SwarmAdversary,
-    "blocker": BlockerAdversary,
-}
-
-
-def make_adversary(spec: str | Adversary) -> Adversary:
-    """Build an adversary from ``"name:key=value,..."`` or ``"ppo:PATH"``; see the module table."""
-    from navgame.spec import build_from_spec
-
-    if isinstance(spec, Adversary):
-        return spec
-    if isinstance(spec, str) and spec.startswith("ppo:"):
-        return load_ppo_adversary(spec[4:])
-    adv = build_from_spec(spec, ADVERSARIES, "adversary")
-    adv._spec = spec  # type: ignore[attr-defined]
-    return adv  # type: ignore[no-any-return]
+for _name, _cls in (("static", StaticAdversary), ("oscillate", OscillatingAdversary), ("circle", CirclingAdversary),
+                   ("random", RandomAdversary), ("swarm", SwarmAdversary), ("blocker", BlockerAdversary)):  # fmt: skip
+    registry.register("adversary", _name, _cls, source="navgame")

@@ -1,7 +1,7 @@
 """``navgame plot DIR``: redraw a benchmark's plots and report from its CSVs alone.
 
 Reads ``DIR/summary.csv`` and ``DIR/thresholds.csv`` (and ``DIR/meta.json`` for the run metadata, if it is
-there) as written by :mod:`navgame.bench`, and writes
+there) as written by :mod:`navgame.bench.sweep`, and writes
 
 * ``capture_vs_ratio.png``: capture rate vs speed ratio, a panel per (scenario row, controller column), one
   line per adversary with its Wilson 95 % band; each crossed threshold as a dashed vertical line in the
@@ -237,7 +237,7 @@ def _report(out: Path, summary: list[dict[str, str]], th: list[dict[str, str]], 
     ]
     lines += [_md_table(["scenario", "controller", "adversary", *(f"{x:g}" for x in ratios)], prow), ""]
     lines += ["Files: `episodes.csv` (one row per episode), `summary.csv` (per cell, Wilson intervals, median "
-              "time to capture), `thresholds.csv`, `meta.json`. Column definitions: `navgame.bench` module "
+              "time to capture), `thresholds.csv`, `meta.json`. Column definitions: `navgame.bench.sweep` module "
               "docstring.", ""]  # fmt: skip
     return "\n".join(lines)
 
