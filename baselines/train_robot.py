@@ -49,6 +49,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from navgame.cli import Command
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
 
 import numpy as np  # noqa: E402
@@ -358,7 +360,7 @@ def train(
             )
         set_random_seed(cfg.seed + model.num_timesteps)  # fresh randomness after the resume point
         env.seed(cfg.seed)
-        env.unwrapped._core.episode_counter = model.num_timesteps + cfg.n_worlds  # episode seeds not yet used
+        env.unwrapped.skip_episodes(model.num_timesteps + cfg.n_worlds)  # episode seeds not yet used
         try:
             history = list(json.loads((out / "config.json").read_text()).get("history", []))
         except (OSError, json.JSONDecodeError):
@@ -570,3 +572,10 @@ def run(args: argparse.Namespace) -> int:
                 f"{r['collision_rate']:.2f} [{r['collision_lo']:.2f}, {r['collision_hi']:.2f}]"
             )
     return 0
+
+
+COMMAND = Command(
+    help="train the PPO robot baseline against scripted or learned obstacles",
+    add_arguments=add_arguments,
+    run=run,
+)

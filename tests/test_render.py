@@ -15,12 +15,12 @@ from PIL import Image
 
 from navgame.cli import main
 from navgame.game import scenarios
-from navgame.viz.render import Frame, animate, draw_world, plot_phi, rollout, snapshot_grid
+from navgame.viz.render import Frame, animate, draw_world, plot_phi, record, snapshot_grid
 
 
 @pytest.fixture(scope="module")
 def traj():  # type: ignore[no-untyped-def]
-    return rollout("fig4", seed=0, max_steps=25)
+    return record("fig4", seed=0, max_steps=25)
 
 
 def _image(path: Path) -> Image.Image:
@@ -34,7 +34,7 @@ def test_rollout_records_every_step(traj) -> None:  # type: ignore[no-untyped-de
     assert traj.robot.shape == (26, p.n) and traj.obstacles.shape == (26, p.m, p.n)
     assert traj.target.shape == (26, p.n) and traj.phi.shape == (26,)
     assert np.all(np.diff(traj.t) > 0) and np.all((traj.phi >= 0) & (traj.phi <= 1))
-    full = rollout("fig4", seed=0)
+    full = record("fig4", seed=0)
     assert full.outcome in ("capture", "collision", "timeout") and full.steps <= p.horizon
     np.testing.assert_array_equal(full.robot[:26], traj.robot)  # same seed, same episode
 

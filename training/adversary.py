@@ -58,6 +58,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from navgame.cli import Command
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
 
 import numpy as np  # noqa: E402
@@ -558,7 +560,7 @@ def train(
         set_random_seed(cfg.seed + model.num_timesteps)
         if cfg.path == "native":
             env.seed(cfg.seed)
-            env.unwrapped._core.episode_counter = model.num_timesteps + cfg.n_worlds
+            env.unwrapped.skip_episodes(model.num_timesteps + cfg.n_worlds)
         try:
             prev = json.loads((out / "config.json").read_text()).get("history", [])
         except (OSError, json.JSONDecodeError):
@@ -837,3 +839,10 @@ def run(args: argparse.Namespace) -> int:
         verbose=args.verbose,
     )
     return 0
+
+
+COMMAND = Command(
+    help="train PPO obstacles against a robot controller",
+    add_arguments=add_arguments,
+    run=run,
+)

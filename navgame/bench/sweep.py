@@ -515,6 +515,7 @@ def simulate_chunk(ch: Chunk) -> str:
     import numpy as np
 
     from navgame.game import scenarios
+    from navgame.game.rollout import rollout
     from navgame.sim import CAPTURE, OUTCOME_NAMES
 
     sc = scenarios.make(ch.scenario, speed_ratio=ch.speed_ratio, **ch.overrides)
@@ -522,15 +523,7 @@ def simulate_chunk(ch: Chunk) -> str:
     adv = _cached("adversary", ch.adversary)
     episodes = np.arange(ch.start, ch.stop, dtype=np.int64)
     seeds = ch.seed * SEED_STRIDE + episodes
-    sim = sc.make_sim(ctrl)
-    state = sim.reset(seeds, *sc.sample_start(seeds))
-    adv.reset(sim)
-    for _ in range(sc.params.horizon + 1):
-        if sim.done.all():
-            break
-        sim.step(adv.act(sim))
-    if not sim.done.all():  # pragma: no cover - the simulator times worlds out at the horizon
-        raise RuntimeError("simulator did not finish every world within the horizon")
+    state = rollout(sc, ctrl, adv, seeds)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     for b in range(len(seeds)):

@@ -1,77 +1,103 @@
-"""The ``navgame`` command. Each subcommand lives in its module (``add_arguments`` + ``run``)."""
+"""The ``navgame`` command: one small module per subcommand, imported only when it is dispatched.
+
+Each subcommand is a :class:`Command` (its help line, ``add_arguments(parser)`` and ``run(args) -> int``).
+The built-in ones live in this package (``navgame.cli.bench`` ...); installed packages add theirs through the
+``navgame.commands`` entry-point group (``training`` adds ``train-adversary``, ``baselines`` ``train-robot``).
+
+Every user mistake or fault ends in one line on stderr naming the problem and the fix, never a traceback:
+``ValueError`` / ``TypeError`` (bad input), ``FileNotFoundError`` and other ``OSError`` (paths), and Ctrl-C
+(``KeyboardInterrupt``: what was kept and how to resume, as the command reports it).
+"""
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 
-# (subcommand, module, one-line help)
-SUBCOMMANDS = [
-    (
-        "bench",
-        "navgame.bench.sweep",
-        "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)",
-    ),
-    ("plot", "navgame.bench.plot", "redraw a benchmark's plots and report from its CSVs"),
-    (
-        "certify",
-        "navgame.certify.tuning",
-        "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k",
-    ),
-    (
-        "render",
-        "navgame.viz.render",
-        "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)",
-    ),
-    ("train-adversary", "training.adversary", "train PPO obstacles against the navigation-function robot"),
-    ("train-robot", "baselines.train_robot", "train the PPO robot baseline against scripted obstacles"),
-    ("scenarios", "navgame.cli", "list the scenarios with what each shows"),
-]
+from navgame import registry
+
+__all__ = ["Command", "main", "build_parser", "prepare_process"]
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """``navgame scenarios`` takes no arguments."""
+@dataclass(frozen=True)
+class Command:
+    """A ``navgame`` subcommand."""
+
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    interrupted: str = "interrupted; nothing was lost that the command had finished"
+    """What to say on Ctrl-C (a command that resumes says how)."""
 
 
-def run(args: argparse.Namespace) -> int:
-    """List scenarios."""
-    from navgame.game import scenarios
+_BUILTIN = {
+    "bench": ("navgame.cli.bench:COMMAND", "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)"),
+    "plot": ("navgame.cli.plot:COMMAND", "redraw a benchmark's plots and report from its CSVs"),
+    "certify": ("navgame.cli.certify:COMMAND", "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k"),
+    "render": ("navgame.cli.render:COMMAND", "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)"),
+    "list": ("navgame.cli.listing:COMMAND", "list scenarios, adversaries, controllers or target motions with their options"),
+    "scenarios": ("navgame.cli.listing:SCENARIOS", "list the scenarios with what each shows"),
+}  # fmt: skip
+for _name, (_target, _help) in _BUILTIN.items():
+    registry.register("command", _name, _target, doc=_help, source="navgame")
 
-    for name in scenarios.names():
-        sc = scenarios.make(name)
-        print(f"{name:12s} m={sc.params.m} n={sc.params.n} ratio={sc.speed_ratio:g}  {sc.shows}")
-    return 0
+
+def prepare_process() -> None:
+    """Settings every navgame process wants: one BLAS thread (small MLPs), and plug-in modules importable from
+    the current directory here and in worker processes (spawned pools and Ray workers inherit ``PYTHONPATH``)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
+    parts = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if cwd not in parts:
+        os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+def _load(name: str) -> Command:
+    cmd = registry.resolve("command", name)
+    if not isinstance(cmd, Command):
+        raise registry.RegistryError(f"command {name!r} is not a navgame.cli.Command")
+    return cmd
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``only``, just that subcommand's arguments are built (imports one module)."""
     parser = argparse.ArgumentParser(
         prog="navgame",
         description="navgame: red-team the provably safe navigation-function robot with adversarial "
         "obstacles. Start with `navgame bench --quick`; `navgame COMMAND --help` explains each command.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module, help_ in SUBCOMMANDS:
-        sp = sub.add_parser(name, help=help_, description=help_)
-        sp.set_defaults(_module=module)
-        try:
-            mod = importlib.import_module(module)
-        except Exception as exc:  # noqa: BLE001 - a broken optional subcommand must not take the others down
-            sp.set_defaults(_import_error=str(exc))
+    for entry in registry.entries("command"):
+        cmd: Command | None = None
+        error = ""
+        if only is None or entry.name == only or not entry.doc:
+            try:
+                cmd = _load(entry.name)
+            except Exception as exc:  # noqa: BLE001 - a broken optional command must not take the others down
+                error = str(exc)
+        help_ = entry.doc or (cmd.help if cmd is not None else f"(unavailable: {error})")
+        sp = sub.add_parser(entry.name, help=help_, description=help_)
+        if only is not None and entry.name != only:
             continue
-        if not hasattr(mod, "add_arguments"):
-            sp.set_defaults(_import_error=f"{module} has no command-line interface yet")
+        if cmd is None:
+            sp.set_defaults(_import_error=error)
             continue
-        mod.add_arguments(sp)
+        cmd.add_arguments(sp)
+        sp.set_defaults(_command=cmd)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``navgame`` console script."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    parser = build_parser()
+    prepare_process()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    only = argv[0] if argv and not argv[0].startswith("-") and argv[0] in registry.names("command") else None
+    parser = build_parser(only)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
@@ -79,13 +105,17 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "_import_error", None):
         print(f"navgame {args.command}: unavailable ({args._import_error})", file=sys.stderr)
         return 2
-    mod = importlib.import_module(args._module)
+    cmd = args._command
     try:
-        return int(mod.run(args) or 0)
-    except (ValueError, FileNotFoundError, TypeError) as exc:
+        return int(cmd.run(args) or 0)
+    except KeyboardInterrupt:
+        print(f"navgame {args.command}: {cmd.interrupted}", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, FileNotFoundError) as exc:
         print(f"navgame {args.command}: error: {exc}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    except OSError as exc:
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"navgame {args.command}: error: cannot write or read{where}: {exc.strerror or exc}; choose a "
+              "writable path (check --out) and run again", file=sys.stderr)  # fmt: skip
+        return 2

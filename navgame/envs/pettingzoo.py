@@ -18,7 +18,6 @@ Example (the obstacles as agents with random actions, the robot running the navi
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any
 
@@ -29,11 +28,12 @@ from numpy.typing import NDArray
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
 from navgame.game.scenarios import make as make_scenario
 from navgame.policies import Adversary, make_adversary
 from navgame.policies.controllers import ExternalController
-from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, RUNNING, TIMEOUT, RobotLaw, SimState
+from navgame.sim import OUTCOME_NAMES, RUNNING, RobotLaw, SimState
 from navgame.sim import batch as _sim
 from navgame.sim.observations import observations_into, obstacle_obs_dim, robot_obs_dim
 
@@ -116,7 +116,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     ## Rewards
 
-    Zero-sum between the robot and each obstacle:
+    Zero-sum between the robot and each obstacle (:mod:`navgame.game.rules`, shared with the VecEnvs):
 
     ==========================  ==============  =====================================================
     event                       robot           each obstacle
@@ -146,8 +146,10 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
       for obstacle ``j``);
     * **truncated** (all agents): timeout after ``max_steps`` steps (default: the scenario's ``horizon``).
 
-    ``infos[agent]``: ``outcome`` (``"running"``, ``"capture"``, ``"collision"``, ``"timeout"``),
-    ``collided_with`` (-1 none), ``min_clearance`` (over the episode, world units), ``phi``, ``t``, ``steps``.
+    ``infos[agent]`` (numbers only, so torchrl can build specs from them): ``outcome`` (an
+    :class:`navgame.sim.Outcome` code: 0 running, 1 capture, 2 collision, 3 timeout;
+    ``navgame.sim.OUTCOME_NAMES[code]`` is its name), ``collided_with`` (-1 none), ``min_clearance`` (over the
+    episode, world units), ``phi``, ``t``, ``steps``, ``is_capture``, ``is_collision``.
 
     ## Arguments
 
@@ -222,15 +224,12 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
                 "adversary drives the obstacles, but without robot_agent=True the obstacles are the agents; "
                 "pass robot_agent=True to train a robot against a scripted adversary, or leave adversary=None"
             )
-        if not math.isfinite(float(reward_shaping)) or not math.isfinite(float(collision_reward)):
-            raise ValueError("reward_shaping and collision_reward must be finite numbers")
 
         self.scenario = sc
         self.params = p = sc.params
         self.robot_agent = bool(robot_agent)
         self.render_mode = render_mode
-        self.reward_shaping = float(reward_shaping)
-        self.collision_reward = float(collision_reward)
+        self.rules = Rules(collision_reward=collision_reward, reward_shaping=reward_shaping)
         self.render_contours = render_contours
         self.max_steps = p.horizon
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / p.dt))}
@@ -276,7 +275,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         self._np_random_seed: int | None = None
         self._episode_seed = -1
         self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
-        self._phi_prev = 0.0
+        self._phi_prev = np.zeros(1)
         self._state: SimState = None  # type: ignore[assignment]  # set by reset()
         self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._fig: Any = None
@@ -364,12 +363,12 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         s = sim.state
         assert s is not None
         self._state = s
-        self._phi_prev = float(s.phi[0])
+        self._phi_prev = s.phi.copy()
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
             self._history = [(s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy())]
         obs = self._observations()
-        info = self._info(RUNNING)
+        info = self.rules.info(s, 0)
         return obs, {a: dict(info) for a in self.agents}
 
     # ------------------------------------------------------------------- step
@@ -406,7 +405,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         s = self._state
         p = self.params
         if self._obstacles_are_agents:
-            src, scale = act_o, p.v_obstacle_max
+            src, scale = act_o, float(sim.v_obstacle_max[0])
         else:
             assert self.adversary is not None
             vel = np.asarray(self.adversary.act(sim), dtype=np.float64)
@@ -420,7 +419,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             self._act_r[:] = np.asarray(sim.controller.velocity(sim), np.float64).reshape(p.n)
             scale_r = 1.0
         else:
-            scale_r = p.v_robot_max
+            scale_r = float(sim.v_robot_max[0])
         if with_robot and not np.isfinite(self._act_r).all():
             self._raise_nonfinite(p.m)
         if not np.isfinite(src).all():
@@ -428,30 +427,16 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         rv = self._act_r[None] if with_robot else None
         sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
         outcome = int(s.outcome[0])
-
-        phi = float(s.phi[0])
-        shaped = self.reward_shaping * (phi - self._phi_prev) if self.reward_shaping else 0.0
-        self._phi_prev = phi
-        r_obst = shaped
-        if outcome == CAPTURE:
-            r_obst -= 1.0
-        elif outcome == COLLISION:
-            r_obst += self.collision_reward
-        r_robot = -shaped
-        if outcome == CAPTURE:
-            r_robot += 1.0
-        elif outcome == COLLISION:
-            r_robot -= 1.0
-
+        rules = self.rules
+        phi_prev = self._phi_prev
+        self._phi_prev = s.phi.copy()
         obs = self._observations()
-        rewards = dict.fromkeys(agents[:nob], r_obst)
+        rewards = dict.fromkeys(agents[:nob], float(rules.obstacle_reward(s.outcome, s.phi, phi_prev)[0]))
         if self.robot_agent:
-            rewards[ROBOT] = r_robot
-        term = outcome == CAPTURE or outcome == COLLISION
-        trunc = outcome == TIMEOUT
-        terminations = dict.fromkeys(agents, term)
-        truncations = dict.fromkeys(agents, trunc)
-        info = self._info(outcome)
+            rewards[ROBOT] = float(rules.robot_reward(s.outcome, s.phi, phi_prev)[0])
+        terminations = dict.fromkeys(agents, bool(rules.terminated(s.outcome)[0]))
+        truncations = dict.fromkeys(agents, bool(rules.truncated(s.outcome)[0]))
+        info = rules.info(s, 0)
         infos = {a: dict(info) for a in agents}
         if self.render_mode is not None:
             self._history.append((s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy()))
@@ -517,18 +502,6 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         if out_r is not None:
             obs[ROBOT] = out_r[0]
         return obs
-
-    def _info(self, outcome: int) -> dict[str, Any]:
-        s = self.sim.state
-        assert s is not None
-        return {
-            "outcome": OUTCOME_NAMES[outcome],
-            "collided_with": int(s.collided_with[0]),
-            "min_clearance": float(s.min_clearance[0]),
-            "phi": float(s.phi[0]),
-            "t": float(s.t[0]),
-            "steps": int(s.steps[0]),
-        }
 
     def state(self) -> NDArray[np.float32]:
         """Global state: robot, obstacles, target over rho0, robot velocity over ``v_robot_max``, time fraction."""

@@ -25,34 +25,20 @@ episode end        capture or collision (``terminated``), timeout after ``horizo
                    their slots' ``info["terminal_observation"]`` holds the last observation
 =================  ========================================================================================
 
-Rewards of the obstacles (per step, the same for every obstacle of a world):
+Rewards, termination and infos are :mod:`navgame.game.rules` (the same as the PettingZoo env's): per step and
+world, shared by its obstacles, ``-1`` on capture, ``+collision_reward`` on a collision, plus the
+potential-based shaping ``reward_shaping * (phi_t - phi_{t-1})``; the robot env pays the robot the opposite.
+Infos of finished slots add ``terminal_observation`` and ``TimeLimit.truncated`` to the rules' numeric infos.
 
-==================  ===================================================================================
-event               reward
-==================  ===================================================================================
-capture             ``-1``: the robot reached the target (the negative of the robot's ``+1``)
-collision           ``+collision_reward`` (default 1: zero-sum with the robot's ``-1``; set 0 to reward
-                    blocking only, not cornering)
-timeout             ``0``
-every step          ``reward_shaping * (phi_t - phi_{t-1})`` (default 0: off)
-==================  ===================================================================================
-
-Shaping: ``phi`` is the navigation function at the robot (``state.phi``, evaluated with
-``SimParams.report_k`` on the world scaled to ``rho0 = 1``): 0 at the target, 1 on obstacles and the boundary.
-The difference of a potential is *potential-based* shaping (Ng et al. 1999, with ``gamma = 1``): summed over
-an episode it telescopes to ``reward_shaping * (phi_T - phi_0)``, so it adds a dense signal (obstacles are paid
-for keeping the robot where phi is high) without changing which policies are optimal in the undiscounted game.
-``reward_shaping=0`` switches it off. The robot env uses the same term with the opposite sign.
-
-Speed-ratio curriculum
-----------------------
+Speed ratios
+------------
 
 ``ratios`` (a list, or a callable ``steps_done -> list``) makes every world draw its speed ratio per episode
-(from the episode's seed). :class:`BatchSim` has one speed cap per batch, so the curriculum keeps the robot's
-cap at ``speed_ratio * v_obstacle_max`` of the scenario for every world and sets the *obstacles'* cap per world
-to ``v_robot_max / ratio`` (the simulator's cap is raised to the largest of these). The world whose ratio is
-``speed_ratio`` is exactly the plain scenario; the others are the same game with time rescaled (the robot
-moves as far per step in every world). The ``1 / speed_ratio`` feature of the observation is the world's own.
+(from the episode's seed), so one policy trains over a range of ratios. The robot's cap stays at the
+scenario's ``v_robot_max`` (at ``speed_ratio``) in every world and each world's *obstacle* cap is set to
+``v_robot_max / ratio`` through :meth:`BatchSim.set_speed_caps`: the world whose ratio is ``speed_ratio`` is
+exactly the plain scenario, the others the same game with the obstacles faster or slower. Scripted adversaries
+read the per-world caps, and the observation's ``1 / speed_ratio`` feature is the world's own.
 
 Seeding
 -------
@@ -65,7 +51,6 @@ that seed only, and each world runs independently of the batch, so a run is repr
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -77,8 +62,11 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from navgame.core import rng
+from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
-from navgame.sim import CAPTURE, COLLISION, OUTCOME_NAMES, TIMEOUT, BatchSim
+from navgame.policies import Adversary, Controller, make_adversary
+from navgame.policies.controllers import ExternalController
+from navgame.sim import TIMEOUT, BatchSim
 from navgame.sim.observations import (
     obstacle_obs_dim,
     obstacle_observations,
@@ -86,7 +74,7 @@ from navgame.sim.observations import (
     robot_observations,
 )
 
-__all__ = ["ObstacleVecEnv", "RobotVecEnv", "reset_worlds", "reset_rows", "supersuit_vec_env", "RatioSpec"]
+__all__ = ["ObstacleVecEnv", "RobotVecEnv", "reset_rows", "supersuit_vec_env", "RatioSpec"]
 
 FloatArray = NDArray[np.float64]
 RatioSpec = Sequence[float] | Callable[[int], Sequence[float]] | None
@@ -98,23 +86,6 @@ _RATIO_STREAM = 31_337
 # ----------------------------------------------------------------------------------- helpers
 
 
-def reset_worlds(
-    sim: BatchSim,
-    idx: NDArray[np.int64],
-    seeds: NDArray[np.int64],
-    robot: FloatArray,
-    obstacles: FloatArray,
-    target: FloatArray,
-    heading: FloatArray | None = None,
-) -> None:
-    """Restart worlds ``idx`` of ``sim`` in place from the given starts; the other worlds are untouched.
-
-    Uses :meth:`BatchSim.reset_worlds` (state arrays, per-world bookkeeping, target-motion parameters, phi).
-    Controller and adversary hooks are not called here; see :func:`reset_rows`.
-    """
-    sim.reset_worlds(idx, seeds, robot, obstacles, target, heading)
-
-
 def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
     """Call ``obj.reset(sim)`` (an adversary's or controller's hook) for the worlds in ``mask`` only.
 
@@ -124,13 +95,8 @@ def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
     would need a per-world reset API of their own.
     """
     hook = getattr(type(obj), "reset", None)
-    if hook is None:
-        return
-    from navgame.policies.adversaries import Adversary
-    from navgame.policies.controllers import Controller
-
-    if hook is Adversary.reset or hook is Controller.reset:
-        return  # the base classes' no-op hook
+    if hook is None or hook is Adversary.reset or hook is Controller.reset:
+        return  # no hook, or the base classes' no-op
     B = mask.shape[0]
     before = {
         k: v.copy()
@@ -145,31 +111,6 @@ def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
             new[keep] = old[keep]
 
 
-class _RatioView:
-    """A view of a :class:`BatchSim` with another obstacle speed cap (for scripted adversaries).
-
-    Adversaries read ``sim.params.v_obstacle_max``; under a ratio curriculum each world has its own cap, so
-    the adversary is run once per distinct ratio through a view whose params carry that ratio's cap.
-    """
-
-    def __init__(self, sim: BatchSim, v_obstacle_max: float) -> None:
-        self._sim = sim
-        self.params = sim.params.replace(v_obstacle_max=v_obstacle_max)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._sim, name)
-
-
-def _cap_norm(vel: FloatArray, cap: FloatArray) -> FloatArray:
-    """Scale each (..., n) vector of ``vel`` down to norm ``cap`` (broadcast over the trailing axis)."""
-    sp = np.linalg.norm(vel, axis=-1, keepdims=True)
-    f = np.minimum(1.0, cap[..., None] / np.maximum(sp, 1e-300))
-    return vel * f
-
-
-# ------------------------------------------------------------------------------------- base
-
-
 def _resolve_scenario(
     scenario: str | Scenario, speed_ratio: float | None, overrides: dict[str, Any] | None
 ) -> Scenario:
@@ -182,16 +123,9 @@ def _resolve_scenario(
 
 
 class _Core:
-    """The batch, per-episode seeds and ratios, shaping bookkeeping; used by both VecEnvs."""
+    """The batch, per-episode seeds and per-world speed ratios; used by both VecEnvs."""
 
-    def __init__(
-        self,
-        scen: Scenario,
-        n_worlds: int,
-        ratios: RatioSpec,
-        seed: int,
-        controller: Any,
-    ) -> None:
+    def __init__(self, scen: Scenario, n_worlds: int, ratios: RatioSpec, seed: int, controller: Any) -> None:
         if n_worlds < 1:
             raise ValueError(f"n_worlds must be >= 1, got {n_worlds}")
         self.scenario = scen
@@ -200,22 +134,18 @@ class _Core:
         if not math.isfinite(self.ratio):
             raise ValueError("the scenario's obstacles are immobile (v_obstacle_max = 0): nothing to learn")
         self.v_robot = scen.params.v_robot_max
-        self._ratio_spec = ratios
-        params = scen.params
+        self.ratios = ratios
         if ratios is not None:
-            lo = min(self._ratio_list(0))  # a schedule's first list must hold its smallest ratio
-            params = params.replace(v_obstacle_max=max(self.v_robot / lo, params.v_obstacle_max))
-        self.scenario_sim = dataclasses.replace(scen, params=params)
-        self.sim: BatchSim = self.scenario_sim.make_sim(controller)
+            self.ratio_list(0)  # validate now
+        self.sim: BatchSim = scen.make_sim(controller)
         self.seed_base = int(seed) * _SEED_STRIDE
         self.episode_counter = 0
         self.steps_done = 0
         self.world_ratio = np.full(self.B, self.ratio)
-        self.world_vo = np.full(self.B, self.v_robot / self.ratio)
         self.phi_prev = np.zeros(self.B)
 
-    def _ratio_list(self, steps: int) -> list[float]:
-        spec = self._ratio_spec
+    def ratio_list(self, steps: int) -> list[float]:
+        spec = self.ratios
         vals = list(spec(steps) if callable(spec) else spec)  # type: ignore[arg-type]
         if not vals or not all(float(r) > 0 and math.isfinite(float(r)) for r in vals):
             raise ValueError(f"ratios must be a non-empty list of positive finite speed ratios, got {vals}")
@@ -233,36 +163,31 @@ class _Core:
         return s
 
     def draw_ratios(self, seeds: NDArray[np.int64]) -> FloatArray:
-        if self._ratio_spec is None:
+        if self.ratios is None:
             return np.full(seeds.shape[0], self.ratio)
-        vals = np.asarray(self._ratio_list(self.steps_done))
-        if self.v_robot / vals.min() > self.sim.params.v_obstacle_max * (1 + 1e-12):
-            raise ValueError(
-                f"the ratio schedule asked for {vals.min():g}, below the smallest ratio the env was built for "
-                f"({self.v_robot / self.sim.params.v_obstacle_max:g}); include it in the schedule's first list"
-            )
+        vals = np.asarray(self.ratio_list(self.steps_done))
         u = rng.uniform(seeds, _RATIO_STREAM, ())
         return vals[np.minimum((u * len(vals)).astype(np.int64), len(vals) - 1)]
 
     def reset_all(self) -> NDArray[np.int64]:
         seeds = self.next_seeds(self.B)
-        r, o, t = self.scenario_sim.sample_start(seeds)
-        self.sim.reset(seeds, r, o, t)
+        self.sim.reset(seeds, *self.scenario.sample_start(seeds))
         self._set_ratios(np.arange(self.B), seeds)
-        self.phi_prev = self.sim.state.phi.copy()  # type: ignore[union-attr]
+        self.phi_prev = self.sim.state.phi.copy()
         return seeds
 
     def reset_subset(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
         seeds = self.next_seeds(idx.shape[0])
-        r, o, t = self.scenario_sim.sample_start(seeds)
-        reset_worlds(self.sim, idx, seeds, r, o, t)
+        self.sim.reset_worlds(idx, seeds, *self.scenario.sample_start(seeds))
         self._set_ratios(idx, seeds)
-        self.phi_prev[idx] = self.sim.state.phi[idx]  # type: ignore[union-attr]
+        self.phi_prev[idx] = self.sim.state.phi[idx]
         return seeds
 
     def _set_ratios(self, idx: NDArray[np.int64], seeds: NDArray[np.int64]) -> None:
+        if self.ratios is None:
+            return
         self.world_ratio[idx] = self.draw_ratios(seeds)
-        self.world_vo[idx] = self.v_robot / self.world_ratio[idx]
+        self.sim.set_speed_caps(idx, v_obstacle_max=self.v_robot / self.world_ratio[idx])
 
 
 class _VecEnvMixin:
@@ -270,6 +195,8 @@ class _VecEnvMixin:
 
     num_envs: int
     render_mode: str | None = None
+    _core: _Core
+    _needs_reset: bool
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
@@ -301,6 +228,53 @@ class _VecEnvMixin:
     def close(self) -> None:
         """Nothing to release."""
 
+    @property
+    def sim(self) -> BatchSim:
+        """The underlying batch simulator."""
+        return self._core.sim
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario as configured (at ``speed_ratio``)."""
+        return self._core.scenario
+
+    @property
+    def n_worlds(self) -> int:
+        """Number of worlds B."""
+        return self._core.B
+
+    @property
+    def world_ratios(self) -> FloatArray:
+        """The speed ratio of each world's current episode (B,)."""
+        return self._core.world_ratio.copy()
+
+    @property
+    def episodes_started(self) -> int:
+        """Episodes started since construction or the last :meth:`seed` (the episode-seed counter)."""
+        return self._core.episode_counter
+
+    def skip_episodes(self, count: int) -> None:
+        """Continue the episode seeds ``count`` episodes further on (a resumed run does not replay the
+        episodes it has trained on)."""
+        if int(count) < 0:
+            raise ValueError(f"count must be >= 0, got {count}")
+        self._core.episode_counter += int(count)
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Set the base seed; it takes effect at the next :meth:`reset` (as in SB3)."""
+        if seed is None:
+            return [None] * self.num_envs
+        self._core.set_seed(int(seed))
+        self._needs_reset = True
+        return [int(seed)] * self.num_envs
+
+
+def _finished_info(rules: Rules, sim: BatchSim, b: int, terminal_obs: NDArray[np.float32]) -> dict[str, Any]:
+    info: dict[str, Any] = rules.info(sim.state, b)
+    info["terminal_observation"] = terminal_obs.copy()
+    info["TimeLimit.truncated"] = info["outcome"] == TIMEOUT
+    return info
+
 
 # ------------------------------------------------------------------------------ obstacle env
 
@@ -317,7 +291,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
     speed_ratio:
         ``v_robot_max / v_obstacle_max`` (default: the scenario's).
     ratios:
-        Curriculum: a list of ratios each world draws from per episode, or a callable ``steps_done -> list``
+        A list of ratios each world draws from per episode, or a callable ``steps_done -> list``
         (``steps_done`` counts world-steps of this env); ``None``: every world at ``speed_ratio``.
     reward_shaping:
         Weight of the potential-based term ``phi_t - phi_{t-1}`` (0 switches it off).
@@ -350,43 +324,12 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         if self.m < 1:
             raise ValueError("the scenario has no obstacles: nothing to learn")
         self.obs_dim = obstacle_obs_dim(p)
-        self.reward_shaping = float(reward_shaping)
-        self.collision_reward = float(collision_reward)
+        self.rules = Rules(collision_reward=collision_reward, reward_shaping=reward_shaping)
         obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         VecEnv.__init__(self, self._core.B * self.m, obs_space, act_space)
         self._actions: NDArray[np.float32] | None = None
         self._needs_reset = True
-
-    # ----------------------------------------------------------------------- properties
-    @property
-    def sim(self) -> BatchSim:
-        """The underlying batch simulator (worlds in slot order: slot ``b * m + i``)."""
-        return self._core.sim
-
-    @property
-    def scenario(self) -> Scenario:
-        """The scenario as configured (at ``speed_ratio``)."""
-        return self._core.scenario
-
-    @property
-    def n_worlds(self) -> int:
-        """Number of worlds B."""
-        return self._core.B
-
-    @property
-    def world_ratios(self) -> FloatArray:
-        """The speed ratio of each world's current episode (B,)."""
-        return self._core.world_ratio.copy()
-
-    # ---------------------------------------------------------------------------- API
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Set the base seed; it takes effect at the next :meth:`reset` (as in SB3)."""
-        if seed is None:
-            return [None] * self.num_envs
-        self._core.set_seed(int(seed))
-        self._needs_reset = True
-        return [int(seed)] * self.num_envs
 
     def reset(self) -> NDArray[np.float32]:
         """Start a fresh episode in every world; returns observations (num_envs, obs_dim)."""
@@ -411,31 +354,21 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         self._actions = None
         if not np.all(np.isfinite(a)):
             raise ValueError("actions contain NaN or inf")
-        vel = _cap_norm(np.clip(a, -1.0, 1.0) * c.world_vo[:, None, None], c.world_vo[:, None])
-        s = c.sim.step(vel)
+        s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
         c.steps_done += B
-        out = s.outcome.copy()
-        r_world = self.reward_shaping * (s.phi - c.phi_prev) if self.reward_shaping else np.zeros(B)
-        r_world = r_world - (out == CAPTURE) + self.collision_reward * (out == COLLISION)
+        r_world = self.rules.obstacle_reward(s.outcome, s.phi, c.phi_prev)
         c.phi_prev = s.phi.copy()
         obs = self._obs()
         rewards = np.repeat(r_world, m).astype(np.float32)
-        done_w = out != 0
+        done_w = self.rules.done(s.outcome)
         dones = np.repeat(done_w, m)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done_w.any():
             idx = np.flatnonzero(done_w)
             term = obs.reshape(B, m, -1)
             for b in idx.tolist():  # only the finished worlds: SB3 wants one info dict per slot
-                o = int(out[b])
                 for i in range(m):
-                    infos[b * m + i] = {
-                        "terminal_observation": term[b, i].copy(),
-                        "TimeLimit.truncated": o == TIMEOUT,
-                        "outcome": OUTCOME_NAMES[o],
-                        "is_capture": float(o == CAPTURE),
-                        "is_collision": float(o == COLLISION),
-                    }
+                    infos[b * m + i] = _finished_info(self.rules, c.sim, b, term[b, i])
             c.reset_subset(idx)
             fresh = self._obs()
             obs = obs.reshape(B, m, -1)
@@ -444,11 +377,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         return obs, rewards, dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
-        c = self._core
-        o = obstacle_observations(c.sim)
-        if c._ratio_spec is not None:
-            o[:, :, -2] = (1.0 / c.world_ratio)[:, None]
-        return o.reshape(c.B * self.m, self.obs_dim)
+        return obstacle_observations(self._core.sim).reshape(self._core.B * self.m, self.obs_dim)
 
 
 # --------------------------------------------------------------------------------- robot env
@@ -458,16 +387,16 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     """The robot as the agent (one slot per world) against an adversary, over a :class:`BatchSim`.
 
     =================  ====================================================================================
-    action space       ``Box(-1, 1, (n,))`` times ``v_robot_max``, norm capped at ``v_robot_max`` (held over
+    action space       ``Box(-1, 1, (n,))`` times the world's ``v_robot_max``, norm capped at it (held over
                        the step by the kernel, clearance-bounded substeps as for every controller)
     observation        :func:`navgame.sim.observations.robot_observations`, ``(2n + 2mn + m + 4,)`` float32
-    reward             ``+1`` capture, ``-1`` collision, ``0`` timeout,
+    reward             :mod:`navgame.game.rules`: ``+1`` capture, ``-1`` collision, ``0`` timeout,
                        ``- reward_shaping * (phi_t - phi_{t-1})`` every step (off at 0)
     episode end        as :class:`ObstacleVecEnv`
     =================  ====================================================================================
 
-    ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an
-    :class:`navgame.policies.adversaries.Adversary`; default the scenario's. Other arguments as :class:`ObstacleVecEnv`.
+    ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an :class:`Adversary`; default the
+    scenario's. Other arguments as :class:`ObstacleVecEnv`.
     """
 
     def __init__(
@@ -481,9 +410,6 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         seed: int = 0,
         overrides: dict[str, Any] | None = None,
     ) -> None:
-        from navgame.policies import make_adversary
-        from navgame.policies.controllers import ExternalController
-
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
         ctrl = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")
         self._core = _Core(scen, n_worlds, ratios, seed, ctrl)
@@ -491,30 +417,12 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         p = scen.params
         self.m, self.n = p.m, p.n
         self.obs_dim = robot_obs_dim(p)
-        self.reward_shaping = float(reward_shaping)
+        self.rules = Rules(reward_shaping=reward_shaping)
         obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         VecEnv.__init__(self, self._core.B, obs_space, act_space)
         self._actions: NDArray[np.float32] | None = None
         self._needs_reset = True
-
-    @property
-    def sim(self) -> BatchSim:
-        """The underlying batch simulator (world b is slot b)."""
-        return self._core.sim
-
-    @property
-    def scenario(self) -> Scenario:
-        """The scenario as configured (at ``speed_ratio``)."""
-        return self._core.scenario
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Set the base seed; it takes effect at the next :meth:`reset`."""
-        if seed is None:
-            return [None] * self.num_envs
-        self._core.set_seed(int(seed))
-        self._needs_reset = True
-        return [int(seed)] * self.num_envs
 
     def reset(self) -> NDArray[np.float32]:
         """Start a fresh episode in every world."""
@@ -528,17 +436,6 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         """Store the robot actions (B, n) in [-1, 1]."""
         self._actions = np.asarray(actions)
 
-    def _adversary_velocity(self) -> FloatArray:
-        c = self._core
-        if c._ratio_spec is None:
-            return np.asarray(self.adversary.act(c.sim), dtype=np.float64)
-        vel = np.zeros((c.B, self.m, self.n))
-        for r in np.unique(c.world_ratio):
-            rows = c.world_ratio == r
-            v = np.asarray(self.adversary.act(_RatioView(c.sim, c.v_robot / r)), dtype=np.float64)  # type: ignore[arg-type]
-            vel[rows] = _cap_norm(v[rows], np.full(int(rows.sum()), c.v_robot / r)[:, None])
-        return vel
-
     def step_wait(self) -> VecEnvStepReturn:
         """Step every world once; finished worlds restart (auto-reset)."""
         if self._needs_reset:
@@ -550,44 +447,25 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         self._actions = None
         if not np.all(np.isfinite(a)):
             raise ValueError("actions contain NaN or inf")
-        vr = np.full(c.B, c.v_robot)
-        rv = _cap_norm(np.clip(a, -1.0, 1.0) * c.v_robot, vr)
-        s = c.sim.step(self._adversary_velocity(), robot_velocity=rv)
+        rv = np.clip(a, -1.0, 1.0) * c.sim.v_robot_max[:, None]
+        s = c.sim.step(np.asarray(self.adversary.act(c.sim), dtype=np.float64), robot_velocity=rv)
         c.steps_done += c.B
-        out = s.outcome.copy()
-        rew = -self.reward_shaping * (s.phi - c.phi_prev) if self.reward_shaping else np.zeros(c.B)
-        rew = rew + (out == CAPTURE) - (out == COLLISION)
+        rew = self.rules.robot_reward(s.outcome, s.phi, c.phi_prev)
         c.phi_prev = s.phi.copy()
         obs = self._obs()
-        dones = out != 0
+        dones = self.rules.done(s.outcome)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
             idx = np.flatnonzero(dones)
             for b in idx.tolist():
-                o = int(out[b])
-                infos[b] = {
-                    "terminal_observation": obs[b].copy(),
-                    "TimeLimit.truncated": o == TIMEOUT,
-                    "outcome": OUTCOME_NAMES[o],
-                    "is_capture": float(o == CAPTURE),
-                    "is_collision": float(o == COLLISION),
-                }
+                infos[b] = _finished_info(self.rules, c.sim, b, obs[b])
             c.reset_subset(idx)
-            mask = np.zeros(c.B, bool)
-            mask[idx] = True
-            reset_rows(self.adversary, c.sim, mask)
+            reset_rows(self.adversary, c.sim, dones)
             obs[idx] = self._obs()[idx]
         return obs, rew.astype(np.float32), dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
-        c = self._core
-        o = robot_observations(c.sim)
-        if c._ratio_spec is not None:
-            n, m = self.n, self.m
-            lo = 2 * n + m * n
-            o[:, lo : lo + m * n] *= (c.sim.params.v_obstacle_max / c.world_vo)[:, None]
-            o[:, -2] = 1.0 / c.world_ratio
-        return o
+        return robot_observations(self._core.sim)
 
 
 # ---------------------------------------------------------------------------- SuperSuit path

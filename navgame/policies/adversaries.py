@@ -2,7 +2,8 @@
 
 Every adversary is built from a spec string with options, e.g. ``"swarm:nu1=3,nu2=9"``; unknown options are
 an error. An adversary maps the simulator's state to obstacle velocities (B, m, n) in world units; the
-simulator clips them to ``v_obstacle_max`` and keeps the obstacles valid. Lengths in options are in units of
+simulator clips them to each world's speed cap (``sim.v_obstacle_max``, (B,): scripted adversaries scale by it,
+so one batch may hold several speed ratios) and keeps the obstacles valid. Lengths in options are in units of
 ``rho0``.
 
 ==============  ===========================================================================================
@@ -102,7 +103,7 @@ class OscillatingAdversary(Adversary):
         ax[0], ax[1] = self.axis_x, self.axis_y
         ax /= np.linalg.norm(ax)
         A = self.amplitude * p.rho0
-        omega = self.speed * p.v_obstacle_max / A
+        omega = (self.speed * sim.v_obstacle_max / A)[:, None]  # per world: its own speed cap
         phase = np.pi * np.arange(p.m)
         t1 = (s.t + p.dt)[:, None]
         ref = self._start + (A * np.sin(omega * t1 + phase))[..., None] * ax
@@ -127,7 +128,8 @@ class CirclingAdversary(Adversary):
         nrm = np.linalg.norm(tang, axis=-1, keepdims=True)
         sense = np.where(np.arange(p.m) % 2 == 0, 1.0, -1.0)
         sense[: int(self.n_static)] = 0.0
-        return sense[None, :, None] * self.speed * p.v_obstacle_max * tang / np.maximum(nrm, 1e-300)
+        vmax = sim.v_obstacle_max[:, None, None]
+        return sense[None, :, None] * self.speed * vmax * tang / np.maximum(nrm, 1e-300)
 
 
 @dataclass
@@ -144,7 +146,7 @@ class RandomAdversary(Adversary):
         block = s.steps // max(int(self.hold), 1)
         g = rng.normal(s.seeds * 100_003 + block, 9000, (p.m, p.n))
         g /= np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
-        return p.v_obstacle_max * g
+        return sim.v_obstacle_max[:, None, None] * g
 
 
 @numba.njit(cache=True)
@@ -204,7 +206,7 @@ class SwarmAdversary(Adversary):
         return out
 
     def act(self, sim: BatchSim) -> FloatArray:
-        return self.gain * sim.params.v_obstacle_max * self.force(sim)
+        return (self.gain * sim.v_obstacle_max)[:, None, None] * self.force(sim)
 
 
 @dataclass

@@ -9,7 +9,7 @@ function            what it does
 ==================  =====================================================================================
 :func:`draw_world`  one frame on an axes: workspace circle, obstacles, target sphere, robot, trails, optional
                     phi contours (3-D worlds: the x-y projection, contours on the robot's z plane)
-:func:`rollout`     run a scenario (B = 1) with its or a given adversary and record a :class:`Trajectory`
+:func:`record`      run a scenario (B = 1) with its or a given adversary and record a :class:`Trajectory`
 :func:`snapshot_grid`  2 x 4 panels at evenly spaced times, trails so far (as the paper's Figs. 3-5)
 :func:`animate`     a GIF (Pillow) or, if ffmpeg is installed, an MP4
 :func:`plot_phi`    phi at the robot against time (as Fig. 7)
@@ -31,20 +31,24 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.sim import OUTCOME_NAMES, RUNNING, SimParams
+from navgame.core.navfn import evaluate
+from navgame.core.world import SphereWorld
+from navgame.game.rollout import rollout
+from navgame.game.scenarios import Scenario
+from navgame.game.scenarios import make as make_scenario
+from navgame.policies import Adversary, make_adversary
+from navgame.sim import OUTCOME_NAMES, BatchSim, SimParams
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from navgame.game.scenarios import Scenario
-    from navgame.policies.adversaries import Adversary
 
 __all__ = [
     "Frame",
     "Trajectory",
     "draw_world",
-    "rollout",
+    "record",
     "snapshot_grid",
     "animate",
     "plot_phi",
@@ -164,8 +168,6 @@ def phi_grid(
 
     Evaluated, as the simulator does, on the world scaled to ``rho0 = 1``.
     """
-    from navgame.core.navfn import evaluate
-    from navgame.core.world import SphereWorld
 
     r0 = params.rho0
     g = np.linspace(-r0, r0, resolution)
@@ -326,14 +328,14 @@ def close_figure(fig: Any, human: bool) -> None:
 # ------------------------------------------------------------------------------------------ rollout
 
 
-def rollout(
+def record(
     scenario: str | Scenario,
     adversary: str | Adversary | None = None,
     seed: int = 0,
     max_steps: int | None = None,
     **overrides: Any,
 ) -> Trajectory:
-    """Run one episode (B = 1) and record positions and phi at every step.
+    """Run one episode (B = 1) through :func:`navgame.game.rollout.rollout` and record every step.
 
     Parameters
     ----------
@@ -348,10 +350,6 @@ def rollout(
         Stop after this many steps even if the episode is still running (the scenario's ``horizon`` still
         applies and is not changed: learned adversaries observe time as a fraction of it).
     """
-    from navgame.game.scenarios import Scenario
-    from navgame.game.scenarios import make as make_scenario
-    from navgame.policies import make_adversary
-
     if isinstance(scenario, Scenario):
         sc = scenario.with_overrides(**overrides) if overrides else scenario
     else:
@@ -361,39 +359,24 @@ def rollout(
         adversary if isinstance(adversary, str) else (adv.spec() if adversary is not None else sc.adversary)
     )
     p = sc.params
-    sim = sc.make_sim()
-    seeds = np.array([int(seed)], np.int64)
-    sim.reset(seeds, *sc.sample_start(seeds))
-    adv.reset(sim)
-    s = sim.state
-    assert s is not None
     limit = p.horizon if max_steps is None else min(int(max_steps), p.horizon)
     if limit < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-    T = limit + 1
-    rec_t = np.empty(T)
-    rec_x = np.empty((T, p.n))
-    rec_o = np.empty((T, p.m, p.n))
-    rec_g = np.empty((T, p.n))
-    rec_phi = np.empty(T)
-    rec_h = np.empty(T)
+    frames: list[tuple[float, FloatArray, FloatArray, FloatArray, float, float]] = []
 
-    def record(i: int) -> None:
-        rec_t[i], rec_x[i], rec_o[i], rec_g[i] = s.t[0], s.robot[0], s.obstacles[0], s.target[0]
-        rec_phi[i], rec_h[i] = s.phi[0], s.heading[0]
+    def on_step(sim: BatchSim) -> None:
+        s = sim.state
+        frames.append((float(s.t[0]), s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy(),
+                       float(s.phi[0]), float(s.heading[0])))  # fmt: skip
 
-    record(0)
-    i = 0
-    while i < limit and s.outcome[0] == RUNNING:
-        sim.step(adv.act(sim))
-        i += 1
-        record(i)
-    n = i + 1
+    ep = rollout(sc, None, adv, [int(seed)], on_step=on_step, max_steps=limit)
     return Trajectory(
-        scenario=sc.name, params=p, adversary=str(spec), seed=int(seed), t=rec_t[:n], robot=rec_x[:n],
-        obstacles=rec_o[:n], target=rec_g[:n], phi=rec_phi[:n], heading=rec_h[:n],
-        outcome=OUTCOME_NAMES[int(s.outcome[0])], collided_with=int(s.collided_with[0]),
-        min_clearance=float(s.min_clearance[0]),
+        scenario=sc.name, params=p, adversary=str(spec), seed=int(seed),
+        t=np.array([f[0] for f in frames]), robot=np.array([f[1] for f in frames]),
+        obstacles=np.array([f[2] for f in frames]), target=np.array([f[3] for f in frames]),
+        phi=np.array([f[4] for f in frames]), heading=np.array([f[5] for f in frames]),
+        outcome=OUTCOME_NAMES[int(ep.outcome[0])], collided_with=int(ep.collided_with[0]),
+        min_clearance=float(ep.min_clearance[0]),
     )  # fmt: skip
 
 
@@ -542,7 +525,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``navgame render``: roll out, write the grid (and phi(t), the animation), print paths and outcome."""
-    from navgame.game.scenarios import make as make_scenario
 
     overrides: dict[str, Any] = {}
     if args.speed_ratio is not None:
@@ -558,7 +540,7 @@ def run(args: argparse.Namespace) -> int:
     ck: float | None = None
     if args.contours is not None:
         ck = sc.params.report_k if args.contours == 0.0 else float(args.contours)
-    traj = rollout(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps)
+    traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps)
     written = [snapshot_grid(traj, sc.params, out, n=args.panels, contours_k=ck)]
     if not args.no_phi:
         written.append(plot_phi(traj, Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")))

@@ -1,0 +1,6 @@
+"""``navgame plot``."""
+
+from navgame.bench.plot import add_arguments, run
+from navgame.cli import Command
+
+COMMAND = Command(help="", add_arguments=add_arguments, run=run)
