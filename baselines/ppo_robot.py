@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame.policies.controllers import Controller
+from navgame.policies.learned import load_sb3_model
 from navgame.sim import BatchSim, RobotLaw
 from navgame.sim.observations import robot_obs_dim, robot_observations
 
@@ -37,22 +38,15 @@ __all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity"]
 FloatArray = NDArray[np.float64]
 
 
-def _resolve(path: str | Path) -> Path:
-    """The model file for ``path`` (``.zip`` may be left off); FileNotFoundError naming the fix if absent."""
-    from navgame.policies.learned import resolve_model_path
-
-    return resolve_model_path(
-        path,
-        "train one with `navgame train-robot --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
-        "'ppo:baselines/models/ppo_robot_swarm4.zip'",
-    )
+_FIX = (
+    "train one with `navgame train-robot --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
+    "'ppo:baselines/models/ppo_robot_swarm4.zip'"
+)
 
 
 def load_robot_model(path: str | Path) -> Any:
-    """Load an SB3 PPO model from ``path`` on the CPU (FileNotFoundError with the fix if it is missing)."""
-    from stable_baselines3 import PPO
-
-    return PPO.load(str(_resolve(path)), device="cpu")
+    """Load an SB3 PPO robot from ``path`` on the CPU; a missing or corrupt file is an error naming the fix."""
+    return load_sb3_model(path, _FIX)
 
 
 def robot_action_to_velocity(action: NDArray[Any], v_robot_max: float | NDArray[np.float64]) -> FloatArray:
@@ -79,7 +73,9 @@ class PPORobotController(Controller):
     law = RobotLaw.EXTERNAL
     name = "ppo"
 
-    def __init__(self, path: str | Path, deterministic: bool = True) -> None:
+    def __init__(self, path: str | Path = "", deterministic: bool = True) -> None:
+        if not str(path):
+            raise ValueError("the ppo controller needs a model path: 'ppo:PATH/TO/model.zip'")
         self.path = str(path)
         self.deterministic = deterministic
         self.model = load_robot_model(path)

@@ -15,7 +15,7 @@ from pettingzoo.test.max_cycles_test import max_cycles_test
 
 import navgame.envs.pettingzoo as navenv
 from navgame.envs.pettingzoo import ROBOT, env, parallel_env
-from navgame.sim import OUTCOME_NAMES
+from navgame.sim import Outcome
 from navgame.sim.observations import obstacle_obs_dim, robot_obs_dim
 
 FAR = {"obstacles": [[-0.6, 0.0], [0.6, 0.0]]}  # fig4 obstacles moved off the robot-target line
@@ -70,7 +70,7 @@ def test_max_cycles() -> None:
         _, rew, term, trunc, info = e.step({a: np.zeros(2, np.float32) for a in e.agents})
     assert e.agents == []
     assert all(trunc.values()) and not any(term.values())
-    assert info["obstacle_0"]["outcome"] == "timeout" and info["obstacle_0"]["steps"] == 5
+    assert info["obstacle_0"]["outcome"] == Outcome.TIMEOUT and info["obstacle_0"]["steps"] == 5
     assert rew == {"obstacle_0": 0.0, "obstacle_1": 0.0}
     with pytest.raises(RuntimeError, match="reset"):
         e.step({})
@@ -100,7 +100,7 @@ def test_agent_lists_and_spaces() -> None:
     assert e2.agents == e2.possible_agents and set(obs) == set(infos) == set(e2.agents)
     for a, o in obs.items():
         assert o.dtype == np.float32 and e2.observation_space(a).contains(o)
-    assert infos[ROBOT]["outcome"] == "running" and infos[ROBOT]["steps"] == 0
+    assert infos[ROBOT]["outcome"] == Outcome.RUNNING and infos[ROBOT]["steps"] == 0
     assert e2.state().shape == e2.state_space.shape
     with pytest.raises(KeyError, match="unknown agent"):
         e2.action_space("obstacle_9")
@@ -128,7 +128,7 @@ def test_capture_navfn_robot_zero_sum() -> None:
         _, rew, term, trunc, info = e.step(still)
         if not e.agents:
             break
-    assert info["obstacle_0"]["outcome"] == "capture"
+    assert info["obstacle_0"]["outcome"] == Outcome.CAPTURE
     assert all(term.values()) and not any(trunc.values())
     assert rew == {"obstacle_0": -1.0, "obstacle_1": -1.0}
 
@@ -140,7 +140,7 @@ def test_capture_robot_agent_zero_sum() -> None:
         acts = {a: np.zeros(2, np.float32) for a in e.agents}
         acts[ROBOT] = _toward(obs[ROBOT], 2)  # the target, relative to the robot
         obs, rew, term, _, info = e.step(acts)
-    assert info[ROBOT]["outcome"] == "capture" and all(term.values())
+    assert info[ROBOT]["outcome"] == Outcome.CAPTURE and all(term.values())
     assert rew[ROBOT] == 1.0
     assert all(rew[a] == -rew[ROBOT] for a in e.obstacle_agents)
 
@@ -155,7 +155,7 @@ def test_collision_reported() -> None:
         obs, rew, term, _, info = e.step(acts)
         steps += 1
     inf = info[ROBOT]
-    assert inf["outcome"] == "collision" and inf["collided_with"] == 1  # obstacle 0
+    assert inf["outcome"] == Outcome.COLLISION and inf["collided_with"] == 1  # obstacle 0
     assert all(term.values()) and inf["phi"] == 1.0 and inf["steps"] == steps
     assert inf["min_clearance"] <= 1e-8  # contact distance (navgame.sim.batch._CONTACT * rho0)
     assert rew == {"obstacle_0": 2.0, "obstacle_1": 2.0, ROBOT: -1.0}
@@ -166,7 +166,7 @@ def test_boundary_collision() -> None:
     e.reset(seed=0)
     while e.agents:
         _, rew, _, _, info = e.step({ROBOT: np.array([0.0, -1.0], np.float32)})
-    assert info[ROBOT]["outcome"] == "collision" and info[ROBOT]["collided_with"] == 0
+    assert info[ROBOT]["outcome"] == Outcome.COLLISION and info[ROBOT]["collided_with"] == 0
     assert rew == {ROBOT: -1.0}
 
 
@@ -183,7 +183,7 @@ def test_shaping_is_zero_sum_and_potential_based() -> None:
         for a in e.obstacle_agents:
             assert rew[a] == -rew[ROBOT]
         total += rew["obstacle_0"]
-    event = {"capture": -1.0, "collision": 1.0}.get(info[ROBOT]["outcome"], 0.0)
+    event = {Outcome.CAPTURE: -1.0, Outcome.COLLISION: 1.0}.get(info[ROBOT]["outcome"], 0.0)
     assert total == pytest.approx(s * (info[ROBOT]["phi"] - phi0) + event, abs=1e-9)
 
 
@@ -307,7 +307,7 @@ def test_env_is_a_thin_adapter_over_batchsim(scenario: str) -> None:
             np.testing.assert_allclose(
                 o[2 * p.n : 3 * p.n], (s.target[0] - s.obstacles[0, i]) / p.rho0, rtol=1e-6, atol=1e-7
             )
-        assert infos[e.obstacle_agents[0]]["outcome"] == OUTCOME_NAMES[int(s.outcome[0])]
+        assert infos[e.obstacle_agents[0]]["outcome"] == int(s.outcome[0])
 
 
 def test_render_rgb_and_contours() -> None:

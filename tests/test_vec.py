@@ -11,6 +11,7 @@ from pettingzoo.utils.env import ParallelEnv
 
 from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv, supersuit_vec_env
 from navgame.game.scenarios import make
+from navgame.sim import Outcome
 from navgame.sim.observations import obstacle_obs_dim, robot_obs_dim
 
 
@@ -55,7 +56,7 @@ def test_timeout_auto_reset_with_terminal_observation() -> None:
     assert d.all()
     np.testing.assert_array_equal(r, 0.0)  # timeout, no shaping
     for info in infos:
-        assert info["TimeLimit.truncated"] is True and info["outcome"] == "timeout"
+        assert info["TimeLimit.truncated"] is True and info["outcome"] == Outcome.TIMEOUT
         assert info["terminal_observation"].shape == (env.obs_dim,)
         assert info["terminal_observation"][-1] == pytest.approx(1.0)  # time fraction at the horizon
     assert np.all(o[:, -1] == 0.0)  # fresh episodes
@@ -73,7 +74,7 @@ def test_capture_reward_and_shaping() -> None:
         total += r
         if d.any():
             i = int(np.flatnonzero(d)[0])
-            assert infos[i]["outcome"] == "capture" and infos[i]["TimeLimit.truncated"] is False
+            assert infos[i]["outcome"] == Outcome.CAPTURE and infos[i]["TimeLimit.truncated"] is False
             b = i // 2
             # -1 for the capture; the shaping telescopes to phi_T - phi_0 (phi_T ~ 0 at the target)
             assert total[i] == pytest.approx(-1.0 - phi0[b], abs=0.02)
@@ -141,7 +142,7 @@ def test_robot_env_capture_reward() -> None:
         if d.any():
             i = int(np.flatnonzero(d)[0])
             out = infos[i]["outcome"]
-            assert r[i] == {"capture": 1.0, "collision": -1.0, "timeout": 0.0}[out]
+            assert r[i] == {Outcome.CAPTURE: 1.0, Outcome.COLLISION: -1.0, Outcome.TIMEOUT: 0.0}[out]
             assert "terminal_observation" in infos[i]
             return
     pytest.fail("no episode ended")
