@@ -118,7 +118,6 @@ import io
 import json
 import math
 import os
-import platform
 import shutil
 import sys
 import time
@@ -127,6 +126,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+from navgame import provenance
 
 __all__ = [
     "DEFAULT_CONFIG",
@@ -629,37 +630,6 @@ def _csv_text(header: list[str], rows: list[list[str]]) -> str:
 # -------------------------------------------------------------------------------------------- sweep
 
 
-def _versions() -> dict[str, str]:
-    import numba
-    import numpy
-    import scipy
-
-    from navgame import __version__
-
-    return {
-        "navgame": __version__,
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "numba": numba.__version__,
-        "scipy": scipy.__version__,
-        "platform": platform.platform(),
-    }
-
-
-_EPISODE_MODULES = ("sim", "navfn", "world", "scenarios", "adversaries", "controllers", "motion", "rng", "obs",
-                    "spec")  # fmt: skip
-
-
-def code_digest() -> str:
-    """Hash of the source of the modules that decide an episode (simulator, scenarios, policies)."""
-    h = hashlib.sha256()
-    here = Path(__file__).resolve().parent
-    for name in _EPISODE_MODULES:
-        f = here / f"{name}.py"
-        h.update(name.encode() + b"\0" + (f.read_bytes() if f.is_file() else b""))
-    return h.hexdigest()[:16]
-
-
 def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
     """Create DIR, or check that it belongs to the same config (``force``: start it afresh).
 
@@ -670,7 +640,7 @@ def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
     cfile = out / "config.json"
     fp = cfg.fingerprint()
-    code = code_digest()
+    code = provenance.code_digest()
     if cfile.exists():
         try:
             old = json.loads(cfile.read_text())
@@ -852,8 +822,8 @@ def run_sweep(
         "name": cfg.name,
         "description": cfg.description,
         "fingerprint": cfg.fingerprint(),
-        "code": code_digest(),
-        "versions": _versions(),
+        "code": provenance.code_digest(),
+        "versions": provenance.versions(),
         "cpu_count": os.cpu_count(),
         "config": cfg.to_dict(),
         "seeds": {
