@@ -1,6 +1,64 @@
-"""``navgame render``."""
+"""``navgame render``: draw a scenario run (snapshot grid, animation, phi(t))."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
 
 from navgame.cli import Command
-from navgame.viz.render import add_arguments, run
+from navgame.game.scenarios import make as make_scenario
+from navgame.viz.render import animate, plot_phi, record, snapshot_grid
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``navgame render``."""
+    parser.add_argument("scenario", help="scenario name (`navgame scenarios` lists them)")
+    parser.add_argument("--out", default=None, help="snapshot grid PNG (default: SCENARIO.png)")
+    parser.add_argument("--gif", default=None, help="also write an animation (.gif, or .mp4 with ffmpeg)")
+    parser.add_argument("--phi", default=None, help="phi(t) plot (default: <out stem>_phi.png)")
+    parser.add_argument("--no-phi", action="store_true", help="do not write the phi(t) plot")
+    parser.add_argument(
+        "--adversary", default=None, help="adversary spec, e.g. 'swarm:nu1=3' (default: the scenario's)"
+    )
+    parser.add_argument("--speed-ratio", type=float, default=None, help="v_robot_max / v_obstacle_max")
+    parser.add_argument("--k", type=float, default=None, help="the navigation function's k")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    parser.add_argument("--steps", type=int, default=None, help="stop after this many steps")
+    parser.add_argument("--panels", type=int, default=8, help="number of snapshot panels (default 8)")
+    parser.add_argument(
+        "--contours", nargs="?", type=float, const=0.0, default=None, metavar="K",
+        help="draw phi contours (at k = K; without K at the scenario's report_k)",
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    """``navgame render``: roll out, write the grid (and phi(t), the animation), print paths and outcome."""
+
+    overrides: dict[str, Any] = {}
+    if args.speed_ratio is not None:
+        overrides["speed_ratio"] = args.speed_ratio
+    if args.k is not None:
+        overrides["k"] = args.k
+    sc = make_scenario(args.scenario, **overrides)
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    out = Path(args.out) if args.out else Path(f"{sc.name}.png")
+    if out.suffix.lower() != ".png":
+        raise ValueError(f"--out must be a .png file, got {out}")
+    ck: float | None = None
+    if args.contours is not None:
+        ck = sc.params.report_k if args.contours == 0.0 else float(args.contours)
+    traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps)
+    written = [snapshot_grid(traj, sc.params, out, n=args.panels, contours_k=ck)]
+    if not args.no_phi:
+        written.append(plot_phi(traj, Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")))
+    if args.gif:
+        written.append(animate(traj, sc.params, args.gif, contours_k=ck))
+    for w in written:
+        print(f"wrote {w}")
+    print(traj.describe())
+    return 0
+
 
 COMMAND = Command(help="", add_arguments=add_arguments, run=run)

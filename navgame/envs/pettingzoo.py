@@ -529,7 +529,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             return None
         if self.sim.batch_size == 0:
             raise RuntimeError("call reset() before render()")
-        from navgame.viz import render as _render
+        from navgame.viz import world as _render
 
         if self._fig is None:
             self._fig, self._ax, self._human = _render.new_figure(human=self.render_mode == "human")
@@ -563,7 +563,7 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
     def close(self) -> None:
         """Close the render figure (if any)."""
         if self._fig is not None:
-            from navgame.viz import render as _render
+            from navgame.viz import world as _render
 
             _render.close_figure(self._fig, self._human)
             self._fig = None

@@ -1,0 +1,205 @@
+"""The layering rules of docs/ARCHITECTURE.md, checked on the source (an AST walk, independent of imports):
+
+* no import cycle among the modules of ``navgame``, ``baselines`` and ``training`` — counting *every* import,
+  function-local ones included, so a cycle cannot be dodged by importing lazily;
+* ``navgame`` never imports ``baselines`` or ``training`` (not even by an import string): they plug in
+  through entry points;
+* no private name (``_x``) of one module is imported or used as ``module._x`` by another;
+* the layers inside ``navgame`` point down: a module imports nothing from a layer above its own.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("navgame", "baselines", "training")
+
+# navgame's layers, bottom first; a module may import its own layer and the ones below
+LAYERS = [
+    {"navgame.provenance", "navgame.registry", "navgame.core"},
+    {"navgame.sim"},
+    {"navgame.policies"},
+    {"navgame.game"},
+    {"navgame.certify"},
+    {"navgame.viz"},
+    {"navgame.envs", "navgame.bench"},
+    {"navgame.cli"},
+]
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            out[_module_name(f)] = f
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(name: str) -> str | None:
+    """The internal module an import of ``name`` loads (the longest known prefix), or None if external."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        cand = ".".join(parts[:i])
+        if cand in MODULES:
+            return cand
+    return None
+
+
+def _imports(mod: str) -> list[tuple[str, str, int]]:
+    """(imported module, imported name or '', line) for every import statement anywhere in ``mod``."""
+    tree = ast.parse(MODULES[mod].read_text())
+    is_pkg = MODULES[mod].name == "__init__.py"
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                out.append((a.name, "", node.lineno))
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                pkg = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                pkg = pkg[: len(pkg) - (node.level - 1)]
+                base = ".".join(pkg + ([base] if base else []))
+            for a in node.names:
+                out.append((base, a.name, node.lineno))
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    g: dict[str, set[str]] = {m: set() for m in MODULES}
+    for mod in MODULES:
+        for base, name, _ in _imports(mod):
+            sub = f"{base}.{name}" if name else ""
+            target = sub if sub in MODULES else _resolve(base)  # `from pkg import submodule` or a name
+            if target is not None and target != mod:
+                g[mod].add(target)
+    return g
+
+
+def _cycles(g: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in g[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(g):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_checker_sees_the_package() -> None:
+    assert {"navgame.sim.batch", "navgame.sim.kernel", "navgame.registry", "training.adversary"} <= set(
+        MODULES
+    )
+    g = _graph()
+    assert "navgame.sim.kernel" in g["navgame.sim.batch"]  # `from navgame.sim import kernel`
+    assert "navgame.core.navfn" in g["navgame.sim.kernel"]
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_import_cycle() -> None:
+    cycles = _cycles(_graph())
+    assert not cycles, f"import cycles (every import counted, lazy ones included): {cycles}"
+
+
+def test_navgame_never_imports_its_plugins() -> None:
+    bad = []
+    for mod, path in MODULES.items():
+        if not mod.startswith("navgame"):
+            continue
+        for base, name, line in _imports(mod):
+            if base.split(".")[0] in ("baselines", "training"):
+                bad.append(f"{mod}:{line} imports {base}")
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                head = node.value.split(":")[0].split(".")[0]
+                if head in ("baselines", "training") and (
+                    "." in node.value.split(":")[0] or ":" in node.value
+                ):
+                    bad.append(f"{mod}:{node.lineno} names the module {node.value!r}")
+    assert not bad, (
+        "navgame must not import baselines or training (they register via entry points): " + "; ".join(bad)
+    )
+
+
+def test_no_private_names_across_modules() -> None:
+    bad = []
+    for mod, path in MODULES.items():
+        for base, name, line in _imports(mod):
+            target = _resolve(base)
+            if target is not None and target != mod and name.startswith("_") and not name.startswith("__"):
+                bad.append(f"{mod}:{line} imports {base}.{name}")
+        aliases: dict[str, str] = {}
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                for a in node.names:
+                    full = f"{node.module}.{a.name}"
+                    if full in MODULES:
+                        aliases[a.asname or a.name] = full
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name in MODULES and a.asname:
+                        aliases[a.asname] = a.name
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                target = aliases.get(node.value.id)
+                if target and target != mod and node.attr.startswith("_") and not node.attr.startswith("__"):
+                    bad.append(f"{mod}:{node.lineno} uses {target}.{node.attr}")
+    assert not bad, "private names used across modules (give them a public name): " + "; ".join(bad)
+
+
+def _layer(mod: str) -> int | None:
+    for i, layer in enumerate(LAYERS):
+        if any(mod == p or mod.startswith(p + ".") for p in layer):
+            return i
+    return None
+
+
+@pytest.mark.parametrize("mod", sorted(m for m in MODULES if m.startswith("navgame.")))
+def test_layers_point_down(mod: str) -> None:
+    mine = _layer(mod)
+    assert mine is not None, f"{mod} belongs to no layer of docs/ARCHITECTURE.md"
+    up = sorted(t for t in _graph()[mod] if (lt := _layer(t)) is not None and lt > mine)
+    assert not up, f"{mod} (layer {mine}) imports from layers above it: {up}"
