@@ -97,6 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     prepare_process()
     argv = sys.argv[1:] if argv is None else list(argv)
     only = argv[0] if argv and not argv[0].startswith("-") and argv[0] in registry.names("command") else None
+    if only is not None:
+        try:
+            _load(only)
+        except Exception as exc:  # noqa: BLE001 - a broken optional command says why, in one line
+            print(f"navgame {only}: unavailable ({exc})", file=sys.stderr)
+            return 2
     parser = build_parser(only)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
