@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from navgame.core import navfn
+from navgame.core import fastmath, navfn_kernels
 from navgame.core.navfn import (
     NavEval,
     evaluate,
@@ -571,7 +571,7 @@ def test_points_broadcast_over_worlds(n: int) -> None:
 def test_serial_and_parallel_identical() -> None:
     rng = np.random.default_rng(9)
     w = random_world(rng, 2, 4)
-    x = free_points(rng, w, 2 * navfn._PARALLEL_MIN + 3)  # parallel kernel
+    x = free_points(rng, w, 2 * navfn_kernels.PARALLEL_MIN + 3)  # parallel kernel
     for k in (3.0, 1e4):
         big = evaluate(w, x, k)
         parts = [evaluate(w, x[i : i + 1000], k) for i in range(0, len(x), 1000)]  # serial kernel
@@ -589,7 +589,7 @@ def test_numba_point_entry_matches_evaluate() -> None:
             ev = evaluate(w, x, 20.0)
             scratch = np.zeros((2, n))
             for oc in (w.obstacle_centers, oc_strided):
-                lp, lg = navfn.eval_point(
+                lp, lg = navfn_kernels.eval_point(
                     x, oc, w.obstacle_radii, w.target_center, w.target_radius, w.rho0, 20.0, scratch, 0
                 )
                 assert lp == float(ev.log_phi) and lg == float(ev.log_grad_norm)
@@ -656,21 +656,29 @@ def test_exp_log_accuracy() -> None:
     )
     xs = np.concatenate([xs, [5e-324, 1e-310, 2.2250738585072014e-308, 1.0, 2.0, np.finfo(float).max]])
     for v in xs:
-        got = navfn._log_s(float(v))
+        got = fastmath.log_scalar(float(v))
         true = mpmath.log(mpmath.mpf(float(v)))
         assert abs(got - float(true)) <= np.spacing(abs(float(true))), v
     ys = np.concatenate(
         [rng.uniform(-745, 709.7, 1500), rng.uniform(-1, 1, 300), rng.uniform(-1e-9, 1e-9, 100)]
     )
     for v in ys:
-        got = navfn._exp_s(float(v))
+        got = fastmath.exp_scalar(float(v))
         true = float(mpmath.exp(mpmath.mpf(float(v))))
         tol = np.spacing(true) if true >= 2.2250738585072014e-308 else 5e-324  # subnormal: absolute
         assert abs(got - true) <= tol, v
-    assert navfn._log_s(0.0) == -np.inf and navfn._log_s(np.inf) == np.inf
-    assert np.isnan(navfn._log_s(-1.0)) and np.isnan(navfn._log_s(np.nan))
-    assert navfn._exp_s(-np.inf) == 0.0 and navfn._exp_s(np.inf) == np.inf and navfn._exp_s(710.0) == np.inf
-    assert navfn._exp_s(-746.0) == 0.0 and np.isnan(navfn._exp_s(np.nan)) and navfn._exp_s(0.0) == 1.0
+    assert fastmath.log_scalar(0.0) == -np.inf and fastmath.log_scalar(np.inf) == np.inf
+    assert np.isnan(fastmath.log_scalar(-1.0)) and np.isnan(fastmath.log_scalar(np.nan))
+    assert (
+        fastmath.exp_scalar(-np.inf) == 0.0
+        and fastmath.exp_scalar(np.inf) == np.inf
+        and fastmath.exp_scalar(710.0) == np.inf
+    )
+    assert (
+        fastmath.exp_scalar(-746.0) == 0.0
+        and np.isnan(fastmath.exp_scalar(np.nan))
+        and fastmath.exp_scalar(0.0) == 1.0
+    )
 
 
 # ----------------------------------------------------------------------------- (f) argument checks

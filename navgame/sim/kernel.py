@@ -17,7 +17,8 @@ import math
 import numba
 import numpy as np
 
-from navgame.core.navfn import eval_point
+from navgame.core.navfn_kernels import eval_point
+from navgame.sim.geometry import free_path_boundary, free_path_sphere, norm, obstacle_ok, seg_min_dist, slide
 from navgame.sim.params import (
     CAPTURE,
     COLLISION,
@@ -44,68 +45,6 @@ _NAVFN, _PFIELD, _GREEDY = int(RobotLaw.NAVFN), int(RobotLaw.POTENTIAL_FIELD), i
 _T_STATIC, _T_CIRCLE, _T_OSC, _T_WAYPOINTS = (int(v) for v in TargetLaw)
 N_WORK = 13
 """Work rows per thread besides 2 m rows for the obstacles."""
-
-
-@numba.njit(cache=True, inline="always")
-def _norm(v):  # type: ignore[no-untyped-def]
-    s = 0.0
-    for a in range(v.shape[0]):
-        s += v[a] * v[a]
-    return math.sqrt(s)
-
-
-@numba.njit(cache=True)
-def _obstacle_ok(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-untyped-def]
-    """Is obstacle j valid at ``pos`` against the boundary, the target and the other obstacles?"""
-    if _norm(pos) > rho0 - orad[j] - sep:
-        return False
-    n = pos.shape[0]
-    d2 = 0.0
-    for a in range(n):
-        d2 += (pos[a] - target[a]) ** 2
-    if math.sqrt(d2) < orad[j] + r_t + sep:
-        return False
-    for i in range(obst.shape[0]):
-        if i == j:
-            continue
-        d2 = 0.0
-        for a in range(n):
-            d2 += (pos[a] - obst[i, a]) ** 2
-        if math.sqrt(d2) < orad[j] + orad[i] + sep:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def _slide(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-untyped-def]
-    """Project ``pos`` out of every sphere obstacle j is too close to (in place), a few sweeps."""
-    n = pos.shape[0]
-    pad = 1e-9 * rho0
-    for _ in range(3):
-        nrm = _norm(pos)
-        lim = rho0 - orad[j] - sep - pad
-        if nrm > lim:
-            for a in range(n):
-                pos[a] *= lim / nrm
-        d2 = 0.0
-        for a in range(n):
-            d2 += (pos[a] - target[a]) ** 2
-        d = math.sqrt(d2)
-        need = orad[j] + r_t + sep + pad
-        if d < need and d > 0:
-            for a in range(n):
-                pos[a] = target[a] + (pos[a] - target[a]) * need / d
-        for i in range(obst.shape[0]):
-            if i == j:
-                continue
-            d2 = 0.0
-            for a in range(n):
-                d2 += (pos[a] - obst[i, a]) ** 2
-            d = math.sqrt(d2)
-            need = orad[j] + orad[i] + sep + pad
-            if d < need and d > 0:
-                for a in range(n):
-                    pos[a] = obst[i, a] + (pos[a] - obst[i, a]) * need / d
 
 
 @numba.njit(cache=True)
@@ -163,13 +102,13 @@ def _robot_velocity(
                 f = k_rep * (1.0 / d - 1.0 / d0) / (d * d)
                 for a in range(n):
                     u[a] += f * (heading_pt[a] - obst[j, a]) / dc
-        xn = _norm(heading_pt)
+        xn = norm(heading_pt)
         d = rho0 - xn
         if d < d0 and d > 0 and xn > 0:
             f = k_rep * (1.0 / d - 1.0 / d0) / (d * d)
             for a in range(n):
                 u[a] -= f * heading_pt[a] / xn
-        un = _norm(u)
+        un = norm(u)
         if un > vmax:
             for a in range(n):
                 u[a] *= vmax / un
@@ -202,61 +141,6 @@ def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  #
         for a in range(n):
             nobs[j, a] = obst[j, a] * inv
     return eval_point(nbuf[0], nobs, orad_s, nbuf[1], r_t * inv, 1.0, k, scratch, 0)
-
-
-@numba.njit(cache=True)
-def _free_path_boundary(x, d, rho0):  # type: ignore[no-untyped-def]
-    """Distance along ``d`` (any nonzero length; 0 gives inf) from ``x`` to the workspace boundary."""
-    n = x.shape[0]
-    dd = 0.0
-    b0 = 0.0
-    xx = 0.0
-    for a in range(n):
-        dd += d[a] * d[a]
-        b0 += x[a] * d[a]
-        xx += x[a] * x[a]
-    if dd == 0.0:
-        return math.inf
-    dn = math.sqrt(dd)
-    b0 /= dn
-    return max(-b0 + math.sqrt(max(b0 * b0 - (xx - rho0 * rho0), 0.0)), 0.0)
-
-
-@numba.njit(cache=True)
-def _free_path_sphere(x, w, wn, center, radius):  # type: ignore[no-untyped-def]
-    """Distance along ``w`` (norm ``wn``) from ``x`` to the sphere (inf if the ray misses or moves away)."""
-    n = x.shape[0]
-    pb = 0.0
-    pp = 0.0
-    for a in range(n):
-        pa = x[a] - center[a]
-        pb += pa * w[a]
-        pp += pa * pa
-    pb /= wn
-    if pb >= 0.0:
-        return math.inf
-    disc = pb * pb - (pp - radius * radius)
-    if disc < 0.0:
-        return math.inf
-    return max(-pb - math.sqrt(disc), 0.0)
-
-
-@numba.njit(cache=True)
-def _seg_min_dist(p0, dp, n):  # type: ignore[no-untyped-def]
-    """min over tau in [0,1] of |p0 + tau dp| and the end distance."""
-    pp = 0.0
-    pd = 0.0
-    dd = 0.0
-    for a in range(n):
-        pp += p0[a] * p0[a]
-        pd += p0[a] * dp[a]
-        dd += dp[a] * dp[a]
-    tau = 0.0
-    if dd > 0:
-        tau = min(1.0, max(0.0, -pd / dd))
-    m2 = pp + 2 * tau * pd + tau * tau * dd
-    e2 = pp + 2 * pd + dd
-    return math.sqrt(max(m2, 0.0)), math.sqrt(max(e2, 0.0))
 
 
 @numba.njit(cache=True)
@@ -297,7 +181,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
     while rem > 1e-15 * dt and sub < max_sub:
         sub += 1
         # --- clearance of the robot
-        clear = rho0 - _norm(xb)
+        clear = rho0 - norm(xb)
         nearest = 0  # 0: the boundary, j + 1: obstacle j
         for j in range(m):
             d2 = 0.0
@@ -329,7 +213,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
             omega = min(wmax, max(-wmax, omega))
             speed = abs(vlin)
         else:
-            speed = _norm(u)
+            speed = norm(u)
         # --- substep length: in the frame of each obstacle (moving on a straight line within the substep)
         # the robot moves along w_j = u - v_j; it may cover at most `eta` of the free path along w_j before
         # that obstacle's sphere, and of the free path along u before the boundary. Moving away from a surface
@@ -342,7 +226,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
         else:
             for a in range(n):
                 dirv[a] = u[a]
-        free = _free_path_boundary(xb, dirv, rho0)
+        free = free_path_boundary(xb, dirv, rho0)
         if speed > 0 and eta * free / speed < h:
             h = eta * free / speed
         # accuracy: the feedback law is re-evaluated every half clearance, down to the scale it varies on
@@ -352,14 +236,14 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
             h = eta * acc / speed
         for j in range(m):
             if speed > 0:  # the robot's own free path (static frame): bounds the slowed step below
-                free = min(free, _free_path_sphere(xb, dirv, speed, ob[j], orad[j]))
+                free = min(free, free_path_sphere(xb, dirv, speed, ob[j], orad[j]))
             w2 = 0.0
             for a in range(n):
                 rel[a] = dirv[a] - ovel[b, j, a]
                 w2 += rel[a] * rel[a]
             if w2 > 0:
                 wn = math.sqrt(w2)
-                fj = _free_path_sphere(xb, rel, wn, ob[j], orad[j])
+                fj = free_path_sphere(xb, rel, wn, ob[j], orad[j])
                 if eta * fj / wn < h:
                     h = eta * fj / wn
         floored = False
@@ -398,7 +282,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
             f = 1.0 if dn <= lim else lim / dn
             for a in range(n):
                 newpos[a] = tb[a] + f * newpos[a]
-            ok = _norm(newpos) <= rho0 - r_t - sep
+            ok = norm(newpos) <= rho0 - r_t - sep
             if ok:
                 for j in range(m):
                     d2 = 0.0
@@ -422,9 +306,9 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
                     moved = True
             if not moved:
                 continue
-            if not _obstacle_ok(j, newpos, ob, orad, tb, r_t, rho0, sep):
-                _slide(j, newpos, ob, orad, tb, r_t, rho0, sep)
-                if not _obstacle_ok(j, newpos, ob, orad, tb, r_t, rho0, sep):
+            if not obstacle_ok(j, newpos, ob, orad, tb, r_t, rho0, sep):
+                slide(j, newpos, ob, orad, tb, r_t, rho0, sep)
+                if not obstacle_ok(j, newpos, ob, orad, tb, r_t, rho0, sep):
                     continue
             for a in range(n):
                 ob[j, a] = newpos[a]
@@ -445,7 +329,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
             # out of substeps while the law drives into a surface a micron away: it has reached it
             outcome[b] = COLLISION
             hit[b] = nearest
-        elif _norm(xb) >= rho0 - contact:
+        elif norm(xb) >= rho0 - contact:
             outcome[b] = COLLISION
             hit[b] = 0
         else:
@@ -453,7 +337,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
                 for a in range(n):
                     rel[a] = x_old[a] - o_old[j, a]
                     drel[a] = (xb[a] - x_old[a]) - (ob[j, a] - o_old[j, a])
-                dmin, _de = _seg_min_dist(rel, drel, n)
+                dmin, _de = seg_min_dist(rel, drel, n)
                 if dmin < orad[j] + contact:
                     outcome[b] = COLLISION
                     hit[b] = j + 1
@@ -463,8 +347,8 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
             for a in range(n):
                 rel[a] = x_old[a] - t_old[a]
                 drel[a] = (xb[a] - x_old[a]) - (tb[a] - t_old[a])
-            dmin, de = _seg_min_dist(rel, drel, n)
-            d0 = _norm(rel)
+            dmin, de = seg_min_dist(rel, drel, n)
+            d0 = norm(rel)
             if abs(de - r_t) <= tol:
                 outcome[b] = CAPTURE
             elif d0 > r_t and dmin <= r_t + tol:
@@ -474,7 +358,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
         if outcome[b] != RUNNING:
             break
     t[b] += dt - rem
-    c_end = rho0 - _norm(xb)
+    c_end = rho0 - norm(xb)
     for j in range(m):
         d2 = 0.0
         for a in range(n):
