@@ -1,6 +1,23 @@
-"""Start distributions: seeded random valid starts, batch-first, each world depending only on its seed."""
+"""Start distributions: seeded valid starts, batch-first, each world depending only on its seed.
+
+=============================  ==========================================================================
+distribution                   what it samples
+=============================  ==========================================================================
+:class:`CorridorStarts`        the benchmark's games: robot and target in opposite annular sectors of the
+                               workspace, the obstacles in a band around the segment between them
+                               (``along`` x ``lateral``), all placements uniform, valid by construction
+:func:`random_valid_start`     every sphere and the robot uniform in the workspace ball (``random``)
+=============================  ==========================================================================
+
+Both place spheres in turn by vectorized rejection sampling (candidates from :mod:`navgame.core.rng` keyed by
+the seed): every pair of spheres at least ``separation`` apart, each inside the workspace by ``separation``,
+the robot at least ``min_start_gap`` (default ``2 * separation``) from every surface.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -9,9 +26,134 @@ from navgame.core import rng
 from navgame.core.world import InvalidWorldError, pairwise_gaps
 from navgame.sim.params import SimParams
 
-__all__ = ["random_valid_start"]
+__all__ = ["Region", "CorridorStarts", "random_valid_start"]
 
 FloatArray = NDArray[np.float64]
+_K = 32  # candidates per sphere per round
+
+
+@dataclass(frozen=True)
+class Region:
+    """An annular sector of the workspace (lengths in units of rho0, angles in degrees): radius in
+    ``[r_min, r_max]``, polar angle within ``half_width`` of ``angle``; sampled uniformly by area."""
+
+    r_min: float
+    r_max: float
+    angle: float = 0.0
+    half_width: float = 180.0
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.r_min <= self.r_max < 1) or not (0 < self.half_width <= 180):
+            raise ValueError(f"bad Region {self}: need 0 <= r_min <= r_max < 1 and 0 < half_width <= 180")
+
+    def sample(self, seeds: NDArray[np.int64], stream: int, rho0: float) -> FloatArray:
+        """(B, K, 2) candidate points."""
+        u = rng.uniform(seeds, stream, (2, _K))
+        r = np.sqrt(self.r_min**2 + u[:, 0] * (self.r_max**2 - self.r_min**2))
+        a = np.deg2rad(self.angle + self.half_width * (2 * u[:, 1] - 1))
+        return rho0 * np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+
+    def describe(self) -> str:
+        """``r in [0.55, 0.85] rho0, angle -90 +- 40 deg``."""
+        return f"r in [{self.r_min:g}, {self.r_max:g}] rho0, angle {self.angle:g} +- {self.half_width:g} deg"
+
+
+def _place(
+    seeds: NDArray[np.int64],
+    cand: Callable[[int], FloatArray],
+    ok: Callable[[FloatArray], NDArray[np.bool_]],
+    what: str,
+    max_rounds: int,
+) -> FloatArray:
+    """Per world, the first acceptable candidate of the first round that has one (B, 2)."""
+    B = seeds.shape[0]
+    out = np.full((B, 2), np.nan)
+    todo = np.ones(B, bool)
+    for rnd in range(max_rounds):
+        c = cand(rnd)
+        good = ok(c)
+        first = np.argmax(good, axis=1)
+        got = good[np.arange(B), first] & todo
+        out[got] = c[got, first[got]]
+        todo &= ~got
+        if not todo.any():
+            return out
+    raise InvalidWorldError(
+        f"could not place the {what} in {int(todo.sum())} world(s) after {max_rounds} rounds: the start "
+        "distribution's regions are too small for the spheres; widen them"
+    )
+
+
+@dataclass(frozen=True)
+class CorridorStarts:
+    """Robot in ``robot``, target in ``target`` (:class:`Region` s), obstacles in the band between them.
+
+    Obstacle centers are uniform over the band of points ``x + s (x_T - x) + l e_perp`` with ``s`` in
+    ``along`` (fractions of the way from robot to target) and ``|l| <= lateral`` (rho0), placed in turn and
+    rejected if they would come within ``separation`` of a placed sphere or the boundary, or within
+    ``min_start_gap`` (rho0; default ``2 * separation``) of the robot. 2-D worlds.
+    """
+
+    robot: Region
+    target: Region
+    along: tuple[float, float] = (0.25, 0.75)
+    lateral: float = 0.25
+    min_start_gap: float | None = None
+    max_rounds: int = 400
+
+    def describe(self) -> str:
+        """One line for the docs."""
+        return (
+            f"robot {self.robot.describe()}; target {self.target.describe()}; obstacles uniform in the band "
+            f"{self.along[0]:g}-{self.along[1]:g} of the way from robot to target, within {self.lateral:g} "
+            "rho0 of the segment"
+        )
+
+    def sample(self, params: SimParams, seeds: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Robot (B, 2), obstacles (B, m, 2), target (B, 2); valid by construction."""
+        p = params
+        if p.n != 2:
+            raise ValueError("CorridorStarts places 2-D worlds; use random_valid_start for n = 3")
+        seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
+        B = seeds.shape[0]
+        gap = 2 * p.separation if self.min_start_gap is None else float(self.min_start_gap) * p.rho0
+        orad = np.asarray(p.obstacle_radii, np.float64)
+        r_t, sep, n_rounds = p.target_radius, p.separation, self.max_rounds
+
+        def target_ok(c: FloatArray) -> NDArray[np.bool_]:
+            return np.asarray(np.linalg.norm(c, axis=-1) <= p.rho0 - r_t - sep)
+
+        target = _place(seeds, lambda rnd: self.target.sample(seeds, 100 + rnd, p.rho0), target_ok, "target",
+                        n_rounds)  # fmt: skip
+
+        def robot_ok(c: FloatArray) -> NDArray[np.bool_]:
+            good = np.linalg.norm(c, axis=-1) <= p.rho0 - gap
+            return np.asarray(good & (np.linalg.norm(c - target[:, None], axis=-1) >= r_t + gap))
+
+        robot = _place(seeds, lambda rnd: self.robot.sample(seeds, 2000 + rnd, p.rho0), robot_ok, "robot",
+                       n_rounds)  # fmt: skip
+        d = target - robot
+        e = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+        perp = np.stack([-e[:, 1], e[:, 0]], axis=-1)
+        obst = np.full((B, p.m, 2), np.nan)
+        for j in range(p.m):
+
+            def cand(rnd: int, j: int = j) -> FloatArray:
+                u = rng.uniform(seeds, 5000 + 1000 * j + rnd, (2, _K))
+                s = self.along[0] + (self.along[1] - self.along[0]) * u[:, 0]
+                lat = self.lateral * p.rho0 * (2 * u[:, 1] - 1)
+                return np.asarray(robot[:, None] + s[..., None] * d[:, None] + lat[..., None] * perp[:, None])
+
+            def ok(c: FloatArray, j: int = j) -> NDArray[np.bool_]:
+                good = np.linalg.norm(c, axis=-1) <= p.rho0 - orad[j] - sep
+                good &= np.linalg.norm(c - target[:, None], axis=-1) >= orad[j] + r_t + sep
+                good &= np.linalg.norm(c - robot[:, None], axis=-1) >= orad[j] + gap
+                for q in range(j):
+                    good &= np.linalg.norm(c - obst[:, q][:, None], axis=-1) >= orad[j] + orad[q] + sep
+                return np.asarray(good)
+
+            obst[:, j] = _place(seeds, cand, ok, f"obstacle {j}", n_rounds)
+        return robot, obst, target
 
 
 def random_valid_start(
