@@ -1,8 +1,10 @@
 """``navgame train-robot``: train the PPO robot baseline against swarming and blocking obstacles.
 
 Read top to bottom: the hyperparameters (:class:`RobotTrainConfig`), the environment (navgame's
-:class:`~navgame.envs.vec.RobotVecEnv` with a per-episode mix of adversaries and a progress-shaping wrapper), PPO,
-checkpoints, and the evaluation that writes ``eval.csv``.
+:class:`~navgame.envs.vec.RobotVecEnv` with a per-episode mix of adversaries and a progress-shaping wrapper),
+:func:`train` and the evaluation that writes ``eval.csv``. PPO's construction, the learn loop with checkpoints,
+the run files and the evaluation through :func:`navgame.game.rollout.rollout` are the training core's
+(:mod:`training.ppo`, :mod:`training.runs`, :mod:`training.evaluate`), shared with ``navgame train-adversary``.
 
 ==================  ===========================================================================================
 output in ``DIR``   what it is
@@ -38,9 +40,7 @@ the command-line flags. ``--resume`` continues from the newest checkpoint in ``D
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import os
 import sys
 import time
@@ -57,19 +57,21 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from navgame.policies import Adversary, make_adversary  # noqa: E402
-from navgame.sim import CAPTURE, COLLISION, TIMEOUT, BatchSim  # noqa: E402
-from training.config import ConfigError, ConfigIO, read_toml_table  # noqa: E402
+from navgame.sim import BatchSim  # noqa: E402
+from training.config import ConfigError, PPOConfig  # noqa: E402
 
 __all__ = [
     "RobotTrainConfig",
     "MixedAdversary",
+    "split_specs",
+    "resolve_adversary",
     "progress_shaping",
     "make_env",
     "train",
     "evaluate",
-    "run_episodes",
     "add_arguments",
     "run",
+    "COMMAND",
 ]
 
 EVAL_SEED_BASE = 7_000_000_000
@@ -80,15 +82,14 @@ EVAL_SEED_BASE = 7_000_000_000
 
 
 @dataclass
-class RobotTrainConfig(ConfigIO):
-    """Every setting of a robot training run (logged to ``config.json``). Timesteps are robot-steps (one
-    world for one step). Loading (``from_dict``, ``from_toml`` with a ``[train_robot]`` table) is
-    :class:`training.config.ConfigIO`'s."""
+class RobotTrainConfig(PPOConfig):
+    """Every setting of a robot training run (the fields of :class:`~training.config.PPOConfig` and these;
+    logged to ``config.json``). Timesteps are robot-steps (one world for one step). A TOML file may nest its
+    keys in a ``[train_robot]`` table."""
 
     TOML_TABLE = "train_robot"
 
     # --- the game
-    scenario: str = "swarm4"
     adversary: str = "swarm,blocker"
     """Comma-separated adversary specs; each episode gets one, by its seed (bare names that are the
     scenario's own adversary get its options: see :func:`resolve_adversary`)."""
@@ -102,65 +103,41 @@ class RobotTrainConfig(ConfigIO):
     """Weight of the potential-based progress term (:func:`progress_shaping`; 0: off)."""
     phi_shaping: float = 0.0
     """RobotVecEnv's ``reward_shaping`` (potential-based on phi; 0: off)."""
-    # --- the run
-    timesteps: int = 200_000
-    seed: int = 0
+    # --- the run and PPO (defaults that differ from PPOConfig's)
     n_worlds: int = 32
-    # --- PPO
-    n_steps: int = 128
-    batch_size: int = 1024
-    n_epochs: int = 5
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    net_arch: list[int] = field(default_factory=lambda: [64, 64])
+    """Worlds simulated at once."""
     log_std_init: float = -0.5
-    # --- bookkeeping
-    checkpoint_every: int = 50_000
+    """Initial log standard deviation of the Gaussian policy."""
+    # --- the final evaluation
     eval_episodes: int = 100
     """Episodes per (controller, adversary, ratio) cell of the final evaluation (0: skip it)."""
     eval_ratios: list[float] = field(default_factory=lambda: [2.0, 3.0])
+    """Speed ratios of the final evaluation."""
     eval_adversaries: list[str] = field(default_factory=lambda: ["swarm", "blocker"])
+    """Adversaries of the final evaluation (resolved as :func:`resolve_adversary` says)."""
 
-    def __post_init__(self) -> None:
-        checks = {
-            "timesteps": self.timesteps >= 1,
-            "n_worlds": self.n_worlds >= 1,
-            "n_steps": self.n_steps >= 2,
-            "batch_size": self.batch_size >= 2,
-            "n_epochs": self.n_epochs >= 1,
-            "speed_ratio": self.speed_ratio > 0 and math.isfinite(self.speed_ratio),
-            "horizon": self.horizon is None or self.horizon >= 1,
-            "seed": self.seed >= 0,
-            "checkpoint_every": self.checkpoint_every >= 1,
+    def checks(self) -> dict[str, bool]:
+        """:meth:`PPOConfig.checks` and this config's own fields."""
+        return {
+            **super().checks(),
             "eval_episodes": self.eval_episodes >= 0,
-            "adversary": bool(_split_specs(self.adversary)),
-            "ratios": self.ratios is None or (len(self.ratios) >= 1 and all(r > 0 for r in self.ratios)),
+            "adversary": bool(split_specs(self.adversary)),
             "eval_ratios": all(float(r) > 0 for r in self.eval_ratios),
         }
-        bad = [k for k, ok in checks.items() if not ok]
-        if bad:
-            raise ConfigError(
-                "robot training setting(s) out of range: "
-                + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
-            )
 
     def adversary_list(self) -> list[str]:
         """The adversary specs of :attr:`adversary`."""
-        return _split_specs(self.adversary)
+        return split_specs(self.adversary)
 
     @classmethod
-    def _validate(cls, kw: dict[str, Any], source: str) -> None:
+    def check_types(cls, kw: dict[str, Any], source: str) -> None:
+        """The evaluation's settings are lists."""
         for key in ("eval_ratios", "eval_adversaries"):
             if key in kw and not isinstance(kw[key], list):
                 raise ConfigError(f"{source}: {key} must be a list, got {kw[key]!r}")
 
 
-def _split_specs(text: str) -> list[str]:
+def split_specs(text: str) -> list[str]:
     """``"swarm:nu1=3,nu2=5,blocker"`` -> ``["swarm:nu1=3,nu2=5", "blocker"]`` (options contain ``=``)."""
     out: list[str] = []
     for part in (p.strip() for p in str(text).split(",")):
@@ -282,7 +259,7 @@ def make_env(cfg: RobotTrainConfig) -> Any:
         ratios=cfg.ratios,
         reward_shaping=cfg.phi_shaping,
         seed=cfg.seed,
-        overrides={"horizon": cfg.horizon} if cfg.horizon is not None else None,
+        overrides=cfg.scenario_overrides() or None,
     )
     venv: Any = VecMonitor(env, info_keywords=("is_capture", "is_collision"))
     if cfg.progress_shaping:
@@ -303,152 +280,32 @@ def train(
 ) -> Path:
     """Train (or resume) the PPO robot; writes the run files into ``out``; returns ``out/model.zip``.
 
-    Checkpoints, resume and the run's ``config.json`` follow ``navgame train-adversary`` (the helpers are
-    :mod:`training.adversary`'s): checkpoints at rollout boundaries every ``checkpoint_every`` timesteps,
-    ``--resume`` continues from the latest one up to the same total.
+    PPO, checkpoints, resume and the run's ``config.json`` are the training core's (:mod:`training.ppo`,
+    :mod:`training.runs`), as for ``navgame train-adversary``: checkpoints at rollout boundaries every
+    ``checkpoint_every`` timesteps, ``--resume`` continues from the latest one up to the same total.
     """
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.utils import set_random_seed
+    from training import ppo
+    from training.runs import RunFile, start_or_resume
 
-    from training.adversary import (
-        CHECKPOINT_PREFIX,
-        _callbacks,
-        _versions,
-        latest_checkpoint,
-        start_or_resume,
-    )
-
-    torch.set_num_threads(1)
     out = Path(out)
-    ckpt_dir = out / "checkpoints"
 
     # 1. a fresh run or the latest checkpoint
     ckpt = start_or_resume(out, resume)
 
     # 2. environment and model
     env = make_env(cfg)
-    rollout = cfg.n_steps * env.num_envs
-    if ckpt is None:
-        set_random_seed(cfg.seed)
-        env.seed(cfg.seed)
-        model = PPO(
-            "MlpPolicy",
-            env,
-            n_steps=cfg.n_steps,
-            batch_size=min(cfg.batch_size, rollout),
-            n_epochs=cfg.n_epochs,
-            learning_rate=cfg.learning_rate,
-            gamma=cfg.gamma,
-            gae_lambda=cfg.gae_lambda,
-            clip_range=cfg.clip_range,
-            ent_coef=cfg.ent_coef,
-            vf_coef=cfg.vf_coef,
-            max_grad_norm=cfg.max_grad_norm,
-            policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
-            tensorboard_log=str(out / "tb"),
-            device="cpu",
-            verbose=verbose,
-        )
-        history: list[dict[str, Any]] = []
-    else:
-        model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=str(out / "tb"))
-        if model.n_steps != cfg.n_steps or model.n_envs != env.num_envs:
-            raise ValueError(
-                f"checkpoint {ckpt.name} was trained with n_steps={model.n_steps}, {model.n_envs} worlds; the "
-                f"config asks for n_steps={cfg.n_steps}, {env.num_envs}: resume with the run's own config"
-            )
-        set_random_seed(cfg.seed + model.num_timesteps)  # fresh randomness after the resume point
-        env.seed(cfg.seed)
-        env.unwrapped.skip_episodes(model.num_timesteps + cfg.n_worlds)  # episode seeds not yet used
-        try:
-            history = list(json.loads((out / "config.json").read_text()).get("history", []))
-        except (OSError, json.JSONDecodeError):
-            history = []
-    start = int(model.num_timesteps)
-    history.append({"command": command or "train()", "start_timesteps": start, "time": time.ctime()})
-    _write_run_json(out, cfg, {"command": history[0]["command"], "history": history, "versions": _versions(),
-                               "rollout_timesteps": rollout})  # fmt: skip
+    model = ppo.open_model(cfg, env, out, ckpt, verbose=verbose)
+    run_file = RunFile(out, cfg)
+    run_file.start(command, model.num_timesteps, env.num_envs)
 
     # 3. learn: checkpoints at rollout boundaries, outcome rates in tb, optional progress bar
-    RolloutCheckpoint, _eval, OutcomeLogger, TqdmProgress = _callbacks()
-    ckpt_cb = RolloutCheckpoint(cfg.checkpoint_every, str(ckpt_dir), save_vecnormalize=False)
-    callbacks: list[Any] = [ckpt_cb, OutcomeLogger()]
-    if progress:
-        callbacks.append(TqdmProgress(cfg.timesteps))
-    t0 = time.perf_counter()
-    if cfg.timesteps > start:
-        model.learn(
-            total_timesteps=cfg.timesteps - start,
-            callback=callbacks,
-            reset_num_timesteps=ckpt is None,
-            tb_log_name="ppo_robot",
-        )
-    wall = time.perf_counter() - t0
-
-    # 4. final checkpoint and model
-    ckpt_cb.model = model
-    if latest_checkpoint(out) != ckpt_dir / f"{CHECKPOINT_PREFIX}_{model.num_timesteps}_steps.zip":
-        ckpt_cb.save_now()
-    model.save(str(out / "model.zip"))
-    history[-1]["train_wall_s"] = round(wall, 1)
-    _write_run_json(out, cfg, {"final_timesteps": int(model.num_timesteps), "history": history,
-                               "train_wall_s": round(sum(h.get("train_wall_s", 0.0) for h in history), 1)})  # fmt: skip
+    wall = ppo.learn(model, cfg, out, progress=progress, tb_log_name="ppo_robot")
+    run_file.finish(model.num_timesteps, wall)
     env.close()
     return out / "model.zip"
 
 
-def _write_run_json(out: Path, cfg: RobotTrainConfig, extra: dict[str, Any]) -> None:
-    """Merge ``extra`` and the config into ``out/config.json`` (atomically)."""
-    path = out / "config.json"
-    data: dict[str, Any] = {}
-    if path.exists():
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            data = {}
-    data.update({"config": cfg.to_dict(), **extra})
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
-    tmp.replace(path)
-
-
 # ---------------------------------------------------------------------------------- evaluation
-
-
-def run_episodes(
-    scenario: str,
-    controller: Any,
-    adversary: str,
-    speed_ratio: float,
-    episodes: int,
-    seed0: int = EVAL_SEED_BASE,
-) -> dict[str, Any]:
-    """``episodes`` games in one batch (seeds ``seed0, seed0 + 1, ...``); counts, rates, Wilson 95 %."""
-    from navgame.bench.stats import wilson_interval
-    from navgame.game import scenarios
-    from navgame.policies import make_controller
-
-    sc = scenarios.make(scenario, speed_ratio=speed_ratio)
-    sim = BatchSim(sc.params, make_controller(controller))
-    seeds = seed0 + np.arange(episodes, dtype=np.int64)
-    sim.reset(seeds, *sc.sample_start(seeds))
-    adv = make_adversary(resolve_adversary(adversary, scenario))
-    adv.reset(sim)
-    while not sim.done.all():
-        sim.step(adv.act(sim))
-    s = sim.state
-    assert s is not None
-    row: dict[str, Any] = {"episodes": episodes}
-    for name, code in (("capture", CAPTURE), ("collision", COLLISION), ("timeout", TIMEOUT)):
-        k = int((s.outcome == code).sum())
-        lo, hi = wilson_interval(k, episodes)
-        row[name] = k
-        row[f"{name}_rate"] = round(k / episodes, 4)
-        row[f"{name}_lo"] = round(float(lo), 4)
-        row[f"{name}_hi"] = round(float(hi), 4)
-    row["mean_steps"] = round(float(s.steps.mean()), 1)
-    return row
 
 
 def evaluate(
@@ -461,27 +318,17 @@ def evaluate(
     baselines: Sequence[str] = ("navfn",),
 ) -> list[dict[str, Any]]:
     """The trained robot and ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary
-    at each ratio, on the same starts; rows written to ``csv_path`` if given."""
+    at each ratio, on the same starts (seeds ``EVAL_SEED_BASE + i``), through
+    :func:`training.evaluate.evaluate_robots`; rows written to ``csv_path`` if given."""
     from baselines.ppo_robot import PPORobotController
     from navgame.game import scenarios
+    from training.evaluate import evaluate_robots
 
-    robot = PPORobotController(model_path)
     own = scenarios.make(scenario).controller
-    ctrls: list[tuple[str, Any]] = [("ppo", robot)] + [(b, own if b == "navfn" else b) for b in baselines]
-    rows = []
-    for adv in adversaries:
-        for r in ratios:
-            for label, ctrl in ctrls:
-                res = run_episodes(scenario, ctrl, adv, float(r), episodes)
-                spec = ctrl.spec() if hasattr(ctrl, "spec") else str(ctrl)
-                rows.append({"controller": label, "spec": spec, "adversary": resolve_adversary(adv, scenario),
-                             "speed_ratio": float(r), **res})  # fmt: skip
-    if csv_path is not None and rows:
-        with open(csv_path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    return rows
+    ctrls: list[tuple[str, Any]] = [("ppo", PPORobotController(model_path))]
+    ctrls += [(b, own if b == "navfn" else b) for b in baselines]
+    advs = [resolve_adversary(a, scenario) for a in adversaries]
+    return evaluate_robots(ctrls, scenario, advs, ratios, episodes, EVAL_SEED_BASE, csv_path)
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -519,15 +366,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
     """defaults < the run's saved config (with ``--resume``) < ``--config FILE`` < explicit flags."""
-    d: dict[str, Any] = {}
-    saved = Path(args.out) / "config.json"
-    if args.resume and saved.is_file():
-        try:
-            d.update(json.loads(saved.read_text())["config"])
-        except (json.JSONDecodeError, KeyError) as exc:
-            raise ConfigError(f"run config {str(saved)!r} is unreadable ({exc}); start a new --out") from exc
-    if args.config:
-        d.update(read_toml_table(args.config, RobotTrainConfig.TOML_TABLE))
     flags = {
         "scenario": args.scenario,
         "adversary": args.adversary,
@@ -537,16 +375,18 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         "seed": args.seed,
         "eval_episodes": args.eval_episodes,
     }
-    d.update({k: v for k, v in flags.items() if v is not None})
+    changes = {k: v for k, v in flags.items() if v is not None}
     if getattr(args, "eval_adversaries", None):
-        d["eval_adversaries"] = _split_specs(args.eval_adversaries)
+        changes["eval_adversaries"] = split_specs(args.eval_adversaries)
     if args.ratios is not None:
-        d["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
-    return RobotTrainConfig.from_dict(d, source=args.config or "command line")
+        changes["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
+    return RobotTrainConfig.layered(args.out, args.resume, args.config, changes)
 
 
 def run(args: argparse.Namespace) -> int:
     """``navgame train-robot``."""
+    from training.runs import RunFile
+
     try:
         cfg = config_from_args(args)
     except ConfigError as exc:
@@ -564,7 +404,7 @@ def run(args: argparse.Namespace) -> int:
         rows = evaluate(
             model, cfg.scenario, cfg.eval_adversaries, cfg.eval_ratios, cfg.eval_episodes, out / "eval.csv"
         )
-        _write_run_json(out, cfg, {"eval": rows, "eval_wall_s": round(time.perf_counter() - t0, 1)})
+        RunFile(out, cfg).write(eval=rows, eval_wall_s=round(time.perf_counter() - t0, 1))
         for r in rows:
             print(
                 f"{r['controller']:6s} vs {r['adversary']:18s} ratio {r['speed_ratio']:g}: capture "

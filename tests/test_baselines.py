@@ -206,7 +206,7 @@ def test_mixed_adversary_picks_rows_by_seed() -> None:
 
 
 def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from baselines.train_robot import RobotTrainConfig, _split_specs
+    from baselines.train_robot import RobotTrainConfig, split_specs
     from training.config import ConfigError
 
     f = tmp_path / "c.toml"
@@ -216,7 +216,7 @@ def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped
     cfg = RobotTrainConfig.from_toml(f)
     assert cfg.timesteps == 1000 and cfg.ratios == [2.0, 3.0]
     assert cfg.adversary_list() == ["swarm:nu1=3,nu2=5", "blocker"]
-    assert _split_specs("swarm,blocker") == ["swarm", "blocker"]
+    assert split_specs("swarm,blocker") == ["swarm", "blocker"]
     with pytest.raises(ConfigError, match="unknown key"):
         RobotTrainConfig.from_dict({"timestep": 3})
     with pytest.raises(ConfigError, match="integer"):
@@ -247,4 +247,30 @@ def test_tiny_train_robot_run_writes_model(tmp_path) -> None:  # type: ignore[no
         main(["train-robot", "--out", str(out), "--resume", "--timesteps", "512", "--eval-episodes", "0"])
         == 0
     )
-    assert json.loads((out / "config.json").read_text())["final_timesteps"] == 512
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["final_timesteps"] == 512
+    assert [h["start_timesteps"] for h in meta["history"]] == [0, 256] and "benchmark_version" in meta
+
+
+@pytest.mark.parametrize("controller", ["greedy", "navfn:k=10"])
+def test_robot_evaluation_moves_the_target_as_the_scenario_does(controller: str) -> None:
+    """The robot evaluator (train-robot's eval.csv) plays the scenario's game: on ``fig3`` the target circles,
+    as in ``rollout``; same outcome and length per seed."""
+    from navgame.game import scenarios
+    from navgame.game.rollout import rollout
+    from training.evaluate import evaluate_robot, evaluate_robots
+
+    sc = scenarios.make("fig3", speed_ratio=3.0)
+    seeds = 7_000_000_000 + np.arange(4, dtype=np.int64)
+    ep = rollout(sc, controller, sc.adversary, seeds)
+    (row,) = evaluate_robots([(controller, controller)], "fig3", [sc.adversary], [3.0], 4, int(seeds[0]))
+    assert (row["capture"], row["collision"], row["timeout"]) == (ep.captures, ep.collisions, ep.timeouts)
+    assert row["mean_steps"] == round(float(ep.steps.mean()), 1)
+    for i, s in enumerate(seeds):
+        one = evaluate_robot(controller, "fig3", sc.adversary, 3.0, 1, int(s))
+        assert (one.captures, one.collisions, one.timeouts) == (
+            int(ep.outcome[i] == CAPTURE),
+            int(ep.outcome[i] == COLLISION),
+            int(ep.outcome[i] == TIMEOUT),
+        )
+        assert one.mean_steps == ep.steps[i]

@@ -1,4 +1,5 @@
-"""PPO adversary training (training.adversary): config, CLI run, checkpoints, resume, the shipped model."""
+"""PPO adversary training (training.adversary on the training core: training.config, .ppo, .runs, .callbacks,
+.evaluate): config, CLI run, checkpoints, resume, the shipped model."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from training.config import ConfigError, TrainConfig
+from training.adversary import TrainConfig
+from training.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "training" / "configs" / "tiny.toml"
@@ -50,11 +52,16 @@ def test_config_errors(tmp_path: Path) -> None:
 
 
 def test_wilson_interval() -> None:
-    from training.adversary import wilson_interval
+    """Evaluation results carry navgame.bench.stats' Wilson intervals, as floats."""
+    from training.evaluate import EvalResult
+
+    def wilson_interval(k: int, n: int) -> tuple[float, float]:
+        return EvalResult(n, k, n - k, 0, 1.0).capture_ci
 
     lo, hi = wilson_interval(50, 100)
     assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
     assert wilson_interval(0, 100)[0] == 0.0 and wilson_interval(100, 100)[1] == pytest.approx(1.0)
+    assert isinstance(lo, float) and EvalResult(100, 0, 100, 0, 1.0).collision_ci[1] == pytest.approx(1.0)
 
 
 # ------------------------------------------------------------------------------- train, resume
@@ -63,9 +70,12 @@ def test_wilson_interval() -> None:
 def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 
+    from navgame import provenance
     from navgame.policies import make_adversary
     from navgame.policies.learned import PolicyAdversary
-    from training.adversary import evaluate_adversary, latest_checkpoint, run
+    from training.adversary import run
+    from training.evaluate import evaluate_adversary
+    from training.runs import latest_checkpoint
 
     out = tmp_path / "run"
     # rollout = n_steps 16 x (2 worlds x 4 obstacles) = 128 timesteps; 200 -> stops at 256 ("interrupted")
@@ -76,6 +86,7 @@ def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
     assert meta["config"]["n_worlds"] == 2 and meta["config"]["timesteps"] == 200
     assert meta["final_timesteps"] == 256 and meta["rollout_timesteps"] == 128
     assert "stable-baselines3" in meta["versions"] and meta["command"].startswith("navgame train-adversary")
+    assert meta["benchmark_version"] == provenance.BENCHMARK_VERSION
     assert (out / "eval.csv").read_text().count("\n") >= 2
 
     # the same --out without --resume refuses to overwrite
@@ -137,7 +148,7 @@ def test_supersuit_path_trains(tmp_path: Path) -> None:
 
 
 def test_shipped_model_reproduces_its_capture_rate() -> None:
-    from training.adversary import evaluate_adversary
+    from training.evaluate import evaluate_adversary
 
     metas = sorted(MODELS.glob("*.json"))
     assert metas, "no shipped model in training/models"

@@ -1,4 +1,24 @@
-"""SB3 PPO training of adversarial obstacles (``navgame train-adversary``): configs, checkpoints, logs.
+"""PPO training for navgame: a training core shared by both trainers, and the adversary trainer.
 
-See :mod:`training.adversary` for the script and :mod:`training.config` for its hyperparameters.
+==========================  =================================================================================
+module                      its one job
+==========================  =================================================================================
+:mod:`training.config`      :class:`~training.config.PPOConfig` (the shared hyperparameters, one docstring
+                            a field) and config loading: TOML, a run's ``config.json``, command-line layers
+:mod:`training.ppo`         PPO built from a config or resumed from a checkpoint; the learn loop with
+                            checkpoints, outcome logging and a progress bar
+:mod:`training.runs`        the run directory: checkpoints, ``start_or_resume``, ``config.json`` (history,
+                            :func:`navgame.provenance.versions`, the benchmark version), shipping a model
+:mod:`training.callbacks`   SB3 callbacks: checkpoints at rollout boundaries, periodic evaluation, outcome
+                            rates, tqdm progress
+:mod:`training.evaluate`    adversaries against a robot and robots against adversaries, through
+                            :func:`navgame.game.rollout.rollout`, with Wilson intervals
+:mod:`training.seeds`       one run per seed, here or as Ray tasks
+:mod:`training.adversary`   ``navgame train-adversary``: its config, environment, ``train()`` and command
+==========================  =================================================================================
+
+The robot trainer (``navgame train-robot``) is :mod:`baselines.train_robot`, on the same core. Imports point
+one way: ``baselines`` may import ``training``, ``training`` never imports ``baselines``, and ``navgame``
+imports neither. The modules that import Stable-Baselines3 (``ppo``, ``callbacks``) are imported when a
+trainer trains, so ``navgame --help`` does not pay for them.
 """

@@ -1,0 +1,147 @@
+"""PPO from a config, and the learn loop with checkpoints that both trainers run.
+
+:func:`open_model` builds a fresh SB3 ``PPO`` from a :class:`~training.config.PPOConfig`, or loads the
+run's latest checkpoint to resume it; :func:`learn` trains it to ``cfg.timesteps`` with checkpoints at
+rollout boundaries, the training episodes' outcome rates and a progress bar, then saves the final checkpoint
+and ``model.zip``.
+
+Budgets: PPO's ``learn(N)`` collects whole rollouts of ``n_steps * num_envs`` timesteps and stops at the
+first rollout boundary at or past ``N``, so a run does ``ceil(N / rollout) * rollout`` timesteps
+(:func:`training.runs.planned_timesteps`). A resumed run continues from the latest checkpoint (model,
+optimizer state, timestep count) up to the same total; its environments start fresh episodes, with episode
+seeds past those already used.
+
+This module imports Stable-Baselines3 and torch (slow): the trainers import it when they train.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
+from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
+from training.config import PPOConfig
+from training.runs import checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
+
+__all__ = ["policy_kwargs", "normalize", "open_model", "learn"]
+
+
+def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
+    """The MLP of ``cfg``: layer sizes, activation, initial log standard deviation."""
+    return {
+        "net_arch": list(cfg.net_arch),
+        "activation_fn": torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU,
+        "log_std_init": cfg.log_std_init,
+    }
+
+
+def normalize(env: VecEnv, ckpt: Path | None, gamma: float) -> VecNormalize:
+    """``env`` in VecNormalize (observations and rewards): fresh statistics, or those saved with ``ckpt``."""
+    if ckpt is None:
+        return VecNormalize(env, gamma=gamma)
+    path = vecnormalize_path(ckpt)
+    if not path.exists():
+        raise FileNotFoundError(f"--resume: VecNormalize statistics {str(path)!r} are missing")
+    return VecNormalize.load(str(path), env)
+
+
+def open_model(
+    cfg: PPOConfig, env: VecEnv, out: Path, ckpt: Path | None, seed_env: bool = True, verbose: int = 0
+) -> PPO:
+    """A fresh PPO for ``cfg`` on ``env`` (``ckpt is None``), or the checkpoint ``ckpt`` to resume.
+
+    ``seed_env``: seed ``env`` with ``cfg.seed`` (navgame's VecEnvs; on resume their episode seeds continue
+    past those used, :meth:`~navgame.envs.vec.RobotVecEnv.skip_episodes`). ``False`` for an env seeded
+    when it was built (SuperSuit's ConcatVecEnv has no ``seed()``).
+    """
+    torch.set_num_threads(1)  # small MLPs: one thread is fastest (and the machine is shared)
+    tb = str(out / "tb")
+    if ckpt is None:
+        set_random_seed(cfg.seed)
+        if seed_env:
+            env.seed(cfg.seed)
+        return PPO(
+            "MlpPolicy",
+            env,
+            n_steps=cfg.n_steps,
+            batch_size=min(cfg.batch_size, cfg.n_steps * env.num_envs),
+            n_epochs=cfg.n_epochs,
+            learning_rate=cfg.learning_rate,
+            gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda,
+            clip_range=cfg.clip_range,
+            ent_coef=cfg.ent_coef,
+            vf_coef=cfg.vf_coef,
+            max_grad_norm=cfg.max_grad_norm,
+            policy_kwargs=policy_kwargs(cfg),
+            tensorboard_log=tb,
+            device="cpu",
+            verbose=verbose,
+        )
+    model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
+    if model.n_steps != cfg.n_steps or model.n_envs != env.num_envs:
+        raise ValueError(
+            f"checkpoint {ckpt.name} was trained with n_steps={model.n_steps}, {model.n_envs} envs; the "
+            f"config asks for n_steps={cfg.n_steps}, {env.num_envs} envs: resume with the run's own config"
+        )
+    set_random_seed(cfg.seed + model.num_timesteps)  # fresh, reproducible randomness after the resume point
+    if seed_env:
+        env.seed(cfg.seed)
+        base = env.unwrapped
+        if not isinstance(base, ObstacleVecEnv | RobotVecEnv):
+            raise TypeError(f"seed_env needs one of navgame's VecEnvs, not a {type(base).__name__}")
+        base.skip_episodes(model.num_timesteps + cfg.n_worlds)  # episode seeds not yet used
+    return model
+
+
+def learn(
+    model: PPO,
+    cfg: PPOConfig,
+    out: Path,
+    callbacks: Sequence[BaseCallback] = (),
+    progress: bool = False,
+    tb_log_name: str = "ppo",
+) -> float:
+    """Train ``model`` up to ``cfg.timesteps`` (continuing its count), then save the final checkpoint and
+    ``out/model.zip``; returns the training wall time in seconds.
+
+    Checkpoints every ``cfg.checkpoint_every`` timesteps at rollout boundaries (with the VecNormalize
+    statistics, if any), ``rollout/capture_rate`` and ``rollout/collision_rate`` in TensorBoard, ``callbacks``
+    as well, and with ``progress`` a progress bar (rich's if installed, else tqdm's).
+    """
+    env = model.get_env()
+    assert env is not None
+    normalized = model.get_vec_normalize_env() is not None
+    ckpt_cb = RolloutCheckpoint(cfg.checkpoint_every, out / "checkpoints", save_vecnormalize=normalized)
+    cbs: list[BaseCallback] = [ckpt_cb, *callbacks, OutcomeLogger()]
+    use_rich = progress and importlib.util.find_spec("rich") is not None
+    if progress and not use_rich:
+        cbs.append(TqdmProgress(planned_timesteps(cfg, env.num_envs)))
+    start = int(model.num_timesteps)
+    t0 = time.perf_counter()
+    if cfg.timesteps > start:
+        model.learn(
+            total_timesteps=cfg.timesteps - start,
+            callback=cbs,
+            reset_num_timesteps=start == 0,
+            tb_log_name=tb_log_name,
+            progress_bar=use_rich,
+        )
+    else:
+        print(f"the run in {out} already has {start} >= {cfg.timesteps} timesteps; saving its model")
+    wall = time.perf_counter() - t0
+    ckpt_cb.model = model
+    if latest_checkpoint(out) != checkpoint_path(out, model.num_timesteps):
+        ckpt_cb.save_now()
+    model.save(str(out / "model.zip"))
+    return wall
