@@ -35,7 +35,14 @@ from navgame.policies import Adversary, make_adversary
 from navgame.policies.controllers import ExternalController
 from navgame.sim import OUTCOME_NAMES, RUNNING, RobotLaw, SimState
 from navgame.sim import batch as _sim
-from navgame.sim.observations import observations_into, obstacle_obs_dim, robot_obs_dim
+from navgame.sim.observations import (
+    observations_into,
+    obstacle_obs_bounds,
+    obstacle_obs_dim,
+    robot_obs_bounds,
+    robot_obs_dim,
+    state_bounds,
+)
 
 __all__ = ["NavGameParallelEnv", "raw_env", "parallel_env", "env", "ROBOT"]
 
@@ -82,37 +89,13 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     ## Observation space
 
-    ``Box(-inf, inf, (d,), float32)``, normalized by ``rho0`` (:mod:`navgame.sim.observations`). Obstacle ``i``
-    (``d = 4n + (m - 1)n + 4``):
-
-    =====================  ===========  ==========================================================
-    slice                  size         meaning
-    =====================  ===========  ==========================================================
-    own position           n            ``o_i / rho0``
-    robot                  n            ``(x - o_i) / rho0``
-    target                 n            ``(x_T - o_i) / rho0``
-    other obstacles        (m - 1) n    ``(o_j - o_i) / rho0`` for ``j = i+1, ..., i-1`` (cyclic)
-    robot velocity         n            ``x_dot / v_robot_max``
-    radii                  2            ``rho_i / rho0``, ``r_T / rho0``
-    speed ratio            1            ``1 / speed_ratio`` (``v_obstacle_max / v_robot_max``)
-    time                   1            ``t / (horizon dt)``
-    =====================  ===========  ==========================================================
-
-    The robot (``d = 2n + 2mn + m + 4``):
-
-    =====================  ===========  ==========================================================
-    slice                  size         meaning
-    =====================  ===========  ==========================================================
-    own position           n            ``x / rho0``
-    target                 n            ``(x_T - x) / rho0``
-    obstacles              m n          ``(o_j - x) / rho0``
-    obstacle velocities    m n          ``o_dot_j / v_obstacle_max`` (last step's commands)
-    obstacle radii         m            ``rho_j / rho0``
-    target radius          1            ``r_T / rho0``
-    clearance              1            distance to the nearest obstacle or the boundary over ``rho0``
-    speed ratio            1            ``v_obstacle_max / v_robot_max``
-    time                   1            ``t / (horizon dt)``
-    =====================  ===========  ==========================================================
+    ``Box(low, high, (d,), float32)`` with finite bounds every observation provably satisfies
+    (:func:`navgame.sim.observations.obstacle_obs_bounds`, :func:`~navgame.sim.observations.robot_obs_bounds`),
+    normalized by ``rho0``: obstacle ``i`` sees
+    :func:`navgame.sim.observations.obstacle_observations` (``d = 4n + (m - 1)n + 4``: own position, robot,
+    target and the other obstacles relative to it, the robot's velocity, radii, ``1 / speed_ratio``, time
+    fraction), the robot :func:`navgame.sim.observations.robot_observations` (``d = 2n + 2mn + m + 4``); the
+    slice tables are in :mod:`navgame.sim.observations`.
 
     ## Rewards
 
@@ -161,7 +144,9 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
                                            ``robot_agent=True``; ``"scenario"`` uses the scenario's own
     ``speed_ratio``         ``None``       ``v_robot_max / v_obstacle_max`` (scenario default)
     ``robot_agent``         ``False``      the robot is an agent instead of running the navigation function
-    ``render_mode``         ``None``       ``"human"`` (matplotlib window) or ``"rgb_array"``
+    ``render_mode``         ``None``       ``"human"`` (matplotlib window; without a display one
+                                           ``UserWarning`` per process and nothing is drawn) or
+                                           ``"rgb_array"``
     ``reward_shaping``      ``0.0``        ``s`` of the potential-based shaping ``s dphi``
     ``collision_reward``    ``1.0``        the obstacles' reward for a collision
     ``max_steps``           ``None``       episode length (sets the scenario's ``horizon``); alias
@@ -253,15 +238,15 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
         self._n_obst_agents = m if self._obstacles_are_agents else 0
 
         # one space object per agent (seeding one agent's space must not reseed another's), cached
-        d_o, d_r = obstacle_obs_dim(p), robot_obs_dim(p)
+        bounds_o, bounds_r = obstacle_obs_bounds(p), robot_obs_bounds(p)
         self.observation_spaces = {
-            a: gymnasium.spaces.Box(-np.inf, np.inf, (d_r if a == ROBOT else d_o,), np.float32)
+            a: gymnasium.spaces.Box(*(bounds_r if a == ROBOT else bounds_o), dtype=np.float32)
             for a in self.possible_agents
         }
         self.action_spaces = {
             a: gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float32) for a in self.possible_agents
         }
-        self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n + m * n + n + 1,), np.float32)
+        self.state_space = gymnasium.spaces.Box(*state_bounds(p), dtype=np.float32)
 
         # hot-path constants
         self._act_shape = (n,)
@@ -529,10 +514,12 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             return None
         if self.sim.batch_size == 0:
             raise RuntimeError("call reset() before render()")
-        from navgame.viz import world as _render
+        from navgame.viz import world as drawing
 
         if self._fig is None:
-            self._fig, self._ax, self._human = _render.new_figure(human=self.render_mode == "human")
+            self._fig, self._ax, self._human = drawing.new_figure(human=self.render_mode == "human")
+        if self.render_mode == "human" and not self._human:
+            return None  # no display (new_figure said so once): frames nobody sees would only cost time
         ax = self._ax
         ax.clear()
         s = self.sim.state
@@ -547,25 +534,25 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
             ck = self.params.report_k
         elif self.render_contours not in (False, None):
             ck = float(self.render_contours)
-        frame = _render.Frame(
+        frame = drawing.Frame(
             robot=s.robot[0].copy(), obstacles=s.obstacles[0].copy(), target=s.target[0].copy(),
             t=float(s.t[0]), phi=float(s.phi[0]), heading=float(s.heading[0]),
         )  # fmt: skip
-        _render.draw_world(ax, frame, self.params, trails=trails, contours_k=ck)
+        drawing.draw_world(ax, frame, self.params, trails=trails, contours_k=ck)
         ax.set_title(
             f"{self.scenario.name}  t = {frame.t:.2f}  phi = {frame.phi:.3f}  [{OUTCOME_NAMES[int(s.outcome[0])]}]"
         )
         if self.render_mode == "human":
-            _render.show_human(self._fig, 1.0 / self.metadata["render_fps"])
+            drawing.show_human(self._fig, 1.0 / self.metadata["render_fps"])
             return None
-        return _render.figure_to_rgb(self._fig)
+        return drawing.figure_to_rgb(self._fig)
 
     def close(self) -> None:
         """Close the render figure (if any)."""
         if self._fig is not None:
-            from navgame.viz import world as _render
+            from navgame.viz import world as drawing
 
-            _render.close_figure(self._fig, self._human)
+            drawing.close_figure(self._fig, self._human)
             self._fig = None
             self._ax = None
 
@@ -600,10 +587,11 @@ def parallel_env(
     )
 
 
-def env(**kwargs: Any) -> AECEnv:
-    """The AEC form: :func:`parallel_env` through ``parallel_to_aec`` (with PettingZoo's order enforcing).
+def env(scenario: str | Scenario = "fig4", **kwargs: Any) -> AECEnv:
+    """The AEC form: :func:`parallel_env` (same arguments) through ``parallel_to_aec`` (with PettingZoo's
+    order enforcing).
 
     Actions are not clipped to the box by a wrapper: like the parallel env, any finite action is accepted and
     the simulator clips the velocity's norm to the speed cap.
     """
-    return parallel_to_aec(parallel_env(**kwargs))
+    return parallel_to_aec(parallel_env(scenario, **kwargs))

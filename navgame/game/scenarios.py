@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from navgame import registry
 from navgame.core import rng
 from navgame.core.world import SphereWorld
-from navgame.game.starts import random_valid_start
+from navgame.game.starts import CorridorStarts, Region, random_valid_start
 from navgame.policies import make_controller, make_target_motion
 from navgame.sim import BatchSim, SimParams
 
@@ -67,6 +67,10 @@ class Scenario:
     obstacles: tuple[tuple[float, ...], ...] | None = None
     target: tuple[float, ...] | None = None
     jitter: float = 0.0
+    distribution: CorridorStarts | None = None
+    """The start distribution the benchmark samples (``None``: the nominal start, or uniform if none)."""
+    nominal: bool = False
+    """Use the nominal start (jittered by ``jitter``) even where a ``distribution`` is defined."""
     description: str = ""
     shows: str = ""
 
@@ -85,6 +89,8 @@ class Scenario:
         """Robot (B, n), obstacles (B, m, n), target (B, n) for each seed; valid, batch-independent."""
         p = self.params
         seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
+        if self.distribution is not None and not self.nominal:
+            return self.distribution.sample(p, seeds)
         if self.robot is None:
             return random_valid_start(p, seeds)
         B = seeds.shape[0]
@@ -123,7 +129,7 @@ class Scenario:
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A copy with overrides applied (see the module docstring); unknown names are an error."""
         params_names = {f.name for f in dataclasses.fields(SimParams)}
-        scen_names = {"adversary", "target_motion", "controller", "jitter"}
+        scen_names = {"adversary", "target_motion", "controller", "jitter", "nominal"}
         pchanges: dict[str, Any] = {}
         schanges: dict[str, Any] = {}
         ratio = overrides.pop("speed_ratio", None)

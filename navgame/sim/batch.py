@@ -55,6 +55,7 @@ class KernelController(Protocol):
     """
 
     law: RobotLaw
+    name: str
 
     def params_array(self) -> FloatArray: ...
 

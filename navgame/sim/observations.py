@@ -18,6 +18,33 @@ time                   1            ``t / (horizon dt)``
 The robot's observation (for learned robots): own position, target and obstacles relative to it, target
 velocity is not observed (as for the navigation function), the obstacles' last velocities over
 ``v_obstacle_max``, radii over ``rho0``, the clearance over ``rho0`` and the time fraction.
+
+Bounds (:func:`obstacle_obs_bounds`, :func:`robot_obs_bounds`; the PettingZoo env's observation spaces use
+them). The workspace is the ball of radius ``rho0`` about the origin and the simulator keeps every state valid,
+so each component provably lies in:
+
+=====================================  ==================  ====================================================
+component                              bounds              why
+=====================================  ==================  ====================================================
+absolute position (robot, obstacle)    ``[-1, 1]``         the robot never crosses the boundary (a substep
+                                                           covers at most half its free path to it; contact
+                                                           is a collision and freezes the world); obstacles
+                                                           and the target stay inside (kept valid)
+relative position (robot, target,      ``[-2, 2]``         difference of two points of the ball
+obstacles)
+velocity over its cap                  ``[-1, 1]``         commands are norm-clipped to the cap; the robot's
+                                                           velocity is its displacement over ``dt`` (at most
+                                                           ``v_robot_max dt``)
+radii over ``rho0``                    ``[0, 1]``          ``0 < r < rho0``
+clearance over ``rho0``                ``[-1, 1]``         ``<= rho0 - |x| <= rho0``; ``>= -max rho_j`` (inside
+                                                           an obstacle at a collision's last substep)
+speed ratio ``v_o / v_r``              ``[0, max(1, R)]``  ``R``: the largest ``v_obstacle_max / v_robot_max``
+                                                           the env will use (default: its params')
+time fraction                          ``[0, 1]``          ``t <= horizon dt`` (the episode ends at the horizon)
+=====================================  ==================  ====================================================
+
+Rounding stays far below float32's resolution at 1, so the bounds hold for the float32 values
+(``tests/test_env.py`` fuzzes them with extreme actions).
 """
 
 from __future__ import annotations
@@ -36,6 +63,9 @@ __all__ = [
     "robot_obs_dim",
     "robot_observations",
     "observations_into",
+    "obstacle_obs_bounds",
+    "robot_obs_bounds",
+    "state_bounds",
 ]
 
 FloatArray = NDArray[np.float32]
@@ -51,6 +81,51 @@ def robot_obs_dim(params: SimParams) -> int:
     """Length of the robot's observation vector."""
     n, m = params.n, params.m
     return 2 * n + 2 * m * n + m + 4
+
+
+def _ratio_high(params: SimParams, inverse_ratio_max: float | None) -> float:
+    r = params.v_obstacle_max / params.v_robot_max if inverse_ratio_max is None else float(inverse_ratio_max)
+    return max(1.0, r)
+
+
+def obstacle_obs_bounds(
+    params: SimParams, inverse_ratio_max: float | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """``(low, high)`` float32 arrays that bound every obstacle observation (see the module docstring);
+    ``inverse_ratio_max``: the largest ``v_obstacle_max / v_robot_max`` of any world (default: the params')."""
+    n, m = params.n, params.m
+    rel = 2 * n + (m - 1) * n  # robot, target and the other obstacles, relative to the own position
+    lo = np.concatenate([np.full(n, -1.0), np.full(rel, -2.0), np.full(n, -1.0), np.zeros(4)])
+    hi = np.concatenate(
+        [
+            np.full(n, 1.0),
+            np.full(rel, 2.0),
+            np.full(n, 1.0),
+            [1.0, 1.0, _ratio_high(params, inverse_ratio_max), 1.0],
+        ]
+    )
+    return lo.astype(np.float32), hi.astype(np.float32)
+
+
+def robot_obs_bounds(
+    params: SimParams, inverse_ratio_max: float | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """``(low, high)`` float32 arrays that bound every robot observation (see the module docstring)."""
+    n, m = params.n, params.m
+    top = _ratio_high(params, inverse_ratio_max)
+    lo = np.concatenate([np.full(n, -1.0), np.full(n + m * n, -2.0), np.full(m * n, -1.0), np.zeros(m + 1),
+                         [-1.0, 0.0, 0.0]])  # fmt: skip
+    hi = np.concatenate([np.full(n, 1.0), np.full(n + m * n, 2.0), np.full(m * n, 1.0), np.ones(m + 1),
+                         [1.0, top, 1.0]])  # fmt: skip
+    return lo.astype(np.float32), hi.astype(np.float32)
+
+
+def state_bounds(params: SimParams) -> tuple[FloatArray, FloatArray]:
+    """``(low, high)`` of the PettingZoo env's global ``state()``: positions over rho0 in [-1, 1], the robot's
+    velocity over its cap in [-1, 1], the time fraction in [0, 1]."""
+    n, m = params.n, params.m
+    d = 2 * n + m * n + n
+    return np.concatenate([np.full(d, -1.0), [0.0]]).astype(np.float32), np.ones(d + 1, np.float32)
 
 
 @numba.njit(cache=True)

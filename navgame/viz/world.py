@@ -8,6 +8,7 @@ opens a pyplot window (:func:`new_figure` with ``human=True``).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = ["Frame", "frame_of", "phi_grid", "draw_world", "new_figure", "figure_to_rgb", "show_human",
-           "close_figure", "agg_figure", "ROBOT_COLOR", "OBSTACLE_COLOR", "TARGET_COLOR"]  # fmt: skip
+           "close_figure", "agg_figure", "display_available", "ROBOT_COLOR", "OBSTACLE_COLOR", "TARGET_COLOR"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 ArrayLikeF = Any  # arrays or nested sequences of floats
@@ -201,8 +202,44 @@ def agg_figure(figsize: tuple[float, float], dpi: float) -> Figure:
     return fig
 
 
+_NOTICE_GIVEN: list[bool] = []
+
+
+def display_available() -> tuple[bool, str]:
+    """``(can_show, backend)``: whether pyplot can show a window, and matplotlib's backend.
+
+    matplotlib reports a missing display by its backend choice: without ``$DISPLAY`` / ``$WAYLAND_DISPLAY`` its
+    automatic choice falls back to the non-interactive ``"agg"``; a backend set explicitly (``MPLBACKEND=agg``)
+    counts the same, third-party ``module://`` backends (Jupyter's inline) as able to show.
+    """
+    import matplotlib
+    import matplotlib.pyplot  # noqa: F401 - resolves the automatic backend choice
+    from matplotlib.backends import BackendFilter, backend_registry
+
+    backend = str(matplotlib.get_backend())
+    interactive = set(backend_registry.list_builtin(BackendFilter.INTERACTIVE))
+    name = backend.lower()
+    return name in interactive or name.startswith("module://"), backend
+
+
 def new_figure(human: bool = False, size: float = 5.0, dpi: float = 80) -> tuple[Any, Axes, bool]:
-    """A square figure with one axes: an Agg figure, or a pyplot window for ``human``."""
+    """A square figure with one axes: an Agg figure, or a pyplot window for ``human``.
+
+    The third value says whether a window was opened: without a display (:func:`display_available`) ``human``
+    falls back to an Agg figure, with one notice per process (a ``UserWarning``).
+    """
+    if human:
+        can_show, backend = display_available()
+        if not can_show:
+            if not _NOTICE_GIVEN:
+                _NOTICE_GIVEN.append(True)
+                warnings.warn(
+                    f"render_mode='human' but no display is available (matplotlib backend {backend!r}): nothing "
+                    "will be shown; use render_mode='rgb_array' for frames, or set DISPLAY / MPLBACKEND",
+                    UserWarning,
+                    stacklevel=3,
+                )
+            human = False
     if human:
         import matplotlib.pyplot as plt
 
