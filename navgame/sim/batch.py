@@ -97,6 +97,8 @@ class SimState:
     obstacle_velocity: FloatArray
     phi: FloatArray
     seeds: NDArray[np.int64]
+    capture_time: FloatArray
+    """Time of the first capture (NaN before); in tracking mode (``capture_ends=False``) the episode runs on."""
 
 
 class BatchSim:
@@ -180,6 +182,7 @@ class BatchSim:
             obstacle_velocity=np.zeros((B, p.m, p.n)),
             phi=np.zeros(B),
             seeds=seeds,
+            capture_time=np.full(B, np.nan),
         )
         self._tmode, self._tparams, self._waypoints = self._target_setup(target, seeds)
         self._wp_idx = np.zeros(B, np.int64)
@@ -264,6 +267,7 @@ class BatchSim:
         s.collided_with[idx] = -1
         s.min_clearance[idx] = np.inf
         s.robot_velocity[idx] = 0.0
+        s.capture_time[idx] = np.nan
         s.obstacle_velocity[idx] = 0.0
         _mode, tparams, waypoints = self._target_setup(target, seeds)
         self._tparams[idx] = tparams
@@ -347,11 +351,12 @@ class BatchSim:
             "lookahead": p.lookahead, "omega_max": p.omega_max, "report_k": p.report_k,
             "max_substeps": p.max_substeps, "kinematics": int(KINEMATIC_NAMES[p.kinematics]),
             "robot_law": int(self.controller.law), "horizon": p.horizon, "target_law": int(self._tmode),
+            "capture_ends": int(p.capture_ends),
         }  # fmt: skip
         fp = np.array([values[k] for k in kernel.FP], np.float64)
         ip = np.array([values[k] for k in kernel.IP], np.int64)
         state = (s.robot, s.heading, s.obstacles, s.target, s.t, s.steps, s.outcome, s.collided_with,
-                 s.min_clearance, s.robot_velocity, s.phi)  # fmt: skip
+                 s.min_clearance, s.robot_velocity, s.phi, s.capture_time)  # fmt: skip
         drive = (s.obstacle_velocity, self._ext, self._v_robot)
         motion = (self._tparams, self._waypoints, self._wp_idx)
         self._kargs = (state, drive, motion, self._orad, fp, ip, self.controller.params_array())

@@ -4,7 +4,7 @@ Only numba code lives here. The entry points take the batch's arrays packed into
 arrays whose slots are named below (``FP_*`` floats, ``IP_*`` integers), so the signature is written once:
 
 * ``state`` = (robot, heading, obstacles, target, t, steps, outcome, collided_with, min_clearance,
-  robot_velocity, phi): the batch state, updated in place;
+  robot_velocity, phi, capture_time): the batch state, updated in place;
 * ``drive`` = (obstacle_velocity (B, m, n), external robot velocity (B, n), robot speed caps (B,));
 * ``motion`` = (target params (B, 2n + 2), waypoints (B, W, n), waypoint index (B,));
 * ``orad`` (m,) obstacle radii; ``fp``, ``ip`` the scalar settings; ``cp`` the robot law's parameters.
@@ -36,10 +36,10 @@ __all__ = ["FP", "IP", "step_serial", "step_parallel", "clip_rows"]
 FP = ("target_radius", "rho0", "dt", "v_target_max", "separation", "capture_tol", "substep_fraction",
       "lookahead", "omega_max", "report_k")  # fmt: skip
 """Slots of the float parameter array ``fp``."""
-IP = ("max_substeps", "kinematics", "robot_law", "horizon", "target_law")
+IP = ("max_substeps", "kinematics", "robot_law", "horizon", "target_law", "capture_ends")
 """Slots of the integer parameter array ``ip``."""
 FP_RT, FP_RHO0, FP_DT, FP_VT, FP_SEP, FP_TOL, FP_ETA, FP_LOOK, FP_WMAX, FP_REPORT_K = range(len(FP))
-IP_MAX_SUB, IP_KIN, IP_LAW, IP_HORIZON, IP_TLAW = range(len(IP))
+IP_MAX_SUB, IP_KIN, IP_LAW, IP_HORIZON, IP_TLAW, IP_CAPTURE_ENDS = range(len(IP))
 _UNICYCLE = int(Kinematics.UNICYCLE)
 _NAVFN, _PFIELD, _GREEDY = int(RobotLaw.NAVFN), int(RobotLaw.POTENTIAL_FIELD), int(RobotLaw.GREEDY)
 _T_STATIC, _T_CIRCLE, _T_OSC, _T_WAYPOINTS = (int(v) for v in TargetLaw)
@@ -146,12 +146,13 @@ def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  #
 @numba.njit(cache=True)
 def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: ignore[no-untyped-def]
     """Advance world ``b`` by one step (arguments: see the module docstring; ``W`` the thread's work rows)."""
-    x, theta, obst, target, t, steps, outcome, hit, min_clear, vel_out, phi_out = state
+    x, theta, obst, target, t, steps, outcome, hit, min_clear, vel_out, phi_out, cap_t = state
     ovel, ext, vr = drive
     tparams, waypoints, wp_idx = motion
     r_t, rho0, dt, vt, sep = fp[FP_RT], fp[FP_RHO0], fp[FP_DT], fp[FP_VT], fp[FP_SEP]
     tol, eta, look, wmax, report_k = fp[FP_TOL], fp[FP_ETA], fp[FP_LOOK], fp[FP_WMAX], fp[FP_REPORT_K]
     max_sub, kin, ctrl, horizon, tmode = ip[IP_MAX_SUB], ip[IP_KIN], ip[IP_LAW], ip[IP_HORIZON], ip[IP_TLAW]
+    ends = ip[IP_CAPTURE_ENDS] != 0
     n = x.shape[1]
     m = orad.shape[0]
     if outcome[b] != RUNNING:
@@ -349,12 +350,14 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
                 drel[a] = (xb[a] - x_old[a]) - (tb[a] - t_old[a])
             dmin, de = seg_min_dist(rel, drel, n)
             d0 = norm(rel)
-            if abs(de - r_t) <= tol:
-                outcome[b] = CAPTURE
-            elif d0 > r_t and dmin <= r_t + tol:
-                outcome[b] = CAPTURE
-            elif d0 < r_t and de >= r_t - tol:
-                outcome[b] = CAPTURE
+            reached = (
+                abs(de - r_t) <= tol or (d0 > r_t and dmin <= r_t + tol) or (d0 < r_t and de >= r_t - tol)
+            )
+            if reached:
+                if cap_t[b] != cap_t[b]:  # first capture (NaN before): its time
+                    cap_t[b] = t[b] + (dt - rem)
+                if ends:
+                    outcome[b] = CAPTURE
         if outcome[b] != RUNNING:
             break
     t[b] += dt - rem
@@ -377,7 +380,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
         phi_out[b] = math.exp(lp) if lp == lp else 1.0
     steps[b] += 1
     if outcome[b] == RUNNING and steps[b] >= horizon:
-        outcome[b] = TIMEOUT
+        outcome[b] = CAPTURE if cap_t[b] == cap_t[b] else TIMEOUT  # tracking mode: captured at some point
 
 
 @numba.njit(cache=True, parallel=True)

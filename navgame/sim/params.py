@@ -109,6 +109,10 @@ class SimParams:
     kinematics: str = "single"
     lookahead: float = 0.02
     omega_max: float = 8.0
+    capture_ends: bool = True
+    """``False``: tracking mode, a capture is recorded (``SimState.capture_time``) and the robot goes on
+    tracking the moving target until the horizon (the outcome is then ``CAPTURE`` if it ever captured) or a
+    collision. The benchmark and the envs keep capture as the terminal event by default."""
     report_k: float = 10.0
     """k used to report phi (state ``phi``) whatever the controller is.
 
