@@ -134,7 +134,7 @@ def test_the_checker_sees_the_package() -> None:
     )
     g = _graph()
     assert "navgame.sim.kernel" in g["navgame.sim.batch"]  # `from navgame.sim import kernel`
-    assert "navgame.core.navfn" in g["navgame.sim.kernel"]
+    assert "navgame.core.navfn_kernels" in g["navgame.sim.kernel"]
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 

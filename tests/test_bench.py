@@ -1,4 +1,5 @@
-"""navgame bench / plot: files and columns, determinism, resumability (interrupt and SIGKILL), bad configs."""
+"""navgame bench / plot: files and columns, determinism, resumability (interrupt and SIGKILL), bad configs,
+the packaged suites."""
 
 from __future__ import annotations
 
@@ -17,17 +18,20 @@ from typing import Any
 import pytest
 
 from navgame.bench import sweep as bench
-from navgame.bench.sweep import (
-    DEFAULT_CONFIG,
-    EPISODE_COLUMNS,
-    QUICK_CONFIG,
-    SUMMARY_COLUMNS,
-    THRESHOLD_COLUMNS,
+from navgame.bench.config import (
+    SEED_STRIDE,
+    BenchConfig,
     load_config,
+    load_suite,
     parse_config,
-    run_sweep,
+    suite_names,
+    validate,
 )
+from navgame.bench.sweep import run_sweep
+from navgame.bench.tables import EPISODE_COLUMNS, SUMMARY_COLUMNS, THRESHOLD_COLUMNS
 from navgame.cli import main as cli_main
+from navgame.cli.bench import config_from_args
+from navgame.cli.plot import render
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -58,7 +62,7 @@ horizon = 60
 """
 
 
-def _cfg(**changes: Any) -> bench.BenchConfig:
+def _cfg(**changes: Any) -> BenchConfig:
     raw = copy.deepcopy(TINY)
     raw.update(changes)
     return parse_config(raw)
@@ -70,15 +74,23 @@ def _tables(d: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An uninterrupted tiny sweep (jobs=1), with plots."""
+    """An uninterrupted tiny sweep (jobs=1), with plots and report (as `navgame bench` draws them)."""
     d = tmp_path_factory.mktemp("ref")
     run_sweep(_cfg(), d, jobs=1, progress=False)
+    render(d)
     return d
 
 
 def test_tiny_sweep_writes_every_file_with_documented_columns(reference: Path) -> None:
-    for name in ("episodes.csv", "summary.csv", "thresholds.csv", "capture_vs_ratio.png",
-                 "collision_vs_ratio.png", "report.md", "meta.json", "config.json"):  # fmt: skip
+    tables = ("episodes.csv", "summary.csv", "thresholds.csv")
+    for name in (
+        *tables,
+        "capture_vs_ratio.png",
+        "collision_vs_ratio.png",
+        "report.md",
+        "meta.json",
+        "config.json",
+    ):
         assert (reference / name).is_file(), name
     doc = bench.__doc__ or ""
     with open(reference / "episodes.csv", newline="") as f:
@@ -89,7 +101,7 @@ def test_tiny_sweep_writes_every_file_with_documented_columns(reference: Path) -
     for r in rows:
         assert r["outcome"] in ("capture", "collision", "timeout")
         assert math.isnan(float(r["time_to_capture"])) == (r["outcome"] != "capture")
-        assert int(r["seed"]) == 3 * bench.SEED_STRIDE + int(r["episode"])
+        assert int(r["seed"]) == 3 * SEED_STRIDE + int(r["episode"])
         assert 1 <= int(r["steps"]) <= 60
     # every cell has episodes 0..7 once
     cells: dict[tuple[str, ...], list[int]] = {}
@@ -118,9 +130,9 @@ def test_tiny_sweep_writes_every_file_with_documented_columns(reference: Path) -
 
 
 def test_deterministic_regardless_of_jobs_and_chunking(reference: Path, tmp_path: Path) -> None:
-    run_sweep(_cfg(), tmp_path / "j2", jobs=2, progress=False, plots=False)
+    run_sweep(_cfg(), tmp_path / "j2", jobs=2, progress=False)
     assert _tables(tmp_path / "j2") == _tables(reference)
-    run_sweep(_cfg(chunk_size=3), tmp_path / "c3", jobs=1, progress=False, plots=False)
+    run_sweep(_cfg(chunk_size=3), tmp_path / "c3", jobs=1, progress=False)
     assert (tmp_path / "c3" / "episodes.csv").read_bytes() == (reference / "episodes.csv").read_bytes()
 
 
@@ -135,12 +147,12 @@ def test_resume_after_interrupt_loses_and_duplicates_nothing(reference: Path, tm
             raise Stop
 
     with pytest.raises(Stop):
-        run_sweep(_cfg(), d, jobs=1, progress=False, plots=False, after_chunk=hook)
+        run_sweep(_cfg(), d, jobs=1, progress=False, after_chunk=hook)
     assert len(list((d / "chunks").glob("*.csv"))) == 3 and not (d / "episodes.csv").exists()
-    meta = run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False)
     assert meta["invocations"][-1]["episodes_run"] == 32 - 3 * 4  # finished chunks are not recomputed
     assert _tables(d) == _tables(reference)
-    meta = run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)  # complete: nothing left to run
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False)  # complete: nothing left to run
     assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)
 
 
@@ -148,8 +160,8 @@ def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
     cfg_file = tmp_path / "tiny.toml"
     cfg_file.write_text(TINY_TOML.replace("chunk_size = 4", "chunk_size = 1"))
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "navgame.cli", "bench", "--config", str(cfg_file), "--out", str(out),
-           "--jobs", "1", "--no-progress"]  # fmt: skip
+    args = ["--config", str(cfg_file), "--out", str(out), "--jobs", "1", "--no-progress"]
+    cmd = [sys.executable, "-m", "navgame.cli", "bench", *args]
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
@@ -163,7 +175,7 @@ def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
     assert 0 < n_before < 32, n_before  # killed mid-way
     assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
     ref = tmp_path / "ref1"
-    run_sweep(_cfg(chunk_size=1), ref, jobs=1, progress=False, plots=False)
+    run_sweep(_cfg(chunk_size=1), ref, jobs=1, progress=False)
     assert _tables(out) == _tables(ref)
     meta = json.loads((out / "meta.json").read_text())
     assert meta["invocations"][-1]["episodes_run"] == 32 - n_before
@@ -172,10 +184,10 @@ def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
 
 def test_changed_config_in_same_dir_is_an_error(reference: Path, tmp_path: Path) -> None:
     d = tmp_path / "d"
-    run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
+    run_sweep(_cfg(), d, jobs=1, progress=False)
     with pytest.raises(ValueError, match="--force"):
-        run_sweep(_cfg(episodes=6), d, jobs=1, progress=False, plots=False)
-    run_sweep(_cfg(episodes=6), d, jobs=1, progress=False, plots=False, force=True)
+        run_sweep(_cfg(episodes=6), d, jobs=1, progress=False)
+    run_sweep(_cfg(episodes=6), d, jobs=1, progress=False, force=True)
     with open(d / "episodes.csv") as f:
         assert sum(1 for _ in f) == 1 + 4 * 6
 
@@ -238,27 +250,39 @@ def test_seed_option_changes_starts(tmp_path: Path) -> None:
     import argparse
 
     ns = argparse.Namespace(config=None, quick=True, seed=7)
-    cfg = bench.config_from_args(ns)
-    assert cfg.seed == 7 and cfg.fingerprint() != parse_config(QUICK_CONFIG).fingerprint()
+    cfg = config_from_args(ns)
+    assert cfg.seed == 7 and cfg.fingerprint() != load_suite("quick").fingerprint()
 
 
 def test_shipped_toml_copies_match_the_packaged_defaults() -> None:
-    assert load_config(REPO / "benchmarks" / "default.toml") == parse_config(DEFAULT_CONFIG, "default")
-    assert load_config(REPO / "benchmarks" / "quick.toml") == parse_config(QUICK_CONFIG, "quick")
-    full = parse_config(DEFAULT_CONFIG)
+    assert load_config(REPO / "benchmarks" / "default.toml") == load_suite("default")
+    assert load_config(REPO / "benchmarks" / "quick.toml") == load_suite("quick")
+    full = load_suite("default")
     assert len(full.adversaries) >= 5 and len(full.speed_ratios) >= 10 and full.episodes >= 200
     assert {"navfn:k=10", "navfn:k=1000"} <= set(full.controllers)
-    assert all(a.split(":")[0] in {a2.split(":")[0] for a2 in QUICK_CONFIG["adversaries"]}
-               for a in full.adversaries)  # fmt: skip
-    bench.validate(parse_config(QUICK_CONFIG))
+    quick = load_suite("quick")
+    assert all(a.split(":")[0] in {a2.split(":")[0] for a2 in quick.adversaries} for a in full.adversaries)
+    validate(quick)
+
+
+def test_each_suite_exists_once_as_package_data() -> None:
+    suites = REPO / "navgame" / "bench" / "suites"
+    assert {"quick", "default", "baselines"} <= set(suite_names())
+    for name in ("quick", "default", "baselines"):
+        link = REPO / "benchmarks" / f"{name}.toml"
+        assert link.is_symlink() and link.resolve() == (suites / f"{name}.toml").resolve()
+        # --config NAME is the packaged suite, the same as the file
+        assert load_config(name) == load_config(link) == load_suite(name) and load_suite(name).name == name
+    with pytest.raises(FileNotFoundError, match="packaged bench suite"):
+        load_config("no_such_suite")
 
 
 def test_changed_simulator_code_warns_and_reuses_chunks(
     reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     d = tmp_path / "code"
-    run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
-    monkeypatch.setattr(bench, "code_digest", lambda: "0123456789abcdef")
-    meta = run_sweep(_cfg(), d, jobs=1, progress=False, plots=False)
+    run_sweep(_cfg(), d, jobs=1, progress=False)
+    monkeypatch.setattr(bench, "code_digest", lambda: "0123456789abcdef")  # the name run_sweep calls
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False)
     assert "code changed" in capsys.readouterr().err
     assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)

@@ -9,7 +9,8 @@ from typing import Any
 
 import pytest
 
-from navgame.bench.sweep import parse_config, run_sweep
+from navgame.bench.config import parse_config
+from navgame.bench.sweep import run_sweep
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
 
@@ -45,8 +46,8 @@ def _tables(d: Path) -> dict[str, str]:
 
 def test_ray_backend_matches_local_and_survives_a_killed_worker(local_ray: Path, tmp_path: Path) -> None:
     cfg = parse_config(dict(TINY), name="tiny-ray")
-    run_sweep(cfg, tmp_path / "local", jobs=1, progress=False, plots=False)
-    meta = run_sweep(cfg, tmp_path / "ray", progress=False, plots=False, backend="ray")
+    run_sweep(cfg, tmp_path / "local", jobs=1, progress=False)
+    meta = run_sweep(cfg, tmp_path / "ray", progress=False, backend="ray")
     assert local_ray.exists(), "the test hook should have killed one worker"
     assert _tables(tmp_path / "ray") == _tables(tmp_path / "local")
     assert meta["invocations"][-1]["backend"].startswith("ray")
@@ -55,7 +56,7 @@ def test_ray_backend_matches_local_and_survives_a_killed_worker(local_ray: Path,
 
 def test_ray_sweep_resumes_after_the_driver_stops(local_ray: Path, tmp_path: Path) -> None:
     cfg = parse_config(dict(TINY), name="tiny-ray")
-    run_sweep(cfg, tmp_path / "local", jobs=1, progress=False, plots=False)
+    run_sweep(cfg, tmp_path / "local", jobs=1, progress=False)
 
     class Stop(Exception):
         pass
@@ -65,10 +66,10 @@ def test_ray_sweep_resumes_after_the_driver_stops(local_ray: Path, tmp_path: Pat
             raise Stop
 
     with pytest.raises(Stop):
-        run_sweep(cfg, tmp_path / "ray", progress=False, plots=False, backend="ray", after_chunk=stop_after)
+        run_sweep(cfg, tmp_path / "ray", progress=False, backend="ray", after_chunk=stop_after)
     kept = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "ray" / "chunks").glob("*.csv")}
     assert len(kept) == 3
-    meta = run_sweep(cfg, tmp_path / "ray", progress=False, plots=False, backend="ray")
+    meta = run_sweep(cfg, tmp_path / "ray", progress=False, backend="ray")
     assert meta["invocations"][-1]["episodes_reused"] == 12
     for name, mtime in kept.items():  # finished chunks were not recomputed
         assert (tmp_path / "ray" / "chunks" / name).stat().st_mtime_ns == mtime
@@ -79,8 +80,9 @@ def test_train_adversary_seeds_on_ray(local_ray: Path, tmp_path: Path) -> None:
     from navgame.cli import main
 
     repo = Path(__file__).resolve().parents[1]
-    rc = main(["train-adversary", "--config", str(repo / "training/configs/tiny.toml"), "--out", str(tmp_path),
-               "--seeds", "0-1", "--backend", "ray", "--no-progress"])  # fmt: skip
+    config = str(repo / "training/configs/tiny.toml")
+    args = ["--config", config, "--out", str(tmp_path), "--seeds", "0-1", "--backend", "ray", "--no-progress"]
+    rc = main(["train-adversary", *args])
     assert rc == 0
     for s in (0, 1):
         run = tmp_path / f"seed-{s}"

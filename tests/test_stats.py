@@ -1,4 +1,5 @@
-"""navgame.bench.stats: Wilson interval closed forms, logistic threshold recovery, not-reached cases."""
+"""navgame.bench.stats: Wilson interval closed forms, logistic threshold recovery, not-reached cases, and the
+coverage of the threshold's interval on a paired design (the same starts at every ratio)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,9 @@ from navgame.bench.stats import (
     CROSSED,
     NEVER,
     Z95,
-    _fit_many,
     crossing_status,
     fit_logistic,
+    fit_logistic_many,
     fit_threshold,
     wilson_interval,
 )
@@ -67,7 +68,7 @@ def test_scipy_fit_and_vectorized_newton_agree() -> None:
     r, k, n = _synthetic(1.7, 4.0, 200, 5)
     x = np.log(r) - np.log(r).mean()
     a, b = fit_logistic(x, k, n)
-    a2, b2 = _fit_many(x, k[None, :].astype(float), n.astype(float))
+    a2, b2 = fit_logistic_many(x, k[None, :].astype(float), n.astype(float))
     assert a2[0] == pytest.approx(a, abs=1e-6) and b2[0] == pytest.approx(b, abs=1e-6)
 
 
@@ -111,3 +112,49 @@ def test_bad_input() -> None:
         fit_threshold([1.0, -2.0], [1, 1], [2, 2])
     with pytest.raises(ValueError):
         fit_threshold([1.0, 2.0], [3, 1], [2, 2])
+
+
+def _paired_design(
+    rng: np.random.Generator, thr: float, slope: float, starts: int, r: np.ndarray
+) -> np.ndarray:
+    """(R, S) captures of a paired sweep: start s has a critical ratio c_s (log c_s logistic about log thr),
+    captured at every ratio above it, so P(capture | r) = sigmoid(slope (log r - log thr)) exactly."""
+    log_c = math.log(thr) + rng.logistic(0.0, 1.0 / slope, size=starts)
+    return (np.log(r)[:, None] > log_c[None, :]).astype(np.float64)
+
+
+def _coverage(paired: bool, reps: int = 200, thr: float = 2.2, starts: int = 40) -> float:
+    r = np.array([1.0, 1.5, 2.0, 2.5, 3.0, 4.0])
+    rng = np.random.default_rng(0)
+    hits = 0
+    for i in range(reps):
+        m = _paired_design(rng, thr, 4.0, starts, r)
+        if paired:
+            fit = fit_threshold(r, m, n_boot=100, seed=i)
+        else:  # the same data as counts: the bootstrap treats the ratios as independent
+            fit = fit_threshold(r, m.sum(axis=1), np.full(r.size, starts), n_boot=100, seed=i)
+        hits += fit.ci_low <= thr <= fit.ci_high
+    return hits / reps
+
+
+def test_paired_design_interval_covers_at_the_nominal_level() -> None:
+    # resampling starts (the same set at every ratio) keeps the 95 % interval honest on a paired sweep ...
+    assert _coverage(paired=True) >= 0.90  # 0.945 measured (0.941 over 1000 reps)
+    # ... where resampling within each ratio is overconfident (0.73 measured)
+    assert _coverage(paired=False) < 0.85
+
+
+def test_paired_matrix_gives_the_counts_point_estimate() -> None:
+    r = np.array([1.0, 1.5, 2.0, 2.5, 3.0, 4.0])
+    m = _paired_design(np.random.default_rng(3), 2.2, 4.0, 60, r)
+    paired = fit_threshold(r, m, n_boot=50)
+    counts = fit_threshold(r, m.sum(axis=1), np.full(r.size, 60), n_boot=50)
+    assert paired.threshold == counts.threshold and paired.slope == counts.slope
+    assert paired.episodes == counts.episodes == r.size * 60 and paired.status == CROSSED
+    # ratios given out of order: the rows of the matrix follow them
+    order = np.array([3, 0, 5, 1, 4, 2])
+    assert fit_threshold(r[order], m[order], n_boot=50) == paired
+    with pytest.raises(ValueError, match="outcome matrix"):
+        fit_threshold(r, m[:-1])
+    with pytest.raises(ValueError, match="0 \\(not captured\\) or 1"):
+        fit_threshold(r, 2 * m)

@@ -1,1 +1,19 @@
-"""navgame.bench."""
+"""navgame.bench: the capture-failure benchmark.
+
+=====================  ==============================================================================
+module                 job
+=====================  ==============================================================================
+``config``             :class:`~navgame.bench.config.BenchConfig`, TOML parsing and validation, the
+                       packaged suites (``suites/*.toml``), the config keys (docstring)
+``sweep``              chunks, one chunk's episodes, the resumable driver :func:`run_sweep`; the output
+                       files and their columns (docstring)
+``executors``          where chunks run: this process, a local process pool, Ray (``ray_backend``)
+``tables``             the CSV columns, summary and threshold tables
+``stats``              Wilson intervals, the threshold fit and its (cluster) bootstrap interval
+``report``             ``report.md`` and the thresholds as terminal text
+``files``              atomic writes; reading an output DIR back
+=====================  ==============================================================================
+
+The plots are :mod:`navgame.viz.bench_plots`; ``navgame bench`` and ``navgame plot`` (:mod:`navgame.cli`)
+run the sweep, the plots and the report.
+"""

@@ -16,15 +16,22 @@ Capture-failure threshold
     every one above captures); it is negligible otherwise. The point estimate is found with
     :func:`scipy.optimize.minimize` (Newton-CG with the exact gradient and Hessian).
 
-    The 95 % interval is a percentile bootstrap: the episodes are resampled with replacement *within each
-    ratio* (for a 0/1 outcome that is a binomial draw of each ratio's capture count), the threshold is
-    re-estimated on each resample, and the 2.5 % and 97.5 % percentiles are reported. Resamples whose cells
-    are all above 50 % count as a threshold below the sweep (``-inf`` in log ratio), all below 50 % as above
-    it (the reverse when the fitted slope is negative); an interval bound outside the sweep is reported as
-    ``0`` (lower) or ``inf`` (upper). When the transition is sharper than the grid (one of the two ratios
-    bracketing the crossing has a capture rate of exactly 0 % or 100 %, as in a perfectly separated sweep),
-    only the logistic shape would place the crossing inside that grid step, so the interval is widened to
-    contain the step.
+    The 95 % interval is a percentile bootstrap: the threshold is re-estimated on each resample, and the
+    2.5 % and 97.5 % percentiles are reported. How the data are resampled follows the design:
+
+    * *paired* (the benchmark's): every ratio runs the same starts (episode ``e`` has the same seed at every
+      ratio), so the outcomes of one start at different ratios are correlated. The *starts* are resampled
+      with replacement, and the same resampled set is used at every ratio (a cluster bootstrap); resampling
+      within each ratio would treat them as independent and give an interval that is too narrow;
+    * *independent* (different episodes at each ratio, known only as counts): the episodes are resampled
+      within each ratio (a binomial draw of each ratio's capture count).
+
+    Resamples whose cells are all above 50 % count as a threshold below the sweep (``-inf`` in log ratio),
+    all below 50 % as above it (the reverse when the fitted slope is negative); an interval bound outside the
+    sweep is reported as ``0`` (lower) or ``inf`` (upper). When the transition is sharper than the grid (one
+    of the two ratios bracketing the crossing has a capture rate of exactly 0 % or 100 %, as in a perfectly
+    separated sweep), only the logistic shape would place the crossing inside that grid step, so the interval
+    is widened to contain the step.
 
     The threshold is *not reached* when every ratio's capture rate is above 50 % ("always captures": the
     threshold is below the smallest ratio) or every one is below ("never captures": above the largest).
@@ -44,6 +51,7 @@ __all__ = [
     "wilson_interval",
     "ThresholdFit",
     "fit_logistic",
+    "fit_logistic_many",
     "fit_threshold",
     "crossing_status",
     "CROSSED",
@@ -124,14 +132,17 @@ def fit_logistic(log_ratio: ArrayLike, captures: ArrayLike, episodes: ArrayLike)
     n = np.asarray(episodes, np.float64)
     p = (k.sum() + 0.5) / (n.sum() + 1.0)
     theta0 = np.array([math.log(p / (1 - p)), 0.0])
-    res = minimize(_nll, theta0, args=(x, k, n), jac=_grad, hess=_hess, method="Newton-CG",
-                   options={"xtol": 1e-12, "maxiter": 500})  # fmt: skip
+    opts = {"xtol": 1e-12, "maxiter": 500}
+    res = minimize(_nll, theta0, args=(x, k, n), jac=_grad, hess=_hess, method="Newton-CG", options=opts)
     a, b = (float(v) for v in res.x)
     return a, b
 
 
-def _fit_many(x: FloatArray, k: FloatArray, n: FloatArray, iters: int = 100) -> tuple[FloatArray, FloatArray]:
-    """Vectorized damped Newton for many count vectors at once: ``k`` (S, R), ``n`` (R,) -> ``a, b`` (S,)."""
+def fit_logistic_many(
+    x: FloatArray, k: FloatArray, n: FloatArray, iters: int = 100
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`fit_logistic` of many count vectors at once (the bootstrap's resamples), by a vectorized damped
+    Newton method: ``x`` (R,) centred log ratios, ``k`` (S, R) captures, ``n`` (R,) episodes -> ``a, b`` (S,)."""
     S = k.shape[0]
     theta = np.zeros((S, 2))
     p = (k.sum(axis=1) + 0.5) / (n.sum() + 1.0)
@@ -171,6 +182,20 @@ def _fit_many(x: FloatArray, k: FloatArray, n: FloatArray, iters: int = 100) -> 
     return theta[:, 0], theta[:, 1]
 
 
+def _resampled_captures(
+    k: FloatArray, n: FloatArray, paired: FloatArray | None, n_boot: int, seed: int
+) -> FloatArray:
+    """(n_boot, R) bootstrap capture counts: starts resampled across ratios (``paired`` (R, S)), else
+    episodes within each ratio."""
+    rng = np.random.default_rng(seed)
+    if paired is None:
+        kb = rng.binomial(n.astype(np.int64)[None, :], (k / n)[None, :], size=(n_boot, k.size))
+        return kb.astype(np.float64)
+    S = paired.shape[1]
+    times = rng.multinomial(S, np.full(S, 1.0 / S), size=n_boot)  # how often each start is drawn
+    return (times @ paired.T).astype(np.float64)
+
+
 def crossing_status(rates: ArrayLike) -> str:
     """``"always captures"`` if every rate is > 0.5, ``"never captures"`` if every one is < 0.5, else
     ``"crossed"``."""
@@ -208,20 +233,34 @@ class ThresholdFit:
 def fit_threshold(
     ratios: ArrayLike,
     captures: ArrayLike,
-    episodes: ArrayLike,
+    episodes: ArrayLike | None = None,
     *,
     n_boot: int = 300,
     seed: int = 0,
     level: float = 0.95,
 ) -> ThresholdFit:
-    """Capture-failure threshold from per-ratio capture counts (see the module docstring).
+    """Capture-failure threshold (see the module docstring) from a paired outcome matrix or from counts.
 
-    ``ratios`` (R,) distinct positive speed ratios, ``captures`` (R,) and ``episodes`` (R,) counts.
+    ``ratios`` (R,) distinct positive speed ratios, and either
+
+    * ``captures`` an (R, S) 0/1 matrix, ``captures[i, s]`` whether start ``s`` was captured at ratio ``i``
+      (the same S starts at every ratio), with ``episodes`` left ``None``: the bootstrap resamples starts;
+    * or ``captures`` (R,) and ``episodes`` (R,) counts of independent episodes: it resamples within ratios.
+
     ``n_boot`` bootstrap resamples (0: no interval), drawn from ``numpy.random.default_rng(seed)``.
     """
     r = np.asarray(ratios, np.float64)
-    k = np.asarray(captures, np.float64)
-    n = np.asarray(episodes, np.float64)
+    paired: FloatArray | None = None
+    if episodes is None:
+        paired = np.asarray(captures, np.float64)
+        if paired.ndim != 2 or paired.shape[0] != r.size or paired.shape[1] == 0:
+            raise ValueError("without episodes, captures must be an (R ratios, S starts) 0/1 outcome matrix")
+        if not np.all((paired == 0) | (paired == 1)):
+            raise ValueError("a paired outcome matrix holds 0 (not captured) or 1 (captured)")
+        k, n = paired.sum(axis=1), np.full(r.shape, float(paired.shape[1]))
+    else:
+        k = np.asarray(captures, np.float64)
+        n = np.asarray(episodes, np.float64)
     if r.ndim != 1 or r.shape != k.shape or r.shape != n.shape or r.size == 0:
         raise ValueError("ratios, captures and episodes must be 1-D arrays of the same non-zero length")
     if np.any(r <= 0) or not np.all(np.isfinite(r)):
@@ -230,15 +269,16 @@ def fit_threshold(
         raise ValueError("need 0 <= captures <= episodes and episodes > 0 at every ratio")
     order = np.argsort(r)
     r, k, n = r[order], k[order], n[order]
+    if paired is not None:
+        paired = paired[order]
     rmin, rmax, total = float(r[0]), float(r[-1]), int(n.sum())
     status = crossing_status(k / n)
     nan = math.nan
-    if status == ALWAYS:
-        return ThresholdFit(status, nan, nan, nan, nan, rmin, rmax, total,
-                            f"capture rate above 50% at every ratio: threshold < {rmin:g}")  # fmt: skip
-    if status == NEVER:
-        return ThresholdFit(status, nan, nan, nan, nan, rmin, rmax, total,
-                            f"capture rate below 50% at every ratio: threshold > {rmax:g}")  # fmt: skip
+    if status != CROSSED:
+        where = f"above 50% at every ratio: threshold < {rmin:g}"
+        if status == NEVER:
+            where = f"below 50% at every ratio: threshold > {rmax:g}"
+        return ThresholdFit(status, nan, nan, nan, nan, rmin, rmax, total, f"capture rate {where}")
     x = np.log(r)
     c = float(x.mean())
     xc = x - c
@@ -253,9 +293,7 @@ def fit_threshold(
         )
     lo = hi = nan
     if n_boot > 0:
-        rng = np.random.default_rng(seed)
-        p = k / n
-        kb = rng.binomial(n.astype(np.int64)[None, :], p[None, :], size=(n_boot, r.size)).astype(np.float64)
+        kb = _resampled_captures(k, n, paired, n_boot, seed)
         pb = kb / n
         logt = np.full(n_boot, nan)
         above = np.all(pb > 0.5, axis=1)
@@ -265,7 +303,7 @@ def fit_threshold(
         logt[below] = math.inf if b >= 0 else -math.inf
         fit = ~(above | below)
         if fit.any():
-            ab, bb = _fit_many(xc, kb[fit], n)
+            ab, bb = fit_logistic_many(xc, kb[fit], n)
             with np.errstate(divide="ignore", invalid="ignore"):
                 lt = c - ab / bb
             lt = np.where(bb == 0, np.where(ab < 0, math.inf, -math.inf), lt)

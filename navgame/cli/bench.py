@@ -1,6 +1,104 @@
-"""``navgame bench``."""
+"""``navgame bench``: run (or resume) a benchmark sweep, then draw its plots and write its report.
 
-from navgame.bench.sweep import add_arguments, run
+The sweep, its output files and their columns: :mod:`navgame.bench.sweep`; the config keys and the packaged
+suites (``quick``, ``default``, ``baselines``): :mod:`navgame.bench.config`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from navgame.bench.config import BenchConfig, load_config, load_suite, parse_config
+from navgame.bench.report import threshold_lines
+from navgame.bench.sweep import run_sweep
 from navgame.cli import Command
+from navgame.cli.plot import render
 
-COMMAND = Command(help="", add_arguments=add_arguments, run=run)
+__all__ = ["COMMAND", "add_arguments", "config_from_args", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``navgame bench``."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="the quick suite (a few minutes on 2 cores)")
+    g.add_argument(
+        "--config",
+        metavar="FILE|NAME",
+        help="TOML grid (see benchmarks/default.toml), or a packaged suite: quick, default, baselines",
+    )
+    p.add_argument("--out", metavar="DIR", help="output directory (default runs/bench or runs/bench-NAME)")
+    p.add_argument(
+        "--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)"
+    )
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="base seed (overrides the config)")
+    p.add_argument("--force", action="store_true", help="discard DIR's results if its config differs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="run the chunks in local processes (default) or as Ray tasks (pip install -e '.[ray]')",
+    )
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address for --backend ray (default: local Ray)"
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> BenchConfig:
+    """The config named by ``--quick`` / ``--config`` (default: the full suite), with ``--seed`` applied."""
+    if args.config:
+        cfg = load_config(args.config)
+    else:
+        cfg = load_suite("quick" if args.quick else "default")
+    if args.seed is not None:
+        d = cfg.to_dict()
+        d["seed"] = args.seed
+        cfg = parse_config(d, name=cfg.name)
+    return cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    """``navgame bench``."""
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    cfg = config_from_args(args)
+    out = args.out or ("runs/bench" if cfg.name == "default" else f"runs/bench-{cfg.name}")
+    cells = cfg.total_episodes // cfg.episodes
+    print(
+        f"navgame bench: {cfg.name}: {cfg.total_episodes} episodes ({cells} cells x {cfg.episodes}) -> {out}",
+        file=sys.stderr,
+    )
+    if args.address and args.backend != "ray":
+        raise ValueError("--address is for --backend ray")
+    progress = not args.no_progress
+    meta = run_sweep(
+        cfg,
+        out,
+        jobs=args.jobs,
+        force=args.force,
+        progress=progress,
+        backend=args.backend,
+        address=args.address,
+    )
+    render(out)
+    last = meta["invocations"][-1]
+    eps = last["episodes_per_s"]
+    speed = f", {eps:.0f} episodes/s" if eps else ""
+    print(
+        f"navgame bench: done in {last['wall_s']:.1f} s ({last['episodes_run']} episodes run, "
+        f"{last['episodes_reused']} reused{speed}); see {out}/report.md",
+        file=sys.stderr,
+    )
+    for line in threshold_lines(Path(out)):
+        print(line)
+    return 0
+
+
+COMMAND = Command(
+    help="",
+    add_arguments=add_arguments,
+    run=run,
+    interrupted="interrupted; finished chunks are kept: run the same command again to resume",
+)

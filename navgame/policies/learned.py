@@ -79,7 +79,7 @@ def load_sb3_model(path: str | Path, fix: str) -> Any:
         raise ValueError(
             f"model file {str(f)!r} could not be loaded ({type(exc).__name__}: {exc}); {fix}"
         ) from exc
-    model.navgame_file = f
+    setattr(model, "navgame_file", f)  # noqa: B010 - where the model came from, for error messages
     return model
 
 
