@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.metadata
-import importlib.util
 import inspect
 import re
 from collections.abc import Callable
@@ -63,6 +62,9 @@ KINDS: dict[str, str] = {
 """Kind -> entry-point group."""
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CLASS = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")  # attr or attr.attr
+_PLURAL = {"scenario": "scenarios", "adversary": "adversaries", "controller": "controllers", "motion": "motions",
+           "command": "commands"}  # fmt: skip
 
 
 class RegistryError(ValueError):
@@ -134,7 +136,10 @@ def _import_target(target: str) -> Any:
     try:
         mod = importlib.import_module(mod_name)
     except ImportError as exc:
-        raise RegistryError(f"cannot import {mod_name!r} for {target!r}: {exc}") from exc
+        raise RegistryError(
+            f"cannot import module {mod_name!r} for {target!r} ({exc}); put it in the current directory or on "
+            "PYTHONPATH, or install the package that provides it"
+        ) from exc
     obj: Any = mod
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -180,7 +185,7 @@ def parse_spec(spec: str) -> tuple[str, list[Any], dict[str, Any]]:
     name, _, rest = spec.strip().partition(":")
     name = name.strip()
     head, _, tail = rest.partition(":")
-    if head.strip() and _IDENT.match(head.strip()) and "=" not in head and _is_module_path(name):
+    if head.strip() and _CLASS.match(head.strip()) and _is_module_path(name):
         name, rest = f"{name}:{head.strip()}", tail  # "package.module:Class[:options]"
     args: list[Any] = []
     opts: dict[str, Any] = {}
@@ -199,15 +204,13 @@ def parse_spec(spec: str) -> tuple[str, list[Any], dict[str, Any]]:
 
 
 def _is_module_path(name: str) -> bool:
-    """Is ``name`` an importable module that is not a registered name? (``mymodule``, ``pkg.sub``)"""
+    """Does ``name`` read as a module path rather than a registered name? (``mymodule``, ``pkg.sub``; it is
+    imported, with an error that says so if it cannot be, when the spec is built)"""
     if not all(_IDENT.match(p) for p in name.split(".")):
         return False
-    if any(name in _REG[k] for k in _REG):
-        return False
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
+    for kind in _REG:
+        _load_entry_points(kind)
+    return not any(name in _REG[k] for k in _REG)
 
 
 def options_of(target: Any) -> list[tuple[str, Any, str]]:
@@ -240,8 +243,8 @@ def resolve(kind: str, name: str) -> Any:
     if ":" in name:
         return _import_target(name)
     raise RegistryError(
-        f"unknown {kind} {name!r}; choose one of {names(kind)} (`navgame list {kind}s`), or name a class as "
-        "'package.module:Class'"
+        f"unknown {kind} {name!r}; choose one of {names(kind)} (`navgame list {_PLURAL[kind]}`), or name a "
+        "class as 'package.module:Class'"
     )
 
 

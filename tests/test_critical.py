@@ -386,6 +386,7 @@ def test_intervals_agree() -> None:
 
 def test_agrees_with_grid_logistic_fit_on_same_starts() -> None:
     from navgame.bench import stats
+
     n = 400
     rstar = lognormal(n, 10)
     cr = bisect_critical_ratios(Monotone(rstar), np.arange(n), 1.0, 4.0, probes=8)

@@ -44,7 +44,7 @@ def test_scenario_builds_and_default_start_is_valid(name: str) -> None:
     assert isinstance(sim, BatchSim) and sim.batch_size == 4
     make_adversary(sc.adversary)
     if sc.robot is not None:  # the nominal (unjittered) start is valid too
-        nominal = sc.with_overrides(jitter=0.0)
+        nominal = sc.with_overrides(jitter=0.0, nominal=True)
         r, o, t = nominal.sample_start([0])
         _assert_valid_start(nominal, r, o, t)
         np.testing.assert_array_equal(r[0], sc.robot)
@@ -64,12 +64,15 @@ def test_unknown_override_raises_type_error_naming_valid_ones() -> None:
         assert valid in msg
 
 
-@pytest.mark.parametrize("ratio", [1.5, 2.0, 3.0])
-def test_speed_ratio_override_sets_v_robot_max(ratio: float) -> None:
+@pytest.mark.parametrize("ratio", [0.25, 1.5, 2.0, 3.0, 8.0])
+def test_speed_ratio_override_keeps_the_robot_speed(ratio: float) -> None:
+    """The benchmark's rule: the robot's speed is the same at every ratio, the obstacles' is v_robot / ratio."""
     sc = make("swarm4", speed_ratio=ratio)
-    assert sc.params.v_robot_max == pytest.approx(ratio * sc.params.v_obstacle_max)
+    assert sc.params.v_obstacle_max == pytest.approx(sc.params.v_robot_max / ratio)
     assert sc.speed_ratio == pytest.approx(ratio)
-    assert sc.params.v_obstacle_max == make("swarm4").params.v_obstacle_max
+    assert sc.params.v_robot_max == make("swarm4").params.v_robot_max == 0.3
+    # the horizon lets the robot cross the workspace many times over at every ratio: a timeout means blocked
+    assert sc.params.horizon * sc.params.dt * sc.params.v_robot_max >= 8 * 2 * sc.params.rho0
 
 
 def test_k_override_rewrites_the_controller() -> None:
@@ -81,9 +84,9 @@ def test_k_override_rewrites_the_controller() -> None:
 def test_fig4_fig5_differ_only_in_speed_ratio() -> None:
     f4, f5 = make("fig4"), make("fig5")
     assert f4.speed_ratio == pytest.approx(3.0) and f5.speed_ratio == pytest.approx(2.0)
-    assert f4.params.replace(v_robot_max=f5.params.v_robot_max) == f5.params
-    assert (f4.adversary, f4.controller, f4.robot, f4.obstacles, f4.target, f4.jitter) == (
-        f5.adversary, f5.controller, f5.robot, f5.obstacles, f5.target, f5.jitter,
+    assert f4.params.replace(v_obstacle_max=f5.params.v_obstacle_max) == f5.params
+    assert (f4.adversary, f4.controller, f4.robot, f4.obstacles, f4.target, f4.jitter, f4.distribution) == (
+        f5.adversary, f5.controller, f5.robot, f5.obstacles, f5.target, f5.jitter, f5.distribution,
     )  # fmt: skip
 
 
@@ -100,10 +103,40 @@ def test_jittered_starts_valid_and_seed_deterministic(name: str) -> None:
     one = sc.sample_start([5])
     for x, y in zip(a, one):
         np.testing.assert_array_equal(x[5], y[0])
+    assert not np.allclose(a[0][0], a[0][1])  # different seeds, different starts
     if sc.jitter > 0:
-        assert not np.allclose(a[0][0], a[0][1])  # different seeds, different starts
-        nominal = np.asarray(sc.robot)
-        assert np.all(np.abs(a[0] - nominal) <= sc.jitter * sc.params.rho0 + 1e-12)
+        nom = sc.with_overrides(nominal=True).sample_start(seeds)[0]
+        assert np.all(np.abs(nom - np.asarray(sc.robot)) <= sc.jitter * sc.params.rho0 + 1e-12)
+
+
+@pytest.mark.parametrize("name", ["swarm4", "fig4"])
+def test_start_distribution_samples_its_documented_regions(name: str) -> None:
+    """Every start lies in the documented regions (independent geometry), and the games really differ."""
+    sc = make(name)
+    d = sc.distribution
+    assert d is not None
+    robot, obst, targ = sc.sample_start(np.arange(3000))
+    _assert_valid_start(sc, robot, obst, targ)
+
+    def polar(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.linalg.norm(x, axis=-1), np.degrees(np.arctan2(x[..., 1], x[..., 0]))
+
+    for pts, reg in ((robot, d.robot), (targ, d.target)):
+        r, ang = polar(pts)
+        assert np.all((r >= reg.r_min - 1e-12) & (r <= reg.r_max + 1e-12))
+        dev = (ang - reg.angle + 180) % 360 - 180
+        assert np.all(np.abs(dev) <= reg.half_width + 1e-9)
+        assert (
+            np.ptp(r) > 0.5 * (reg.r_max - reg.r_min) and np.ptp(dev) > reg.half_width
+        )  # spread, not one point
+    seg = targ - robot
+    rel = obst - robot[:, None]
+    s = np.einsum("bjn,bn->bj", rel, seg) / np.einsum("bn,bn->b", seg, seg)[:, None]
+    lat = (
+        np.abs(rel[..., 0] * seg[:, None, 1] - rel[..., 1] * seg[:, None, 0])
+        / np.linalg.norm(seg, axis=-1)[:, None]
+    )
+    assert np.all((s >= d.along[0] - 1e-9) & (s <= d.along[1] + 1e-9)) and np.all(lat <= d.lateral + 1e-9)
 
 
 def test_random_scenario_starts_are_seeded() -> None:
@@ -122,8 +155,8 @@ def test_fig3_captures() -> None:
 def test_swarm4_threshold_blocked_at_2_through_at_3() -> None:
     """The calibrated behaviour (docs/calibration.md): through at ratio 3, blocked at ratio 2."""
     seeds = np.arange(100, 132)
-    out3 = _run(make("swarm4", speed_ratio=3.0), seeds)
-    out2 = _run(make("swarm4", speed_ratio=2.0), seeds)
+    out3 = _run(make("swarm4", speed_ratio=3.0, nominal=True), seeds)
+    out2 = _run(make("swarm4", speed_ratio=2.0, nominal=True), seeds)
     assert (out3 == CAPTURE).mean() >= 0.9
     assert (out2 == CAPTURE).mean() <= 0.1
     assert not np.any(out2 == COLLISION)  # a block, not a collision

@@ -202,7 +202,7 @@ def test_per_world_speed_caps_equal_separate_runs() -> None:
     ratios = np.array([1.5, 2.0, 2.5, 3.0, 3.5, 4.0])
     sim = sc.make_sim()
     sim.reset(seeds, *sc.sample_start(seeds))
-    sim.set_speed_caps(np.arange(6), v_robot_max=ratios * sc.params.v_obstacle_max)
+    sim.set_speed_caps(np.arange(6), v_obstacle_max=sc.params.v_robot_max / ratios)
     _run(sim, make_adversary(sc.adversary))
     for i, r in enumerate(ratios):
         one = scenarios.make("swarm4", horizon=150, speed_ratio=float(r))

@@ -158,8 +158,9 @@ def test_shipped_model_reproduces_its_capture_rate() -> None:
         assert model.exists() and model.stat().st_size < 400_000
         ev = meta["evaluation"]
         res = evaluate_adversary(
-            f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"]
-        )
+            f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"],
+            **meta.get("evaluation_overrides", {}),
+        )  # fmt: skip
         lo, hi = ev["capture_ci95"]
         assert lo <= res.capture_rate <= hi, (f.name, res.summary(), (lo, hi))
         assert res.capture_rate < ev["baseline"]["capture_ci95"][0]  # beats the swarm

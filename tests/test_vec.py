@@ -100,8 +100,9 @@ def test_determinism_per_seed() -> None:
 
 def test_worlds_are_independent_across_auto_resets() -> None:
     """World 0 of a 2-world batch follows the same trajectory as alone, across world 1's auto-reset."""
-    two = ObstacleVecEnv("fig4", n_worlds=2, speed_ratio=3.0, seed=7)
-    one = ObstacleVecEnv("fig4", n_worlds=1, speed_ratio=3.0, seed=7)
+    nominal = {"nominal": True}  # starts close to each other: world 1 finishes first
+    two = ObstacleVecEnv("fig4", n_worlds=2, speed_ratio=3.0, seed=7, overrides=nominal)
+    one = ObstacleVecEnv("fig4", n_worlds=1, speed_ratio=3.0, seed=7, overrides=nominal)
     o2, o1 = two.reset(), one.reset()
     np.testing.assert_array_equal(o2[:2], o1)
     other_reset = False

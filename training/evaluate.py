@@ -116,9 +116,9 @@ class EvalResult:
         )
 
 
-def game(scenario: str, speed_ratio: float, horizon: int | None = None) -> Scenario:
-    """Scenario ``scenario`` at ``speed_ratio`` (and ``horizon``, if given)."""
-    ov: dict[str, Any] = {"speed_ratio": float(speed_ratio)}
+def game(scenario: str, speed_ratio: float, horizon: int | None = None, **overrides: Any) -> Scenario:
+    """Scenario ``scenario`` at ``speed_ratio`` (and ``horizon``, and further scenario overrides, if given)."""
+    ov: dict[str, Any] = {**overrides, "speed_ratio": float(speed_ratio)}
     if horizon is not None:
         ov["horizon"] = int(horizon)
     return scenarios.make(scenario, **ov)
@@ -137,8 +137,10 @@ def evaluate_adversary(
     episodes: int = 100,
     seed: int = 1_000_000,
     horizon: int | None = None,
+    **overrides: Any,
 ) -> EvalResult:
-    """``episodes`` games of ``scenario`` at ``speed_ratio`` in one batch, the robot the scenario's controller.
+    """``episodes`` games of ``scenario`` at ``speed_ratio`` in one batch, the robot the scenario's controller
+    (scenario ``overrides`` such as ``nominal=True`` or ``k=10`` pass through).
 
     ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``), an :class:`~navgame.policies.Adversary`,
     or an SB3 model (wrapped as a deterministic :class:`~navgame.policies.learned.PolicyAdversary`).
@@ -148,7 +150,8 @@ def evaluate_adversary(
         if isinstance(adversary, str | Adversary)
         else PolicyAdversary(adversary, deterministic=True)
     )
-    return EvalResult.of(rollout(game(scenario, speed_ratio, horizon), None, adv, _seeds(seed, episodes)))
+    sc = game(scenario, speed_ratio, horizon, **overrides)
+    return EvalResult.of(rollout(sc, None, adv, _seeds(seed, episodes)))
 
 
 def evaluate_robot(

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "read_csv", "read_meta", "read_tables"]
+__all__ = ["check_writable", "atomic_write", "read_csv", "read_meta", "read_tables"]
 
 
 def atomic_write(path: Path, text: str) -> None:
@@ -54,3 +54,26 @@ def read_tables(out: Path) -> tuple[list[dict[str, str]], list[dict[str, str]], 
     if not summary:
         raise ValueError(f"{str(out / 'summary.csv')!r} has no rows")
     return summary, thresholds, read_meta(out)
+
+
+def check_writable(directory: Path) -> None:
+    """An ``OSError`` naming ``directory`` now if results could not be written there (nothing is left behind:
+    directories this check creates are removed again)."""
+    missing = []
+    d = directory
+    while not d.exists() and d != d.parent:
+        missing.append(d)
+        d = d.parent
+    if d.exists() and not d.is_dir():
+        raise NotADirectoryError(20, "not a directory", str(d))
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / f".navgame-write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    finally:
+        for m in missing:
+            try:
+                m.rmdir()
+            except OSError:
+                pass

@@ -10,7 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from navgame.bench.config import BenchConfig, load_config, load_suite, parse_config
+from navgame.bench.config import BenchConfig, load_config, load_suite, parse_config, validate
+from navgame.bench.files import check_writable
 from navgame.bench.report import threshold_lines
 from navgame.bench.sweep import run_sweep
 from navgame.cli import Command
@@ -64,14 +65,16 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     cfg = config_from_args(args)
+    if args.address and args.backend != "ray":
+        raise ValueError("--address is for --backend ray")
+    validate(cfg)  # every spec builds before anything is printed or created
     out = args.out or ("runs/bench" if cfg.name == "default" else f"runs/bench-{cfg.name}")
+    check_writable(Path(out))
     cells = cfg.total_episodes // cfg.episodes
     print(
         f"navgame bench: {cfg.name}: {cfg.total_episodes} episodes ({cells} cells x {cfg.episodes}) -> {out}",
         file=sys.stderr,
     )
-    if args.address and args.backend != "ray":
-        raise ValueError("--address is for --backend ray")
     progress = not args.no_progress
     meta = run_sweep(
         cfg,

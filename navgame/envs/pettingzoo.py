@@ -560,31 +560,10 @@ class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
 raw_env = NavGameParallelEnv
 
 
-def parallel_env(
-    scenario: str | Scenario = "fig4",
-    adversary: str | Adversary | None = None,
-    speed_ratio: float | None = None,
-    robot_agent: bool = False,
-    render_mode: str | None = None,
-    reward_shaping: float = 0.0,
-    collision_reward: float = 1.0,
-    max_steps: int | None = None,
-    k: float | None = None,
-    **scenario_overrides: Any,
-) -> NavGameParallelEnv:
-    """The parallel environment; see :class:`NavGameParallelEnv` for every argument."""
-    return NavGameParallelEnv(
-        scenario,
-        adversary=adversary,
-        speed_ratio=speed_ratio,
-        robot_agent=robot_agent,
-        render_mode=render_mode,
-        reward_shaping=reward_shaping,
-        collision_reward=collision_reward,
-        max_steps=max_steps,
-        k=k,
-        **scenario_overrides,
-    )
+def parallel_env(scenario: str | Scenario = "fig4", **kwargs: Any) -> NavGameParallelEnv:
+    """The parallel environment (PettingZoo's factory convention); every argument is
+    :class:`NavGameParallelEnv`'s."""
+    return NavGameParallelEnv(scenario, **kwargs)
 
 
 def env(scenario: str | Scenario = "fig4", **kwargs: Any) -> AECEnv:

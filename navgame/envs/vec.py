@@ -197,6 +197,7 @@ class _VecEnvMixin:
     render_mode: str | None = None
     _core: _Core
     _needs_reset: bool
+    _actions: NDArray[np.float32] | None
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
@@ -259,6 +260,36 @@ class _VecEnvMixin:
         if int(count) < 0:
             raise ValueError(f"count must be >= 0, got {count}")
         self._core.episode_counter += int(count)
+
+    def _obs(self) -> NDArray[np.float32]:
+        raise NotImplementedError
+
+    def _on_reset(self) -> None:
+        """Hook after every world restarted (the robot env resets its adversary)."""
+
+    def reset(self) -> NDArray[np.float32]:
+        """Start a fresh episode in every world; returns the observations (num_envs, obs_dim)."""
+        self._core.reset_all()
+        self._on_reset()
+        self._needs_reset = False
+        self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        return self._obs()
+
+    def step_async(self, actions: NDArray[np.float32]) -> None:
+        """Store the actions (one row per slot, in [-1, 1]) for ``step_wait``."""
+        self._actions = np.asarray(actions)
+
+    def _take_actions(self, shape: tuple[int, ...]) -> FloatArray:
+        """The stored actions as float64 of ``shape``; errors for a missing reset or non-finite actions."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        a = np.asarray(self._actions, dtype=np.float64).reshape(shape)
+        self._actions = None
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions contain NaN or inf")
+        return a
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Set the base seed; it takes effect at the next :meth:`reset` (as in SB3)."""
@@ -331,29 +362,11 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         self._actions: NDArray[np.float32] | None = None
         self._needs_reset = True
 
-    def reset(self) -> NDArray[np.float32]:
-        """Start a fresh episode in every world; returns observations (num_envs, obs_dim)."""
-        self._core.reset_all()
-        self._needs_reset = False
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self._obs()
-
-    def step_async(self, actions: NDArray[np.float32]) -> None:
-        """Store the actions (num_envs, n) in [-1, 1] for :meth:`step_wait`."""
-        self._actions = np.asarray(actions)
-
     def step_wait(self) -> VecEnvStepReturn:
         """Step every world once; finished worlds restart (auto-reset)."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        if self._actions is None:
-            raise RuntimeError("step_wait() without step_async()")
         c = self._core
         B, m, n = c.B, self.m, self.n
-        a = np.asarray(self._actions, dtype=np.float64).reshape(B, m, n)
-        self._actions = None
-        if not np.all(np.isfinite(a)):
-            raise ValueError("actions contain NaN or inf")
+        a = self._take_actions((B, m, n))
         s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
         c.steps_done += B
         r_world = self.rules.obstacle_reward(s.outcome, s.phi, c.phi_prev)
@@ -424,29 +437,13 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         self._actions: NDArray[np.float32] | None = None
         self._needs_reset = True
 
-    def reset(self) -> NDArray[np.float32]:
-        """Start a fresh episode in every world."""
-        self._core.reset_all()
+    def _on_reset(self) -> None:
         self.adversary.reset(self._core.sim)
-        self._needs_reset = False
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self._obs()
-
-    def step_async(self, actions: NDArray[np.float32]) -> None:
-        """Store the robot actions (B, n) in [-1, 1]."""
-        self._actions = np.asarray(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step every world once; finished worlds restart (auto-reset)."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        if self._actions is None:
-            raise RuntimeError("step_wait() without step_async()")
         c = self._core
-        a = np.asarray(self._actions, dtype=np.float64).reshape(c.B, self.n)
-        self._actions = None
-        if not np.all(np.isfinite(a)):
-            raise ValueError("actions contain NaN or inf")
+        a = self._take_actions((c.B, self.n))
         rv = np.clip(a, -1.0, 1.0) * c.sim.v_robot_max[:, None]
         s = c.sim.step(np.asarray(self.adversary.act(c.sim), dtype=np.float64), robot_velocity=rv)
         c.steps_done += c.B

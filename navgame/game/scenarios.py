@@ -5,27 +5,35 @@ name               what it is and what it shows
 =================  ==========================================================================================
 ``fig3``           Fig. 3: two obstacles oscillating in antiphase on the horizontal diameter (the gap between
                    them opens and closes), the target circling in the upper half, the robot starting at the
-                   bottom. Shows reactive gap-timing; the robot captures.
+                   bottom: reactive gap timing.
 ``fig4``           Fig. 4 as the paper describes it: two swarming obstacles (``nu1 = 3, nu2 = 5``: V's
-                   minimum at 0.4 rho0) between the robot and a static target, speed ratio 3, k = 10. The
-                   robot gets through (128/128 episodes).
+                   minimum at 0.4 rho0) between the robot and a static target, speed ratio 3, k = 10.
 ``fig5``           Fig. 5: the same at speed ratio 2. The paper reports a block; two obstacles and the plain
-                   swarming law do not reproduce one: none of 4,536 two-obstacle settings blocked at ratio 2
-                   and let the robot through at ratio 3 (``docs/calibration.md``). Here the robot gets
-                   through too, later (128/128, median 127 steps against 85 at ratio 3).
-``swarm4``         The calibrated variant that shows the threshold: four swarming obstacles (radius 0.12)
-                   in a 2x2 cluster on the robot-target line, V's minimum at 0.4 rho0, k = 2. Blocked at
-                   ratio 2 (0/128 captures, still at 4x the horizon), through at ratio 3 (128/128); the
-                   50 % crossing lies between 2 and 2.25; the block needs k <= 2 (``docs/calibration.md``).
-``sphero_lab``     Fig. 6 (Section 6): rho0 = 150 cm, obstacle radii 20 cm (robot radius folded in), r_T = 25
-                   cm, one static and one circling obstacle, target on a circle, unicycle robot.
-``random``         ``m`` obstacles in ``n`` dimensions, a random valid start per seed.
+                   swarming law do not reproduce one (``docs/calibration.md``).
+``swarm4``         Four obstacles (radius 0.12) between robot and target, the swarming law with V's minimum at
+                   0.4 rho0, k = 2: the threshold of a small-k robot (``docs/calibration.md``).
+``sphero_lab``     Figs. 6-7 (Section 6): rho0 = 150 cm, obstacle radii 20 cm (robot radius folded in),
+                   r_T = 25 cm, one static and one circling obstacle, target on a circle, unicycle robot
+                   starting near the boundary; figures run it in tracking mode.
+``random``         ``m`` obstacles in ``n`` dimensions, a uniformly random valid start per seed.
 =================  ==========================================================================================
 
-Overrides: any :class:`navgame.sim.batch.SimParams` field (``horizon=2000``, ``dt=0.02``...), ``speed_ratio``
-(sets ``v_robot_max = speed_ratio * v_obstacle_max``), ``k`` (the navigation function's k), and the scenario
-fields ``adversary``, ``target_motion``, ``controller``, ``jitter``, ``m`` and ``n`` (``random`` only).
-An unknown override is an error.
+Speed ratio and horizon (the benchmark's rule): the robot's speed cap is the same at every ratio (``V_ROBOT``
+= 0.3 rho0/s in the benchmark scenarios) and the obstacles' cap is ``v_robot_max / speed_ratio``; the horizon
+is fixed (1200 steps of 0.05 s: the robot could travel 18 rho0, nine times the longest unobstructed crossing),
+so a timeout means *blocked* at every ratio, from 0.25 to 8 and beyond.
+
+Starts: ``swarm4``, ``fig4`` and ``fig5`` sample genuinely different games from a start distribution
+(:class:`navgame.game.starts.CorridorStarts`: robot in ``r in [0.55, 0.85] rho0`` at ``-90 +- 40`` degrees,
+target in ``r in [0.35, 0.7]`` at ``90 +- 40`` degrees, obstacles uniform in the band 25-75 % of the way from
+robot to target within 0.25 rho0 of the segment); ``nominal=True`` gives the paper's nominal start jittered by
+``jitter`` instead. ``random`` places everything uniformly; ``fig3`` and ``sphero_lab`` use their nominal
+starts (figures).
+
+Overrides: any :class:`navgame.sim.SimParams` field (``horizon=2000``, ``dt=0.02``...), ``speed_ratio``
+(sets ``v_obstacle_max = v_robot_max / speed_ratio``), ``k`` (the navigation function's k), and the scenario
+fields ``adversary``, ``target_motion``, ``controller``, ``jitter``, ``nominal``, ``m`` and ``n`` (``random``
+only). An unknown override is an error.
 """
 
 from __future__ import annotations
@@ -71,6 +79,9 @@ class Scenario:
     """The start distribution the benchmark samples (``None``: the nominal start, or uniform if none)."""
     nominal: bool = False
     """Use the nominal start (jittered by ``jitter``) even where a ``distribution`` is defined."""
+    tracking: bool = False
+    """Figures run this scenario in tracking mode (``capture_ends=False``: the robot keeps tracking the
+    target after capture); the benchmark and the envs do not."""
     description: str = ""
     shows: str = ""
 
@@ -159,19 +170,34 @@ class Scenario:
         return out
 
 
+V_ROBOT = 0.3
+"""The robot's speed cap in every benchmark scenario, rho0 per second: with the 60 s horizon it can travel 18
+rho0, nine times the longest unobstructed crossing (2 rho0), at every speed ratio."""
+
+HORIZON = 1200
+"""Steps per episode (``dt = 0.05``: 60 s)."""
+
+
+def _benchmark_params(radii: tuple[float, ...], ratio: float, **kw: Any) -> SimParams:
+    base = {"rho0": 1.0, "target_radius": 0.08, "v_robot_max": V_ROBOT, "v_target_max": 0.0,
+            "horizon": HORIZON, "separation": 0.02}  # fmt: skip
+    return SimParams(obstacle_radii=radii, **{**base, **kw}).with_speed_ratio(ratio)
+
+
+_CORRIDOR = CorridorStarts(
+    robot=Region(0.55, 0.85, angle=-90.0, half_width=40.0),
+    target=Region(0.35, 0.7, angle=90.0, half_width=40.0),
+    along=(0.25, 0.75),
+    lateral=0.25,
+)
+"""The benchmark's start distribution: robot in the lower sector, target in the upper one, obstacles in the
+band between them; every draw is a different game, valid by construction."""
+
+
 def _fig3() -> Scenario:
     return Scenario(
         name="fig3",
-        params=SimParams(
-            rho0=1.0,
-            obstacle_radii=(0.2, 0.2),
-            target_radius=0.08,
-            v_robot_max=0.3,
-            v_obstacle_max=0.1,
-            v_target_max=0.05,
-            horizon=1200,
-            separation=0.02,
-        ),  # fmt: skip
+        params=_benchmark_params((0.2, 0.2), 3.0, v_target_max=0.05),
         adversary="oscillate:amplitude=0.2",
         target_motion="circle:center_x=0,center_y=0.6",
         controller="navfn:k=10",
@@ -180,7 +206,7 @@ def _fig3() -> Scenario:
         target=(0.15, 0.6),
         jitter=0.03,
         description="Two obstacles oscillate in antiphase on the horizontal diameter; the target circles in "
-        "the upper half; the robot starts at the bottom.",
+        "the upper half; the robot starts at the bottom. Start: the nominal one, jittered by 0.03 rho0.",
         shows="gap timing: the robot waits for the gap, passes, and reaches the moving target",
     )
 
@@ -188,16 +214,7 @@ def _fig3() -> Scenario:
 def _swarm_pair(name: str, ratio: float) -> Scenario:
     return Scenario(
         name=name,
-        params=SimParams(
-            rho0=1.0,
-            obstacle_radii=(0.15, 0.15),
-            target_radius=0.08,
-            v_obstacle_max=0.1,
-            v_robot_max=0.1 * ratio,
-            v_target_max=0.0,
-            horizon=1200,
-            separation=0.02,
-        ),  # fmt: skip
+        params=_benchmark_params((0.15, 0.15), ratio),
         adversary="swarm:nu1=3,nu2=5",
         target_motion="static",
         controller="navfn:k=10",
@@ -205,8 +222,10 @@ def _swarm_pair(name: str, ratio: float) -> Scenario:
         obstacles=((-0.2, -0.1), (0.2, -0.1)),
         target=(0.0, 0.6),
         jitter=0.05,
-        description="Two obstacles swarm (cohesion/separation potential V) around robot and target between "
-        f"them; speed ratio {ratio:g}.",
+        distribution=_CORRIDOR,
+        description="Two obstacles (radius 0.15) swarm (cohesion/separation potential V) around robot and "
+        f"target between them; speed ratio {ratio:g}. Starts: {_CORRIDOR.describe()}; `nominal=True`: the "
+        "paper's start jittered by 0.05 rho0.",
         shows="the paper's two-obstacle swarm: the robot outmaneuvers it"
         + ("" if ratio >= 3 else " here too (the paper reports a block at ratio 2; see the calibration)"),
     )
@@ -215,16 +234,7 @@ def _swarm_pair(name: str, ratio: float) -> Scenario:
 def _swarm4(ratio: float = 2.0) -> Scenario:
     return Scenario(
         name="swarm4",
-        params=SimParams(
-            rho0=1.0,
-            obstacle_radii=(0.12, 0.12, 0.12, 0.12),
-            target_radius=0.08,
-            v_obstacle_max=0.1,
-            v_robot_max=0.1 * ratio,
-            v_target_max=0.0,
-            horizon=1200,
-            separation=0.02,
-        ),  # fmt: skip
+        params=_benchmark_params((0.12, 0.12, 0.12, 0.12), ratio),
         adversary="swarm:nu1=3,nu2=5",
         target_motion="static",
         controller="navfn:k=2",
@@ -232,9 +242,11 @@ def _swarm4(ratio: float = 2.0) -> Scenario:
         obstacles=((-0.15, -0.35), (0.15, -0.35), (-0.15, 0.05), (0.15, 0.05)),
         target=(0.0, 0.6),
         jitter=0.03,
-        description="Four swarming obstacles clustered on the robot-target line, k = 2, the potential's "
-        "minimum at 0.4 rho0.",
-        shows="the capture-failure threshold: blocked at ratio 2, through at ratio 3",
+        distribution=_CORRIDOR,
+        description="Four obstacles (radius 0.12) between robot and target, k = 2, swarming with the "
+        f"potential's minimum at 0.4 rho0. Starts: {_CORRIDOR.describe()}; `nominal=True`: the calibrated "
+        "2x2 cluster on the robot-target line, jittered by 0.03 rho0.",
+        shows="the capture-failure threshold of a small-k robot against the swarm",
     )
 
 
@@ -248,7 +260,7 @@ def _sphero_lab() -> Scenario:
             v_robot_max=30.0,
             v_obstacle_max=10.0,
             v_target_max=10.0,
-            horizon=1200,
+            horizon=HORIZON,
             separation=2.0,
             capture_tol=2.5,
             kinematics="unicycle",
@@ -259,13 +271,15 @@ def _sphero_lab() -> Scenario:
         adversary="circle:n_static=1",
         target_motion="circle",
         controller="navfn:k=4",
-        robot=(60.0, -75.0),
+        robot=(-100.0, -105.0),
         obstacles=((56.6, 56.6), (-125.0, 0.0)),
         target=(30.0, 0.0),
         jitter=0.01,
+        tracking=True,
         description="The Sphero testbed of Section 6: rho0 = 150 cm, obstacle radii 20 cm with the robot's "
         "radius folded in, r_T = 25 cm; obstacle 0 static (top right), obstacle 1 circling; the target "
-        "circles; unicycle robot steered by feedback linearization (look-ahead 2 cm).",
+        "circles; unicycle robot steered by feedback linearization (look-ahead 2 cm), starting near the "
+        "boundary (phi about 1). Figures run it in tracking mode (60 s).",
         shows="phi(t) as in Fig. 7: from near 1 to 0 within seconds, then tracking the moving target",
     )
 
@@ -274,20 +288,11 @@ def _random(m: int = 4, n: int = 2) -> Scenario:
     r = 0.12 if n == 2 else 0.15
     return Scenario(
         name="random",
-        params=SimParams(
-            rho0=1.0,
-            obstacle_radii=(r,) * m,
-            target_radius=0.08,
-            n=n,
-            v_obstacle_max=0.1,
-            v_robot_max=0.3,
-            v_target_max=0.0,
-            horizon=1200,
-            separation=0.02,
-        ),  # fmt: skip
+        params=_benchmark_params((r,) * m, 3.0, n=n),
         adversary="random",
         controller="navfn:k=10",
-        description=f"{m} obstacles of radius {r} rho0 in {n} dimensions, a random valid start per seed.",
+        description=f"{m} obstacles of radius {r} rho0 in {n} dimensions; starts: every sphere and the robot "
+        "uniform in the workspace (valid by construction).",
         shows="generalization over starts",
     )
 

@@ -62,10 +62,10 @@ def _place(
     seeds: NDArray[np.int64],
     cand: Callable[[int], FloatArray],
     ok: Callable[[FloatArray], NDArray[np.bool_]],
-    what: str,
     max_rounds: int,
-) -> FloatArray:
-    """Per world, the first acceptable candidate of the first round that has one (B, 2)."""
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Per world, the first acceptable candidate of the first round that has one (B, 2), and which worlds got
+    one (NaN rows for the others)."""
     B = seeds.shape[0]
     out = np.full((B, 2), np.nan)
     todo = np.ones(B, bool)
@@ -77,11 +77,8 @@ def _place(
         out[got] = c[got, first[got]]
         todo &= ~got
         if not todo.any():
-            return out
-    raise InvalidWorldError(
-        f"could not place the {what} in {int(todo.sum())} world(s) after {max_rounds} rounds: the start "
-        "distribution's regions are too small for the spheres; widen them"
-    )
+            break
+    return out, ~todo
 
 
 @dataclass(frozen=True)
@@ -99,7 +96,10 @@ class CorridorStarts:
     along: tuple[float, float] = (0.25, 0.75)
     lateral: float = 0.25
     min_start_gap: float | None = None
-    max_rounds: int = 400
+    max_rounds: int = 64
+    max_attempts: int = 32
+    """A world whose obstacles do not fit the band (robot and target drawn close together) is drawn again,
+    robot and target included, from the next independent streams of its seed."""
 
     def describe(self) -> str:
         """One line for the docs."""
@@ -111,11 +111,35 @@ class CorridorStarts:
 
     def sample(self, params: SimParams, seeds: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Robot (B, 2), obstacles (B, m, 2), target (B, 2); valid by construction."""
-        p = params
-        if p.n != 2:
+        if params.n != 2:
             raise ValueError("CorridorStarts places 2-D worlds; use random_valid_start for n = 3")
         seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
         B = seeds.shape[0]
+        robot, obst, target = (
+            np.full((B, 2), np.nan),
+            np.full((B, params.m, 2), np.nan),
+            np.full((B, 2), np.nan),
+        )
+        todo = np.ones(B, bool)
+        for attempt in range(self.max_attempts):
+            idx = np.flatnonzero(todo)
+            r, o, t, ok = self._attempt(params, seeds[idx], attempt)
+            got = idx[ok]
+            robot[got], obst[got], target[got] = r[ok], o[ok], t[ok]
+            todo[got] = False
+            if not todo.any():
+                return robot, obst, target
+        raise InvalidWorldError(
+            f"could not place a start in {int(todo.sum())} world(s) after {self.max_attempts} attempts: the start "
+            "distribution's regions are too small for the spheres; widen them"
+        )
+
+    def _attempt(
+        self, p: SimParams, seeds: NDArray[np.int64], attempt: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """One draw of every world's start; ``ok`` marks the worlds whose spheres all fit."""
+        B = seeds.shape[0]
+        base = 100_000 * attempt
         gap = 2 * p.separation if self.min_start_gap is None else float(self.min_start_gap) * p.rho0
         orad = np.asarray(p.obstacle_radii, np.float64)
         r_t, sep, n_rounds = p.target_radius, p.separation, self.max_rounds
@@ -123,15 +147,16 @@ class CorridorStarts:
         def target_ok(c: FloatArray) -> NDArray[np.bool_]:
             return np.asarray(np.linalg.norm(c, axis=-1) <= p.rho0 - r_t - sep)
 
-        target = _place(seeds, lambda rnd: self.target.sample(seeds, 100 + rnd, p.rho0), target_ok, "target",
-                        n_rounds)  # fmt: skip
+        target, ok = _place(seeds, lambda rnd: self.target.sample(seeds, base + 100 + rnd, p.rho0), target_ok,
+                            n_rounds)  # fmt: skip
 
         def robot_ok(c: FloatArray) -> NDArray[np.bool_]:
             good = np.linalg.norm(c, axis=-1) <= p.rho0 - gap
             return np.asarray(good & (np.linalg.norm(c - target[:, None], axis=-1) >= r_t + gap))
 
-        robot = _place(seeds, lambda rnd: self.robot.sample(seeds, 2000 + rnd, p.rho0), robot_ok, "robot",
-                       n_rounds)  # fmt: skip
+        robot, got = _place(seeds, lambda rnd: self.robot.sample(seeds, base + 2000 + rnd, p.rho0), robot_ok,
+                            n_rounds)  # fmt: skip
+        ok &= got
         d = target - robot
         e = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
         perp = np.stack([-e[:, 1], e[:, 0]], axis=-1)
@@ -139,12 +164,12 @@ class CorridorStarts:
         for j in range(p.m):
 
             def cand(rnd: int, j: int = j) -> FloatArray:
-                u = rng.uniform(seeds, 5000 + 1000 * j + rnd, (2, _K))
+                u = rng.uniform(seeds, base + 5000 + 1000 * j + rnd, (2, _K))
                 s = self.along[0] + (self.along[1] - self.along[0]) * u[:, 0]
                 lat = self.lateral * p.rho0 * (2 * u[:, 1] - 1)
                 return np.asarray(robot[:, None] + s[..., None] * d[:, None] + lat[..., None] * perp[:, None])
 
-            def ok(c: FloatArray, j: int = j) -> NDArray[np.bool_]:
+            def fits(c: FloatArray, j: int = j) -> NDArray[np.bool_]:
                 good = np.linalg.norm(c, axis=-1) <= p.rho0 - orad[j] - sep
                 good &= np.linalg.norm(c - target[:, None], axis=-1) >= orad[j] + r_t + sep
                 good &= np.linalg.norm(c - robot[:, None], axis=-1) >= orad[j] + gap
@@ -152,8 +177,9 @@ class CorridorStarts:
                     good &= np.linalg.norm(c - obst[:, q][:, None], axis=-1) >= orad[j] + orad[q] + sep
                 return np.asarray(good)
 
-            obst[:, j] = _place(seeds, cand, ok, f"obstacle {j}", n_rounds)
-        return robot, obst, target
+            obst[:, j], got = _place(seeds, cand, fits, n_rounds)
+            ok &= got
+        return robot, obst, target, ok
 
 
 def random_valid_start(

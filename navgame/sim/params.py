@@ -159,10 +159,14 @@ class SimParams:
         return self.v_robot_max / self.v_obstacle_max if self.v_obstacle_max > 0 else math.inf
 
     def with_speed_ratio(self, ratio: float) -> SimParams:
-        """Same obstacle speed cap, robot speed cap set to ``ratio * v_obstacle_max``."""
+        """Same robot speed cap, obstacle speed cap set to ``v_robot_max / ratio``.
+
+        The benchmark's rule: the robot's speed (and so the time it needs to cross the workspace) is the same at
+        every ratio, so a horizon of fixed length means the same at every ratio and a timeout means *blocked*.
+        """
         if not (ratio > 0 and math.isfinite(ratio)):
             raise ValueError(f"speed ratio must be a positive finite number, got {ratio}")
-        return replace(self, v_robot_max=ratio * self.v_obstacle_max)
+        return replace(self, v_obstacle_max=self.v_robot_max / ratio)
 
     def replace(self, **changes: Any) -> SimParams:
         """A copy with fields replaced; unknown names are an error."""
