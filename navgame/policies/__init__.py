@@ -6,7 +6,7 @@ or :func:`make_target_motion` (``navgame list`` shows names and options).
 """
 
 from navgame import registry
-from navgame.policies import learned
+from navgame.policies import learned, redteam  # noqa: F401 - importing them registers their adversaries
 from navgame.policies.adversaries import Adversary
 from navgame.policies.controllers import Controller, make_controller
 from navgame.policies.motions import TargetMotion, make_target_motion
@@ -20,7 +20,6 @@ __all__ = [
     "make_target_motion",
 ]
 
-assert learned.PolicyAdversary.__mro__[1] is Adversary  # the learned policies register with the rest
 
 
 def make_adversary(spec: str | Adversary) -> Adversary:

@@ -1,0 +1,145 @@
+"""Behaviour tests of the red team's scripted strategies (navgame.policies.redteam) on tiny cases, checked
+against geometry computed here, not outcome numbers."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from navgame.game.scenarios import make  # noqa: E402
+from navgame.policies import make_controller  # noqa: E402
+from navgame.policies import redteam as RT
+
+
+def _sim(name="swarm4", ratios=(1.0,), E=3, base=0, ctrl="navfn:k=10"):
+    sc = make("random", m=4) if name == "random" else make(name)
+    sc = dataclasses.replace(sc, params=sc.params.replace(v_robot_max=0.3, v_obstacle_max=0.3 / min(ratios)))
+    sim = sc.make_sim(make_controller(ctrl))
+    seeds = np.tile(base * 1_000_000 + np.arange(E), len(ratios))
+    sim.reset(seeds, *sc.sample_start(seeds))
+    sim.set_speed_caps(np.arange(len(seeds)), v_obstacle_max=np.repeat(0.3 / np.asarray(ratios), E))
+    return sim
+
+
+def _angle(a, b):
+    return np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], (a * b).sum(-1))
+
+
+def test_interceptor_full_speed_per_world_cap():
+    sim = _sim(ratios=(1.0, 2.0, 4.0), E=2)
+    v = RT.Interceptor().act(sim)
+    np.testing.assert_allclose(
+        np.linalg.norm(v, axis=-1), np.repeat(sim.v_obstacle_max[:, None], 4, 1), rtol=1e-9
+    )
+
+
+def test_interceptor_heading_leads_robot_motion():
+    sim = _sim(E=1)
+    s = sim.state
+    s.robot_velocity[:] = [[0.3, 0.0]]  # robot moving to +x
+    chase = RT.Interceptor(lead=0.0).act(sim)
+    lead = RT.Interceptor(lead=1.0).act(sim)
+    # lead=0 is the plain chaser: straight at the robot
+    u = s.robot[:, None, :] - s.obstacles
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    np.testing.assert_allclose(chase / np.linalg.norm(chase, axis=-1, keepdims=True), u, atol=1e-12)
+    # with lead the heading is turned towards the robot's motion: its x component grows for every obstacle
+    assert np.all(lead[..., 0] / np.linalg.norm(lead, axis=-1) > u[..., 0])
+    # and the lead grows with the parameter
+    more = RT.Interceptor(lead=2.0, tmax=10).act(sim)
+    assert np.all(more[..., 0] >= lead[..., 0] - 1e-12)
+
+
+def test_interceptor_no_lead_when_robot_still():
+    sim = _sim(E=1)
+    sim.state.robot_velocity[:] = 0.0
+    np.testing.assert_allclose(RT.Interceptor(lead=1.0).act(sim), RT.Interceptor(lead=0.0).act(sim))
+
+
+@pytest.mark.parametrize("cls", [RT.HugGuard, RT.CupGuard, RT.WideGuard])
+def test_guard_slots_geometry(cls):
+    sim = _sim(E=2)
+    g = cls()
+    s, p = sim.state, sim.params
+    slots, w = g.slots(sim)
+    ro = max(p.obstacle_radii)
+    R0 = p.target_radius + ro + p.separation + g.ring_margin * p.rho0
+    np.testing.assert_allclose(np.linalg.norm(slots - s.target[:, None], axis=-1), R0, rtol=1e-12)
+    # the first (most important) slot is on the robot's predicted bearing
+    rel = s.robot + g.lead * s.robot_velocity - s.target
+    np.testing.assert_allclose(_angle(slots[:, 0] - s.target, rel), 0.0, atol=1e-12)
+    # neighbouring slots leave at least the separation between obstacles
+    d = np.linalg.norm(slots[:, 1] - slots[:, 0], axis=-1)
+    assert np.all(d >= 2 * ro + p.separation - 1e-12)
+    assert w[0] == w.max()
+
+
+def test_guard_arc_follows_robot_bearing():
+    sim = _sim(E=1)
+    g = RT.HugGuard(lead=0.0)
+    s = sim.state
+    before = g.slots(sim)[0][:, 0].copy()
+    s.robot[:] = s.target + np.array([[0.5, 0.0]])  # robot moves to the target's right
+    after = g.slots(sim)[0][:, 0]
+    assert after[0, 0] > s.target[0, 0] and abs(after[0, 1] - s.target[0, 1]) < 1e-12
+    assert not np.allclose(before, after)
+
+
+def test_route_turns_round_the_target():
+    sim = _sim(E=1)
+    s, p = sim.state, sim.params
+    # put obstacle 0 on the far side of the target, its slot (robot below) is on the near side
+    s.obstacles[0, 0] = s.target[0] + np.array([0.0, 0.3])
+    ro = max(p.obstacle_radii)
+    clear = p.target_radius + ro + 2 * p.separation
+    routed = RT.HugGuard(route=True).refs(sim)
+    straight = RT.HugGuard(route=False).refs(sim)
+    rel_r = routed[0] - s.target[0]
+    # straight: the slot below the target; routed: a waypoint at the clear radius, at most 0.6 rad round
+    assert straight[0, :, 1].min() < s.target[0, 1]
+    j = int(np.argmin(np.linalg.norm(routed[0] - s.obstacles[0, 0], axis=-1)))
+    assert np.linalg.norm(rel_r[j]) >= clear - 1e-9
+    assert abs(_angle(s.obstacles[0, 0] - s.target[0], routed[0, j] - s.target[0])) <= 0.6 + 1e-9
+
+
+def test_priority_weights_the_central_slot():
+    """A dominant central weight hands the central slot to the nearest obstacle; priority 3 weights the
+    centre 8x the first flanks."""
+    sim = _sim(E=2)
+    s = sim.state
+    slots, w = RT.CupGuard().slots(sim)
+    np.testing.assert_allclose(w, [1.0, 1 / 8, 1 / 8, 1 / 27])
+    ref = RT._assign(s.obstacles, slots, np.array([1e6, 1.0, 1.0, 1.0]))
+    nearest = np.argmin(np.linalg.norm(s.obstacles - slots[:, :1], axis=-1), axis=1)
+    np.testing.assert_allclose(ref[np.arange(2), nearest], slots[:, 0])
+
+
+def test_cupguard_defaults_are_documented_roles():
+    g = RT.CupGuard()
+    assert g.priority == 3.0 and g.route is False and g.name == "cupguard"
+    assert RT.HugGuard().route is True and RT.WideGuard().ring_margin == 0.08
+
+
+@pytest.mark.parametrize("cls", [RT.Interceptor, RT.HugGuard, RT.CupGuard, RT.WideGuard])
+def test_batch_independent_and_deterministic(cls):
+    sim = _sim(E=4)
+    a = cls().act(sim)
+    sub = _sim(E=4)
+    b = cls().act(sub)
+    np.testing.assert_array_equal(a, b)
+    one = _sim(E=1)
+    np.testing.assert_allclose(cls().act(one)[0], a[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["swarm4", "fig4", "random"])
+def test_runs_a_few_steps(name):
+    sim = _sim(name, ratios=(1.0, 3.0), E=2)
+    for cls in (RT.Interceptor, RT.HugGuard, RT.CupGuard, RT.WideGuard):
+        adv = cls()
+        adv.reset(sim)
+        for _ in range(3):
+            v = adv.act(sim)
+            assert v.shape == sim.state.obstacles.shape and np.all(np.isfinite(v))
+            sim.step(v)
