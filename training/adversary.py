@@ -69,6 +69,20 @@ class TrainConfig(PPOConfig):
 
     path: str = "native"
     """``native`` (:class:`navgame.envs.vec.ObstacleVecEnv`) or ``supersuit`` (PettingZoo env through SuperSuit)."""
+    robot: str | None = None
+    """The robot to beat: a controller spec (``navfn:k=10``, ``orca``, ``ppo:PATH``, any registered name);
+    ``None``: the scenario's own."""
+    ratio_range: list[float] | None = None
+    """``[lo, hi]``: every episode draws its speed ratio log-uniformly from this range (each world its own,
+    through the simulator's per-world caps; the ratio is in the observation), so one policy covers the range.
+    Evaluations stay at ``speed_ratio``."""
+    imitate: str | None = None
+    """Warm start: behaviour-clone this scripted adversary (e.g. ``intercept``) into the policy before PPO
+    (:mod:`training.imitation`); fresh runs only."""
+    imitate_samples: int = 200_000
+    """Demonstration (observation, action) pairs for the warm start."""
+    imitate_epochs: int = 10
+    """Passes over the demonstrations."""
     n_worlds: int = 16
     """Worlds simulated at once (native path) or env copies (SuperSuit path)."""
     reward_shaping: float = 1.0
@@ -90,6 +104,10 @@ class TrainConfig(PPOConfig):
         return {
             **super().checks(),
             "path": self.path in ("native", "supersuit"),
+            "ratio_range": self.ratio_range is None
+            or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
+            "imitate_samples": self.imitate_samples >= 1,
+            "imitate_epochs": self.imitate_epochs >= 0,
             "eval_every": self.eval_every >= 0,
             "eval_episodes": self.eval_episodes >= 1,
         }
@@ -116,7 +134,8 @@ def make_env(cfg: TrainConfig) -> Any:
             cfg.scenario,
             n_worlds=cfg.n_worlds,
             speed_ratio=cfg.speed_ratio,
-            ratios=cfg.ratios,
+            ratios=ratio_spec(cfg),
+            controller=cfg.robot,
             reward_shaping=cfg.reward_shaping,
             collision_reward=cfg.collision_reward,
             seed=cfg.seed,
@@ -128,6 +147,17 @@ def make_env(cfg: TrainConfig) -> Any:
     return VecMonitor(supersuit_vec_env(_parallel_env(cfg), n_copies=cfg.n_worlds, seed=cfg.seed))
 
 
+def ratio_spec(cfg: TrainConfig) -> Any:
+    """The VecEnv's ratio spec: the log-uniform range, the curriculum list, or None."""
+    from navgame.envs.vec import LogUniform
+
+    if cfg.ratio_range is not None:
+        if cfg.ratios is not None:
+            raise ValueError("pass ratios (a list) or ratio_range (lo, hi), not both")
+        return LogUniform(float(cfg.ratio_range[0]), float(cfg.ratio_range[1]))
+    return cfg.ratios
+
+
 def _parallel_env(cfg: TrainConfig) -> Any:
     """``navgame.envs.pettingzoo.parallel_env`` with the obstacles as agents and the config's game settings."""
     try:
@@ -136,8 +166,8 @@ def _parallel_env(cfg: TrainConfig) -> Any:
         raise ValueError(
             f"--path supersuit needs navgame.envs.pettingzoo (the PettingZoo env), which failed to import: {exc}"
         ) from exc
-    if cfg.ratios is not None:
-        raise ValueError("the speed-ratio curriculum (--ratios) needs --path native")
+    if cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None:
+        raise ValueError("--ratios, --ratio-range and --robot need --path native")
     return pz.parallel_env(
         scenario=cfg.scenario,
         speed_ratio=cfg.speed_ratio,
@@ -191,12 +221,15 @@ def train(
     model = ppo.open_model(cfg, env, out, ckpt, seed_env=cfg.path == "native", verbose=verbose)
     run_file = RunFile(out, cfg)
     run_file.start(command, model.num_timesteps, env.num_envs)
+    if cfg.imitate and ckpt is None:
+        warm_start(model, cfg)
 
     # 4. learn, evaluating the deterministic policy as an adversary every eval_every timesteps
     def evaluate(m: Any) -> Any:
         return evaluate_adversary(
-            eval_policy(m), cfg.scenario, cfg.speed_ratio, cfg.eval_episodes, cfg.eval_seed, cfg.horizon
-        )
+            eval_policy(m), cfg.scenario, cfg.speed_ratio, cfg.eval_episodes, cfg.eval_seed, cfg.horizon,
+            robot=cfg.robot,
+        )  # fmt: skip
 
     eval_cb = PeriodicEval(evaluate, cfg.eval_every, out / "eval.csv")
     wall = ppo.learn(model, cfg, out, [eval_cb], progress=progress, tb_log_name="ppo")
@@ -211,6 +244,22 @@ def train(
     print(f"timesteps {model.num_timesteps}: {final.summary()}  -> {out / 'model.zip'}")
     env.close()
     return model
+
+
+def warm_start(model: Any, cfg: TrainConfig) -> None:
+    """Behaviour-clone ``cfg.imitate`` into the fresh policy (demonstrations on their own episode seeds)."""
+    from navgame.envs.vec import ObstacleVecEnv
+    from training.imitation import clone, collect_demonstrations
+
+    if cfg.normalize:
+        raise ValueError("imitate needs normalize = false (the demonstrations are raw observations)")
+    assert cfg.imitate is not None
+    demo_env = ObstacleVecEnv(cfg.scenario, n_worlds=cfg.n_worlds, speed_ratio=cfg.speed_ratio,
+                              ratios=ratio_spec(cfg), controller=cfg.robot, seed=cfg.seed + 7_919,
+                              overrides=cfg.scenario_overrides())  # fmt: skip
+    obs, act = collect_demonstrations(demo_env, cfg.imitate, cfg.imitate_samples)
+    before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed)
+    print(f"warm start: cloned {cfg.imitate!r} from {len(obs)} pairs, action MSE {before:.3f} -> {after:.3f}")
 
 
 # ------------------------------------------------------------------------------------- shipping
@@ -282,6 +331,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="run directory (model, checkpoints, logs)")
     p.add_argument("--config", default=None, help="TOML file with TrainConfig keys (training/configs/)")
     p.add_argument("--ratios", default=None, help="curriculum: comma-separated speed ratios, e.g. 2,2.5,3")
+    p.add_argument(
+        "--ratio-range",
+        default=None,
+        metavar="LO,HI",
+        help="train over a range: each episode's ratio log-uniform in [LO, HI], e.g. 1,8",
+    )
+    p.add_argument(
+        "--robot", default=None, help="the robot to beat, a controller spec (default: the scenario's)"
+    )
+    p.add_argument("--imitate", default=None, metavar="SPEC",
+                   help="warm start: behaviour-clone this scripted adversary first, e.g. intercept")  # fmt: skip
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
@@ -302,7 +362,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
 
-_FLAGS = ("scenario", "speed_ratio", "timesteps", "ratios", "seed", "path")
+_FLAGS = ("scenario", "speed_ratio", "timesteps", "ratios", "ratio_range", "robot", "imitate", "seed", "path")
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
@@ -314,7 +374,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command that reruns ``args``."""
     parts = ["navgame train-adversary"]
-    for flag in ("scenario", "speed_ratio", "timesteps", "config", "ratios", "seed", "path"):
+    for flag in ("scenario", "speed_ratio", "timesteps", "config", "ratios", "ratio_range", "robot", "imitate",
+                 "seed", "path"):  # fmt: skip
         v = getattr(args, flag, None)
         if v is not None:
             parts.append(f"--{flag.replace('_', '-')} {v}")

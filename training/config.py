@@ -208,7 +208,11 @@ class PPOConfig(ConfigIO):
 
 def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
     """Check ``value`` against the type of the field's default (ints accepted for floats)."""
-    if key == "ratios":
+    if key in ("robot", "imitate"):
+        if value is not None and not isinstance(value, str):
+            raise ConfigError(f"{source}: {key} must be a spec string, got {value!r}")
+        return value
+    if key in ("ratios", "ratio_range"):
         if value is None:
             return None
         if isinstance(value, str):
@@ -216,7 +220,7 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
         if not isinstance(value, list) or not all(
             isinstance(x, int | float) and not isinstance(x, bool) for x in value
         ):
-            raise ConfigError(f"{source}: ratios must be a list of numbers, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be a list of numbers, got {value!r}")
         return [float(x) for x in value]
     if key == "horizon":
         if value is None:

@@ -137,10 +137,11 @@ def evaluate_adversary(
     episodes: int = 100,
     seed: int = 1_000_000,
     horizon: int | None = None,
+    robot: str | Controller | None = None,
     **overrides: Any,
 ) -> EvalResult:
     """``episodes`` games of ``scenario`` at ``speed_ratio`` in one batch, the robot the scenario's controller
-    (scenario ``overrides`` such as ``nominal=True`` or ``k=10`` pass through).
+    (``robot``: another controller spec; scenario ``overrides`` such as ``nominal=True`` pass through).
 
     ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``), an :class:`~navgame.policies.Adversary`,
     or an SB3 model (wrapped as a deterministic :class:`~navgame.policies.learned.PolicyAdversary`).
@@ -151,7 +152,7 @@ def evaluate_adversary(
         else PolicyAdversary(adversary, deterministic=True)
     )
     sc = game(scenario, speed_ratio, horizon, **overrides)
-    return EvalResult.of(rollout(sc, None, adv, _seeds(seed, episodes)))
+    return EvalResult.of(rollout(sc, robot, adv, _seeds(seed, episodes)))
 
 
 def evaluate_robot(

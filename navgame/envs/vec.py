@@ -33,7 +33,8 @@ Infos of finished slots add ``terminal_observation`` and ``TimeLimit.truncated``
 Speed ratios
 ------------
 
-``ratios`` (a list, or a callable ``steps_done -> list``) makes every world draw its speed ratio per episode
+``ratios`` (a list, a callable ``steps_done -> list``, or :class:`LogUniform` ``(lo, hi)``, a continuous
+log-uniform range) makes every world draw its speed ratio per episode
 (from the episode's seed), so one policy trains over a range of ratios. The robot's cap stays at the
 scenario's ``v_robot_max`` (at ``speed_ratio``) in every world and each world's *obstacle* cap is set to
 ``v_robot_max / ratio`` through :meth:`BatchSim.set_speed_caps`: the world whose ratio is ``speed_ratio`` is
@@ -53,6 +54,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -74,10 +76,24 @@ from navgame.sim.observations import (
     robot_observations,
 )
 
-__all__ = ["ObstacleVecEnv", "RobotVecEnv", "reset_rows", "supersuit_vec_env", "RatioSpec"]
+__all__ = ["ObstacleVecEnv", "RobotVecEnv", "LogUniform", "reset_rows", "supersuit_vec_env", "RatioSpec"]
 
 FloatArray = NDArray[np.float64]
-RatioSpec = Sequence[float] | Callable[[int], Sequence[float]] | None
+
+
+@dataclass(frozen=True)
+class LogUniform:
+    """Speed ratios drawn log-uniformly from ``[lo, hi]`` per episode: one policy covers the whole range."""
+
+    lo: float
+    hi: float
+
+    def __post_init__(self) -> None:
+        if not (0 < self.lo <= self.hi and math.isfinite(self.hi)):
+            raise ValueError(f"a ratio range needs 0 < lo <= hi < inf, got [{self.lo}, {self.hi}]")
+
+
+RatioSpec = Sequence[float] | Callable[[int], Sequence[float]] | LogUniform | None
 
 _SEED_STRIDE = 2**32
 _RATIO_STREAM = 31_337
@@ -135,7 +151,7 @@ class _Core:
             raise ValueError("the scenario's obstacles are immobile (v_obstacle_max = 0): nothing to learn")
         self.v_robot = scen.params.v_robot_max
         self.ratios = ratios
-        if ratios is not None:
+        if ratios is not None and not isinstance(ratios, LogUniform):
             self.ratio_list(0)  # validate now
         self.sim: BatchSim = scen.make_sim(controller)
         self.seed_base = int(seed) * _SEED_STRIDE
@@ -165,6 +181,9 @@ class _Core:
     def draw_ratios(self, seeds: NDArray[np.int64]) -> FloatArray:
         if self.ratios is None:
             return np.full(seeds.shape[0], self.ratio)
+        if isinstance(self.ratios, LogUniform):
+            lo, hi = math.log(self.ratios.lo), math.log(self.ratios.hi)
+            return np.exp(lo + (hi - lo) * rng.uniform(seeds, _RATIO_STREAM, ()))
         vals = np.asarray(self.ratio_list(self.steps_done))
         u = rng.uniform(seeds, _RATIO_STREAM, ())
         return vals[np.minimum((u * len(vals)).astype(np.int64), len(vals) - 1)]

@@ -1,0 +1,96 @@
+"""Warm start by imitation: behaviour cloning of a scripted adversary into a PPO policy before PPO trains it.
+
+PPO from scratch against a strong robot rarely finds the coordinated behaviours the red team's scripted
+strategies encode (interception, target guarding): the reward is sparse and most random policies never block.
+Cloning the strongest scripted strategy first gives PPO a policy that already blocks, which it then improves as
+a best response: the learned adversary starts where the scripted one ends.
+
+The teacher acts in a batch of worlds of the training game (its own episode seeds, disjoint from training's);
+its velocities, divided by each world's speed cap, are the targets of the policy's mean action (mean squared
+error, Adam). The value network is left to PPO.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from navgame.envs.vec import ObstacleVecEnv, reset_rows
+from navgame.policies import make_adversary
+
+__all__ = ["CloneResult", "collect_demonstrations", "clone"]
+
+
+@dataclass(frozen=True)
+class CloneResult:
+    """What the warm start did."""
+
+    teacher: str
+    samples: int
+    epochs: int
+    mse_before: float
+    mse_after: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """For the run's config.json."""
+        return {"teacher": self.teacher, "samples": self.samples, "epochs": self.epochs,
+                "mse_before": self.mse_before, "mse_after": self.mse_after}  # fmt: skip
+
+
+def collect_demonstrations(
+    env: ObstacleVecEnv, teacher_spec: str, samples: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(observations, actions) of the teacher playing ``env`` (auto-resets included) until ``samples`` pairs."""
+    teacher = make_adversary(teacher_spec)
+    obs = env.reset()
+    teacher.reset(env.sim)
+    n = env.n
+    xs, ys = [], []
+    got = 0
+    while got < samples:
+        vel = np.asarray(teacher.act(env.sim), dtype=np.float64)
+        act = np.clip(vel / np.maximum(env.sim.v_obstacle_max, 1e-300)[:, None, None], -1.0, 1.0)
+        act = act.reshape(-1, n).astype(np.float32)
+        xs.append(obs)
+        ys.append(act)
+        got += obs.shape[0]
+        obs, _, dones, _ = env.step(act)
+        done_worlds = dones.reshape(env.n_worlds, env.m).any(axis=1)
+        if done_worlds.any():
+            reset_rows(teacher, env.sim, done_worlds)
+    return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
+
+
+def clone(model: Any, obs: np.ndarray, actions: np.ndarray, epochs: int, lr: float = 1e-3, batch: int = 4096,
+          seed: int = 0) -> tuple[float, float]:  # fmt: skip
+    """Fit the policy's mean action to ``actions`` (MSE); returns the loss before and after."""
+    import torch
+
+    policy = model.policy
+    device = policy.device
+    x = torch.as_tensor(obs, device=device)
+    y = torch.as_tensor(actions, device=device)
+    params = [
+        p
+        for name, p in policy.named_parameters()
+        if not name.startswith(("value_net", "mlp_extractor.value"))
+    ]
+    opt = torch.optim.Adam(params, lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+
+    def mse() -> float:
+        with torch.no_grad():
+            return float(((policy.get_distribution(x).distribution.mean - y) ** 2).mean())
+
+    before = mse()
+    for _ in range(epochs):
+        perm = torch.randperm(x.shape[0], generator=gen)
+        for i in range(0, x.shape[0], batch):
+            idx = perm[i : i + batch]
+            loss = ((policy.get_distribution(x[idx]).distribution.mean - y[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return before, mse()
