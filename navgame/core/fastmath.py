@@ -25,22 +25,22 @@ _JIT = JIT
 
 
 @intrinsic
-def _f2i(typingctx, x):  # type: ignore[no-untyped-def]
+def _f2i(typingctx, x):
     """The bits of a float64 as an int64."""
     sig = types.int64(types.float64)
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.IntType(64))
 
     return sig, codegen
 
 
 @intrinsic
-def _i2f(typingctx, x):  # type: ignore[no-untyped-def]
+def _i2f(typingctx, x):
     """The float64 with the bits of an int64."""
     sig = types.float64(types.int64)
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.DoubleType())
 
     return sig, codegen
@@ -64,7 +64,7 @@ _L7 = 1.479819860511658591e-01
 
 
 @numba.njit(inline="always", **_JIT)
-def fexp(x):  # type: ignore[no-untyped-def]
+def fexp(x):
     """exp(x) to within 1 ulp (fdlibm): x = k ln2 + r, |r| <= ln2 / 2, exp(r) rational; no branches."""
     xc = min(max(x, -1100.0), 710.0)
     kf = math.floor(xc * _INV_LN2 + 0.5)
@@ -83,7 +83,7 @@ def fexp(x):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(inline="always", **_JIT)
-def flog(x):  # type: ignore[no-untyped-def]
+def flog(x):
     """log(x) to within 1 ulp (fdlibm): x = 2^k (1 + f), sqrt(2)/2 <= 1 + f < sqrt(2); no branches."""
     sub = x < 2.2250738585072014e-308
     u = _f2i(x * 18014398509481984.0 if sub else x)  # subnormals: scale by 2^54 first
@@ -104,12 +104,12 @@ def flog(x):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(**_JIT)
-def log_scalar(x):  # type: ignore[no-untyped-def]
+def log_scalar(x):
     """:func:`flog`, compiled once (for scalar paths)."""
     return flog(x)
 
 
 @numba.njit(**_JIT)
-def exp_scalar(x):  # type: ignore[no-untyped-def]
+def exp_scalar(x):
     """:func:`fexp`, compiled once (for scalar paths)."""
     return fexp(x)

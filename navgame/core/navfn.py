@@ -109,7 +109,7 @@ def _plain(a: FloatArray) -> FloatArray:
     return a if flags.c_contiguous and flags.writeable else np.array(a, order="C")
 
 
-def _run(x, oc, orad, tc, r_t, rho0, k, P, n):  # type: ignore[no-untyped-def]
+def _run(x, oc, orad, tc, r_t, rho0, k, P, n):
     x, oc, orad, tc = _plain(x), _plain(oc), _plain(orad), _plain(tc)
     o_phi = np.empty(P)
     o_lphi = np.empty(P)

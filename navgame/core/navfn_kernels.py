@@ -32,7 +32,7 @@ _LOG_HUGE = 709.78  # exp overflows above log(1.797e308)
 
 
 @numba.njit(inline="always", **_JIT)
-def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
+def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):
     """phi and its gradient at a point strictly inside the free space, without branches.
 
     ``lb = log beta``, ``a = x / beta_0 - sum_j (x - o_j) / beta_j`` (so ``grad log beta = -2 a``),
@@ -76,7 +76,7 @@ def _core(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(**_JIT)
-def _core_s(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
+def _core_s(lb, a0, a1, a2, w0, w1, w2, r_t, k):
     """:func:`_core` as a function of its own, for the scalar paths (same operations, same bits)."""
     return _core(lb, a0, a1, a2, w0, w1, w2, r_t, k)
 
@@ -88,7 +88,7 @@ def _core_s(lb, a0, a1, a2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(inline="always", **_JIT)
-def _beta(x0, x1, x2, three, oc, io, orad, rho0):  # type: ignore[no-untyped-def]
+def _beta(x0, x1, x2, three, oc, io, orad, rho0):
     """The obstacle part of one point, in a single pass over the obstacles of world ``io`` of ``oc``.
 
     Returns ``(ok, zero, log_beta, a0, a1, a2, u0, u1, u2)``: ``ok`` False outside the closed free space;
@@ -157,7 +157,7 @@ def _beta(x0, x1, x2, three, oc, io, orad, rho0):  # type: ignore[no-untyped-def
 
 
 @numba.njit(inline="always", **_JIT)
-def _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, w0, w1, w2, r_t, k):  # type: ignore[no-untyped-def]
+def _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, w0, w1, w2, r_t, k):
     """phi and its gradient from :func:`_beta`'s output and ``w = x - x_T``, every case; scalars only.
 
     Returns ``(log_phi, log_grad_norm, phi, grad phi (3 components), direction (3 components))``.
@@ -197,7 +197,7 @@ def _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, w0, w1, w2, r_t, k):  # type: 
 
 
 @numba.njit(inline="always", **_JIT)
-def _point(x0, x1, x2, three, oc, io, orad, t0, t1, t2, r_t, rho0, k):  # type: ignore[no-untyped-def]
+def _point(x0, x1, x2, three, oc, io, orad, t0, t1, t2, r_t, rho0, k):
     """Every case of one point: ``(log_phi, log_grad_norm, phi, grad (3), direction (3))``."""
     ok, zero, lb, a0, a1, a2, u0, u1, u2 = _beta(x0, x1, x2, three, oc, io, orad, rho0)
     return _finish(ok, zero, lb, a0, a1, a2, u0, u1, u2, x0 - t0, x1 - t1, x2 - t2, r_t, k)
@@ -207,7 +207,7 @@ def _point(x0, x1, x2, three, oc, io, orad, t0, t1, t2, r_t, rho0, k):  # type: 
 
 
 @numba.njit(**_JIT)
-def eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-untyped-def]
+def eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):
     """Numba-level entry point for other kernels: point ``x`` (n,), world ``oc`` (m, n), ``tc`` (n,).
 
     Writes the gradient's direction into ``out_dir[p]`` and returns ``(log_phi, log_grad_norm)``. No checks.
@@ -226,7 +226,7 @@ def eval_point(x, oc, orad, tc, r_t, rho0, k, out_dir, p):  # type: ignore[no-un
 
 
 @numba.njit(**_JIT)
-def eval_one(x, oc, orad, tc, r_t, rho0, k, buf):  # type: ignore[no-untyped-def]
+def eval_one(x, oc, orad, tc, r_t, rho0, k, buf):
     """One point, one world; ``buf`` (2n + 3,) gets grad, direction, phi, log phi, log |grad|."""
     n = x.shape[0]
     three = n == 3
@@ -252,9 +252,7 @@ _BLOCK = 256
 
 
 @numba.njit(**_JIT)
-def _rows_scalar(  # type: ignore[no-untyped-def]
-    x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st, sel
-):
+def _rows_scalar(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st, sel):
     """Points ``lo <= p < hi`` (those with ``sel[p - lo]`` False, or all if ``sel`` is empty) one at a time."""
     three = x.shape[1] == 3
     for p in range(lo, hi):
@@ -280,7 +278,7 @@ def _rows_scalar(  # type: ignore[no-untyped-def]
 
 
 @numba.njit(**_JIT)
-def _rows_block(  # type: ignore[no-untyped-def]
+def _rows_block(
     x,
     oc,
     orad,
@@ -398,7 +396,7 @@ def _rows_block(  # type: ignore[no-untyped-def]
 
 
 @numba.njit(**_JIT)
-def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
+def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):
     # a leading axis of length 1 is shared by every point (x, obstacle centers, target centers independently)
     sx = 1 if x.shape[0] > 1 else 0
     so = 1 if oc.shape[0] > 1 else 0
@@ -425,7 +423,7 @@ def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_l
 
 
 @numba.njit(parallel=True, **_JIT)
-def eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):  # type: ignore[no-untyped-def]
+def eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg):
     sx = 1 if x.shape[0] > 1 else 0
     so = 1 if oc.shape[0] > 1 else 0
     st = 1 if tc.shape[0] > 1 else 0

@@ -103,7 +103,7 @@ class RobotEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
         obs, rew, term, trunc, infos = self._pz.step({ROBOT: action})
         return obs[ROBOT], float(rew[ROBOT]), bool(term[ROBOT]), bool(trunc[ROBOT]), infos[ROBOT]
 
-    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+    def render(self) -> NDArray[np.uint8] | None:
         """An (H, W, 3) frame for ``"rgb_array"``; a window for ``"human"``."""
         return self._pz.render()
 

@@ -60,7 +60,7 @@ def _zero_velocity(sim: _sim.BatchSim) -> NDArray[np.float64]:
 # ------------------------------------------------------------------------------------------ the env
 
 
-class NavGameParallelEnv(ParallelEnv):  # type: ignore[misc]
+class NavGameParallelEnv(ParallelEnv):
     """Obstacles (and optionally the robot) as PettingZoo agents in a navgame scenario.
 
     The robot runs the paper's navigation function (the scenario's controller) unless ``robot_agent=True``

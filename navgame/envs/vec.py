@@ -505,4 +505,4 @@ def supersuit_vec_env(par_env: Any, n_copies: int = 1, seed: int | None = None) 
     venv = ss.concat_vec_envs_v1(v, int(n_copies), num_cpus=0, base_class="stable_baselines3")
     if seed is not None:
         venv.venv.reset(seed=int(seed))
-    return venv  # type: ignore[no-any-return]
+    return venv

@@ -21,7 +21,6 @@ __all__ = [
 ]
 
 
-
 def make_adversary(spec: str | Adversary) -> Adversary:
     """Build an adversary from ``"name:key=value,..."`` (``"swarm:nu1=3,nu2=5"``), ``"ppo:PATH"`` or
     ``"package.module:Class[:key=value,...]"``; an :class:`Adversary` passes through."""
@@ -33,4 +32,4 @@ def make_adversary(spec: str | Adversary) -> Adversary:
             f"adversary spec {spec!r} built a {type(adv).__name__} without act(sim); subclass "
             "navgame.policies.Adversary"
         )
-    return adv  # type: ignore[no-any-return]
+    return adv

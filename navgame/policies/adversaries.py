@@ -150,7 +150,7 @@ class RandomAdversary(Adversary):
 
 
 @numba.njit(cache=True)
-def _swarm_force(obst, robot, target, rho0, nu1, nu2, w_robot, w_target, out):  # type: ignore[no-untyped-def]
+def _swarm_force(obst, robot, target, rho0, nu1, nu2, w_robot, w_target, out):
     """``out[b, i] = -sum_j w_j V'(d_ij) (o_i - p_j) / d_ij`` over the other obstacles, robot and target, with
     positions over rho0 and ``V'(d) = -2 / (nu1^2 d^3) + 2 log(nu2 d) / d`` (d floored at 1e-9)."""
     B, m, n = obst.shape

@@ -147,4 +147,4 @@ def make_controller(spec: str | Controller) -> Controller:
             f"controller spec {spec!r} built a {type(ctrl).__name__}, which is not a navgame Controller; "
             "subclass navgame.policies.controllers.Controller"
         )
-    return ctrl  # type: ignore[no-any-return]
+    return ctrl

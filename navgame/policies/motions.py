@@ -134,4 +134,4 @@ def make_target_motion(spec: str | TargetMotion) -> TargetMotion:
     """Build a target motion from a spec string such as ``"circle:speed=0.05"``."""
     if isinstance(spec, TargetMotion):
         return spec
-    return registry.build("motion", spec)  # type: ignore[no-any-return]
+    return registry.build("motion", spec)

@@ -51,7 +51,7 @@ def _perp(u):
     return np.stack([-u[..., 1], u[..., 0]], axis=-1)
 
 
-_PERMS = {}
+_PERMS: dict[int, np.ndarray] = {}
 
 
 def _best_assignment(pos, ref, weights, power=2.0):

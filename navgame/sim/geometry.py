@@ -11,7 +11,7 @@ __all__ = ["norm", "obstacle_ok", "slide", "free_path_boundary", "free_path_sphe
 
 
 @numba.njit(cache=True, inline="always")
-def norm(v):  # type: ignore[no-untyped-def]
+def norm(v):
     s = 0.0
     for a in range(v.shape[0]):
         s += v[a] * v[a]
@@ -19,7 +19,7 @@ def norm(v):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
-def obstacle_ok(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-untyped-def]
+def obstacle_ok(j, pos, obst, orad, target, r_t, rho0, sep):
     """Is obstacle j valid at ``pos`` against the boundary, the target and the other obstacles?"""
     if norm(pos) > rho0 - orad[j] - sep:
         return False
@@ -41,7 +41,7 @@ def obstacle_ok(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-
 
 
 @numba.njit(cache=True)
-def slide(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-untyped-def]
+def slide(j, pos, obst, orad, target, r_t, rho0, sep):
     """Project ``pos`` out of every sphere obstacle j is too close to (in place), a few sweeps."""
     n = pos.shape[0]
     pad = 1e-9 * rho0
@@ -73,7 +73,7 @@ def slide(j, pos, obst, orad, target, r_t, rho0, sep):  # type: ignore[no-untype
 
 
 @numba.njit(cache=True)
-def free_path_boundary(x, d, rho0):  # type: ignore[no-untyped-def]
+def free_path_boundary(x, d, rho0):
     """Distance along ``d`` (any nonzero length; 0 gives inf) from ``x`` to the workspace boundary."""
     n = x.shape[0]
     dd = 0.0
@@ -91,7 +91,7 @@ def free_path_boundary(x, d, rho0):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
-def free_path_sphere(x, w, wn, center, radius):  # type: ignore[no-untyped-def]
+def free_path_sphere(x, w, wn, center, radius):
     """Distance along ``w`` (norm ``wn``) from ``x`` to the sphere (inf if the ray misses or moves away)."""
     n = x.shape[0]
     pb = 0.0
@@ -110,7 +110,7 @@ def free_path_sphere(x, w, wn, center, radius):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
-def seg_min_dist(p0, dp, n):  # type: ignore[no-untyped-def]
+def seg_min_dist(p0, dp, n):
     """min over tau in [0,1] of |p0 + tau dp| and the end distance."""
     pp = 0.0
     pd = 0.0

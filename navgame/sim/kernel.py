@@ -48,7 +48,7 @@ N_WORK = 13
 
 
 @numba.njit(cache=True)
-def _target_ref(mode, tp, t, cur, out):  # type: ignore[no-untyped-def]
+def _target_ref(mode, tp, t, cur, out):
     """Reference target position at time t for target-motion ``mode`` with per-world params ``tp``."""
     n = cur.shape[0]
     if mode == _T_CIRCLE:  # circular: c + R (cos(wt + ph), sin(wt + ph), 0)
@@ -69,7 +69,7 @@ def _target_ref(mode, tp, t, cur, out):  # type: ignore[no-untyped-def]
 @numba.njit(cache=True)
 def _robot_velocity(
     ctrl, cp, x, heading_pt, obst, orad, orad_s, target, r_t, rho0, vmax, ext, scratch, nbuf, nobs
-):  # type: ignore[no-untyped-def]  # noqa: E501
+):  # noqa: E501
     """Desired velocity of the (look-ahead point of the) robot for controller ``ctrl``; writes ``scratch[1]``."""
     n = x.shape[0]
     u = scratch[1]
@@ -126,7 +126,7 @@ def _robot_velocity(
 
 
 @numba.njit(cache=True)
-def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  # type: ignore[no-untyped-def]
+def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):
     """phi on the world scaled to rho0 = 1, so that k means the same in every scenario.
 
     Returns (log phi, log |grad phi| in rho0 units) and writes the direction into ``scratch[0]``;
@@ -144,7 +144,7 @@ def _eval_scaled(x, obst, orad_s, target, r_t, rho0, k, scratch, nbuf, nobs):  #
 
 
 @numba.njit(cache=True)
-def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: ignore[no-untyped-def]
+def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):
     """Advance world ``b`` by one step (arguments: see the module docstring; ``W`` the thread's work rows)."""
     x, theta, obst, target, t, steps, outcome, hit, min_clear, vel_out, phi_out, cap_t = state
     ovel, ext, vr = drive
@@ -384,7 +384,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):  # type: 
 
 
 @numba.njit(cache=True, parallel=True)
-def step_parallel(state, drive, motion, orad, fp, ip, cp, n_chunks):  # type: ignore[no-untyped-def]
+def step_parallel(state, drive, motion, orad, fp, ip, cp, n_chunks):
     """One step of every world, ``n_chunks`` chunks of worlds in parallel threads (one work buffer each)."""
     x = state[0]
     B, n = x.shape
@@ -398,7 +398,7 @@ def step_parallel(state, drive, motion, orad, fp, ip, cp, n_chunks):  # type: ig
 
 
 @numba.njit(cache=True)
-def step_serial(state, drive, motion, orad, fp, ip, cp):  # type: ignore[no-untyped-def]
+def step_serial(state, drive, motion, orad, fp, ip, cp):
     """One step of every world in this thread."""
     x = state[0]
     n = x.shape[1]
@@ -410,7 +410,7 @@ def step_serial(state, drive, motion, orad, fp, ip, cp):  # type: ignore[no-unty
 
 
 @numba.njit(cache=True)
-def clip_rows(v, scale, vmax, outcome, per, out):  # type: ignore[no-untyped-def]
+def clip_rows(v, scale, vmax, outcome, per, out):
     """``out[r] = scale * v[r]`` with its norm clipped to ``vmax[w]`` of its world ``w = r // per``; rows of
     finished worlds get 0. Returns -1, or the first row with a non-finite entry (then nothing is written)."""
     R, n = v.shape

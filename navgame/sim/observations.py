@@ -129,7 +129,7 @@ def state_bounds(params: SimParams) -> tuple[FloatArray, FloatArray]:
 
 
 @numba.njit(cache=True)
-def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, vo_, vr_, out_o, out_r, want_o, want_r):  # type: ignore[no-untyped-def]
+def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, vo_, vr_, out_o, out_r, want_o, want_r):
     """Observations of every world: obstacles into ``out_o`` (B, m, d_o), the robot into ``out_r`` (B, d_r).
 
     ``c`` = (rho0, r_T, horizon * dt); ``vo_``, ``vr_``: the worlds' speed caps (B,).
