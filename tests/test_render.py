@@ -42,16 +42,19 @@ def test_rollout_records_every_step(traj) -> None:  # type: ignore[no-untyped-de
 
 def test_snapshot_grid_and_phi_png(traj, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     im = _image(snapshot_grid(traj, traj.params, tmp_path / "grid.png", n=8, contours_k=10.0))
-    assert im.format == "PNG" and im.size == (1200, 600)
+    assert im.format == "PNG" and im.size == (1400, 824)  # 7 in (full width) at 200 dpi
+    assert (tmp_path / "grid.pdf").read_bytes()[:4] == b"%PDF"
     im = _image(snapshot_grid(traj, None, tmp_path / "three.png", n=3))
-    assert im.size == (900, 300)
+    assert im.size == (1050, 474)
+    im = _image(snapshot_grid(traj, None, tmp_path / "twelve.png", n=12))
+    assert im.size == (1400, 3 * 350 + 124)  # at most 4 columns
     im = _image(plot_phi(traj, tmp_path / "phi.png"))
-    assert im.format == "PNG" and im.size == (600, 350)
+    assert im.format == "PNG" and im.size == (1400, 580) and (tmp_path / "phi.pdf").exists()
 
 
 def test_animate_gif(traj, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     im = _image(animate(traj, traj.params, tmp_path / "a.gif", max_frames=10))
-    assert im.format == "GIF" and im.size == (320, 320) and im.n_frames >= 5
+    assert im.format == "GIF" and im.size == (640, 640) and getattr(im, "n_frames", 1) >= 5
     with pytest.raises(ValueError, match=".gif or .mp4"):
         animate(traj, traj.params, tmp_path / "a.avi")
 
@@ -82,12 +85,14 @@ def test_cli_render(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     for f in (out, phi, gif):
         assert f"wrote {f}" in text
         _image(f)
+    for f in (out.with_suffix(".pdf"), phi.with_suffix(".pdf")):
+        assert f"wrote {f}" in text and f.exists()
     assert "fig3 seed 1" in text and "still running" in text
-    assert _image(out).size == (1200, 600)
+    assert _image(out).size == (1400, 824)
     rc = main(["render", "fig4", "--out", str(tmp_path / "x.png"), "--phi", str(tmp_path / "p.png"),
                "--adversary", "static", "--steps", "5", "--panels", "4"])  # fmt: skip
-    assert rc == 0 and _image(tmp_path / "p.png").size == (600, 350)
-    assert _image(tmp_path / "x.png").size == (1200, 300)
+    assert rc == 0 and _image(tmp_path / "p.png").size == (1400, 580)
+    assert _image(tmp_path / "x.png").size == (1400, 474)
 
 
 @pytest.mark.parametrize(
@@ -97,6 +102,7 @@ def test_cli_render(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         (["render", "fig4", "--adversary", "dance"], "unknown adversary 'dance'"),
         (["render", "fig4", "--out", "grid.jpg"], ".png"),
         (["render", "fig4", "--steps", "0"], "--steps"),
+        (["render", "fig4", "--noise", "-1"], "--noise"),
     ],
 )
 def test_cli_errors(

@@ -16,10 +16,14 @@ import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-from navgame import registry
+from navgame import provenance, registry
+from navgame.bench.files import check_writable
 
-__all__ = ["Command", "main", "build_parser", "prepare_process"]
+__all__ = ["Command", "main", "build_parser", "prepare_process", "show_progress", "numba_compile_notice",
+           "check_output_file"]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -30,7 +34,8 @@ class Command:
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], int]
     interrupted: str = "interrupted; nothing was lost that the command had finished"
-    """What to say on Ctrl-C (a command that resumes says how)."""
+    """What to say on Ctrl-C (a command that resumes says how; a ``KeyboardInterrupt`` raised with a message,
+    e.g. the checkpoint a trainer kept and the command that resumes it, is printed instead)."""
 
 
 _BUILTIN = {
@@ -38,6 +43,7 @@ _BUILTIN = {
     "plot": ("navgame.cli.plot:COMMAND", "redraw a benchmark's plots and report from its CSVs"),
     "certify": ("navgame.cli.certify:COMMAND", "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k"),
     "render": ("navgame.cli.render:COMMAND", "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)"),
+    "figures": ("navgame.cli.figures:COMMAND", "regenerate the paper's figures (3-7, phi contours) and benchmark figures into a directory"),
     "list": ("navgame.cli.listing:COMMAND", "list scenarios, adversaries, controllers or target motions with their options"),
     "scenarios": ("navgame.cli.listing:SCENARIOS", "list the scenarios with what each shows"),
 }  # fmt: skip
@@ -55,6 +61,44 @@ def prepare_process() -> None:
     parts = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     if cwd not in parts:
         os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
+
+
+SIMULATING = frozenset({"bench", "render", "certify", "train-adversary", "train-robot"})
+"""The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
+
+NUMBA_NOTICE = "compiling numba kernels (first run after an install or an edit, about a minute)..."
+
+
+def numba_compile_notice(command: str, file: Any = None) -> bool:
+    """Print :data:`NUMBA_NOTICE` on stderr when ``command`` simulates and numba's cache directory (navgame's
+    :func:`~navgame.provenance.numba_cache_dir`, or the user's ``NUMBA_CACHE_DIR``) holds no compiled kernel
+    index (``*.nbi``) yet; returns whether it did."""
+    if command not in SIMULATING:
+        return False
+    cache = Path(os.environ.get("NUMBA_CACHE_DIR") or provenance.numba_cache_dir())
+    if cache.is_dir() and next(cache.rglob("*.nbi"), None) is not None:
+        return False
+    print(NUMBA_NOTICE, file=file or sys.stderr, flush=True)
+    return True
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether a long command shows its progress bar: stderr is a terminal and ``--no-progress`` is not given."""
+    return not getattr(args, "no_progress", False) and sys.stderr.isatty()
+
+
+def check_output_file(path: str | Path | None, option: str) -> None:
+    """A ``ValueError`` naming ``option`` now, before any work, if the file ``path`` could not be written
+    (its directory is not one, or not writable); nothing is left behind (:func:`navgame.bench.files.check_writable`)."""
+    if path is None or str(path) == "-":
+        return
+    try:
+        check_writable(Path(path).parent)
+    except OSError as exc:
+        why = f"{exc.filename} is not a directory" if isinstance(exc, NotADirectoryError) else exc.strerror
+        raise ValueError(
+            f"{option} {str(path)!r}: cannot write there ({why or exc}); choose a writable path"
+        ) from None
 
 
 def _load(name: str) -> Command:
@@ -113,9 +157,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cmd = args._command
     try:
+        numba_compile_notice(args.command)
         return int(cmd.run(args) or 0)
-    except KeyboardInterrupt:
-        print(f"navgame {args.command}: {cmd.interrupted}", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        said = exc.args[0] if exc.args and isinstance(exc.args[0], str) else cmd.interrupted
+        print(f"navgame {args.command}: {said}", file=sys.stderr)
         return 130
     except (ValueError, TypeError, FileNotFoundError) as exc:
         print(f"navgame {args.command}: error: {exc}", file=sys.stderr)

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from navgame.cli import Command
+from navgame.cli import Command, check_output_file
 from navgame.game.scenarios import make as make_scenario
 from navgame.viz.render import animate, plot_phi, record, snapshot_grid
 
@@ -30,6 +30,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--contours", nargs="?", type=float, const=0.0, default=None, metavar="K",
         help="draw phi contours (at k = K; without K at the scenario's report_k)",
     )  # fmt: skip
+    parser.add_argument(
+        "--track", action=argparse.BooleanOptionalAction, default=None,
+        help="tracking mode: the episode goes on after the first capture to the horizon (default: the "
+        "scenario's `tracking` flag, on for sphero_lab)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--noise", type=float, default=None, metavar="CM",
+        help="also draw phi recomputed from positions measured with Gaussian noise of this standard deviation "
+        "(world units: cm in the lab), beside the noiseless curve (Fig. 7)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,20 +51,27 @@ def run(args: argparse.Namespace) -> int:
     if args.k is not None:
         overrides["k"] = args.k
     sc = make_scenario(args.scenario, **overrides)
+    track = sc.tracking if args.track is None else bool(args.track)
+    if args.noise is not None and not (args.noise >= 0):
+        raise ValueError(f"--noise must be a standard deviation >= 0, got {args.noise}")
     if args.steps is not None and args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     out = Path(args.out) if args.out else Path(f"{sc.name}.png")
     if out.suffix.lower() != ".png":
         raise ValueError(f"--out must be a .png file, got {out}")
+    for option, path in (("--out", out), ("--phi", None if args.no_phi else args.phi), ("--gif", args.gif)):
+        check_output_file(path, option)  # before the rollout
     ck: float | None = None
     if args.contours is not None:
         ck = sc.params.report_k if args.contours == 0.0 else float(args.contours)
-    traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps)
-    written = [snapshot_grid(traj, sc.params, out, n=args.panels, contours_k=ck)]
+    traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps, capture_ends=not track)
+    written = [snapshot_grid(traj, traj.params, out, n=args.panels, contours_k=ck)]
     if not args.no_phi:
-        written.append(plot_phi(traj, Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")))
+        phi_path = Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")
+        written.append(plot_phi(traj, phi_path, noise=args.noise))
+    written = [v for w in written for v in ((w, w.with_suffix(".pdf")) if w.suffix == ".png" else (w,))]
     if args.gif:
-        written.append(animate(traj, sc.params, args.gif, contours_k=ck))
+        written.append(animate(traj, traj.params, args.gif, contours_k=ck))
     for w in written:
         print(f"wrote {w}")
     print(traj.describe())

@@ -195,19 +195,23 @@ band between them; every draw is a different game, valid by construction."""
 
 
 def _fig3() -> Scenario:
+    # calibrated by benchmarks/calibrate_fig3.py (docs/calibration_fig3.md): the gap closes as the robot
+    # arrives, it backs off (twice on the nominal start) and passes between the obstacles when the gap reopens
     return Scenario(
         name="fig3",
-        params=_benchmark_params((0.2, 0.2), 3.0, v_target_max=0.05),
-        adversary="oscillate:amplitude=0.2",
+        params=_benchmark_params((0.3, 0.3), 3.0, v_target_max=0.05),
+        adversary="oscillate:amplitude=0.3,speed=1",
         target_motion="circle:center_x=0,center_y=0.6",
-        controller="navfn:k=10",
-        robot=(0.0, -0.8),
-        obstacles=((-0.45, 0.0), (0.45, 0.0)),
+        controller="navfn:k=3",
+        robot=(0.0, -0.75),
+        obstacles=((-0.5, 0.0), (0.5, 0.0)),
         target=(0.15, 0.6),
         jitter=0.03,
-        description="Two obstacles oscillate in antiphase on the horizontal diameter; the target circles in "
-        "the upper half; the robot starts at the bottom. Start: the nominal one, jittered by 0.03 rho0.",
-        shows="gap timing: the robot waits for the gap, passes, and reaches the moving target",
+        description="Two obstacles (radius 0.3, centres +-0.5) oscillate in antiphase on the horizontal "
+        "diameter (amplitude 0.3 at their speed cap: the gap between them closes for about 5 s of every 19); "
+        "the target circles in the upper half; the robot (k = 3) starts at the bottom. Start: the nominal one, "
+        "jittered by 0.03 rho0 (docs/calibration_fig3.md).",
+        shows="gap timing: the robot backs off from the closing gap, passes when it reopens, reaches the target",
     )
 
 

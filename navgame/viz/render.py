@@ -5,18 +5,21 @@ function            what it does
 ==================  =====================================================================================
 :func:`record`      run a scenario (B = 1) with its or a given adversary and record a :class:`Trajectory`
 :func:`snapshot_grid`  2 x 4 panels at evenly spaced times, trails so far (as the paper's Figs. 3-5)
-:func:`animate`     a GIF (Pillow) or, if ffmpeg is installed, an MP4
-:func:`plot_phi`    phi at the robot against time (as Fig. 7)
+:func:`animate`     a GIF (Pillow) or, if ffmpeg is installed, an MP4 (640 x 640 px)
+:func:`plot_phi`    phi at the robot against time, and 1 - phi on a log axis (as Fig. 7); optionally the
+                    phi of noisy position measurements beside it (:func:`measured_phi`)
 ==================  =====================================================================================
 
-One world is drawn by :func:`navgame.viz.world.draw_world`. Command line: ``navgame render fig4 --out fig4.png
-[--gif fig4.gif] [--phi fig4_phi.png] [--contours]``.
+One world is drawn by :func:`navgame.viz.world.draw_world`; fonts, colours and saving (PNG + PDF) follow
+:mod:`navgame.viz.style`. Command line: ``navgame render fig4 --out fig4.png [--gif fig4.gif]
+[--phi fig4_phi.png] [--contours] [--track/--no-track] [--noise CM]``; ``navgame figures`` draws them all.
 """
 
 from __future__ import annotations
 
 import math
 import shutil
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,16 +27,39 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from navgame.core.navfn import evaluate
+from navgame.core.world import SphereWorld
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario
 from navgame.game.scenarios import make as make_scenario
 from navgame.policies import Adversary, make_adversary
 from navgame.sim import OUTCOME_NAMES, BatchSim, SimParams
-from navgame.viz.world import ROBOT_COLOR, Frame, agg_figure, draw_world
+from navgame.viz import style
+from navgame.viz.world import Frame, agg_figure, draw_world
 
-__all__ = ["Trajectory", "record", "snapshot_grid", "animate", "plot_phi"]
+__all__ = ["Trajectory", "record", "snapshot_grid", "animate", "plot_phi", "measured_phi", "rising_intervals"]
 
 FloatArray = NDArray[np.float64]
+
+
+def rising_intervals(
+    t: FloatArray, values: FloatArray, min_duration: float = 0.5, join: float = 0.1
+) -> list[float]:
+    """Durations of the intervals during which ``values`` (at times ``t``) rise for at least ``min_duration``;
+    rises separated by dips shorter than ``join`` count as one (the robot's *backtracks* when ``values`` is its
+    distance to the target: :meth:`Trajectory.backtracks`)."""
+    out: list[float] = []
+    start: float | None = None
+    last = -math.inf
+    for i in np.flatnonzero(np.diff(values) > 0):
+        if start is None or t[i] - last > join:
+            if start is not None and last - start >= min_duration:
+                out.append(last - start)
+            start = float(t[i])
+        last = float(t[i + 1])
+    if start is not None and last - start >= min_duration:
+        out.append(last - start)
+    return out
 
 
 @dataclass
@@ -57,6 +83,8 @@ class Trajectory:
     outcome: str
     collided_with: int
     min_clearance: float
+    capture_time: float = math.nan
+    """The first capture's time (tracking mode, ``capture_ends=False``, goes on after it); NaN if none."""
 
     @property
     def steps(self) -> int:
@@ -78,6 +106,18 @@ class Trajectory:
             "target": self.target[: i + 1],
         }
 
+    def backtracks(self, min_duration: float = 0.5, until: float | None = None) -> list[float]:
+        """Durations of the robot's backtracks up to ``until`` (default: the first capture, else the end):
+        intervals of at least ``min_duration`` seconds during which its distance to the target's surface rises."""
+        end = (
+            until
+            if until is not None
+            else (self.capture_time if math.isfinite(self.capture_time) else self.t[-1])
+        )
+        keep = self.t <= end
+        d = np.linalg.norm(self.robot[keep] - self.target[keep], axis=-1) - self.params.target_radius
+        return rising_intervals(self.t[keep], d, min_duration)
+
     def describe(self) -> str:
         """One line: outcome, time, steps, minimum clearance."""
         what = self.outcome
@@ -89,9 +129,12 @@ class Trajectory:
             )
         elif self.outcome == "running":
             what = "still running (stopped by --steps)"
+        if math.isfinite(self.capture_time) and not self.params.capture_ends and self.outcome == "capture":
+            what = f"first capture at t = {self.capture_time:.2f}, then tracking"
+        when = "to" if "tracking" in what else "at"
         return (
             f"{self.scenario} seed {self.seed} (adversary {self.adversary}, speed ratio "
-            f"{self.params.speed_ratio:g}): {what} at t = {self.t[-1]:.2f} after {self.steps} steps, "
+            f"{self.params.speed_ratio:g}): {what} {when} t = {self.t[-1]:.2f} after {self.steps} steps, "
             f"min clearance {self.min_clearance:.3g}"
         )
 
@@ -120,6 +163,9 @@ def record(
     max_steps:
         Stop after this many steps even if the episode is still running (the scenario's ``horizon`` still
         applies and is not changed: learned adversaries observe time as a fraction of it).
+
+    ``capture_ends=False`` (an override like the others) records in tracking mode: the episode goes on after
+    the first capture (``Trajectory.capture_time``) to the horizon.
     """
     if isinstance(scenario, Scenario):
         sc = scenario.with_overrides(**overrides) if overrides else scenario
@@ -134,9 +180,11 @@ def record(
     if limit < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     frames: list[tuple[float, FloatArray, FloatArray, FloatArray, float, float]] = []
+    first_capture = [math.nan]
 
     def on_step(sim: BatchSim) -> None:
         s = sim.state
+        first_capture[0] = float(s.capture_time[0])
         frames.append((float(s.t[0]), s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy(),
                        float(s.phi[0]), float(s.heading[0])))  # fmt: skip
 
@@ -147,11 +195,31 @@ def record(
         obstacles=np.array([f[2] for f in frames]), target=np.array([f[3] for f in frames]),
         phi=np.array([f[4] for f in frames]), heading=np.array([f[5] for f in frames]),
         outcome=OUTCOME_NAMES[int(ep.outcome[0])], collided_with=int(ep.collided_with[0]),
-        min_clearance=float(ep.min_clearance[0]),
+        min_clearance=float(ep.min_clearance[0]), capture_time=first_capture[0],
     )  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------- figures to files
+
+
+def _wrap(text: str, width_in: float, pt: float) -> str:
+    """``text`` wrapped to fit ``width_in`` inches at ``pt`` points (about 0.55 pt per character)."""
+    return textwrap.fill(text, max(20, int(width_in * 72 / (0.55 * pt))))
+
+
+def _outcome_text(traj: Trajectory) -> str:
+    cap = _capture_time(traj)
+    what = traj.outcome if traj.outcome != "running" else "still running"
+    if cap is not None and not traj.params.capture_ends:
+        what = f"tracking (first capture at {cap:.1f} s)"
+    elif traj.outcome == "capture":
+        what = f"capture at {traj.t[-1]:.1f} s"
+    return what
+
+
+def _capture_time(traj: Trajectory) -> float | None:
+    ct = traj.capture_time
+    return float(ct) if ct is not None and math.isfinite(ct) else None
 
 
 def snapshot_grid(
@@ -160,39 +228,61 @@ def snapshot_grid(
     path: str | Path,
     n: int = 8,
     *,
-    ncols: int = 4,
+    ncols: int = style.MAX_COLUMNS,
     contours_k: float | None = None,
-    panel_size: float = 3.0,
-    dpi: float = 100,
+    panel_size: float = style.FULL_WIDTH / style.MAX_COLUMNS,
+    dpi: float = style.DPI,
 ) -> Path:
-    """Panels at ``n`` evenly spaced times (first and last included) with the trails so far (Figs. 3-5).
+    """Panels (a), (b), ... at ``n`` evenly spaced times (first and last included) with the trails so far, as
+    the paper's Figs. 3-5; at most :data:`navgame.viz.style.MAX_COLUMNS` columns, the legend above the panels.
 
-    The image is ``ncols * panel_size * dpi`` by ``ceil(n / ncols) * panel_size * dpi`` pixels
-    (1200 x 600 by default). ``params`` defaults to ``traj.params``. Returns the path written.
+    Each panel is ``panel_size`` inches square (a 4-column grid is :data:`navgame.viz.style.FULL_WIDTH` wide),
+    plus 0.62 inches for the title and legend; fonts are at least 8 pt at that size. ``params`` defaults to
+    ``traj.params``. Writes the PNG ``path`` and a PDF beside it; returns the PNG's path.
     """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     p = params if params is not None else traj.params
     if n < 1:
         raise ValueError(f"n (number of panels) must be >= 1, got {n}")
-    ncols = min(ncols, n)
+    ncols = max(1, min(ncols, n, style.MAX_COLUMNS))
     nrows = math.ceil(n / ncols)
-    fig = agg_figure((ncols * panel_size, nrows * panel_size), dpi)
+    head = 0.62
+    width, height = ncols * panel_size, nrows * panel_size + head
     idx = np.unique(np.linspace(0, traj.steps, n).round().astype(int)) if traj.steps > 0 else np.array([0])
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    for a, ax in enumerate(axes.ravel()):
-        if a >= len(idx):
-            ax.set_axis_off()
-            continue
-        i = int(idx[a])
-        draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k, legend=a == 0)
-        ax.set_title(f"t = {traj.t[i]:.2f} s   phi = {traj.phi[i]:.3f}", fontsize=9)
-    fig.suptitle(
-        f"{traj.scenario}: adversary {traj.adversary}, speed ratio {p.speed_ratio:g}, seed {traj.seed}"
-        f" -> {traj.outcome}",
-        fontsize=10,
-    )
-    fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.90, wspace=0.05, hspace=0.15)
-    out = Path(path)
-    fig.savefig(out)
+    with style.context():
+        fig = agg_figure((width, height), dpi)
+        axes = fig.subplots(nrows, ncols, squeeze=False)
+        for a, ax in enumerate(axes.ravel()):
+            if a >= len(idx):
+                ax.set_axis_off()
+                continue
+            i = int(idx[a])
+            r, c = divmod(a, ncols)
+            last_row = r == nrows - 1 or a + ncols >= len(idx)
+            draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k,
+                       adversary=traj.adversary, labels=(last_row, c == 0))  # fmt: skip
+            label = f"({chr(97 + a)})" if a < 26 else f"({a + 1})"
+            ax.set_title(f"{label} t = {traj.t[i]:.1f} s\n{style.phi_label(float(traj.phi[i]))}",
+                         fontsize=style.MIN_FONT_PT, pad=2, linespacing=1.1)  # fmt: skip
+        handles = [
+            Line2D([], [], marker="o", ls="-", color=style.ROBOT_COLOR, ms=4, label="robot"),
+            Patch(facecolor=style.color_of("adversary", traj.adversary), edgecolor=style.OBSTACLE_EDGE,
+                  alpha=0.6, label=f"obstacles ({traj.adversary.split(':')[0]})"),
+            Patch(facecolor=style.TARGET_COLOR, edgecolor="darkred", alpha=0.6, label="target"),
+        ]  # fmt: skip
+        title = (
+            f"{traj.scenario}: adversary {traj.adversary}, speed ratio {p.speed_ratio:g}, seed {traj.seed}: "
+            f"{_outcome_text(traj)}"
+        )
+        fig.suptitle(_wrap(title, width, 9.0), fontsize=9.0, y=1 - 0.05 / height, va="top")
+        fig.legend(handles=handles, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 1 - 0.3 / height),
+                   fontsize=style.MIN_FONT_PT, handlelength=1.2, columnspacing=1.2, borderaxespad=0.0)  # fmt: skip
+        fig.subplots_adjust(left=0.42 / width, right=1 - 0.06 / width, bottom=0.38 / height,
+                            top=1 - (head + 0.08) / height, wspace=0.08, hspace=0.42 * 1.75 / panel_size)  # fmt: skip
+        out = Path(path)
+        style.save(fig, out)
     return out
 
 
@@ -205,14 +295,17 @@ def animate(
     max_frames: int = 120,
     contours_k: float | None = None,
     size: float = 4.0,
-    dpi: float = 80,
+    dpi: float = 160,
 ) -> Path:
     """An animation of the episode: ``.gif`` (Pillow) or ``.mp4`` (needs ``ffmpeg`` on the PATH).
 
     At most ``max_frames`` frames (every ``stride``-th step); ``fps`` defaults to real time. The frames are
-    ``size * dpi`` pixels square (320 x 320 by default). Returns the path written.
+    ``size * dpi`` pixels square (640 x 640 by default; at least :data:`navgame.viz.style.MIN_ANIMATION_PX`).
+    Returns the path written.
     """
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     p = params if params is not None else traj.params
     out = Path(path)
@@ -222,49 +315,130 @@ def animate(
             raise ValueError(f"writing {out} needs ffmpeg, which is not installed; write a .gif instead")
     elif suffix != ".gif":
         raise ValueError(f"animation path must end in .gif or .mp4, got {out}")
+    if size * dpi < style.MIN_ANIMATION_PX:
+        raise ValueError(
+            f"animation frames must be at least {style.MIN_ANIMATION_PX} px wide, got size * dpi = {size * dpi:g}"
+        )
     stride = max(1, math.ceil((traj.steps + 1) / max_frames))
     idx = list(range(0, traj.steps + 1, stride))
     if idx[-1] != traj.steps:
         idx.append(traj.steps)
     if fps is None:
         fps = min(30.0, max(1.0, 1.0 / (p.dt * stride)))
-    fig = agg_figure((size, size), dpi)
-    ax = fig.add_subplot(1, 1, 1)
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.02, top=0.92)
+    with style.context():
+        fig = agg_figure((size, size), dpi)
+        ax = fig.add_axes((0.15, 0.2, 0.78, 0.7))
+        handles = [
+            Line2D([], [], marker="o", ls="-", color=style.ROBOT_COLOR, ms=4, label="robot"),
+            Patch(facecolor=style.color_of("adversary", traj.adversary), alpha=0.6, label="obstacles"),
+            Patch(facecolor=style.TARGET_COLOR, alpha=0.6, label="target"),
+        ]
+        fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=style.MIN_FONT_PT, frameon=False)
 
-    def update(i: int) -> list[Any]:
-        ax.clear()
-        draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k)
-        ax.set_title(f"{traj.scenario}  t = {traj.t[i]:.2f}  phi = {traj.phi[i]:.3f}", fontsize=9)
-        return []
+        def update(i: int) -> list[Any]:
+            ax.clear()
+            draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k,
+                       adversary=traj.adversary)  # fmt: skip
+            ax.set_title(f"{traj.scenario}  t = {traj.t[i]:.1f} s  {style.phi_label(float(traj.phi[i]))}",
+                         fontsize=9)  # fmt: skip
+            return []
 
-    anim = FuncAnimation(fig, update, frames=idx, blit=False, repeat=False)
-    ifps = max(1, round(fps))
-    writer = FFMpegWriter(fps=ifps) if suffix == ".mp4" else PillowWriter(fps=ifps)
-    anim.save(str(out), writer=writer, dpi=dpi)
+        anim = FuncAnimation(fig, update, frames=idx, blit=False, repeat=False)
+        ifps = max(1, round(fps))
+        writer = FFMpegWriter(fps=ifps) if suffix == ".mp4" else PillowWriter(fps=ifps)
+        anim.save(str(out), writer=writer, dpi=dpi)
     return out
 
 
-def plot_phi(traj: Trajectory, path: str | Path, *, log: bool = False, dpi: float = 100) -> Path:
-    """phi at the robot against time (as the paper's Fig. 7); 600 x 350 pixels. Returns the path written."""
-    fig = agg_figure((6.0, 3.5), dpi)
-    ax = fig.add_subplot(1, 1, 1)
-    ax.plot(traj.t, traj.phi, color=ROBOT_COLOR, linewidth=1.5)
-    ax.set_xlabel("t")
-    ax.set_ylabel("phi(x(t), t)")
-    if log:
-        ax.set_yscale("log")
-    else:
-        ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    if traj.outcome != "running":
-        ax.axvline(traj.t[-1], color="gray", linestyle=":", linewidth=1)
-        ax.annotate(traj.outcome, (traj.t[-1], 0.95 if not log else float(np.nanmax(traj.phi))),
-                    ha="right", va="top", fontsize=8, color="gray")  # fmt: skip
-    ax.set_title(
-        f"{traj.scenario}: phi at the robot (k = {traj.params.report_k:g}), seed {traj.seed}", fontsize=10
-    )
-    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.15, top=0.89)
-    out = Path(path)
-    fig.savefig(out)
+def measured_phi(traj: Trajectory, noise: float, seed: int = 0) -> FloatArray:
+    """phi recomputed from positions measured with Gaussian noise (the paper's Fig. 7 "measured" curve).
+
+    Every recorded position (robot, obstacles, target) gets independent noise of standard deviation ``noise``
+    (world units: cm in the lab) per coordinate; phi at ``report_k`` is evaluated, as the simulator does, on
+    the world scaled to ``rho0 = 1``. A measurement inside an obstacle or outside the workspace reads 1 (phi's
+    maximum), one inside the target sphere its (small) value there. Deterministic given ``seed``.
+    """
+    if not (noise >= 0 and math.isfinite(noise)):
+        raise ValueError(f"noise must be a finite standard deviation >= 0, got {noise}")
+    p = traj.params
+    gen = np.random.default_rng(seed)
+    T = traj.t.shape[0]
+    r0 = p.rho0
+    robot = traj.robot + gen.normal(0.0, noise, traj.robot.shape)
+    obst = traj.obstacles + gen.normal(0.0, noise, traj.obstacles.shape)
+    targ = traj.target + gen.normal(0.0, noise, traj.target.shape)
+    world = SphereWorld(1.0, obst / r0, np.asarray(p.obstacle_radii) / r0, targ / r0, p.target_radius / r0,
+                        validate=False)  # fmt: skip
+    with np.errstate(all="ignore"):
+        phi = np.asarray(evaluate(world, robot / r0, float(p.report_k)).phi, np.float64).reshape(T)
+    return np.clip(np.where(np.isfinite(phi), phi, 1.0), 0.0, 1.0)
+
+
+def plot_phi(
+    traj: Trajectory,
+    path: str | Path,
+    *,
+    noise: float | None = None,
+    noise_seed: int = 0,
+    log: bool = False,
+    dpi: float = style.DPI,
+) -> Path:
+    """phi at the robot against time in seconds (as the paper's Fig. 7), in three panels: phi, phi on a log
+    axis (the tracking phase near 0) and ``1 - phi`` on a log axis (so that values near 1, a blocked robot's,
+    stay distinguishable). With ``noise`` (world units:
+    cm in the lab) the phi recomputed from noisy position measurements (:func:`measured_phi`) is drawn beside
+    the noiseless one, as the paper's measured and simulated curves. ``log``: the first panel's axis is
+    logarithmic too.
+
+    The figure is :data:`navgame.viz.style.FULL_WIDTH` by 2.9 inches (1400 x 580 pixels); writes the PNG
+    ``path`` and a PDF beside it and returns the PNG's path.
+    """
+    unit = style.length_unit(traj.params) or "rho0"
+    with style.context():
+        fig = agg_figure((style.FULL_WIDTH, 2.9), dpi)
+        ax, axl, ax1 = fig.subplots(1, 3)
+        tiny = 1e-12
+        curves: list[tuple[FloatArray, str, dict[str, Any]]] = []
+        if noise is not None and noise > 0:
+            curves.append((measured_phi(traj, noise, noise_seed), f"measured (noise {noise:g} {unit})",
+                           {"color": style.ROBOT_COLOR, "lw": 0.7, "alpha": 0.85}))  # fmt: skip
+            curves.append((traj.phi, "simulated (noiseless)", {"color": "black", "lw": 0.9}))
+        else:
+            curves.append((traj.phi, "phi at the robot", {"color": style.ROBOT_COLOR, "lw": 1.2}))
+        for y, label, kw in curves:
+            ax.plot(traj.t, y, label=label, **kw)
+            axl.plot(traj.t, np.maximum(y, tiny), **kw)
+            ax1.plot(traj.t, np.maximum(1.0 - y, tiny), **kw)
+        if log:
+            ax.set_yscale("log")
+        else:
+            ax.set_ylim(-0.02, 1.02)
+        axl.set_yscale("log")
+        ax1.set_yscale("log")
+        low = [float(np.nanmin(np.maximum(y, tiny))) for y, _l, _k in curves]
+        axl.set_ylim(max(tiny, min(low) / 3), 2.0)
+        lo = float(np.nanmin(np.maximum(1.0 - traj.phi, tiny)))
+        ax1.set_ylim(max(tiny, lo / 3), 2.0)
+        cap = _capture_time(traj)
+        for a in (ax, axl, ax1):
+            a.set_xlabel("t [s]")
+            a.grid(alpha=0.3)
+            a.set_xlim(0, float(traj.t[-1]) if traj.t[-1] > 0 else 1.0)
+            if cap is not None:
+                a.axvline(cap, color="0.4", ls=":", lw=1.0, label=f"first capture ({cap:.1f} s)" if a is ax
+                          else None)  # fmt: skip
+        ax.set_ylabel(r"$\varphi(x(t), t)$")
+        axl.set_ylabel(r"$\varphi$ (log axis)")
+        ax1.set_ylabel(r"$1 - \varphi$ (log axis)")
+        ax.set_title(f"(a) phi (k = {traj.params.report_k:g})", fontsize=8.5)
+        axl.set_title("(b) phi near 0", fontsize=8.5)
+        ax1.set_title("(c) 1 - phi: near 1", fontsize=8.5)
+        title = f"{traj.scenario}: phi at the robot, seed {traj.seed}: {_outcome_text(traj)}"
+        fig.suptitle(_wrap(title, style.FULL_WIDTH, 9.0), fontsize=9.0, y=0.985, va="top")
+        h, lab = ax.get_legend_handles_labels()
+        fig.legend(h, lab, loc="upper center", ncol=len(h), bbox_to_anchor=(0.5, 0.91),
+                   fontsize=style.MIN_FONT_PT, borderaxespad=0.0)  # fmt: skip
+        fig.subplots_adjust(left=0.075, right=0.985, bottom=0.15, top=0.74, wspace=0.42)
+        out = Path(path)
+        style.save(fig, out)
     return out

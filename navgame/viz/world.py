@@ -2,7 +2,8 @@
 
 Figures are Agg figures (:class:`matplotlib.figure.Figure`, no pyplot, no global backend change), so this
 works headless and inside other programs' matplotlib sessions; only the environments' ``"human"`` render mode
-opens a pyplot window (:func:`new_figure` with ``human=True``).
+opens a pyplot window (:func:`new_figure` with ``human=True``). Colours, fonts and axis labels follow
+:mod:`navgame.viz.style` (target red, robot blue, obstacles in their adversary's colour).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from numpy.typing import NDArray
 from navgame.core.navfn import evaluate
 from navgame.core.world import SphereWorld
 from navgame.sim import SimParams
+from navgame.viz import style
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -30,9 +32,10 @@ __all__ = ["Frame", "frame_of", "phi_grid", "draw_world", "new_figure", "figure_
 FloatArray = NDArray[np.float64]
 ArrayLikeF = Any  # arrays or nested sequences of floats
 
-ROBOT_COLOR = "tab:blue"
-OBSTACLE_COLOR = "tab:red"
-TARGET_COLOR = "tab:green"
+ROBOT_COLOR = style.ROBOT_COLOR
+OBSTACLE_COLOR = "0.55"
+"""Obstacles of no named adversary (otherwise ``style.color_of("adversary", spec)``)."""
+TARGET_COLOR = style.TARGET_COLOR
 
 
 @dataclass
@@ -105,6 +108,8 @@ def draw_world(
     *,
     b: int = 0,
     legend: bool = False,
+    adversary: str | None = None,
+    labels: tuple[bool, bool] = (True, True),
 ) -> Axes:
     """Draw one frame on ``ax``.
 
@@ -123,7 +128,13 @@ def draw_world(
     contours_k:
         Draw filled phi contours at this k (``None``: none).
     legend:
-        Add a legend (robot, obstacles, target).
+        Add a legend (robot, obstacles, target) outside the data, right of the axes (grids use a figure
+        legend instead: the artists carry labels).
+    adversary:
+        The adversary's spec: the obstacles are drawn in its colour (:func:`navgame.viz.style.color_of`).
+    labels:
+        Whether to write the x and the y axis label (``x [cm]`` in the lab, ``x / rho0`` otherwise) and tick
+        labels; grids label only their outer panels.
     """
     from matplotlib.patches import Circle
 
@@ -131,11 +142,12 @@ def draw_world(
     r0 = params.rho0
     if contours_k is not None:
         X, Y, Z = phi_grid(f, params, contours_k)
-        ax.contourf(X, Y, Z, levels=np.linspace(0.0, 1.0, 11), cmap="viridis", alpha=0.45, zorder=0)
+        ax.contourf(X, Y, Z, levels=np.linspace(0.0, 1.0, 11), cmap="Greys", alpha=0.35, zorder=0)
         ax.contour(
             X, Y, Z, levels=np.linspace(0.1, 0.9, 9), colors="k", linewidths=0.3, alpha=0.5, zorder=0.5
         )
-    ax.add_patch(Circle((0.0, 0.0), r0, fill=False, edgecolor="black", linewidth=1.5, zorder=1))
+    ocol = style.color_of("adversary", adversary) if adversary else OBSTACLE_COLOR
+    ax.add_patch(Circle((0.0, 0.0), r0, fill=False, edgecolor=style.WORKSPACE_COLOR, linewidth=1.2, zorder=1))
     if trails is not None:
         tr = trails.get("robot")
         if tr is not None and len(tr) > 1:
@@ -145,9 +157,7 @@ def draw_world(
         if to is not None and len(to) > 1:
             to = np.asarray(to)
             for j in range(to.shape[1]):
-                ax.plot(
-                    to[:, j, 0], to[:, j, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle="--", zorder=2
-                )
+                ax.plot(to[:, j, 0], to[:, j, 1], color=ocol, linewidth=0.8, linestyle="--", zorder=2)
         tt = trails.get("target")
         if tt is not None and len(tt) > 1:
             tt = np.asarray(tt)
@@ -156,18 +166,20 @@ def draw_world(
         o = f.obstacles[j]
         ax.add_patch(
             Circle(
-                (o[0], o[1]), rj, facecolor=OBSTACLE_COLOR, edgecolor="darkred", alpha=0.55, zorder=3,
-                label="obstacles" if j == 0 else None,
+                (o[0], o[1]), rj, facecolor=ocol, edgecolor=style.OBSTACLE_EDGE, alpha=0.6, linewidth=0.6,
+                zorder=3, label=(f"obstacles ({adversary.split(':')[0]})" if adversary else "obstacles")
+                if j == 0 else None,
             )
         )  # fmt: skip
-        ax.annotate(str(j), (o[0], o[1]), ha="center", va="center", fontsize=7, color="white", zorder=4)
+        ax.annotate(str(j), (o[0], o[1]), ha="center", va="center", fontsize=style.MIN_FONT_PT, color="white",
+                    zorder=4)  # fmt: skip
     ax.add_patch(
         Circle(
-            (f.target[0], f.target[1]), params.target_radius, facecolor=TARGET_COLOR, edgecolor="darkgreen",
-            alpha=0.6, zorder=3, label="target",
+            (f.target[0], f.target[1]), params.target_radius, facecolor=TARGET_COLOR, edgecolor="darkred",
+            alpha=0.6, linewidth=0.6, zorder=3, label="target",
         )
     )  # fmt: skip
-    ax.plot([f.robot[0]], [f.robot[1]], "o", color=ROBOT_COLOR, markersize=6, zorder=5, label="robot")
+    ax.plot([f.robot[0]], [f.robot[1]], "o", color=ROBOT_COLOR, markersize=5, zorder=5, label="robot")
     if params.kinematics == "unicycle" and math.isfinite(f.heading):
         L = 0.08 * r0
         ax.annotate(
@@ -178,14 +190,25 @@ def draw_world(
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    ticks = [-r0, 0.0, r0]
+    ax.set_xticks(ticks)
+    ax.set_yticks(ticks)
+    ax.tick_params(labelsize=style.MIN_FONT_PT, length=2, pad=1.5)
+    xl, yl = style.axis_labels(params)
     if params.n == 3:
-        ax.set_xlabel("x-y projection", fontsize=7)
+        xl += " (x-y projection)"
+    if labels[0]:
+        ax.set_xlabel(xl, fontsize=style.MIN_FONT_PT, labelpad=1)
+    else:
+        ax.tick_params(labelbottom=False)
+    if labels[1]:
+        ax.set_ylabel(yl, fontsize=style.MIN_FONT_PT, labelpad=0)
+    else:
+        ax.tick_params(labelleft=False)
     if legend:
         ax.legend(
-            loc="upper right", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.1, fontsize=6, framealpha=0.8,
-            handlelength=1.0, borderpad=0.3, labelspacing=0.2,
+            loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=style.MIN_FONT_PT,
+            handlelength=1.0, borderpad=0.3, labelspacing=0.3,
         )  # fmt: skip
     return ax
 

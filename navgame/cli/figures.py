@@ -1,0 +1,161 @@
+"""``navgame figures``: regenerate every figure of the paper (and, with ``--bench``, the benchmark's headline
+figures) into one directory, each as a PNG with a PDF beside it.
+
+=========================  ======================================================================================
+file                       what it is
+=========================  ======================================================================================
+``fig3.png``               Fig. 3: snapshot grid of ``fig3`` (nominal start): back-off from the closing gap, pass
+``fig4.png``               Fig. 4: ``fig4`` at speed ratio 3 (the paper's nominal start)
+``fig5.png``               Fig. 5: ``fig5`` at speed ratio 2 (the paper's nominal start)
+``fig6.png``               Fig. 6: ``sphero_lab`` in tracking mode (60 s), snapshot grid in cm
+``fig7_phi.png``           Fig. 7: phi(t) of ``sphero_lab`` (tracking), noiseless and from noisy measurements
+``fig3_phi.png`` ...       phi(t) of Figs. 3-5
+``phi_fig4.png``           phi's contours on fig4's start with its critical points (:mod:`navgame.viz.certificate`)
+``bench_<name>_*.png``     with ``--bench DIR``: the figures :mod:`navgame.viz.bench_plots` draws from DIR's tables
+=========================  ======================================================================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navgame.cli import Command
+
+PAPER: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("fig3", "fig3", {}),
+    ("fig4", "fig4", {"nominal": True, "jitter": 0.0}),
+    ("fig5", "fig5", {"nominal": True, "jitter": 0.0}),
+    ("fig6", "sphero_lab", {"jitter": 0.0}),
+)
+"""(file stem, scenario, overrides) of the paper's snapshot figures; scenarios with ``tracking`` run in
+tracking mode."""
+
+BENCH_FIGURES = (
+    ("capture vs ratio (and threshold vs k)", ("draw_bench_plots",)),
+    ("robust threshold", ("plot_robust_threshold", "robust_threshold_plot")),
+    ("cross-play", ("plot_crossplay", "crossplay_plot", "plot_cross_play")),
+)
+"""Headline benchmark figures and the :mod:`navgame.viz.bench_plots` functions that may draw them: the first
+that exists is called as ``f(out_dir, summary, thresholds[, robust])`` (rows of the benchmark's CSVs) when its
+first parameter is ``out``, else as ``f(bench_dir, out_dir)``. ``draw_bench_plots`` also draws threshold vs k
+when ``robust.csv`` holds a k sweep."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``navgame figures``."""
+    parser.add_argument("--out", default="docs", help="directory to write the figures into (default docs/)")
+    parser.add_argument(
+        "--bench", nargs="+", default=None, metavar="DIR",
+        help="benchmark output directories (with summary.csv, thresholds.csv) whose headline figures to redraw",
+    )  # fmt: skip
+    parser.add_argument("--noise", type=float, default=2.0, metavar="CM",
+                        help="Fig. 7's measurement noise, standard deviation in cm (default 2)")  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0: the nominal starts)")
+    parser.add_argument("--gif", action="store_true", help="also write an animation of each snapshot figure")
+
+
+def _paper_figures(out: Path, noise: float, seed: int, gif: bool) -> list[Path]:
+    from navgame.game.scenarios import make
+    from navgame.viz.render import animate, plot_phi, record, snapshot_grid
+
+    written: list[Path] = []
+    for stem, name, overrides in PAPER:
+        sc = make(name, **overrides)
+        traj = record(sc, seed=seed, capture_ends=not sc.tracking)
+        written.append(snapshot_grid(traj, None, out / f"{stem}.png"))
+        if sc.tracking:
+            written.append(plot_phi(traj, out / "fig7_phi.png", noise=noise))
+        else:
+            written.append(plot_phi(traj, out / f"{stem}_phi.png"))
+        if gif:
+            written.append(animate(traj, None, out / f"{stem}.gif"))
+        print(traj.describe())
+    return written
+
+
+def _contours(out: Path) -> list[Path]:
+    from navgame.certify import certify
+    from navgame.core.world import SphereWorld
+    from navgame.game.scenarios import make
+    from navgame.viz.certificate import plot_certificate
+
+    sc = make("fig4")
+    p = sc.params
+    assert sc.obstacles is not None and sc.target is not None
+    world = SphereWorld(p.rho0, np.asarray(sc.obstacles, np.float64).reshape(p.m, p.n),
+                        np.asarray(p.obstacle_radii), np.asarray(sc.target, np.float64), p.target_radius)  # fmt: skip
+    cert = certify(world, empirical=False)
+    plot_certificate(cert, sc.k, out / "phi_fig4.png", title="fig4's nominal start")
+    return [out / "phi_fig4.png"]
+
+
+def _call_bench(fn: Any, bench: Path, out: Path) -> list[Path]:
+    from navgame.bench.files import read_csv, read_tables
+
+    params = list(inspect.signature(fn).parameters)
+    if params and params[0] == "out":
+        summary, thresholds = read_tables(bench)[:2]
+        kw: dict[str, Any] = {}
+        if "robust" in params and (bench / "robust.csv").is_file():
+            kw["robust"] = read_csv(bench / "robust.csv")
+        res = fn(out, summary, thresholds, **kw)
+    else:
+        res = fn(bench, out)
+    if res is None:
+        return []
+    return [Path(r) for r in (res if isinstance(res, list | tuple) else [res])]
+
+
+def _bench_figures(dirs: list[str], out: Path) -> list[Path]:
+    from navgame.viz import bench_plots
+
+    written: list[Path] = []
+    for d in dirs:
+        bench = Path(d)
+        if not bench.is_dir():
+            raise FileNotFoundError(f"--bench {bench}: no such benchmark directory")
+        dest = out / f"bench_{bench.name}"
+        dest.mkdir(parents=True, exist_ok=True)
+        done: set[int] = set()
+        for what, names in BENCH_FIGURES:
+            fn = next(
+                (getattr(bench_plots, n) for n in names if callable(getattr(bench_plots, n, None))), None
+            )
+            if fn is None:
+                print(f"skipped {what} for {bench}: navgame.viz.bench_plots has no {names[0]}() yet")
+                continue
+            if id(fn) in done:
+                continue
+            done.add(id(fn))
+            written += _call_bench(fn, bench, dest)
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    """``navgame figures``: write every figure into ``--out``, print the paths."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a directory")
+    if not (args.noise >= 0):
+        raise ValueError(f"--noise must be a standard deviation >= 0, got {args.noise}")
+    for d in args.bench or []:
+        if not Path(d).is_dir():
+            raise FileNotFoundError(f"--bench {d}: no such benchmark directory")
+    out.mkdir(parents=True, exist_ok=True)
+    written = _paper_figures(out, args.noise, args.seed, args.gif)
+    written += _contours(out)
+    if args.bench:
+        written += _bench_figures(args.bench, out)
+    for w in written:
+        print(f"wrote {w}")
+        if w.suffix == ".png" and w.with_suffix(".pdf").exists():
+            print(f"wrote {w.with_suffix('.pdf')}")
+    return 0
+
+
+COMMAND = Command(help="", add_arguments=add_arguments, run=run)

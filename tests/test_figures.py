@@ -1,0 +1,221 @@
+"""The paper's figures by behaviour: Fig. 3's back-off and pass, Fig. 7's tracking; one style for every figure;
+``navgame figures``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from matplotlib.text import Text
+
+from navgame.cli import main
+from navgame.game import scenarios
+from navgame.viz import style
+from navgame.viz.render import Trajectory, measured_phi, plot_phi, record, snapshot_grid
+
+MIN_BACK = 0.5
+"""A backtrack: the robot's distance to the target's surface rises for at least this long (s)."""
+
+
+def _backtracks(traj: Trajectory, until: float) -> list[float]:
+    """Sustained rises (>= MIN_BACK s) of the robot's distance to the target's surface before ``until``."""
+    return traj.backtracks(MIN_BACK, until=until)
+
+
+# ----------------------------------------------------------------------------------------------- Fig. 3
+
+
+@pytest.mark.parametrize("seed", [None, 0, 1, 2, 3])
+def test_fig3_backs_off_then_passes_and_captures(seed: int | None) -> None:
+    """On the nominal start (None) and jittered ones: the gap closes, the robot backs off at least once (its
+    distance to the target rises for >= 0.5 s) before the capture, and passes between the obstacles."""
+    sc = scenarios.make("fig3")
+    assert sc.params.v_robot_max == pytest.approx(0.3) and sc.speed_ratio == pytest.approx(3.0)
+    traj = record(sc.with_overrides(jitter=0.0) if seed is None else sc, seed=seed or 0)
+    assert traj.outcome == "capture", traj.describe()
+    t_cap = float(traj.t[-1])
+    gap = np.linalg.norm(traj.obstacles[:, 0] - traj.obstacles[:, 1], axis=-1) - sum(sc.params.obstacle_radii)
+    assert gap.min() < 3 * sc.params.separation  # the gap closes
+    backs = _backtracks(traj, t_cap)
+    assert len(backs) >= 1, traj.describe()
+    up = np.flatnonzero((traj.robot[:-1, 1] < 0) & (traj.robot[1:, 1] >= 0))
+    i = int(up[-1])
+    lo, hi = sorted(traj.obstacles[i, :, 0])
+    assert lo < traj.robot[i, 0] < hi  # through the gap, not around the obstacles
+
+
+def test_fig3_nominal_backs_off_twice() -> None:
+    traj = record("fig3", jitter=0.0)
+    assert len(_backtracks(traj, float(traj.t[-1]))) >= 2  # "fails ... in two consecutive attempts"
+
+
+# ----------------------------------------------------------------------------------------------- Fig. 7
+
+
+@pytest.fixture(scope="module")
+def lab() -> Trajectory:
+    sc = scenarios.make("sphero_lab")
+    assert sc.tracking
+    return record(sc, capture_ends=False)
+
+
+def test_sphero_lab_tracks_the_target(lab: Trajectory) -> None:
+    p = lab.params
+    assert lab.t[-1] == pytest.approx(60.0) and lab.outcome == "capture"
+    assert lab.phi[0] >= 0.8
+    assert np.any(lab.phi[lab.t < 8.0] < 0.05)
+    assert np.isfinite(lab.capture_time) and lab.capture_time < 8.0
+    late = lab.t >= 8.0
+    surface = np.linalg.norm(lab.robot[late] - lab.target[late], axis=-1) - p.target_radius
+    assert surface.max() <= 10.0  # cm: within the target's neighbourhood for the remaining 52 s
+    assert np.all(lab.phi[late] < 0.05)
+
+
+def test_measured_phi_is_noisy_and_deterministic(lab: Trajectory) -> None:
+    m = measured_phi(lab, 2.0, seed=1)
+    assert m.shape == lab.phi.shape and np.all((m >= 0) & (m <= 1))
+    np.testing.assert_array_equal(m, measured_phi(lab, 2.0, seed=1))
+    assert not np.allclose(m, lab.phi) and np.allclose(measured_phi(lab, 0.0), lab.phi)
+    with pytest.raises(ValueError, match="noise"):
+        measured_phi(lab, -1.0)
+
+
+def test_cli_render_tracks_by_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "lab.png"
+    assert main(["render", "sphero_lab", "--out", str(out), "--noise", "2", "--panels", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "then tracking to t = 60.00" in text and (tmp_path / "lab_phi.pdf").exists()
+    assert main(["render", "sphero_lab", "--out", str(out), "--no-track", "--no-phi"]) == 0
+    text = capsys.readouterr().out
+    assert "tracking" not in text and "capture at t = " in text
+    assert main(["render", "fig4", "--out", str(out), "--track", "--steps", "5", "--no-phi"]) == 0
+
+
+# ------------------------------------------------------------------------------------------------ style
+
+
+def test_color_of_is_fixed_and_order_independent() -> None:
+    config_a = ["static", "swarm:nu1=3,nu2=5", "chaser:gain=0.5", "mypkg.adv:Mine:x=1"]
+    config_b = list(reversed(config_a))
+    colors_a = {a: style.color_of("adversary", a) for a in config_a}
+    colors_b = {a: style.color_of("adversary", a) for a in config_b}
+    assert colors_a == colors_b
+    assert style.color_of("adversary", "swarm:nu1=3") == style.color_of("adversary", "swarm:nu1=9")
+    names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "guard",
+             "interceptor", "net", "herder"]  # fmt: skip
+    assert len({style.color_of("adversary", n) for n in names}) == len(names)
+    assert style.TARGET_COLOR not in {style.color_of("adversary", n) for n in names}
+    ctrl = ["potential_field", "greedy", "orca", "ppo:runs/a.zip", "navfn:k=2", "navfn:k=10", "navfn:k=100"]
+    assert len({style.color_of("controller", c) for c in ctrl}) == len(ctrl)
+    assert style.color_of("controller", "navfn") == style.color_of("controller", "navfn:k=10")
+    unknown = style.color_of("adversary", "mystery")
+    assert unknown == style.color_of("adversary", "mystery:opt=1") and unknown.startswith("#")
+    with pytest.raises(ValueError, match="kind"):
+        style.color_of("robotish", "x")
+
+
+def test_phi_label_tells_values_near_one_apart() -> None:
+    labels = {style.phi_label(v) for v in (1 - 1e-7, 1 - 1e-5, 1 - 3e-4, 0.995)}
+    assert len(labels) == 4 and not any("1.000" in s for s in labels)
+    assert style.phi_label(0.4123) == r"$\varphi$ = 0.412"
+
+
+def _capture_figures(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    figs: list[Any] = []
+    real = style.save
+
+    def save(fig: Any, path: Any, **kw: Any) -> list[Path]:
+        figs.append(fig)
+        return real(fig, path, **kw)
+
+    monkeypatch.setattr(style, "save", save)
+    return figs
+
+
+def _font_sizes(fig: Any) -> list[float]:
+    return [t.get_fontsize() for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+
+
+def test_figures_fonts_units_and_pdf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from navgame.certify import certify
+    from navgame.core.world import SphereWorld
+    from navgame.viz.certificate import plot_certificate
+
+    figs = _capture_figures(monkeypatch)
+    traj = record("fig4", max_steps=20)
+    snapshot_grid(traj, None, tmp_path / "grid.png", n=8)
+    plot_phi(traj, tmp_path / "phi.png")
+    lab = record("sphero_lab", max_steps=10)
+    snapshot_grid(lab, None, tmp_path / "lab.png", n=2)
+    world = SphereWorld(1.0, np.array([[0.4, 0.0]]), np.array([0.2]), np.array([0.0, 0.5]), 0.1)
+    plot_certificate(certify(world, empirical=False, n_delta=50), 10.0, tmp_path / "cert.png", grid=40)
+    assert len(figs) == 4
+    for fig in figs:
+        sizes = _font_sizes(fig)
+        assert sizes and min(sizes) >= style.MIN_FONT_PT
+        assert fig.get_figwidth() <= style.FULL_WIDTH + 1e-9  # drawn at print size
+        for ax in fig.axes:
+            if ax.get_visible() and ax.axison:
+                cols = [a.get_subplotspec().colspan.start for a in fig.axes if a.get_subplotspec()]
+                assert max(cols, default=0) < style.MAX_COLUMNS
+    texts = [t.get_text() for fig in figs for t in fig.findobj(Text)]
+    assert "x [cm]" in texts and "t [s]" in texts and r"$x\,/\,\rho_0$" in texts
+    for stem in ("grid", "phi", "lab", "cert"):
+        assert (tmp_path / f"{stem}.png").exists()
+        assert (tmp_path / f"{stem}.pdf").read_bytes()[:4] == b"%PDF"
+    # a blocked-looking run (phi near 1 throughout) still shows different values in every panel
+    grid_titles = [t.get_text() for t in figs[0].findobj(Text) if t.get_text().startswith("(")]
+    assert len(grid_titles) == 8 and not any("1.000" in t for t in grid_titles)
+
+
+def test_obstacles_take_their_adversarys_colour(tmp_path: Path) -> None:
+    from matplotlib.colors import to_hex
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    from navgame.viz.world import draw_world
+
+    traj = record("fig4", max_steps=2)
+    fig = Figure()
+    ax = fig.add_subplot(1, 1, 1)
+    draw_world(ax, traj.frame(0), traj.params, adversary="swarm:nu1=3")
+    faces = {to_hex(p.get_facecolor(), keep_alpha=False) for p in ax.patches if isinstance(p, Circle)}
+    assert style.color_of("adversary", "swarm") in faces and style.TARGET_COLOR in faces
+
+
+# ------------------------------------------------------------------------------------------ navgame figures
+
+
+def test_navgame_figures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from navgame.cli import figures
+    from navgame.viz import bench_plots
+
+    monkeypatch.setattr(figures, "PAPER", (("fig4", "fig4", {"nominal": True, "jitter": 0.0}),))
+    calls: list[tuple[Any, ...]] = []
+
+    def fake(out: Path, summary: Any, thresholds: Any, robust: Any = None) -> list[Path]:
+        calls.append((out, len(summary), robust is not None))
+        (out / "capture_vs_ratio.png").write_bytes(b"png")
+        return [out / "capture_vs_ratio.png"]
+
+    monkeypatch.setattr(bench_plots, "draw_bench_plots", fake)
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    (bench / "summary.csv").write_text("scenario,controller,adversary,speed_ratio\nfig4,navfn,swarm,3\n")
+    (bench / "thresholds.csv").write_text("scenario\n")
+    out = tmp_path / "docs"
+    assert main(["figures", "--out", str(out), "--bench", str(bench)]) == 0
+    text = capsys.readouterr().out
+    for name in ("fig4.png", "fig4.pdf", "fig4_phi.png", "phi_fig4.png", "phi_fig4.pdf"):
+        assert (out / name).exists() and f"wrote {out / name}" in text
+    assert calls == [(out / "bench_bench", 1, False)]
+    assert "skipped robust threshold" in text and "skipped cross-play" in text
+    assert main(["figures", "--out", str(out), "--bench", str(tmp_path / "nope")]) == 2
