@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame.policies.controllers import Controller
-from navgame.policies.learned import load_sb3_model
+from navgame.policies.learned import check_obs_dim, load_sb3_model, obstacles_from_size
 from navgame.sim import BatchSim, RobotLaw
 from navgame.sim.observations import robot_obs_dim, robot_observations
 
@@ -85,13 +85,17 @@ class PPORobotController(Controller):
         """Check that the model's observation and action sizes fit the scenario."""
         self._prev_ov = None
         p = sim.params
-        obs_shape = tuple(self.model.observation_space.shape or ())
+        n = p.n
+        fix = "train one for it with `navgame train-robot --scenario NAME`"
+        check_obs_dim(
+            self.model, robot_obs_dim(p), f"this scenario ({p.m} obstacles in {n}-D)",
+            lambda d: obstacles_from_size(d, n, 2 * n + 4, 2 * n + 1),  # robot_obs_dim: 2n + 2mn + m + 4
+            fix=fix,
+        )  # fmt: skip
         act_shape = tuple(self.model.action_space.shape or ())
-        if obs_shape != (robot_obs_dim(p),) or act_shape != (p.n,):
+        if act_shape != (n,):
             raise ValueError(
-                f"PPO robot {self.path!r} was trained for observations {obs_shape} and actions {act_shape}, "
-                f"but this scenario (m={p.m}, n={p.n}) needs ({robot_obs_dim(p)},) and ({p.n},); train one "
-                "for it with `navgame train-robot --scenario NAME`"
+                f"PPO robot {self.path!r} acts in {act_shape} but this scenario is {n}-D (actions ({n},)); {fix}"
             )
 
     def velocity(self, sim: BatchSim) -> FloatArray:

@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -59,6 +58,7 @@ from numpy.typing import NDArray  # noqa: E402
 from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import BatchSim  # noqa: E402
 from training.config import ConfigError, PPOConfig  # noqa: E402
+from training.runs import INTERRUPTED_OUTSIDE_LEARN  # noqa: E402
 
 __all__ = [
     "RobotTrainConfig",
@@ -354,14 +354,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--out", required=True, help="run directory (model.zip, config.json, checkpoints, tb, eval.csv)"
     )
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--override", action="store_true", help="with --resume: apply flags or --config values that differ "
+        "from the run's config (recorded in its history); without it such a resume is refused"
+    )  # fmt: skip
     p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation cell (0: none)")
     p.add_argument(
         "--eval-adversaries",
         default=None,
         help="adversaries of the final evaluation, comma-separated (default swarm,blocker)",
     )
-    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
+    )
+    p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the default now (old scripts)
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
+    p.add_argument(
+        "--seeds", default=None, metavar="SPEC", help="train one run per seed, e.g. 0-7 or 0,3,5, each in "
+        "OUT/seed-S; finished runs are skipped, interrupted ones resume; ends with a table across seeds"
+    )  # fmt: skip
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="run --seeds one after another here (local) or as Ray tasks (ray)")  # fmt: skip
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
 
 def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
@@ -380,23 +395,73 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         changes["eval_adversaries"] = split_specs(args.eval_adversaries)
     if args.ratios is not None:
         changes["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
-    return RobotTrainConfig.layered(args.out, args.resume, args.config, changes)
+    return RobotTrainConfig.for_run(args.out, args.resume, args.config, changes, getattr(args, "override", False),
+                                    free=("eval_episodes", "eval_ratios", "eval_adversaries"))  # fmt: skip
+
+
+_FLAGS = ("scenario", "adversary", "speed_ratio", "ratios", "timesteps", "n_worlds", "seed", "config",
+          "eval_episodes", "eval_adversaries")  # fmt: skip
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
+    from training.runs import command_line as run_command
+
+    return run_command("train-robot", args, _FLAGS)
+
+
+def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
+    """One seed's run (a Ray task or a local call): trains or resumes ``out`` and evaluates its model, unless
+    that is done; returns the model path."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from training.runs import latest_checkpoint
+
+    outp = Path(out)
+    cfg = RobotTrainConfig.from_dict(cfg_dict)
+    meta = json.loads((outp / "config.json").read_text()) if (outp / "config.json").is_file() else {}
+    if not (outp / "model.zip").exists() or (cfg.eval_episodes > 0 and "eval" not in meta):
+        _train_and_evaluate(cfg, outp, latest_checkpoint(outp) is not None, False, command, 0)
+    return str(outp / "model.zip")
 
 
 def run(args: argparse.Namespace) -> int:
-    """``navgame train-robot``."""
-    from training.runs import RunFile
+    """``navgame train-robot``: everything is checked (config, resume, scenario, adversaries, ``--out``) before
+    any work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume."""
+    from navgame.cli import show_progress
+    from training.runs import resume_command, says_how_to_resume
+    from training.seeds import check_run_args, run_seed_set, seed_table
 
     try:
         cfg = config_from_args(args)
     except ConfigError as exc:
         raise ValueError(str(exc)) from exc
-    out = Path(args.out)
-    if sys.argv[1:2] == ["train-robot"]:
-        command = "navgame train-robot " + " ".join(sys.argv[2:])
-    else:
-        command = f"navgame train-robot --out {args.out}"
-    model = train(cfg, out, resume=args.resume, progress=args.progress, command=command, verbose=args.verbose)
+    for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:  # unknown names fail before --out exists
+        make_adversary(resolve_adversary(spec, cfg.scenario))
+    seeds = check_run_args(args)
+    if not seeds:
+        with says_how_to_resume(f"resume with: {resume_command('train-robot', args.out)}"):
+            _train_and_evaluate(cfg, Path(args.out), args.resume, show_progress(args), command_line(args),
+                                args.verbose)  # fmt: skip
+        return 0
+    done = run_seed_set(train_seed, cfg, args, seeds, command_line)
+    counts = {}
+    for sd in seeds:
+        rows = json.loads((Path(done[sd]).parent / "config.json").read_text()).get("eval") or []
+        mine = [r for r in rows if r.get("controller") == "ppo"]
+        counts[sd] = (sum(int(r["capture"]) for r in mine),
+                      sum(int(r["capture"]) + int(r["collision"]) + int(r["timeout"]) for r in mine))  # fmt: skip
+    print("final evaluation of each seed's robot (capture rate pooled over its evaluation cells):")
+    print("\n".join(seed_table(counts)))
+    return 0
+
+
+def _train_and_evaluate(
+    cfg: RobotTrainConfig, out: Path, resume: bool, progress: bool, command: str, verbose: int
+) -> Path:
+    """:func:`train`, then the final evaluation (``eval.csv``, the run's ``config.json``), printed."""
+    from training.runs import RunFile
+
+    model = train(cfg, out, resume=resume, progress=progress, command=command, verbose=verbose)
     meta = json.loads((out / "config.json").read_text())
     print(f"{meta['final_timesteps']} timesteps in {meta['train_wall_s']} s of training -> {model}")
     if cfg.eval_episodes > 0:
@@ -411,11 +476,12 @@ def run(args: argparse.Namespace) -> int:
                 f"{r['capture_rate']:.2f} [{r['capture_lo']:.2f}, {r['capture_hi']:.2f}], collision "
                 f"{r['collision_rate']:.2f} [{r['collision_lo']:.2f}, {r['collision_hi']:.2f}]"
             )
-    return 0
+    return model
 
 
 COMMAND = Command(
     help="train the PPO robot baseline against scripted or learned obstacles",
     add_arguments=add_arguments,
     run=run,
+    interrupted=INTERRUPTED_OUTSIDE_LEARN,
 )

@@ -17,8 +17,11 @@ Goals: PettingZoo env >= 5x mpe2; batch >= 10x VMAS (each navgame row against th
 scenarios at the same B; the table also gives every pairwise ratio). ``--profile`` adds a short cProfile of
 navgame's env step.
 
-Install the peers with ``pip install -c constraints.txt mpe2 vmas`` (vmas 1.5.2 accepts torch 2.13.0; it
-pulls gym 0.26.2 and pyglet 1.5.27). Missing peers are skipped with a note.
+Install the peers with ``pip install -c constraints.txt -e ".[bench]"`` (mpe2 1.1.1, the last release with
+``simple_tag_v3``; vmas 1.5.2, which accepts torch 2.13.0 and pulls gym 0.26.2 and pyglet 1.5.27). A missing
+peer is an error (one line, exit status 1), not a skipped comparison: ``--skip-pettingzoo`` /
+``--skip-batch`` leave a section out on purpose. ``--check-peers`` only imports the peers and builds one env
+of each (a smoke test).
 
 Usage::
 
@@ -121,19 +124,58 @@ def best_of(
     return best
 
 
+INSTALL_PEERS = "pip install -c constraints.txt -e '.[bench]'"
+
+
+def require_mpe2_simple_tag() -> Any:
+    """mpe2's ``simple_tag_v3`` module, or exit with a one-line error (mpe2 >= 1.2 ships only v4)."""
+    try:
+        from mpe2 import simple_tag_v3
+    except ImportError as exc:
+        try:
+            from importlib.metadata import version
+
+            have = f"mpe2 {version('mpe2')} is installed"
+        except Exception:  # noqa: BLE001 - PackageNotFoundError and friends
+            have = "mpe2 is not installed"
+        raise SystemExit(
+            f"error: the PettingZoo peer needs mpe2's simple_tag_v3 (mpe2 1.1.1; 1.2 renamed it simple_tag_v4) "
+            f"but {have} ({exc}); run {INSTALL_PEERS}, or pass --skip-pettingzoo"
+        ) from None
+    return simple_tag_v3
+
+
+def require_vmas() -> Any:
+    """The ``vmas`` module, or exit with a one-line error."""
+    try:
+        import vmas
+    except ImportError as exc:
+        raise SystemExit(
+            f"error: the batch peer needs vmas ({exc}); run {INSTALL_PEERS}, or pass --skip-batch"
+        ) from None
+    return vmas
+
+
+def check_peers(pettingzoo: bool = True, batch: bool = True) -> None:
+    """Import the peers and build (and step) one env of each."""
+    if pettingzoo:
+        pz_loop(require_mpe2_simple_tag().parallel_env(continuous_actions=True))()
+        print("mpe2 simple_tag_v3: ok")
+    if batch:
+        require_vmas()
+        vmas_loop(2, "simple_tag")()
+        print("vmas simple_tag: ok")
+
+
 def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = (1, 2)) -> list[Row]:
     """(a): env steps per second of navgame's and mpe2's parallel envs."""
     from navgame.envs.pettingzoo import parallel_env
 
-    loops = [("navgame fig4 parallel_env", pz_loop(parallel_env("fig4")))]
-    try:
-        from mpe2 import simple_tag_v3
-
-        loops.append(
-            ("mpe2 simple_tag_v3 parallel_env", pz_loop(simple_tag_v3.parallel_env(continuous_actions=True)))
-        )
-    except ImportError:
-        print("mpe2 not installed: pip install -c constraints.txt mpe2", file=sys.stderr)
+    simple_tag_v3 = require_mpe2_simple_tag()
+    loops = [
+        ("navgame fig4 parallel_env", pz_loop(parallel_env("fig4"))),
+        ("mpe2 simple_tag_v3 parallel_env", pz_loop(simple_tag_v3.parallel_env(continuous_actions=True))),
+    ]
     for _, fn in loops:  # warm-up (numba's cache, first resets)
         for _ in range(200):
             fn()
@@ -187,20 +229,13 @@ def bench_batch(
 ) -> list[Row]:
     """(b): world steps per second of BatchSim (static, swarm) and VMAS (simple_tag, navigation)."""
     rows: list[Row] = []
-    try:
-        import vmas  # noqa: F401
-
-        have_vmas = True
-    except ImportError:
-        print("vmas not installed: pip install -c constraints.txt vmas", file=sys.stderr)
-        have_vmas = False
+    require_vmas()
     for B in batch_sizes:
         loops = [
             (f"navgame BatchSim fig4 {adv.split(':')[0]}", navgame_batch_loop(B, adv))
             for adv in ("static", "swarm:nu1=3,nu2=5")
         ]
-        if have_vmas:
-            loops += [(f"vmas {scen} cpu", vmas_loop(B, scen)) for scen in ("simple_tag", "navigation")]
+        loops += [(f"vmas {scen} cpu", vmas_loop(B, scen)) for scen in ("simple_tag", "navigation")]
         for _, fn in loops:
             fn()
         rates = best_of(loops, seconds, repeats, threads)
@@ -306,7 +341,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--skip-pettingzoo", action="store_true")
     ap.add_argument("--skip-batch", action="store_true")
+    ap.add_argument(
+        "--check-peers", action="store_true", help="only import the peers and build one env of each"
+    )
     args = ap.parse_args(argv)
+    # fail before any measurement, not minutes into the run
+    if not args.skip_pettingzoo:
+        require_mpe2_simple_tag()
+    if not args.skip_batch:
+        require_vmas()
+    if args.check_peers:
+        check_peers(not args.skip_pettingzoo, not args.skip_batch)
+        return 0
     try:
         import torch
 

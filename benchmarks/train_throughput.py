@@ -7,11 +7,12 @@ number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
   robot simulated in the numba kernel), ``slots / 4`` worlds in one BatchSim.
 * **supersuit**: mpe2 ``simple_tag_v3`` (continuous actions; 3 chasers + 1 prey = 4 agents, observations
   padded with ``ss.pad_observations_v0``) through ``ss.pettingzoo_env_to_vec_env_v1`` and
-  ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``, ``slots / 4`` copies. If mpe2 is not
-  installed (``pip install mpe2``, the ``bench`` extra) it falls back to navgame's own PettingZoo env
-  (``navgame.envs.pettingzoo``) through SuperSuit and says so.
-* **navgame-supersuit** (when ``navgame.envs.pettingzoo`` exists): navgame's PettingZoo env through the same recipe,
-  the same game as *native*: the ratio isolates the cost of the per-world Python path.
+  ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``, ``slots / 4`` copies. It needs mpe2 1.1.1
+  (the last release with ``simple_tag_v3``; the ``bench`` extra): without it the script stops with a one-line
+  error and exit status 1 rather than compare against something else. ``--check-peers`` only builds the
+  peer's vec env (a smoke test).
+* **navgame-supersuit**: navgame's PettingZoo env (``navgame.envs.pettingzoo``) through the same recipe, the
+  same game as *native*: the ratio isolates the cost of the per-world Python path.
 
 Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
 ``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped; in process CPU
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from typing import Any
 
@@ -138,43 +140,46 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-size", type=int, default=1024)
     ap.add_argument("--n-epochs", type=int, default=4)
     ap.add_argument("--iters", type=int, default=4, help="measured PPO iterations (after one warm-up)")
+    ap.add_argument("--check-peers", action="store_true", help="only build the peer's vec env, then exit")
     args = ap.parse_args(argv)
 
     try:
-        import mpe2  # noqa: F401
-
-        peer, peer_make = "mpe2 simple_tag_v3 + SuperSuit", mpe2_env
-    except ImportError:
-        print(
-            "mpe2 is not installed (pip install mpe2): comparing with navgame.envs.pettingzoo through SuperSuit instead"
-        )
-        peer, peer_make = "navgame.envs.pettingzoo + SuperSuit", navgame_supersuit_env
-    rows: list[tuple[str, Any]] = [("native ObstacleVecEnv (swarm4)", native_env), (peer, peer_make)]
-    if peer_make is mpe2_env:
-        try:
-            import navgame.envs.pettingzoo  # noqa: F401
-
-            rows.append(("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env))
-        except ImportError:
-            pass
+        import supersuit  # noqa: F401
+        from mpe2 import simple_tag_v3  # noqa: F401
+    except ImportError as exc:
+        raise SystemExit(
+            f"error: the peer needs supersuit and mpe2's simple_tag_v3 (mpe2 1.1.1; 1.2 renamed it "
+            f"simple_tag_v4): {exc}; run pip install -c constraints.txt -e '.[bench]'"
+        ) from None
+    if args.check_peers:
+        mpe2_env(4, 0).close()
+        print("mpe2 simple_tag_v3 + SuperSuit: ok")
+        return 0
+    rows: list[tuple[str, Any]] = [
+        ("native ObstacleVecEnv (swarm4)", native_env),
+        ("mpe2 simple_tag_v3 + SuperSuit", mpe2_env),
+        ("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env),
+    ]
     print(
         f"PPO MlpPolicy [64,64], n_steps={args.n_steps}, batch={args.batch_size}, epochs={args.n_epochs}, "
         f"{args.slots} agent slots, {args.iters} measured iterations, OMP_NUM_THREADS="
         f"{os.environ.get('OMP_NUM_THREADS')}"
     )
     res: dict[str, dict[str, float]] = {}
+    failed = []
     for name, make in rows:
         try:
             res[name] = measure(make, args.slots, args.n_steps, args.iters, args.batch_size, args.n_epochs)
-        except Exception as exc:  # noqa: BLE001 - a peer that fails to build is reported, not fatal
+        except Exception as exc:  # noqa: BLE001 - reported, the others still run; the exit status says so
             print(f"{name}: failed ({type(exc).__name__}: {exc})")
+            failed.append(name)
     print(
         "agent-steps per second of process CPU time (wall-clock in brackets: it depends on the machine's load)"
     )
-    print(f"{'env':34s} {'slots':>5s} {'rollout steps/s':>22s} {'overall steps/s':>22s} {'update %':>9s}")
+    print(f"{'env':46s} {'slots':>5s} {'rollout steps/s':>22s} {'overall steps/s':>22s} {'update %':>9s}")
     for name, r in res.items():
         print(
-            f"{name:34s} {int(r['slots']):5d} {r['rollout_steps_per_s']:10,.0f} [{r['wall_rollout_steps_per_s']:9,.0f}]"
+            f"{name:46s} {int(r['slots']):5d} {r['rollout_steps_per_s']:10,.0f} [{r['wall_rollout_steps_per_s']:9,.0f}]"
             f" {r['overall_steps_per_s']:10,.0f} [{r['wall_overall_steps_per_s']:9,.0f}]"
             f" {100 * r['update_fraction']:8.0f}%"
         )
@@ -188,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{a['wall_rollout_steps_per_s'] / b['wall_rollout_steps_per_s']:.1f}x, "
                 f"{a['wall_overall_steps_per_s'] / b['wall_overall_steps_per_s']:.1f}x"
             )
+    if failed:
+        print(f"error: {len(failed)} of {len(rows)} contenders failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
 
 

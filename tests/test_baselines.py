@@ -274,3 +274,24 @@ def test_robot_evaluation_moves_the_target_as_the_scenario_does(controller: str)
             int(ep.outcome[i] == TIMEOUT),
         )
         assert one.mean_steps == ep.steps[i]
+
+
+def test_train_robot_resume_with_a_changed_config_refuses_unless_override(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from navgame.cli import main
+
+    out = tmp_path / "run"
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text("n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 40\nn_worlds = 2\n")
+    base = ["train-robot", "--out", str(out), "--eval-episodes", "0", "--no-progress"]
+    assert main([*base, "--config", str(cfg), "--timesteps", "64"]) == 0
+    capsys.readouterr()
+    assert main([*base, "--resume", "--speed-ratio", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "speed_ratio=3.0" in err and "--override" in err, err
+    assert main([*base, "--resume", "--override", "--speed-ratio", "2", "--timesteps", "128"]) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["final_timesteps"] == 128 and meta["config"]["speed_ratio"] == 2.0
+    assert meta["history"][-1]["changed"]["speed_ratio"] == [3.0, 2.0]
+    assert "--resume --override" in meta["history"][-1]["command"]

@@ -164,3 +164,94 @@ def test_shipped_model_reproduces_its_capture_rate() -> None:
         lo, hi = ev["capture_ci95"]
         assert lo <= res.capture_rate <= hi, (f.name, res.summary(), (lo, hi))
         assert res.capture_rate < ev["baseline"]["capture_ci95"][0]  # beats the swarm
+
+
+# ------------------------------------------------------------------------- interruption, --resume checks
+
+
+def test_sigint_keeps_a_checkpoint_and_resume_reaches_the_same_total(tmp_path: Path) -> None:
+    """Ctrl-C in a 20,000-step run: a checkpoint at the interruption (no periodic one is due), one line with
+    the resume command, exit 130; ``--resume`` then reaches the planned total."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from stable_baselines3 import PPO
+
+    from navgame.cli import main
+    from training.runs import latest_checkpoint
+
+    cfg = tmp_path / "c.toml"
+    keep = [
+        ln for ln in TINY.read_text().splitlines() if not ln.startswith(("timesteps", "checkpoint_every"))
+    ]
+    cfg.write_text("\n".join(keep) + "\ntimesteps = 20000\ncheckpoint_every = 1000000\n")
+    out = tmp_path / "run"
+    # a child started in the background ignores SIGINT: restore Python's handler there
+    child = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+             "from navgame.cli import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    p = subprocess.Popen(
+        [sys.executable, "-c", child, "train-adversary", "--config", str(cfg), "--out", str(out), "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )  # fmt: skip
+    t0 = time.time()
+    while not (out / "tb").is_dir() and p.poll() is None and time.time() - t0 < 300:
+        time.sleep(0.05)
+    time.sleep(1.0)  # a few rollouts into the learn loop
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    lines = [ln for ln in err.splitlines() if not ln.startswith("compiling numba")]
+    ckpt = latest_checkpoint(out)
+    assert ckpt is not None and len(lines) == 1 and "Traceback" not in err, err
+    kept = int(ckpt.name.split("_")[2])
+    assert 0 < kept < 20096 and kept % 128 == 0  # on a rollout boundary
+    assert lines[0] == (f"navgame train-adversary: interrupted at {kept} of 20096 timesteps; kept {ckpt} "
+                        f"(model, optimizer state); resume with: navgame train-adversary --out {out} --resume")  # fmt: skip
+    assert PPO.load(str(ckpt), device="cpu").num_timesteps == kept
+    assert main(["train-adversary", "--out", str(out), "--resume", "--no-progress"]) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["final_timesteps"] == 20096
+    assert [h["start_timesteps"] for h in meta["history"]] == [0, kept]
+    assert meta["history"][0]["interrupted_at"] == kept
+    assert meta["history"][1]["command"] == f"navgame train-adversary --out {out} --resume"
+
+
+def test_resume_with_a_changed_config_refuses_unless_override(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from navgame.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train-adversary", "--config", str(TINY), "--out", str(out), "--no-progress"]) == 0
+    for flags, key in (
+        (["--speed-ratio", "2"], "speed_ratio=3.0"),
+        (["--scenario", "fig4"], "scenario='swarm4'"),
+    ):
+        capsys.readouterr()
+        assert main(["train-adversary", "--out", str(out), "--resume", *flags]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and key in err and "--override" in err, err
+    # an obstacle count that changes cannot be applied even with --override: said in one line, not by SB3
+    assert main(["train-adversary", "--out", str(out), "--resume", "--override", "--scenario", "fig4"]) == 2
+    assert "cannot change in a resumed run" in capsys.readouterr().err
+    argv = [
+        "--out",
+        str(out),
+        "--resume",
+        "--override",
+        "--speed-ratio",
+        "2",
+        "--timesteps",
+        "512",
+        "--no-progress",
+    ]
+    assert main(["train-adversary", *argv]) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["config"]["speed_ratio"] == 2.0 and meta["final_timesteps"] == 512
+    last = meta["history"][-1]
+    assert last["changed"] == {"speed_ratio": [3.0, 2.0], "timesteps": [300, 512]}
+    assert "--resume --override" in last["command"] and "--speed-ratio 2.0" in last["command"]

@@ -51,8 +51,7 @@ from typing import Any
 
 from navgame.cli import Command
 from training.config import ConfigError, PPOConfig
-from training.runs import latest_checkpoint
-from training.seeds import parse_seeds, run_seeds
+from training.runs import INTERRUPTED_OUTSIDE_LEARN, latest_checkpoint
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
 
@@ -344,8 +343,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="warm start: behaviour-clone this scripted adversary first, e.g. intercept")  # fmt: skip
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--override", action="store_true", help="with --resume: apply flags or --config values that differ "
+        "from the run's config (recorded in its history); without it such a resume is refused"
+    )  # fmt: skip
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
+    )
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
     p.add_argument(
         "--seeds",
@@ -368,19 +373,14 @@ _FLAGS = ("scenario", "speed_ratio", "timesteps", "ratios", "ratio_range", "robo
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """defaults < the run's saved config (with --resume) < --config FILE < explicit flags."""
     changes = {k: getattr(args, k) for k in _FLAGS if getattr(args, k) is not None}
-    return TrainConfig.layered(args.out, args.resume, args.config, changes)
+    return TrainConfig.for_run(args.out, args.resume, args.config, changes, getattr(args, "override", False))
 
 
 def command_line(args: argparse.Namespace) -> str:
-    """The canonical command that reruns ``args``."""
-    parts = ["navgame train-adversary"]
-    for flag in ("scenario", "speed_ratio", "timesteps", "config", "ratios", "ratio_range", "robot", "imitate",
-                 "seed", "path"):  # fmt: skip
-        v = getattr(args, flag, None)
-        if v is not None:
-            parts.append(f"--{flag.replace('_', '-')} {v}")
-    parts.append(f"--out {args.out}")
-    return " ".join(parts)
+    """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
+    from training.runs import command_line as run_command
+
+    return run_command("train-adversary", args, ("config", *_FLAGS))
 
 
 def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
@@ -394,29 +394,31 @@ def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``navgame train-adversary``."""
+    """``navgame train-adversary``: everything is checked (config, resume, scenario, ``--out``) before any
+    work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume (:class:`training.ppo.TrainingInterrupted`)."""
+    from navgame.cli import show_progress
+    from navgame.game import scenarios
+    from training.runs import resume_command, says_how_to_resume
+    from training.seeds import check_run_args, run_seed_set, seed_table
+
     try:
         cfg = config_from_args(args)
     except ConfigError as exc:
         raise ValueError(str(exc)) from exc
-    if getattr(args, "seeds", None):
-        if args.resume:
-            raise ValueError("--seeds resumes interrupted runs by itself; drop --resume")
-        seeds = parse_seeds(args.seeds)
-        Path(args.out).mkdir(parents=True, exist_ok=True)
-        tasks = []
-        for sd in seeds:
-            sub = Path(args.out) / f"seed-{sd}"
-            cmd = command_line(args).replace(f"--out {args.out}", f"--out {sub}") + f" --seed {sd}"
-            tasks.append((cfg.replace(seed=sd).to_dict(), str(sub), cmd))
-        done = run_seeds(train_seed, seeds, tasks, args.backend, args.address, args.jobs)
-        for sd in seeds:
-            print(f"seed {sd}: {done[sd]}")
+    scenarios.make(cfg.scenario)  # an unknown scenario fails here, before --out is created
+    seeds = check_run_args(args)
+    if not seeds:
+        with says_how_to_resume(f"resume with: {resume_command('train-adversary', args.out)}"):
+            train(cfg, args.out, resume=args.resume, progress=show_progress(args), command=command_line(args),
+                  verbose=args.verbose)  # fmt: skip
         return 0
-    if getattr(args, "backend", "local") == "ray":
-        raise ValueError("--backend ray runs several seeds: add --seeds, e.g. --seeds 0-7")
-    train(cfg, args.out, resume=args.resume, progress=not args.no_progress, command=command_line(args),
-          verbose=args.verbose)  # fmt: skip
+    done = run_seed_set(train_seed, cfg, args, seeds, command_line)
+    counts = {}
+    for sd in seeds:
+        ev = json.loads((Path(done[sd]).parent / "config.json").read_text()).get("final_eval") or {}
+        counts[sd] = (int(ev.get("captures", 0)), int(ev.get("episodes", 0)))
+    print("final evaluation of each seed's model (the robot's capture rate against it; lower is stronger):")
+    print("\n".join(seed_table(counts)))
     return 0
 
 
@@ -424,4 +426,5 @@ COMMAND = Command(
     help="train PPO obstacles against a robot controller",
     add_arguments=add_arguments,
     run=run,
+    interrupted=INTERRUPTED_OUTSIDE_LEARN,
 )

@@ -28,12 +28,15 @@ EVAL_CSV_HEADER = ["timesteps", "wall_s", "episodes", "capture_rate", "capture_l
 
 class RolloutCheckpoint(CheckpointCallback):
     """``CheckpointCallback`` that saves at rollout boundaries (after the update) every ``every``
-    timesteps, so a resumed run restarts exactly where a finished rollout left off."""
+    timesteps, so a resumed run restarts exactly where a finished rollout left off; :meth:`boundary` is the
+    boundary to save at when training stops in between."""
 
     def __init__(self, every: int, save_path: str | Path, save_vecnormalize: bool) -> None:
         super().__init__(1, str(save_path), CHECKPOINT_PREFIX, save_vecnormalize=save_vecnormalize)
         self.every = int(every)
         self.last = -1
+        self.rollout_start = -1
+        self.collecting = False
 
     def _init_callback(self) -> None:
         super()._init_callback()
@@ -46,10 +49,23 @@ class RolloutCheckpoint(CheckpointCallback):
     def _on_rollout_start(self) -> None:
         if self.num_timesteps - self.last >= self.every:
             self.save_now()
+        self.rollout_start = int(self.model.num_timesteps)
+        self.collecting = True
+
+    def _on_rollout_end(self) -> None:
+        self.collecting = False
+
+    def boundary(self, default: int) -> int:
+        """The timestep count the model has learned from: during a rollout, the count it started at (the
+        rollout's steps are dropped); otherwise the model's count (``default`` before any rollout)."""
+        if self.collecting and self.rollout_start >= 0:
+            return self.rollout_start
+        return int(self.model.num_timesteps) if self.model is not None else int(default)
 
     def save_now(self) -> Path:
         """Save the model (and its VecNormalize statistics) at its current timestep count."""
         self.num_timesteps = self.last = int(self.model.num_timesteps)
+        Path(self.save_path).mkdir(parents=True, exist_ok=True)
         path = self._checkpoint_path(extension="zip")
         self.model.save(path)
         venv = self.model.get_vec_normalize_env()
@@ -145,21 +161,29 @@ class OutcomeLogger(BaseCallback):
 
 
 class TqdmProgress(BaseCallback):
-    """A tqdm progress bar over the total timesteps (SB3's own needs ``rich`` as well)."""
+    """A tqdm progress bar on stderr over the planned timesteps (:func:`training.runs.planned_timesteps`, what
+    PPO will do), never past them."""
 
     def __init__(self, total: int) -> None:
         super().__init__()
-        self.total = total
+        self.total = int(total)
         self.bar: Any = None
 
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
 
-        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+        self.bar = tqdm(total=self.total, initial=min(self.num_timesteps, self.total), unit="step",
+                        dynamic_ncols=True, mininterval=0.5)  # fmt: skip
 
     def _on_step(self) -> bool:
-        self.bar.update(self.training_env.num_envs)
+        self.bar.update(max(0, min(self.model.num_timesteps, self.total) - self.bar.n))
         return True
 
     def _on_training_end(self) -> None:
-        self.bar.close()
+        self.close()
+
+    def close(self) -> None:
+        """Close the bar (also when training stops early)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None

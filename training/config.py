@@ -8,7 +8,8 @@ resumed.
 Loading (:class:`ConfigIO`): ``from_toml(path)`` reads a flat TOML table (see ``training/configs/*.toml``), or
 one nested in the config's ``[TOML_TABLE]``; ``from_json`` reads a run's ``config.json``; ``layered`` builds
 the config of a command line: defaults < the run's saved config (with ``--resume``) < ``--config FILE`` <
-explicit flags. An unknown key, a wrong type, a value out of range or a malformed file is a
+explicit flags; ``for_run`` adds the resume check: a resumed run keeps its config (only the keys of
+``RESUME_FREE``, such as the total timesteps, may change) unless the command says ``--override``. An unknown key, a wrong type, a value out of range or a malformed file is a
 :class:`ConfigError` that names the file and the key.
 """
 
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Self
 
-__all__ = ["ConfigError", "ConfigIO", "PPOConfig", "read_toml_table"]
+__all__ = ["ConfigError", "ConfigIO", "PPOConfig", "read_toml_table", "config_diff"]
 
 
 class ConfigError(ValueError):
@@ -49,6 +50,8 @@ class ConfigIO:
     keys in; :meth:`check_types` adds a subclass's own type checks."""
 
     TOML_TABLE = "train"
+    RESUME_FREE: tuple[str, ...] = ("timesteps", "checkpoint_every")
+    """The keys a resumed run may change without ``--override`` (its budget and bookkeeping)."""
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -110,6 +113,32 @@ class ConfigIO:
             d.update(table)
         return cls.from_dict({**d, **changes}, source=config_file or "command line")
 
+    @classmethod
+    def for_run(
+        cls,
+        out: str | Path,
+        resume: bool,
+        config_file: str | None,
+        changes: dict[str, Any],
+        override: bool = False,
+        free: tuple[str, ...] = (),
+    ) -> Self:
+        """:meth:`layered`, and with ``resume`` a :class:`ConfigError` naming every key (beyond
+        ``RESUME_FREE`` and ``free``) whose value differs from the run's saved config, unless ``override``."""
+        cfg = cls.layered(out, resume, config_file, changes)
+        saved = Path(out) / "config.json"
+        if not resume or not saved.exists():
+            return cfg
+        diff = config_diff(cls.from_json(saved), cfg, skip=(*cls.RESUME_FREE, *free))
+        if diff and not override:
+            was = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
+            now = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+            raise ConfigError(
+                f"--resume: the run in {str(out)!r} was trained with {was}, this command asks for {now}; "
+                "resume without changing them, or add --override to apply them (recorded in the run's history)"
+            )
+        return cfg
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
         return dataclasses.asdict(self)  # type: ignore[call-overload]
@@ -169,8 +198,9 @@ class PPOConfig(ConfigIO):
     log_std_init: float = 0.0
     """Initial log standard deviation of the Gaussian policy."""
     # --- bookkeeping
-    checkpoint_every: int = 50_000
-    """Save a checkpoint every this many timesteps (at rollout boundaries)."""
+    checkpoint_every: int = 10_000
+    """Save a checkpoint every this many timesteps (at rollout boundaries); Ctrl-C and SIGTERM save one at
+    the interruption as well, so this bounds only what a hard kill loses."""
 
     def __post_init__(self) -> None:
         bad = [k for k, ok in self.checks().items() if not ok]
@@ -204,6 +234,12 @@ class PPOConfig(ConfigIO):
     def scenario_overrides(self) -> dict[str, Any]:
         """The scenario overrides of the training game (the horizon, if set)."""
         return {"horizon": self.horizon} if self.horizon is not None else {}
+
+
+def config_diff(old: ConfigIO, new: ConfigIO, skip: tuple[str, ...] = ()) -> dict[str, tuple[Any, Any]]:
+    """Key -> (old value, new value) for every key (not in ``skip``) whose value differs."""
+    a, b = old.to_dict(), new.to_dict()
+    return {k: (a.get(k), b[k]) for k in b if k not in skip and a.get(k) != b[k]}
 
 
 def _coerce(key: str, value: Any, default: Any, source: str) -> Any:

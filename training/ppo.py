@@ -11,14 +11,22 @@ first rollout boundary at or past ``N``, so a run does ``ceil(N / rollout) * rol
 optimizer state, timestep count) up to the same total; its environments start fresh episodes, with episode
 seeds past those already used.
 
+Interruptions: Ctrl-C (``KeyboardInterrupt``) or SIGTERM during :func:`learn` saves a checkpoint at the
+interruption (model, optimizer state, VecNormalize statistics) at the last rollout boundary whose data the
+model has learned from (during a rollout: the one it started at; during the update: the one it ended at), so
+every checkpoint sits on a rollout boundary and ``--resume`` reaches the same total; then
+:class:`TrainingInterrupted` (a ``KeyboardInterrupt``) says what was kept.
+
 This module imports Stable-Baselines3 and torch (slow): the trainers import it when they train.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import contextlib
+import signal
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +39,52 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
 from training.config import PPOConfig
-from training.runs import checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
+from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
 
-__all__ = ["policy_kwargs", "normalize", "open_model", "learn"]
+__all__ = ["policy_kwargs", "normalize", "open_model", "learn", "TrainingInterrupted"]
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Training stopped by Ctrl-C or SIGTERM after :func:`learn` saved ``checkpoint`` at ``timesteps`` of
+    ``planned``; ``str()`` says what was kept."""
+
+    def __init__(self, checkpoint: Path, timesteps: int, planned: int, normalized: bool) -> None:
+        kept = "model, optimizer state" + (", VecNormalize statistics" if normalized else "")
+        super().__init__(f"interrupted at {timesteps} of {planned} timesteps; kept {checkpoint} ({kept})")
+        self.checkpoint = checkpoint
+        self.timesteps = timesteps
+        self.planned = planned
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM raises ``KeyboardInterrupt`` (as Ctrl-C does) while the block runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM wait while the block (saving a checkpoint) runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in held.items():
+            signal.signal(sig, old)
 
 
 def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
@@ -88,7 +139,15 @@ def open_model(
             device="cpu",
             verbose=verbose,
         )
-    model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
+    try:
+        model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
+    except ValueError as exc:
+        if "spaces do not match" not in str(exc):
+            raise
+        raise ValueError(
+            f"checkpoint {ckpt} does not fit the environment of this config ({exc}); the scenario (its number "
+            "of obstacles) cannot change in a resumed run: start a new run with another --out"
+        ) from None
     if model.n_steps != cfg.n_steps or model.n_envs != env.num_envs:
         raise ValueError(
             f"checkpoint {ckpt.name} was trained with n_steps={model.n_steps}, {model.n_envs} envs; the "
@@ -117,28 +176,43 @@ def learn(
 
     Checkpoints every ``cfg.checkpoint_every`` timesteps at rollout boundaries (with the VecNormalize
     statistics, if any), ``rollout/capture_rate`` and ``rollout/collision_rate`` in TensorBoard, ``callbacks``
-    as well, and with ``progress`` a progress bar (rich's if installed, else tqdm's).
+    as well, and with ``progress`` a progress bar on stderr over the planned timesteps. On Ctrl-C or SIGTERM
+    a checkpoint is saved and :class:`TrainingInterrupted` raised (see the module docstring).
     """
     env = model.get_env()
     assert env is not None
     normalized = model.get_vec_normalize_env() is not None
     ckpt_cb = RolloutCheckpoint(cfg.checkpoint_every, out / "checkpoints", save_vecnormalize=normalized)
+    planned = planned_timesteps(cfg, env.num_envs)
     cbs: list[BaseCallback] = [ckpt_cb, *callbacks, OutcomeLogger()]
-    use_rich = progress and importlib.util.find_spec("rich") is not None
-    if progress and not use_rich:
-        cbs.append(TqdmProgress(planned_timesteps(cfg, env.num_envs)))
+    bar = TqdmProgress(planned)
+    if progress:
+        cbs.append(bar)
     start = int(model.num_timesteps)
     t0 = time.perf_counter()
-    if cfg.timesteps > start:
-        model.learn(
-            total_timesteps=cfg.timesteps - start,
-            callback=cbs,
-            reset_num_timesteps=start == 0,
-            tb_log_name=tb_log_name,
-            progress_bar=use_rich,
-        )
-    else:
-        print(f"the run in {out} already has {start} >= {cfg.timesteps} timesteps; saving its model")
+    try:
+        with _sigterm_interrupts():
+            if cfg.timesteps > start:
+                model.learn(
+                    total_timesteps=cfg.timesteps - start,
+                    callback=cbs,
+                    reset_num_timesteps=start == 0,
+                    tb_log_name=tb_log_name,
+                )
+            else:
+                print(f"the run in {out} already has {start} >= {cfg.timesteps} timesteps; saving its model")
+    except KeyboardInterrupt:
+        with _signals_held():
+            bar.close()
+            ckpt_cb.model = model
+            model.num_timesteps = ckpt_cb.boundary(start)
+            path = ckpt_cb.save_now()
+            run_file = RunFile(out, cfg)
+            if run_file.history:
+                run_file.history[-1].update(interrupted_at=int(model.num_timesteps),
+                                            train_wall_s=round(time.perf_counter() - t0, 1))  # fmt: skip
+                run_file.write()
+        raise TrainingInterrupted(path, model.num_timesteps, planned, normalized) from None
     wall = time.perf_counter() - t0
     ckpt_cb.model = model
     if latest_checkpoint(out) != checkpoint_path(out, model.num_timesteps):

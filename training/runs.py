@@ -18,11 +18,15 @@ that does not fit a scenario.
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
 import math
 import re
+import shlex
 import shutil
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +42,17 @@ __all__ = [
     "planned_timesteps",
     "RunFile",
     "ship_model",
+    "command_line",
+    "resume_command",
+    "says_how_to_resume",
+    "INTERRUPTED_OUTSIDE_LEARN",
 ]
+
+INTERRUPTED_OUTSIDE_LEARN = (
+    "interrupted outside the learn loop (nothing unsaved was lost); rerun the command, with --resume if --out "
+    "holds checkpoints"
+)
+"""What a trainer says on a Ctrl-C that did not stop training (there, the checkpoint kept is named)."""
 
 CHECKPOINT_PREFIX = "rl_model"
 """SB3's ``CheckpointCallback`` name prefix of the checkpoint files."""
@@ -127,9 +141,18 @@ class RunFile:
 
     def start(self, command: str | None, timesteps: int, num_envs: int) -> None:
         """Record a start (fresh, or resumed at ``timesteps``) of the run by ``command`` on ``num_envs``
-        environment slots, with the rollout size and the planned timesteps."""
-        self.history.append({"command": command or "train()", "start_timesteps": int(timesteps),
-                             "time": time.ctime()})  # fmt: skip
+        environment slots, with the rollout size and the planned timesteps; a resumed start whose config
+        differs from the saved one (a larger budget, or ``--override``) records the ``changed`` keys as
+        ``[old, new]``."""
+        entry: dict[str, Any] = {"command": command or "train()", "start_timesteps": int(timesteps),
+                                 "time": time.ctime()}  # fmt: skip
+        saved = self.read().get("config")
+        if isinstance(saved, dict):
+            new = self.cfg.to_dict()
+            changed = {k: [saved.get(k), v] for k, v in new.items() if saved.get(k) != v}
+            if changed:
+                entry["changed"] = changed
+        self.history.append(entry)
         self.write(
             command=self.history[0]["command"],
             num_envs=int(num_envs),
@@ -155,3 +178,33 @@ def ship_model(src: Path, dest: Path, card: dict[str, Any]) -> dict[str, Any]:
             "benchmark_version": provenance.BENCHMARK_VERSION}  # fmt: skip
     dest.with_suffix(".json").write_text(json.dumps(full, indent=2) + "\n")
     return full
+
+
+def command_line(prog: str, args: argparse.Namespace, flags: Sequence[str]) -> str:
+    """The command ``navgame PROG`` with the given ``flags`` of ``args`` (those set), ``--out`` and, when given,
+    ``--resume`` and ``--override``: what a run's history records."""
+    parts = [f"navgame {prog}"]
+    for flag in flags:
+        v = getattr(args, flag, None)
+        if v is not None:
+            parts.append(f"--{flag.replace('_', '-')} {shlex.quote(str(v))}")
+    parts.append(f"--out {shlex.quote(str(args.out))}")
+    parts += [f"--{f}" for f in ("resume", "override") if getattr(args, f, False)]
+    return " ".join(parts)
+
+
+def resume_command(prog: str, out: str | Path) -> str:
+    """The command that resumes the run in ``out`` with its own config."""
+    return f"navgame {prog} --out {shlex.quote(str(out))} --resume"
+
+
+@contextlib.contextmanager
+def says_how_to_resume(how: str) -> Iterator[None]:
+    """A ``KeyboardInterrupt`` with a message (:class:`training.ppo.TrainingInterrupted`: what was kept) raised
+    in the block gets ``how`` appended, e.g. ``resume with: navgame train-robot --out DIR --resume``."""
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        if not str(exc):
+            raise
+        raise KeyboardInterrupt(f"{exc}; {how}") from None

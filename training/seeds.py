@@ -2,14 +2,22 @@
 
 Each seed's run lives in ``OUT/seed-S`` with its own checkpoints and logs; a finished run
 (``OUT/seed-S/model.zip``) is skipped and an interrupted one resumes, so rerunning the command completes a set.
+:func:`seed_table` ends the set with each seed's final capture rate (95 % Wilson interval) and the mean and
+spread (standard deviation, min-max) across seeds.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import argparse
+import statistics
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
-__all__ = ["parse_seeds", "run_seeds"]
+from training.config import PPOConfig
+from training.runs import says_how_to_resume
+
+__all__ = ["parse_seeds", "check_run_args", "run_seeds", "run_seed_set", "seed_table"]
 
 SeedTask = tuple[dict[str, Any], str, str]
 """What one seed's run needs: the config as a dict, its ``--out`` and its command line."""
@@ -27,6 +35,20 @@ def parse_seeds(spec: str) -> list[int]:
             raise ValueError(f"bad --seeds {spec!r}: write e.g. 0-7 or 0,3,5") from None
     if not seeds or any(x < 0 for x in seeds) or len(set(seeds)) != len(seeds):
         raise ValueError(f"bad --seeds {spec!r}: non-negative, distinct seeds, e.g. 0-7")
+    return seeds
+
+
+def check_run_args(args: argparse.Namespace) -> list[int] | None:
+    """A trainer's ``--seeds`` (``None``: one run), after checking it against ``--resume`` and ``--backend``
+    and that ``--out`` is writable (nothing is created): all before any work."""
+    from navgame.bench.files import check_writable
+
+    seeds = parse_seeds(args.seeds) if getattr(args, "seeds", None) else None
+    if seeds and args.resume:
+        raise ValueError("--seeds resumes interrupted runs by itself; drop --resume")
+    if not seeds and getattr(args, "backend", "local") == "ray":
+        raise ValueError("--backend ray runs several seeds: add --seeds, e.g. --seeds 0-7")
+    check_writable(Path(args.out))
     return seeds
 
 
@@ -54,3 +76,43 @@ def run_seeds(
             done[sd] = train_one(*task)
             print(f"seed {sd}: {done[sd]}")
     return done
+
+
+def run_seed_set(
+    train_one: Callable[[dict[str, Any], str, str], str],
+    cfg: PPOConfig,
+    args: argparse.Namespace,
+    seeds: Sequence[int],
+    command_line: Callable[[argparse.Namespace], str],
+) -> dict[int, str]:
+    """A trainer's ``--seeds``: one task per seed (``cfg`` with that seed, ``OUT/seed-S``, its command line
+    from ``command_line``) run by :func:`run_seeds` with ``args``' backend; seed -> model path."""
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    tasks = []
+    for sd in seeds:
+        sub = argparse.Namespace(**{**vars(args), "out": str(Path(args.out) / f"seed-{sd}"), "seed": sd})
+        tasks.append((cfg.replace(seed=sd).to_dict(), sub.out, command_line(sub)))
+    with says_how_to_resume("run the same command again to resume the set"):
+        return run_seeds(train_one, seeds, tasks, args.backend, args.address, args.jobs)
+
+
+def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate") -> list[str]:
+    """Lines of a table across seeds from seed -> (captures, episodes) of each run's final evaluation: per
+    seed the rate with its 95 % Wilson interval, then the mean, the standard deviation and the min-max of the
+    rates across seeds (seeds without episodes are listed as such and left out of the summary)."""
+    from navgame.bench.stats import wilson_interval
+
+    lines = [f"{'seed':>6}  {what:>12}  {'95% interval':>16}  episodes"]
+    rates = []
+    for sd, (k, n) in sorted(counts.items()):
+        if n <= 0:
+            lines.append(f"{sd:>6}  {'-':>12}  {'-':>16}  0 (not evaluated)")
+            continue
+        lo, hi = wilson_interval(k, n)
+        rates.append(k / n)
+        lines.append(f"{sd:>6}  {k / n:>12.3f}  [{float(lo):.3f}, {float(hi):.3f}]  {n}")
+    if rates:
+        sd_ = statistics.stdev(rates) if len(rates) > 1 else 0.0
+        lines.append(f"{len(rates)} seeds: mean {statistics.fmean(rates):.3f}, std {sd_:.3f}, "
+                     f"min-max {min(rates):.3f}-{max(rates):.3f}")  # fmt: skip
+    return lines

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from navgame.certify import Certificate, certify
-from navgame.cli import Command
+from navgame.cli import Command, check_output_file
 from navgame.core.world import SphereWorld
 from navgame.game import scenarios
 from navgame.viz.certificate import plot_certificate
@@ -100,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
     to ``rho0 = 1``), so for ``rho0 != 1`` both are reported and the empirical check runs on the scaled
     world, the one the controller uses.
     """
+    check_output_file(getattr(args, "plot", None), "--plot")  # before any work
+    check_output_file(getattr(args, "json", None), "--json")
     what, world = _cli_world(args)
     kw: dict[str, Any] = {"zeta": args.zeta, "k_max_empirical": args.k_max, "n_starts": args.n_starts}
     certs: dict[str, Certificate] = {}

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +20,10 @@ from numpy.typing import NDArray
 from navgame import registry
 from navgame.policies.adversaries import Adversary
 from navgame.sim import BatchSim
-from navgame.sim.observations import obstacle_observations
+from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
 
 __all__ = ["PolicyAdversary", "load_ppo_adversary", "load_sb3_model", "resolve_model_path", "provenance",
-           "check_obs_dim"]  # fmt: skip
+           "check_obs_dim", "obstacles_from_size"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -57,11 +58,15 @@ def provenance(model_file: Path) -> dict[str, Any]:
     return {}
 
 
-def _trained_for(model_file: Path) -> str:
-    meta = provenance(model_file)
+def _trained_for(model_file: Path | None, obstacles: int | None) -> str:
+    """`` was trained for scenario 'X' with m obstacles`` from the model's provenance and its observation size."""
+    meta = provenance(model_file) if model_file is not None else {}
     cfg = meta.get("config", meta)
     scen = cfg.get("scenario") if isinstance(cfg, dict) else None
-    return f" (trained for scenario {scen!r})" if scen else ""
+    with_m = f" with {obstacles} obstacles" if obstacles is not None else ""
+    if scen:
+        return f" was trained for scenario {scen!r}{with_m}"
+    return f" was trained{with_m or ' for another scenario'}"
 
 
 def load_sb3_model(path: str | Path, fix: str) -> Any:
@@ -83,17 +88,38 @@ def load_sb3_model(path: str | Path, fix: str) -> Any:
     return model
 
 
-def check_obs_dim(model: Any, expected: int, what: str) -> None:
-    """An error naming the model's training scenario when its observation size is not ``expected``."""
+def check_obs_dim(
+    model: Any,
+    expected: int,
+    what: str,
+    obstacles: Callable[[int], int | None] | None = None,
+    fix: str = "use a model trained on this scenario",
+) -> None:
+    """A ``ValueError`` when the model's observation size is not ``expected``, naming what the model was
+    trained for: the scenario (from its ``.json`` or its run's ``config.json``) and the number of obstacles
+    (``obstacles(size)``: the obstacle count an observation of that size means, ``None`` if none)."""
     shape = getattr(getattr(model, "observation_space", None), "shape", None)
     if shape is None or tuple(shape) == (expected,):
         return
     f = getattr(model, "navgame_file", None)
-    trained = _trained_for(f) if isinstance(f, Path) else ""
+    m = obstacles(int(shape[0])) if obstacles is not None and len(shape) == 1 else None
+    trained = _trained_for(f if isinstance(f, Path) else None, m)
     raise ValueError(
-        f"model {str(f) if f else ''!r}{trained} observes {shape[0]} numbers but {what} gives {expected}: it was "
-        "trained for another number of obstacles or dimensions; use a model trained on this scenario"
+        f"model {str(f) if f else ''!r}{trained} (it observes {shape[0]} numbers), but {what} gives {expected}; "
+        f"{fix}"
     )
+
+
+def obstacles_from_size(size: int, n: int, fixed: int, per_obstacle: int) -> int | None:
+    """The obstacle count ``m`` with ``size == fixed + per_obstacle * m`` (``None`` if there is none)."""
+    m, rest = divmod(size - fixed, per_obstacle)
+    return m if rest == 0 and m >= 1 else None
+
+
+_ADV_FIX = (
+    "train one with `navgame train-adversary --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
+    "'ppo:training/models/ppo_swarm4_r3.zip'"
+)
 
 
 class PolicyAdversary(Adversary):
@@ -110,12 +136,25 @@ class PolicyAdversary(Adversary):
         self.deterministic = deterministic
         self.name = name
 
+    def reset(self, sim: BatchSim) -> None:
+        """Check at the episode's start that the model observes what this scenario gives."""
+        self._check(sim)
+
+    def _check(self, sim: BatchSim) -> None:
+        p = sim.params
+        n = p.n
+        check_obs_dim(
+            self.policy, obstacle_obs_dim(p), f"this scenario ({p.m} obstacles in {n}-D)",
+            lambda d: obstacles_from_size(d, n, 3 * n + 4, n),  # obstacle_obs_dim: 4n + (m - 1) n + 4
+            fix=f"use an adversary model trained on this scenario: {_ADV_FIX}",
+        )  # fmt: skip
+
     def act(self, sim: BatchSim) -> FloatArray:
         p = sim.params
         obs = obstacle_observations(sim)
         B, m, d = obs.shape
         flat = obs.reshape(B * m, d)
-        check_obs_dim(self.policy, d, f"this scenario ({m} obstacles in {p.n}-D)")
+        self._check(sim)
         if hasattr(self.policy, "predict"):
             act, _ = self.policy.predict(flat, deterministic=self.deterministic)
         else:
@@ -128,11 +167,7 @@ class PolicyAdversary(Adversary):
 
 def load_ppo_adversary(path: str, deterministic: bool = True) -> PolicyAdversary:
     """An SB3 PPO model saved as ``.zip`` (``ppo:PATH``) wrapped as an adversary shared by all obstacles."""
-    model = load_sb3_model(
-        path,
-        "train one with `navgame train-adversary --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
-        "'ppo:training/models/ppo_swarm4_r3.zip'",
-    )
+    model = load_sb3_model(path, _ADV_FIX)
     return PolicyAdversary(model, deterministic=deterministic, name=f"ppo:{path}")
 
 
