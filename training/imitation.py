@@ -44,7 +44,7 @@ def collect_demonstrations(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(observations, actions) of the teacher playing ``env`` (auto-resets included) until ``samples`` pairs."""
     teacher = make_adversary(teacher_spec)
-    obs = env.reset()
+    obs = np.asarray(env.reset(), dtype=np.float32)
     teacher.reset(env.sim)
     n = env.n
     xs, ys = [], []
@@ -56,8 +56,9 @@ def collect_demonstrations(
         xs.append(obs)
         ys.append(act)
         got += obs.shape[0]
-        obs, _, dones, _ = env.step(act)
-        done_worlds = dones.reshape(env.n_worlds, env.m).any(axis=1)
+        step_obs, _, dones, _ = env.step(act)
+        obs = np.asarray(step_obs, dtype=np.float32)
+        done_worlds = np.asarray(dones, dtype=bool).reshape(env.n_worlds, env.m).any(axis=1)
         if done_worlds.any():
             reset_rows(teacher, env.sim, done_worlds)
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
