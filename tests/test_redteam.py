@@ -122,7 +122,21 @@ def test_cupguard_defaults_are_documented_roles():
     assert RT.HugGuard().route is True and RT.WideGuard().ring_margin == 0.08
 
 
-@pytest.mark.parametrize("cls", [RT.Interceptor, RT.HugGuard, RT.CupGuard, RT.WideGuard])
+@pytest.mark.parametrize(
+    "cls",
+    [
+        RT.Interceptor,
+        RT.HugGuard,
+        RT.CupGuard,
+        RT.WideGuard,
+        RT.Pocket,
+        RT.ShieldCup,
+        RT.Cage,
+        RT.WideCup,
+        RT.LeadCup,
+        RT.RatioSwitch,
+    ],
+)
 def test_batch_independent_and_deterministic(cls):
     sim = _sim(E=4)
     a = cls().act(sim)
@@ -136,10 +150,128 @@ def test_batch_independent_and_deterministic(cls):
 @pytest.mark.parametrize("name", ["swarm4", "fig4", "random"])
 def test_runs_a_few_steps(name):
     sim = _sim(name, ratios=(1.0, 3.0), E=2)
-    for cls in (RT.Interceptor, RT.HugGuard, RT.CupGuard, RT.WideGuard):
+    for cls in (
+        RT.Interceptor,
+        RT.HugGuard,
+        RT.CupGuard,
+        RT.WideGuard,
+        RT.Pocket,
+        RT.ShieldCup,
+        RT.Cage,
+        RT.WideCup,
+        RT.LeadCup,
+        RT.RatioSwitch,
+    ):
         adv = cls()
         adv.reset(sim)
         for _ in range(3):
             v = adv.act(sim)
             assert v.shape == sim.state.obstacles.shape and np.all(np.isfinite(v))
             sim.step(v)
+
+
+def _cup_geometry(sim, slots, C, R):
+    p = sim.params
+    ro = np.asarray(p.obstacle_radii).max()
+    # every slot R from C; the central three (k = 0, +1, -1) no closer than 2 r_o + separation
+    np.testing.assert_allclose(np.linalg.norm(slots - C[:, None, :], axis=-1), R, rtol=1e-9)
+    c3 = slots[:, :3]
+    d = np.linalg.norm(c3[:, :, None] - c3[:, None, :], axis=-1) + 1e9 * np.eye(3)
+    assert d.min() >= 2 * ro + p.separation - 1e-9
+
+
+def test_shieldcup_centre_on_guarding_ray_and_cup_faces_robot():
+    sim = _sim(ratios=(1.0, 2.0, 4.0), E=2)
+    s, p = sim.state, sim.params
+    g = RT.ShieldCup(lead=0.0)
+    slots, w = g.slots(sim)
+    ro = np.asarray(p.obstacle_radii).max()
+    R = ro + g.clear * p.rho0
+    # central slot (k = 0) lies on the target->robot ray, C is R further towards the robot
+    rel = s.robot - s.target
+    u = rel / np.linalg.norm(rel, axis=-1, keepdims=True)
+    c0 = slots[:, 0] - s.target
+    np.testing.assert_allclose(np.abs(_angle(c0, u)), 0.0, atol=1e-9)
+    C = slots[:, 0] + R * u
+    _cup_geometry(sim, slots, C, R)
+    # rho = |C - T| shrinks with the ratio (guarding distance alpha d_T / r), never below the clear radius
+    rho = np.linalg.norm(C - s.target, axis=-1)
+    dT = np.linalg.norm(rel, axis=-1)
+    rmin = R + p.target_radius + ro + p.separation + g.ring_margin * p.rho0
+    want = np.clip(g.alpha * dT * sim.v_obstacle_max / sim.v_robot_max, rmin, np.maximum(dT - g.s_min, rmin))
+    np.testing.assert_allclose(rho, want, rtol=1e-9)
+    # the cup: central slot straight beyond C (target side), flanks (k = +1, -1) symmetric about the axis ...
+    ax = ((slots - C[:, None, :]) * u[:, None, :]).sum(-1)
+    np.testing.assert_allclose(ax[:, 0], -R, rtol=1e-9)
+    np.testing.assert_allclose(ax[:, 1], ax[:, 2], atol=1e-12)
+    assert np.all(ax[:, 1] < R / 2)
+    # ... and at the default clearance the 4th slot (k = +2) wraps round past the k = -1 flank to C's robot
+    # side: a plug in the cup's mouth (documented; the simulator's separation parks it beside the flank)
+    assert np.all(ax[:, 3] > ax[:, 2]) and np.all(ax[:, 3] > 0.5 * R)
+    # the central slot keeps off the target
+    assert np.all(np.linalg.norm(c0, axis=-1) >= p.target_radius + ro + p.separation - 1e-9)
+    assert w[0] == 1.0 and np.all(w[1:] < 1.0)
+
+
+def test_pocket_centre_on_robot_target_segment():
+    sim = _sim(E=3)
+    s, p = sim.state, sim.params
+    g = RT.Pocket()
+    slots, _ = g.slots(sim)
+    ro = np.asarray(p.obstacle_radii).max()
+    R = ro + g.clear * p.rho0
+    u = s.target - s.robot
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    C = slots[:, 0] - R * u  # central slot straight beyond C
+    np.testing.assert_allclose(_angle(C - s.robot, u), 0.0, atol=1e-9)
+    assert np.all(np.linalg.norm(C - s.robot, axis=-1) >= g.s_min * p.rho0 - 1e-9)
+    _cup_geometry(sim, slots, C, R)
+
+
+def test_ratio_switch_picks_per_world():
+    sim = _sim(ratios=(1.0, 2.0, 4.0, 8.0), E=2)
+    sw = RT.RatioSwitch(low="shieldcup", high="intercept", threshold=3.0)
+    sw.reset(sim)
+    v = sw.act(sim)
+    lo, hi = RT.ShieldCup().act(sim), RT.Interceptor().act(sim)
+    r = sim.v_robot_max / sim.v_obstacle_max
+    np.testing.assert_allclose(v[r <= 3.0], lo[r <= 3.0])
+    np.testing.assert_allclose(v[r > 3.0], hi[r > 3.0])
+    # nested option strings: ':' written '~', ',' written '/'
+    sw2 = RT.RatioSwitch(low="shieldcup~alpha=0.5/clear=0.02", high="hugguard~lead=0")
+    a = sw2._advs()
+    assert a[0].alpha == 0.5 and a[0].clear == 0.02 and a[1].lead == 0.0
+
+
+@pytest.mark.parametrize("name", ["swarm4", "fig4"])
+def test_cage_ring_evenly_spaced_round_centre_on_ray(name):
+    sim = _sim(name, ratios=(1.5, 3.0), E=2)
+    s, p = sim.state, sim.params
+    g = RT.Cage(lead=0.0)
+    slots, _ = g.slots(sim)
+    ro = np.asarray(p.obstacle_radii).max()
+    chord = 2 * ro + p.separation + g.gap_margin * p.rho0
+    R = chord / (2 * np.sin(np.pi / p.m))
+    C = slots.mean(1)  # evenly spaced: the ring's centroid is its centre
+    np.testing.assert_allclose(np.linalg.norm(slots - C[:, None, :], axis=-1), R, rtol=1e-9)
+    # neighbours exactly the chord apart (the tightest ring), none closer
+    d = np.linalg.norm(slots[:, :, None] - slots[:, None, :], axis=-1) + 1e9 * np.eye(p.m)
+    np.testing.assert_allclose(d.min(axis=(1, 2)), chord, rtol=1e-9)
+    # centre on the target->robot ray; slot 0 straight beyond it towards the target
+    u = s.robot - s.target
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    np.testing.assert_allclose(_angle(C - s.target, u), 0.0, atol=1e-9)
+    np.testing.assert_allclose(slots[:, 0], C - R * u, atol=1e-12)
+    # and slot 0 keeps off the target sphere
+    assert np.all(np.linalg.norm(slots[:, 0] - s.target, axis=-1) >= p.target_radius + ro + p.separation)
+
+
+def test_new_variants_defaults_and_registry():
+    from navgame.policies import make_adversary
+
+    assert RT.WideCup().gap_margin == 0.08 and RT.WideCup().priority == 3.0 and RT.WideCup().route is False
+    assert RT.LeadCup().lead == 0.55 and RT.Cage().alpha == 0.8
+    for name, cls in RT.STRATEGIES.items():
+        a = make_adversary(name)
+        assert type(a) is cls and a.name == name
+    assert make_adversary("cage:alpha=0.5").alpha == 0.5

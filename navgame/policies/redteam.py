@@ -20,6 +20,17 @@ name            behaviour (literature idea)
                 parked against it): the cup closes early, a spurious minimum for small k
 ``guard``       the wider arc of the previous round (ring 0.08 beyond the target, gaps 0.1): a cup with room
                 inside, for intermediate k and two obstacles (fig4)
+``shieldcup``   target guarding at the Apollonius distance: a cup (concave towards the robot) round a virtual
+                centre on the target->robot ray, ``alpha * d_T / ratio`` from the target, so it keeps up with
+                the robot's line of sight and shrinks onto the target as the robot approaches (k = 10, r <= 3)
+``pocket``      a cup round a virtual centre on the robot->target segment at the obstacles' projected centroid
+                (kept as a documented negative result: the robot slides round it)
+``cage``        shieldcup's centre with the obstacles evenly round it (a ring; for m = 4 one obstacle on the
+                robot's side closes the mouth): the robot is steered into the ring and held (k = 10 r <= 3,
+                k = 1000 r <= 3)
+``widecup``     cupguard with wider gaps (0.08): a roomier cup round the target for k = 2 (r = 3-4)
+``leadcup``     shieldcup predicting the robot 0.55 s ahead: two obstacles (fig4), k = 10
+``switch``      per-world mode switch on the speed ratio (default: cage for r <= 3, intercept above)
 ==============  ===========================================================================================
 """
 
@@ -218,8 +229,226 @@ class WideGuard(HugGuard):
     name = "guard"
 
 
-STRATEGIES = {"intercept": Interceptor, "hugguard": HugGuard, "cupguard": CupGuard, "guard": WideGuard}
-__all__ = ["Interceptor", "HugGuard", "CupGuard", "WideGuard", "STRATEGIES"]
+@dataclass
+class Pocket(Adversary):
+    """A cup (pocket) on the robot's way: obstacles on an arc round a virtual point C on the robot-target
+    segment, on C's far side (the cup opens towards the robot), so the robot descending phi walks into it.
+
+    C lies on the segment from the robot to the target at the projection of the obstacles' centroid minus
+    ``R * mean cos(k_j dth)`` (so that a formed cup is a fixed point), at least ``s_min`` ahead of the robot
+    and at least ``t_min`` short of the target. Slot ``j`` at ``C + R rot(theta + k_j dth)``, theta the
+    robot->target bearing, ``R = r_o + clear``, dth from the chord ``2 r_o + separation + gap_margin``.
+    Assignment minimises ``sum_j w_j |o - slot_j|^power``.
+
+    ==================  =======  =================================================================
+    parameter           default  meaning
+    ==================  =======  =================================================================
+    clear               0.08     clearance from C to each cup obstacle's surface (rho0)
+    gap_margin          0.004    gap between neighbours beyond separation (rho0)
+    s_min               0.1      C at least this far ahead of the robot (rho0)
+    t_min               0.0      C at least this far from the target (rho0)
+    centered            True     an obstacle (not a gap) on the axis
+    priority            1.0      slot weight exponent
+    power               2.0      assignment cost exponent
+    ==================  =======  =================================================================
+    """
+
+    clear: float = 0.08
+    gap_margin: float = 0.004
+    s_min: float = 0.1
+    t_min: float = 0.0
+    centered: bool = True
+    priority: float = 1.0
+    power: float = 2.0
+    name = "pocket"
+
+    def slots(self, sim):
+        """Cup slots (B, m, n) and their weights (m,)."""
+        s, p = sim.state, sim.params
+        ro = np.asarray(p.obstacle_radii).max()
+        R = ro + self.clear * p.rho0
+        chord = 2 * ro + p.separation + self.gap_margin * p.rho0
+        dth = 2 * np.arcsin(min(chord / (2 * R), 1.0))
+        k = _arc_offsets(p.m, self.centered)
+        u, L = _unit(s.target - s.robot)
+        proj = ((s.obstacles.mean(1) - s.robot) * u).sum(-1) - R * np.cos(k * dth).mean()
+        sc = np.clip(proj, self.s_min * p.rho0, np.maximum(L - self.t_min * p.rho0, self.s_min * p.rho0))
+        C = s.robot + sc[:, None] * u
+        th = np.arctan2(u[:, 1], u[:, 0])
+        slots = C[:, None, :] + R * _rot(th[:, None] + k[None, :] * dth)
+        return slots, 1.0 / (1.0 + np.abs(k)) ** self.priority
+
+    def act(self, sim):
+        slots, w = self.slots(sim)
+        return track(sim, _assign(sim.state.obstacles, slots, w, self.power))
+
+
+@dataclass
+class ShieldCup(Pocket):
+    """A cup round a virtual centre C on the target->robot ray at the guarding (Apollonius) distance
+    ``rho = alpha * d_T * v_o / v_r`` from the target (``d_T`` the robot's distance from it): there the
+    obstacles can keep up with the robot's line of sight; C moves to the target as the robot approaches.
+    The cup's obstacles sit on C's target side, ``R = r_o + clear`` from C; ``rho`` is at least the value
+    that keeps the central slot off the target (plus ``ring_margin``). Other parameters as :class:`Pocket`.
+    Note: with four obstacles of radius 0.12 and the default ``clear`` the slot spacing is ~1.8 rad, so the
+    arc wraps: slots 0, +1, -1 form the cup and slot +2 lands on C's robot side next to slot -1 (a plug in
+    the cup's mouth that the simulator's separation parks beside that flank). This is the measured default.
+
+    ==================  =======  =================================================================
+    parameter           default  meaning
+    ==================  =======  =================================================================
+    alpha               1.2      multiple of the guarding distance
+    clear               0.05     clearance from C to each cup obstacle's surface (rho0)
+    ring_margin         0.005    central slot's gap to the target surface beyond separation (rho0)
+    lead                0.3      predict the robot this many seconds ahead
+    ==================  =======  =================================================================
+    """
+
+    alpha: float = 1.2
+    clear: float = 0.05
+    ring_margin: float = 0.005
+    lead: float = 0.3
+    name = "shieldcup"
+
+    def ring(self, p):
+        """Radius R of the slots about C and their angular spacing dth (rad)."""
+        ro = np.asarray(p.obstacle_radii).max()
+        R = ro + self.clear * p.rho0
+        chord = 2 * ro + p.separation + self.gap_margin * p.rho0
+        return R, 2 * np.arcsin(min(chord / (2 * R), 1.0))
+
+    def slots(self, sim):
+        """Cup slots (B, m, n) and their weights (m,)."""
+        s, p = sim.state, sim.params
+        ro = np.asarray(p.obstacle_radii).max()
+        R, dth = self.ring(p)
+        k = _arc_offsets(p.m, self.centered)
+        u, dT = _unit(s.robot + self.lead * s.robot_velocity - s.target)
+        rmin = R + p.target_radius + ro + p.separation + self.ring_margin * p.rho0
+        rho = self.alpha * dT * sim.v_obstacle_max / sim.v_robot_max
+        rho = np.clip(rho, rmin, np.maximum(dT - self.s_min * p.rho0, rmin))
+        C = s.target + rho[:, None] * u
+        th = np.arctan2(-u[:, 1], -u[:, 0])
+        slots = C[:, None, :] + R * _rot(th[:, None] + k[None, :] * dth)
+        return slots, 1.0 / (1.0 + np.abs(k)) ** self.priority
+
+
+@dataclass
+class Cage(ShieldCup):
+    """:class:`ShieldCup` with the obstacles evenly round the virtual centre C (spacing ``2 pi / m``): slot 0
+    beyond C on the target side, ``+-1`` beside it, ``+2`` (m = 4) on C's robot side: a ring the robot is
+    steered into and held in. The ring radius is ``max(r_o + clear, chord / (2 sin(pi / m)))`` (the tightest
+    ring whose neighbours keep the chord ``2 r_o + separation + gap_margin``).
+
+    ==================  =======  =================================================================
+    parameter           default  meaning
+    ==================  =======  =================================================================
+    alpha               0.8      multiple of the guarding distance ``d_T v_o / v_r``
+    lead                0.1      predict the robot this many seconds ahead
+    clear               0.0      minimum clearance from C to the ring obstacles' surfaces (rho0)
+    ==================  =======  =================================================================
+    Other parameters as :class:`ShieldCup`.
+    """
+
+    alpha: float = 0.8
+    lead: float = 0.1
+    clear: float = 0.0
+    name = "cage"
+
+    def ring(self, p):
+        """Radius R of the ring about C and the spacing 2 pi / m."""
+        ro = np.asarray(p.obstacle_radii).max()
+        chord = 2 * ro + p.separation + self.gap_margin * p.rho0
+        return max(ro + self.clear * p.rho0, chord / (2 * np.sin(np.pi / p.m))), 2 * np.pi / p.m
+
+
+@dataclass
+class WideCup(CupGuard):
+    """:class:`CupGuard` with wider gaps between the arc's obstacles (``gap_margin`` 0.08): the cup round the
+    target encloses a larger region, which is what traps a small-k robot (k = 2, r = 3-4). Parameters as
+    :class:`HugGuard`."""
+
+    gap_margin: float = 0.08
+    name = "widecup"
+
+
+@dataclass
+class LeadCup(ShieldCup):
+    """:class:`ShieldCup` with the robot predicted ``lead`` = 0.55 s ahead: for two obstacles (fig4, k = 10,
+    r <= 2). Sensitive: lead 0.7-0.8 is much worse on the tuning seeds. Parameters as :class:`ShieldCup`."""
+
+    lead: float = 0.55
+    name = "leadcup"
+
+
+@dataclass
+class RatioSwitch(Adversary):
+    """Per-world mode switch on the speed ratio ``r = v_robot_max / v_obstacle_max``: worlds with
+    ``r <= threshold`` play ``low``, the others ``high`` (both registered adversary specs, e.g.
+    ``"shieldcup:alpha=1.2"``; inside a spec string ``:`` is written ``~`` and ``,`` ``/``). Both are
+    evaluated on the whole batch.
+
+    ==================  ============  ==========================================================
+    parameter           default       meaning
+    ==================  ============  ==========================================================
+    low                 "cage"        strategy for r <= threshold
+    high                "intercept"   strategy for r > threshold
+    threshold           3.0           switch ratio
+    ==================  ============  ==========================================================
+    """
+
+    low: str = "cage"
+    high: str = "intercept"
+    threshold: float = 3.0
+    name = "switch"
+
+    def _advs(self):
+        if getattr(self, "_cache", None) is None:
+
+            def build(spec):
+                return registry.build("adversary", spec.replace("~", ":").replace("/", ","))
+
+            self._cache = (build(self.low), build(self.high))
+        return self._cache
+
+    def reset(self, sim):
+        lo, hi = self._advs()
+        for a in (lo, hi):
+            if hasattr(a, "reset"):
+                a.reset(sim)
+
+    def act(self, sim):
+        lo, hi = self._advs()
+        r = sim.v_robot_max / np.maximum(sim.v_obstacle_max, 1e-12)
+        vl, vh = lo.act(sim), hi.act(sim)
+        return np.where((r <= self.threshold * (1 + 1e-9))[:, None, None], vl, vh)
+
+
+STRATEGIES = {
+    "intercept": Interceptor,
+    "hugguard": HugGuard,
+    "cupguard": CupGuard,
+    "guard": WideGuard,
+    "pocket": Pocket,
+    "shieldcup": ShieldCup,
+    "cage": Cage,
+    "widecup": WideCup,
+    "leadcup": LeadCup,
+    "switch": RatioSwitch,
+}
+__all__ = [
+    "Interceptor",
+    "HugGuard",
+    "CupGuard",
+    "WideGuard",
+    "Pocket",
+    "ShieldCup",
+    "Cage",
+    "WideCup",
+    "LeadCup",
+    "RatioSwitch",
+    "STRATEGIES",
+]
 
 
 for _name, _cls in (
@@ -227,5 +456,11 @@ for _name, _cls in (
     ("hugguard", HugGuard),
     ("cupguard", CupGuard),
     ("guard", WideGuard),
+    ("pocket", Pocket),
+    ("shieldcup", ShieldCup),
+    ("cage", Cage),
+    ("widecup", WideCup),
+    ("leadcup", LeadCup),
+    ("switch", RatioSwitch),
 ):
     registry.register("adversary", _name, _cls, source="navgame")
