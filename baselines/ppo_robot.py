@@ -88,10 +88,12 @@ class PPORobotController(Controller):
         n = p.n
         fix = "train one for it with `navgame train-robot --scenario NAME`"
         check_obs_dim(
-            self.model, robot_obs_dim(p), f"this scenario ({p.m} obstacles in {n}-D)",
+            self.model,
+            robot_obs_dim(p),
+            f"this scenario ({p.m} obstacles in {n}-D)",
             lambda d: obstacles_from_size(d, n, 2 * n + 4, 2 * n + 1),  # robot_obs_dim: 2n + 2mn + m + 4
             fix=fix,
-        )  # fmt: skip
+        )
         act_shape = tuple(self.model.action_space.shape or ())
         if act_shape != (n,):
             raise ValueError(

@@ -355,9 +355,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument(
-        "--override", action="store_true", help="with --resume: apply flags or --config values that differ "
-        "from the run's config (recorded in its history); without it such a resume is refused"
-    )  # fmt: skip
+        "--override",
+        action="store_true",
+        help="with --resume: apply flags or --config values that differ "
+        "from the run's config (recorded in its history); without it such a resume is refused",
+    )
     p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation cell (0: none)")
     p.add_argument(
         "--eval-adversaries",
@@ -370,11 +372,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the default now (old scripts)
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
     p.add_argument(
-        "--seeds", default=None, metavar="SPEC", help="train one run per seed, e.g. 0-7 or 0,3,5, each in "
-        "OUT/seed-S; finished runs are skipped, interrupted ones resume; ends with a table across seeds"
-    )  # fmt: skip
-    p.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="run --seeds one after another here (local) or as Ray tasks (ray)")  # fmt: skip
+        "--seeds",
+        default=None,
+        metavar="SPEC",
+        help="train one run per seed, e.g. 0-7 or 0,3,5, each in "
+        "OUT/seed-S; finished runs are skipped, interrupted ones resume; ends with a table across seeds",
+    )
+    p.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="run --seeds one after another here (local) or as Ray tasks (ray)",
+    )
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
@@ -395,12 +404,28 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         changes["eval_adversaries"] = split_specs(args.eval_adversaries)
     if args.ratios is not None:
         changes["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
-    return RobotTrainConfig.for_run(args.out, args.resume, args.config, changes, getattr(args, "override", False),
-                                    free=("eval_episodes", "eval_ratios", "eval_adversaries"))  # fmt: skip
+    return RobotTrainConfig.for_run(
+        args.out,
+        args.resume,
+        args.config,
+        changes,
+        getattr(args, "override", False),
+        free=("eval_episodes", "eval_ratios", "eval_adversaries"),
+    )
 
 
-_FLAGS = ("scenario", "adversary", "speed_ratio", "ratios", "timesteps", "n_worlds", "seed", "config",
-          "eval_episodes", "eval_adversaries")  # fmt: skip
+_FLAGS = (
+    "scenario",
+    "adversary",
+    "speed_ratio",
+    "ratios",
+    "timesteps",
+    "n_worlds",
+    "seed",
+    "config",
+    "eval_episodes",
+    "eval_adversaries",
+)
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -440,16 +465,19 @@ def run(args: argparse.Namespace) -> int:
     seeds = check_run_args(args)
     if not seeds:
         with says_how_to_resume(f"resume with: {resume_command('train-robot', args.out)}"):
-            _train_and_evaluate(cfg, Path(args.out), args.resume, show_progress(args), command_line(args),
-                                args.verbose)  # fmt: skip
+            _train_and_evaluate(
+                cfg, Path(args.out), args.resume, show_progress(args), command_line(args), args.verbose
+            )
         return 0
     done = run_seed_set(train_seed, cfg, args, seeds, command_line)
     counts = {}
     for sd in seeds:
         rows = json.loads((Path(done[sd]).parent / "config.json").read_text()).get("eval") or []
         mine = [r for r in rows if r.get("controller") == "ppo"]
-        counts[sd] = (sum(int(r["capture"]) for r in mine),
-                      sum(int(r["capture"]) + int(r["collision"]) + int(r["timeout"]) for r in mine))  # fmt: skip
+        counts[sd] = (
+            sum(int(r["capture"]) for r in mine),
+            sum(int(r["capture"]) + int(r["collision"]) + int(r["timeout"]) for r in mine),
+        )
     print("final evaluation of each seed's robot (capture rate pooled over its evaluation cells):")
     print("\n".join(seed_table(counts)))
     return 0

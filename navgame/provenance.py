@@ -24,8 +24,17 @@ _HERE = Path(__file__).resolve().parent
 EPISODE_SOURCES = ("core", "sim", "policies", "game", "registry.py")
 """The parts of the package (folders or files under ``navgame/``) whose source decides an episode."""
 
-_PACKAGES = ("navgame", "numpy", "numba", "scipy", "gymnasium", "pettingzoo", "stable-baselines3", "torch",
-             "supersuit")  # fmt: skip
+_PACKAGES = (
+    "navgame",
+    "numpy",
+    "numba",
+    "scipy",
+    "gymnasium",
+    "pettingzoo",
+    "stable-baselines3",
+    "torch",
+    "supersuit",
+)
 
 
 def git_commit() -> str | None:

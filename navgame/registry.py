@@ -63,8 +63,13 @@ KINDS: dict[str, str] = {
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CLASS = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")  # attr or attr.attr
-_PLURAL = {"scenario": "scenarios", "adversary": "adversaries", "controller": "controllers", "motion": "motions",
-           "command": "commands"}  # fmt: skip
+_PLURAL = {
+    "scenario": "scenarios",
+    "adversary": "adversaries",
+    "controller": "controllers",
+    "motion": "motions",
+    "command": "commands",
+}
 
 
 class RegistryError(ValueError):

@@ -226,9 +226,14 @@ def train(
     # 4. learn, evaluating the deterministic policy as an adversary every eval_every timesteps
     def evaluate(m: Any) -> Any:
         return evaluate_adversary(
-            eval_policy(m), cfg.scenario, cfg.speed_ratio, cfg.eval_episodes, cfg.eval_seed, cfg.horizon,
+            eval_policy(m),
+            cfg.scenario,
+            cfg.speed_ratio,
+            cfg.eval_episodes,
+            cfg.eval_seed,
+            cfg.horizon,
             robot=cfg.robot,
-        )  # fmt: skip
+        )
 
     eval_cb = PeriodicEval(evaluate, cfg.eval_every, out / "eval.csv")
     wall = ppo.learn(model, cfg, out, [eval_cb], progress=progress, tb_log_name="ppo")
@@ -253,9 +258,15 @@ def warm_start(model: Any, cfg: TrainConfig) -> None:
     if cfg.normalize:
         raise ValueError("imitate needs normalize = false (the demonstrations are raw observations)")
     assert cfg.imitate is not None
-    demo_env = ObstacleVecEnv(cfg.scenario, n_worlds=cfg.n_worlds, speed_ratio=cfg.speed_ratio,
-                              ratios=ratio_spec(cfg), controller=cfg.robot, seed=cfg.seed + 7_919,
-                              overrides=cfg.scenario_overrides())  # fmt: skip
+    demo_env = ObstacleVecEnv(
+        cfg.scenario,
+        n_worlds=cfg.n_worlds,
+        speed_ratio=cfg.speed_ratio,
+        ratios=ratio_spec(cfg),
+        controller=cfg.robot,
+        seed=cfg.seed + 7_919,
+        overrides=cfg.scenario_overrides(),
+    )
     obs, act = collect_demonstrations(demo_env, cfg.imitate, cfg.imitate_samples)
     before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed)
     print(f"warm start: cloned {cfg.imitate!r} from {len(obs)} pairs, action MSE {before:.3f} -> {after:.3f}")
@@ -339,14 +350,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--robot", default=None, help="the robot to beat, a controller spec (default: the scenario's)"
     )
-    p.add_argument("--imitate", default=None, metavar="SPEC",
-                   help="warm start: behaviour-clone this scripted adversary first, e.g. intercept")  # fmt: skip
+    p.add_argument(
+        "--imitate",
+        default=None,
+        metavar="SPEC",
+        help="warm start: behaviour-clone this scripted adversary first, e.g. intercept",
+    )
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument(
-        "--override", action="store_true", help="with --resume: apply flags or --config values that differ "
-        "from the run's config (recorded in its history); without it such a resume is refused"
-    )  # fmt: skip
+        "--override",
+        action="store_true",
+        help="with --resume: apply flags or --config values that differ "
+        "from the run's config (recorded in its history); without it such a resume is refused",
+    )
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
     p.add_argument(
         "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
@@ -360,9 +377,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "logs; finished runs (OUT/seed-S/model.zip) are skipped, interrupted ones resume",
     )
     p.add_argument(
-        "--backend", choices=["local", "ray"], default="local", help="run --seeds one after another here "
-        "(local) or as Ray tasks (ray; pip install -e '.[ray]')"
-    )  # fmt: skip
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="run --seeds one after another here (local) or as Ray tasks (ray; pip install -e '.[ray]')",
+    )
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
@@ -409,8 +428,14 @@ def run(args: argparse.Namespace) -> int:
     seeds = check_run_args(args)
     if not seeds:
         with says_how_to_resume(f"resume with: {resume_command('train-adversary', args.out)}"):
-            train(cfg, args.out, resume=args.resume, progress=show_progress(args), command=command_line(args),
-                  verbose=args.verbose)  # fmt: skip
+            train(
+                cfg,
+                args.out,
+                resume=args.resume,
+                progress=show_progress(args),
+                command=command_line(args),
+                verbose=args.verbose,
+            )
         return 0
     done = run_seed_set(train_seed, cfg, args, seeds, command_line)
     counts = {}

@@ -21,8 +21,19 @@ from training.runs import CHECKPOINT_PREFIX
 
 __all__ = ["RolloutCheckpoint", "PeriodicEval", "OutcomeLogger", "TqdmProgress", "EVAL_CSV_HEADER"]
 
-EVAL_CSV_HEADER = ["timesteps", "wall_s", "episodes", "capture_rate", "capture_lo", "capture_hi",
-                   "collision_rate", "collision_lo", "collision_hi", "timeout_rate", "mean_steps"]  # fmt: skip
+EVAL_CSV_HEADER = [
+    "timesteps",
+    "wall_s",
+    "episodes",
+    "capture_rate",
+    "capture_lo",
+    "capture_hi",
+    "collision_rate",
+    "collision_lo",
+    "collision_hi",
+    "timeout_rate",
+    "mean_steps",
+]
 """The columns of a run's ``eval.csv`` (:class:`PeriodicEval`)."""
 
 
@@ -121,9 +132,14 @@ class PeriodicEval(BaseCallback):
         lo, hi = res.capture_ci
         clo, chi = res.collision_ci
         if getattr(self.model, "_logger", None) is not None:  # not when evaluated before any learn() call
-            for key, value in (("capture_rate", res.capture_rate), ("capture_ci_lo", lo), ("capture_ci_hi", hi),
-                               ("collision_rate", res.collision_rate), ("timeout_rate", res.timeout_rate),
-                               ("mean_steps", res.mean_steps)):  # fmt: skip
+            for key, value in (
+                ("capture_rate", res.capture_rate),
+                ("capture_ci_lo", lo),
+                ("capture_ci_hi", hi),
+                ("collision_rate", res.collision_rate),
+                ("timeout_rate", res.timeout_rate),
+                ("mean_steps", res.mean_steps),
+            ):
                 self.logger.record(f"eval/{key}", value)
         if res.capture_rate < self.best:
             self.best = res.capture_rate
@@ -133,9 +149,21 @@ class PeriodicEval(BaseCallback):
             w = csv.writer(f)
             if new:
                 w.writerow(EVAL_CSV_HEADER)
-            w.writerow([self.num_timesteps, round(time.time() - self.t0, 2), res.episodes,
-                        res.capture_rate, lo, hi, res.collision_rate, clo, chi, res.timeout_rate,
-                        res.mean_steps])  # fmt: skip
+            w.writerow(
+                [
+                    self.num_timesteps,
+                    round(time.time() - self.t0, 2),
+                    res.episodes,
+                    res.capture_rate,
+                    lo,
+                    hi,
+                    res.collision_rate,
+                    clo,
+                    chi,
+                    res.timeout_rate,
+                    res.mean_steps,
+                ]
+            )
         return res
 
 
@@ -172,8 +200,13 @@ class TqdmProgress(BaseCallback):
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
 
-        self.bar = tqdm(total=self.total, initial=min(self.num_timesteps, self.total), unit="step",
-                        dynamic_ncols=True, mininterval=0.5)  # fmt: skip
+        self.bar = tqdm(
+            total=self.total,
+            initial=min(self.num_timesteps, self.total),
+            unit="step",
+            dynamic_ncols=True,
+            mininterval=0.5,
+        )
 
     def _on_step(self) -> bool:
         self.bar.update(max(0, min(self.model.num_timesteps, self.total) - self.bar.n))

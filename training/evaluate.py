@@ -97,11 +97,19 @@ class EvalResult:
     def row(self) -> dict[str, Any]:
         """A table row: for each outcome its count, rate and interval (rounded to 4 digits)."""
         out: dict[str, Any] = {"episodes": self.episodes}
-        for name, k, (lo, hi) in (("capture", self.captures, self.capture_ci),
-                                  ("collision", self.collisions, self.collision_ci),
-                                  ("timeout", self.timeouts, self.timeout_ci)):  # fmt: skip
-            out.update({name: k, f"{name}_rate": round(k / self.episodes, 4), f"{name}_lo": round(lo, 4),
-                        f"{name}_hi": round(hi, 4)})  # fmt: skip
+        for name, k, (lo, hi) in (
+            ("capture", self.captures, self.capture_ci),
+            ("collision", self.collisions, self.collision_ci),
+            ("timeout", self.timeouts, self.timeout_ci),
+        ):
+            out.update(
+                {
+                    name: k,
+                    f"{name}_rate": round(k / self.episodes, 4),
+                    f"{name}_lo": round(lo, 4),
+                    f"{name}_hi": round(hi, 4),
+                }
+            )
         out["mean_steps"] = round(self.mean_steps, 1)
         return out
 
@@ -187,8 +195,15 @@ def evaluate_robots(
             for label, ctrl in controllers:
                 res = evaluate_robot(ctrl, scenario, adv, float(r), episodes, seed)
                 spec = ctrl.spec() if isinstance(ctrl, Controller) else str(ctrl)
-                rows.append({"controller": label, "spec": spec, "adversary": adv, "speed_ratio": float(r),
-                             **res.row()})  # fmt: skip
+                rows.append(
+                    {
+                        "controller": label,
+                        "spec": spec,
+                        "adversary": adv,
+                        "speed_ratio": float(r),
+                        **res.row(),
+                    }
+                )
     if csv_path is not None and rows:
         with open(csv_path, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))

@@ -35,8 +35,13 @@ class CloneResult:
 
     def to_dict(self) -> dict[str, Any]:
         """For the run's config.json."""
-        return {"teacher": self.teacher, "samples": self.samples, "epochs": self.epochs,
-                "mse_before": self.mse_before, "mse_after": self.mse_after}  # fmt: skip
+        return {
+            "teacher": self.teacher,
+            "samples": self.samples,
+            "epochs": self.epochs,
+            "mse_before": self.mse_before,
+            "mse_after": self.mse_after,
+        }
 
 
 def collect_demonstrations(
@@ -60,12 +65,19 @@ def collect_demonstrations(
         obs = np.asarray(step_obs, dtype=np.float32)
         done_worlds = np.asarray(dones, dtype=bool).reshape(env.n_worlds, env.m).any(axis=1)
         if done_worlds.any():
-            reset_rows(teacher, env.sim, done_worlds)
+            reset_rows(teacher, env.sim, np.asarray(done_worlds, dtype=np.bool_))
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
 
 
-def clone(model: Any, obs: np.ndarray, actions: np.ndarray, epochs: int, lr: float = 1e-3, batch: int = 4096,
-          seed: int = 0) -> tuple[float, float]:  # fmt: skip
+def clone(
+    model: Any,
+    obs: np.ndarray,
+    actions: np.ndarray,
+    epochs: int,
+    lr: float = 1e-3,
+    batch: int = 4096,
+    seed: int = 0,
+) -> tuple[float, float]:
     """Fit the policy's mean action to ``actions`` (MSE); returns the loss before and after."""
     import torch
 

@@ -78,8 +78,10 @@ def _write_payoff(out: Path, pool: list[Member]) -> None:
         assert m.results is not None
         for r, res in m.results.items():
             lo, hi = res.capture_ci
-            rows.append(f"{m.spec},{m.origin},{r:g},{res.episodes},{res.capture_rate:.4f},{lo:.4f},{hi:.4f},"
-                        f"{res.collision_rate:.4f},{res.timeout_rate:.4f}")  # fmt: skip
+            rows.append(
+                f"{m.spec},{m.origin},{r:g},{res.episodes},{res.capture_rate:.4f},{lo:.4f},{hi:.4f},"
+                f"{res.collision_rate:.4f},{res.timeout_rate:.4f}"
+            )
     atomic_write(out / "payoff.csv", "\n".join(rows) + "\n")
 
 
@@ -89,10 +91,16 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
     check_writable(out)
     ratios = [float(x) for x in args.eval_ratios.split(",")]
     seeds = parse_seeds(args.seeds)
-    base = TrainConfig.layered(out, False, args.config, {
-        k: v for k, v in (("scenario", args.scenario), ("robot", args.robot), ("timesteps", args.timesteps))
-        if v is not None
-    })  # fmt: skip
+    base = TrainConfig.layered(
+        out,
+        False,
+        args.config,
+        {
+            k: v
+            for k, v in (("scenario", args.scenario), ("robot", args.robot), ("timesteps", args.timesteps))
+            if v is not None
+        },
+    )
     if base.ratio_range is None and base.ratios is None:
         base = base.replace(ratio_range=[min(ratios), max(ratios)])
     pool = [Member(s.strip(), "scripted") for s in args.pool.split(",") if s.strip()]

@@ -209,8 +209,9 @@ def learn(
             path = ckpt_cb.save_now()
             run_file = RunFile(out, cfg)
             if run_file.history:
-                run_file.history[-1].update(interrupted_at=int(model.num_timesteps),
-                                            train_wall_s=round(time.perf_counter() - t0, 1))  # fmt: skip
+                run_file.history[-1].update(
+                    interrupted_at=int(model.num_timesteps), train_wall_s=round(time.perf_counter() - t0, 1)
+                )
                 run_file.write()
         raise TrainingInterrupted(path, model.num_timesteps, planned, normalized) from None
     wall = time.perf_counter() - t0

@@ -144,8 +144,11 @@ class RunFile:
         environment slots, with the rollout size and the planned timesteps; a resumed start whose config
         differs from the saved one (a larger budget, or ``--override``) records the ``changed`` keys as
         ``[old, new]``."""
-        entry: dict[str, Any] = {"command": command or "train()", "start_timesteps": int(timesteps),
-                                 "time": time.ctime()}  # fmt: skip
+        entry: dict[str, Any] = {
+            "command": command or "train()",
+            "start_timesteps": int(timesteps),
+            "time": time.ctime(),
+        }
         saved = self.read().get("config")
         if isinstance(saved, dict):
             new = self.cfg.to_dict()
@@ -174,8 +177,12 @@ def ship_model(src: Path, dest: Path, card: dict[str, Any]) -> dict[str, Any]:
         raise FileNotFoundError(f"no model at {str(src)!r}")
     dest.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dest)
-    full = {"model": dest.name, "size_bytes": dest.stat().st_size, **card,
-            "benchmark_version": provenance.BENCHMARK_VERSION}  # fmt: skip
+    full = {
+        "model": dest.name,
+        "size_bytes": dest.stat().st_size,
+        **card,
+        "benchmark_version": provenance.BENCHMARK_VERSION,
+    }
     dest.with_suffix(".json").write_text(json.dumps(full, indent=2) + "\n")
     return full
 

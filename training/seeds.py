@@ -68,9 +68,12 @@ def run_seeds(
         from navgame.bench import ray_backend
 
         ray_backend.map_unordered(
-            train_one, list(tasks), address=address, num_cpus=jobs,
+            train_one,
+            list(tasks),
+            address=address,
+            num_cpus=jobs,
             on_result=lambda i, path: done.__setitem__(seeds[i], path),
-        )  # fmt: skip
+        )
     else:
         for sd, task in zip(seeds, tasks, strict=True):
             done[sd] = train_one(*task)
@@ -113,6 +116,8 @@ def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate"
         lines.append(f"{sd:>6}  {k / n:>12.3f}  [{float(lo):.3f}, {float(hi):.3f}]  {n}")
     if rates:
         sd_ = statistics.stdev(rates) if len(rates) > 1 else 0.0
-        lines.append(f"{len(rates)} seeds: mean {statistics.fmean(rates):.3f}, std {sd_:.3f}, "
-                     f"min-max {min(rates):.3f}-{max(rates):.3f}")  # fmt: skip
+        lines.append(
+            f"{len(rates)} seeds: mean {statistics.fmean(rates):.3f}, std {sd_:.3f}, "
+            f"min-max {min(rates):.3f}-{max(rates):.3f}"
+        )
     return lines

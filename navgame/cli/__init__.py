@@ -22,8 +22,15 @@ from typing import Any
 from navgame import provenance, registry
 from navgame.bench.files import check_writable
 
-__all__ = ["Command", "main", "build_parser", "prepare_process", "show_progress", "numba_compile_notice",
-           "check_output_file"]  # fmt: skip
+__all__ = [
+    "Command",
+    "main",
+    "build_parser",
+    "prepare_process",
+    "show_progress",
+    "numba_compile_notice",
+    "check_output_file",
+]
 
 
 @dataclass(frozen=True)
@@ -39,14 +46,29 @@ class Command:
 
 
 _BUILTIN = {
-    "bench": ("navgame.cli.bench:COMMAND", "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)"),
+    "bench": (
+        "navgame.cli.bench:COMMAND",
+        "run the benchmark sweep: capture-failure threshold vs speed ratio (main job)",
+    ),
     "plot": ("navgame.cli.plot:COMMAND", "redraw a benchmark's plots and report from its CSVs"),
-    "certify": ("navgame.cli.certify:COMMAND", "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k"),
-    "render": ("navgame.cli.render:COMMAND", "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)"),
-    "figures": ("navgame.cli.figures:COMMAND", "regenerate the paper's figures (3-7, phi contours) and benchmark figures into a directory"),
-    "list": ("navgame.cli.listing:COMMAND", "list scenarios, adversaries, controllers or target motions with their options"),
+    "certify": (
+        "navgame.cli.certify:COMMAND",
+        "tuning certificate of a world: Tables 1-2 bounds, provable and empirical k",
+    ),
+    "render": (
+        "navgame.cli.render:COMMAND",
+        "draw a scenario run: snapshot grid (Figs. 3-5), animation, phi(t) (Fig. 7)",
+    ),
+    "figures": (
+        "navgame.cli.figures:COMMAND",
+        "regenerate the paper's figures (3-7, phi contours) and benchmark figures into a directory",
+    ),
+    "list": (
+        "navgame.cli.listing:COMMAND",
+        "list scenarios, adversaries, controllers or target motions with their options",
+    ),
     "scenarios": ("navgame.cli.listing:SCENARIOS", "list the scenarios with what each shows"),
-}  # fmt: skip
+}
 for _name, (_target, _help) in _BUILTIN.items():
     registry.register("command", _name, _target, doc=_help, source="navgame")
 
@@ -168,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OSError as exc:
         where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
-        print(f"navgame {args.command}: error: cannot write or read{where}: {exc.strerror or exc}; choose a "
-              "writable path (check --out) and run again", file=sys.stderr)  # fmt: skip
+        print(
+            f"navgame {args.command}: error: cannot write or read{where}: {exc.strerror or exc}; choose a "
+            "writable path (check --out) and run again",
+            file=sys.stderr,
+        )
         return 2

@@ -108,9 +108,12 @@ def run(args: argparse.Namespace) -> int:
     if world.rho0 != 1.0:
         r0 = world.rho0
         scaled = SphereWorld(
-            1.0, world.obstacle_centers / r0, world.obstacle_radii / r0, world.target_center / r0,
+            1.0,
+            world.obstacle_centers / r0,
+            world.obstacle_radii / r0,
+            world.target_center / r0,
             world.target_radius / r0,
-        )  # fmt: skip
+        )
         certs[f"{what}, own units (rho0 = {r0:g})"] = certify(world, empirical=False, **kw)
         certs[f"{what}, scaled to rho0 = 1"] = certify(scaled, empirical=not args.no_empirical, **kw)
     else:

@@ -50,11 +50,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``navgame figures``."""
     parser.add_argument("--out", default="docs", help="directory to write the figures into (default docs/)")
     parser.add_argument(
-        "--bench", nargs="+", default=None, metavar="DIR",
+        "--bench",
+        nargs="+",
+        default=None,
+        metavar="DIR",
         help="benchmark output directories (with summary.csv, thresholds.csv) whose headline figures to redraw",
-    )  # fmt: skip
-    parser.add_argument("--noise", type=float, default=2.0, metavar="CM",
-                        help="Fig. 7's measurement noise, standard deviation in cm (default 2)")  # fmt: skip
+    )
+    parser.add_argument(
+        "--noise",
+        type=float,
+        default=2.0,
+        metavar="CM",
+        help="Fig. 7's measurement noise, standard deviation in cm (default 2)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0: the nominal starts)")
     parser.add_argument("--gif", action="store_true", help="also write an animation of each snapshot figure")
 
@@ -87,8 +95,13 @@ def _contours(out: Path) -> list[Path]:
     sc = make("fig4")
     p = sc.params
     assert sc.obstacles is not None and sc.target is not None
-    world = SphereWorld(p.rho0, np.asarray(sc.obstacles, np.float64).reshape(p.m, p.n),
-                        np.asarray(p.obstacle_radii), np.asarray(sc.target, np.float64), p.target_radius)  # fmt: skip
+    world = SphereWorld(
+        p.rho0,
+        np.asarray(sc.obstacles, np.float64).reshape(p.m, p.n),
+        np.asarray(p.obstacle_radii),
+        np.asarray(sc.target, np.float64),
+        p.target_radius,
+    )
     cert = certify(world, empirical=False)
     plot_certificate(cert, sc.k, out / "phi_fig4.png", title="fig4's nominal start")
     return [out / "phi_fig4.png"]

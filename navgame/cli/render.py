@@ -27,19 +27,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=None, help="stop after this many steps")
     parser.add_argument("--panels", type=int, default=8, help="number of snapshot panels (default 8)")
     parser.add_argument(
-        "--contours", nargs="?", type=float, const=0.0, default=None, metavar="K",
+        "--contours",
+        nargs="?",
+        type=float,
+        const=0.0,
+        default=None,
+        metavar="K",
         help="draw phi contours (at k = K; without K at the scenario's report_k)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--track", action=argparse.BooleanOptionalAction, default=None,
+        "--track",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="tracking mode: the episode goes on after the first capture to the horizon (default: the "
         "scenario's `tracking` flag, on for sphero_lab)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--noise", type=float, default=None, metavar="CM",
+        "--noise",
+        type=float,
+        default=None,
+        metavar="CM",
         help="also draw phi recomputed from positions measured with Gaussian noise of this standard deviation "
         "(world units: cm in the lab), beside the noiseless curve (Fig. 7)",
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:

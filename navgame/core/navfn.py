@@ -165,9 +165,16 @@ def evaluate(world: SphereWorld, x: ArrayLike, k: float) -> NavEval:
     m = orad.shape[0]
     P = math.prod(shape)
     outs = _run(
-        _rows(x, bx, shape, (n,)), _rows(oc, bo, shape, (m, n)), orad, _rows(tc, bt, shape, (n,)),
-        r_t, rho0, k, P, n,
-    )  # fmt: skip
+        _rows(x, bx, shape, (n,)),
+        _rows(oc, bo, shape, (m, n)),
+        orad,
+        _rows(tc, bt, shape, (n,)),
+        r_t,
+        rho0,
+        k,
+        P,
+        n,
+    )
     o_phi, o_lphi, o_grad, o_dir, o_lg = outs
     return NavEval(
         o_phi.reshape(shape),
@@ -244,9 +251,19 @@ def evaluate_batch(
     ):
         raise ValueError(f"evaluate_batch: out arrays must have shapes (B,) and (B, n) = ({B},), ({B}, {n})")
     fn(
-        x, obstacle_centers, obstacle_radii, target_center, float(target_radius), float(rho0), k,
-        out.phi, out.log_phi, out.grad, out.direction, out.log_grad_norm,
-    )  # fmt: skip
+        x,
+        obstacle_centers,
+        obstacle_radii,
+        target_center,
+        float(target_radius),
+        float(rho0),
+        k,
+        out.phi,
+        out.log_phi,
+        out.grad,
+        out.direction,
+        out.log_grad_norm,
+    )
     return out
 
 

@@ -404,9 +404,25 @@ def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_l
     P = o_phi.shape[0]
     if P < 16:
         _rows_scalar(
-            x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, 0, P, sx, so, st,
+            x,
+            oc,
+            orad,
+            tc,
+            r_t,
+            rho0,
+            k,
+            o_phi,
+            o_lphi,
+            o_grad,
+            o_dir,
+            o_lg,
+            0,
+            P,
+            sx,
+            so,
+            st,
             np.empty(0, np.bool_),
-        )  # fmt: skip
+        )
         return
     X = np.empty((3, _BLOCK))
     A = np.empty((3, _BLOCK))
@@ -417,9 +433,30 @@ def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_l
     for lo in range(0, P, _BLOCK):
         hi = min(lo + _BLOCK, P)
         _rows_block(
-            x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st,
-            X, A, V, R, prod, good,
-        )  # fmt: skip
+            x,
+            oc,
+            orad,
+            tc,
+            r_t,
+            rho0,
+            k,
+            o_phi,
+            o_lphi,
+            o_grad,
+            o_dir,
+            o_lg,
+            lo,
+            hi,
+            sx,
+            so,
+            st,
+            X,
+            A,
+            V,
+            R,
+            prod,
+            good,
+        )
 
 
 @numba.njit(parallel=True, **_JIT)
@@ -432,7 +469,27 @@ def eval_parallel(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o
         lo = b * _BLOCK
         hi = min(lo + _BLOCK, P)
         _rows_block(
-            x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st,
-            np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((3, _BLOCK)), np.empty((7, _BLOCK)),
-            np.empty(_BLOCK), np.empty(_BLOCK, np.bool_),
-        )  # fmt: skip
+            x,
+            oc,
+            orad,
+            tc,
+            r_t,
+            rho0,
+            k,
+            o_phi,
+            o_lphi,
+            o_grad,
+            o_dir,
+            o_lg,
+            lo,
+            hi,
+            sx,
+            so,
+            st,
+            np.empty((3, _BLOCK)),
+            np.empty((3, _BLOCK)),
+            np.empty((3, _BLOCK)),
+            np.empty((7, _BLOCK)),
+            np.empty(_BLOCK),
+            np.empty(_BLOCK, np.bool_),
+        )

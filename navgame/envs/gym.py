@@ -67,8 +67,14 @@ class RobotEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         if adversary is None:
             raise ValueError("RobotEnv needs an adversary for the obstacles (default 'scenario': its own)")
-        self._pz = NavGameParallelEnv(scenario, adversary=adversary, robot_agent=True, render_mode=render_mode,
-                                      reward_shaping=reward_shaping, **kwargs)  # fmt: skip
+        self._pz = NavGameParallelEnv(
+            scenario,
+            adversary=adversary,
+            robot_agent=True,
+            render_mode=render_mode,
+            reward_shaping=reward_shaping,
+            **kwargs,
+        )
         self.params = p = self._pz.params
         self.scenario = self._pz.scenario
         self.render_mode = render_mode

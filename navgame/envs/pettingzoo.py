@@ -535,9 +535,13 @@ class NavGameParallelEnv(ParallelEnv):
         elif self.render_contours not in (False, None):
             ck = float(self.render_contours)
         frame = drawing.Frame(
-            robot=s.robot[0].copy(), obstacles=s.obstacles[0].copy(), target=s.target[0].copy(),
-            t=float(s.t[0]), phi=float(s.phi[0]), heading=float(s.heading[0]),
-        )  # fmt: skip
+            robot=s.robot[0].copy(),
+            obstacles=s.obstacles[0].copy(),
+            target=s.target[0].copy(),
+            t=float(s.t[0]),
+            phi=float(s.phi[0]),
+            heading=float(s.heading[0]),
+        )
         drawing.draw_world(ax, frame, self.params, trails=trails, contours_k=ck)
         ax.set_title(
             f"{self.scenario.name}  t = {frame.t:.2f}  phi = {frame.phi:.3f}  [{OUTCOME_NAMES[int(s.outcome[0])]}]"

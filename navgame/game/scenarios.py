@@ -179,8 +179,14 @@ HORIZON = 1200
 
 
 def _benchmark_params(radii: tuple[float, ...], ratio: float, **kw: Any) -> SimParams:
-    base = {"rho0": 1.0, "target_radius": 0.08, "v_robot_max": V_ROBOT, "v_target_max": 0.0,
-            "horizon": HORIZON, "separation": 0.02}  # fmt: skip
+    base = {
+        "rho0": 1.0,
+        "target_radius": 0.08,
+        "v_robot_max": V_ROBOT,
+        "v_target_max": 0.0,
+        "horizon": HORIZON,
+        "separation": 0.02,
+    }
     return SimParams(obstacle_radii=radii, **{**base, **kw}).with_speed_ratio(ratio)
 
 
@@ -271,7 +277,7 @@ def _sphero_lab() -> Scenario:
             lookahead=2.0,
             omega_max=8.0,
             report_k=4.0,
-        ),  # fmt: skip
+        ),
         adversary="circle:n_static=1",
         target_motion="circle",
         controller="navfn:k=4",

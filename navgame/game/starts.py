@@ -147,15 +147,17 @@ class CorridorStarts:
         def target_ok(c: FloatArray) -> NDArray[np.bool_]:
             return np.asarray(np.linalg.norm(c, axis=-1) <= p.rho0 - r_t - sep)
 
-        target, ok = _place(seeds, lambda rnd: self.target.sample(seeds, base + 100 + rnd, p.rho0), target_ok,
-                            n_rounds)  # fmt: skip
+        target, ok = _place(
+            seeds, lambda rnd: self.target.sample(seeds, base + 100 + rnd, p.rho0), target_ok, n_rounds
+        )
 
         def robot_ok(c: FloatArray) -> NDArray[np.bool_]:
             good = np.linalg.norm(c, axis=-1) <= p.rho0 - gap
             return np.asarray(good & (np.linalg.norm(c - target[:, None], axis=-1) >= r_t + gap))
 
-        robot, got = _place(seeds, lambda rnd: self.robot.sample(seeds, base + 2000 + rnd, p.rho0), robot_ok,
-                            n_rounds)  # fmt: skip
+        robot, got = _place(
+            seeds, lambda rnd: self.robot.sample(seeds, base + 2000 + rnd, p.rho0), robot_ok, n_rounds
+        )
         ok &= got
         d = target - robot
         e = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)

@@ -201,8 +201,17 @@ class SwarmAdversary(Adversary):
         """``-grad sum_j w_j V`` per obstacle, in normalized units (B, m, n)."""
         s = sim.state
         out = np.empty_like(s.obstacles)
-        _swarm_force(s.obstacles, s.robot, s.target, sim.params.rho0, self.nu1, self.nu2, self.w_robot,
-                     self.w_target, out)  # fmt: skip
+        _swarm_force(
+            s.obstacles,
+            s.robot,
+            s.target,
+            sim.params.rho0,
+            self.nu1,
+            self.nu2,
+            self.w_robot,
+            self.w_target,
+            out,
+        )
         return out
 
     def act(self, sim: BatchSim) -> FloatArray:
@@ -235,6 +244,12 @@ class BlockerAdversary(Adversary):
         return track(sim, ref)
 
 
-for _name, _cls in (("static", StaticAdversary), ("oscillate", OscillatingAdversary), ("circle", CirclingAdversary),
-                   ("random", RandomAdversary), ("swarm", SwarmAdversary), ("blocker", BlockerAdversary)):  # fmt: skip
+for _name, _cls in (
+    ("static", StaticAdversary),
+    ("oscillate", OscillatingAdversary),
+    ("circle", CirclingAdversary),
+    ("random", RandomAdversary),
+    ("swarm", SwarmAdversary),
+    ("blocker", BlockerAdversary),
+):
     registry.register("adversary", _name, _cls, source="navgame")

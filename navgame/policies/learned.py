@@ -22,8 +22,15 @@ from navgame.policies.adversaries import Adversary
 from navgame.sim import BatchSim
 from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
 
-__all__ = ["PolicyAdversary", "load_ppo_adversary", "load_sb3_model", "resolve_model_path", "provenance",
-           "check_obs_dim", "obstacles_from_size"]  # fmt: skip
+__all__ = [
+    "PolicyAdversary",
+    "load_ppo_adversary",
+    "load_sb3_model",
+    "resolve_model_path",
+    "provenance",
+    "check_obs_dim",
+    "obstacles_from_size",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -144,10 +151,12 @@ class PolicyAdversary(Adversary):
         p = sim.params
         n = p.n
         check_obs_dim(
-            self.policy, obstacle_obs_dim(p), f"this scenario ({p.m} obstacles in {n}-D)",
+            self.policy,
+            obstacle_obs_dim(p),
+            f"this scenario ({p.m} obstacles in {n}-D)",
             lambda d: obstacles_from_size(d, n, 3 * n + 4, n),  # obstacle_obs_dim: 4n + (m - 1) n + 4
             fix=f"use an adversary model trained on this scenario: {_ADV_FIX}",
-        )  # fmt: skip
+        )
 
     def act(self, sim: BatchSim) -> FloatArray:
         p = sim.params

@@ -125,8 +125,12 @@ class WaypointTarget(TargetMotion):
         return TargetLaw.WAYPOINTS, np.zeros((B, 2 * n + 2)), g * r[..., None]
 
 
-for _name, _cls in (("static", StaticTarget), ("circle", CircularTarget), ("oscillate", OscillatingTarget),
-                   ("waypoints", WaypointTarget)):  # fmt: skip
+for _name, _cls in (
+    ("static", StaticTarget),
+    ("circle", CircularTarget),
+    ("oscillate", OscillatingTarget),
+    ("waypoints", WaypointTarget),
+):
     registry.register("motion", _name, _cls, source="navgame")
 
 

@@ -218,8 +218,10 @@ class BatchSim:
         batch); they hold until the next :meth:`reset` (``reset_worlds`` keeps them)."""
         _ = self.state  # an error before reset()
         ii = np.asarray(idx, dtype=np.int64)
-        for name, val, arr, lo in (("v_robot_max", v_robot_max, self._v_robot, 0.0),
-                                   ("v_obstacle_max", v_obstacle_max, self._v_obst, -1.0)):  # fmt: skip
+        for name, val, arr, lo in (
+            ("v_robot_max", v_robot_max, self._v_robot, 0.0),
+            ("v_obstacle_max", v_obstacle_max, self._v_obst, -1.0),
+        ):
             if val is None:
                 continue
             v = np.asarray(val, np.float64)
@@ -282,8 +284,14 @@ class BatchSim:
     def _update_phi(self) -> None:
         s = self.state
         r0 = self.params.rho0
-        w = SphereWorld(1.0, s.obstacles / r0, self._orad / r0, s.target / r0, self.params.target_radius / r0,
-                        validate=False)  # fmt: skip
+        w = SphereWorld(
+            1.0,
+            s.obstacles / r0,
+            self._orad / r0,
+            s.target / r0,
+            self.params.target_radius / r0,
+            validate=False,
+        )
         s.phi[:] = evaluate(w, s.robot / r0, self.params.report_k).phi
 
     def world(self) -> SphereWorld:
@@ -318,8 +326,14 @@ class BatchSim:
             )
         if v.dtype != np.float64:
             v = v.astype(np.float64)
-        bad = kernel.clip_rows(v.reshape(B * p.m, p.n), float(obstacle_scale), self._v_obst, s.outcome, max(p.m, 1),
-                         s.obstacle_velocity.reshape(B * p.m, p.n))  # fmt: skip
+        bad = kernel.clip_rows(
+            v.reshape(B * p.m, p.n),
+            float(obstacle_scale),
+            self._v_obst,
+            s.outcome,
+            max(p.m, 1),
+            s.obstacle_velocity.reshape(B * p.m, p.n),
+        )
         if bad >= 0:
             raise ValueError(
                 f"obstacle velocities contain NaN or inf (world {bad // p.m}, obstacle {bad % p.m}); the "
@@ -346,17 +360,39 @@ class BatchSim:
         s = self.state
         p = self.params
         values = {
-            "target_radius": p.target_radius, "rho0": p.rho0, "dt": p.dt, "v_target_max": p.v_target_max,
-            "separation": p.separation, "capture_tol": p.capture_tol, "substep_fraction": p.substep_fraction,
-            "lookahead": p.lookahead, "omega_max": p.omega_max, "report_k": p.report_k,
-            "max_substeps": p.max_substeps, "kinematics": int(KINEMATIC_NAMES[p.kinematics]),
-            "robot_law": int(self.controller.law), "horizon": p.horizon, "target_law": int(self._tmode),
+            "target_radius": p.target_radius,
+            "rho0": p.rho0,
+            "dt": p.dt,
+            "v_target_max": p.v_target_max,
+            "separation": p.separation,
+            "capture_tol": p.capture_tol,
+            "substep_fraction": p.substep_fraction,
+            "lookahead": p.lookahead,
+            "omega_max": p.omega_max,
+            "report_k": p.report_k,
+            "max_substeps": p.max_substeps,
+            "kinematics": int(KINEMATIC_NAMES[p.kinematics]),
+            "robot_law": int(self.controller.law),
+            "horizon": p.horizon,
+            "target_law": int(self._tmode),
             "capture_ends": int(p.capture_ends),
-        }  # fmt: skip
+        }
         fp = np.array([values[k] for k in kernel.FP], np.float64)
         ip = np.array([values[k] for k in kernel.IP], np.int64)
-        state = (s.robot, s.heading, s.obstacles, s.target, s.t, s.steps, s.outcome, s.collided_with,
-                 s.min_clearance, s.robot_velocity, s.phi, s.capture_time)  # fmt: skip
+        state = (
+            s.robot,
+            s.heading,
+            s.obstacles,
+            s.target,
+            s.t,
+            s.steps,
+            s.outcome,
+            s.collided_with,
+            s.min_clearance,
+            s.robot_velocity,
+            s.phi,
+            s.capture_time,
+        )
         drive = (s.obstacle_velocity, self._ext, self._v_robot)
         motion = (self._tparams, self._waypoints, self._wp_idx)
         self._kargs = (state, drive, motion, self._orad, fp, ip, self.controller.params_array())

@@ -33,8 +33,18 @@ from navgame.sim.params import (
 
 __all__ = ["FP", "IP", "step_serial", "step_parallel", "clip_rows"]
 
-FP = ("target_radius", "rho0", "dt", "v_target_max", "separation", "capture_tol", "substep_fraction",
-      "lookahead", "omega_max", "report_k")  # fmt: skip
+FP = (
+    "target_radius",
+    "rho0",
+    "dt",
+    "v_target_max",
+    "separation",
+    "capture_tol",
+    "substep_fraction",
+    "lookahead",
+    "omega_max",
+    "report_k",
+)
 """Slots of the float parameter array ``fp``."""
 IP = ("max_substeps", "kinematics", "robot_law", "horizon", "target_law", "capture_ends")
 """Slots of the integer parameter array ``ip``."""

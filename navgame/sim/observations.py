@@ -113,10 +113,12 @@ def robot_obs_bounds(
     """``(low, high)`` float32 arrays that bound every robot observation (see the module docstring)."""
     n, m = params.n, params.m
     top = _ratio_high(params, inverse_ratio_max)
-    lo = np.concatenate([np.full(n, -1.0), np.full(n + m * n, -2.0), np.full(m * n, -1.0), np.zeros(m + 1),
-                         [-1.0, 0.0, 0.0]])  # fmt: skip
-    hi = np.concatenate([np.full(n, 1.0), np.full(n + m * n, 2.0), np.full(m * n, 1.0), np.ones(m + 1),
-                         [1.0, top, 1.0]])  # fmt: skip
+    lo = np.concatenate(
+        [np.full(n, -1.0), np.full(n + m * n, -2.0), np.full(m * n, -1.0), np.zeros(m + 1), [-1.0, 0.0, 0.0]]
+    )
+    hi = np.concatenate(
+        [np.full(n, 1.0), np.full(n + m * n, 2.0), np.full(m * n, 1.0), np.ones(m + 1), [1.0, top, 1.0]]
+    )
     return lo.astype(np.float32), hi.astype(np.float32)
 
 
@@ -209,8 +211,22 @@ def observations_into(
     want_r = out_robot is not None
     oo = out_obstacles if want_o else np.empty((1, 1, 1), np.float32)
     orr = out_robot if want_r else np.empty((1, 1), np.float32)
-    _observe(s.robot, s.obstacles, s.target, s.robot_velocity, s.obstacle_velocity, s.t, sim.obstacle_radii, c,
-             sim.v_obstacle_max, sim.v_robot_max, oo, orr, want_o, want_r)  # fmt: skip
+    _observe(
+        s.robot,
+        s.obstacles,
+        s.target,
+        s.robot_velocity,
+        s.obstacle_velocity,
+        s.t,
+        sim.obstacle_radii,
+        c,
+        sim.v_obstacle_max,
+        sim.v_robot_max,
+        oo,
+        orr,
+        want_o,
+        want_r,
+    )
 
 
 def obstacle_observations(sim: BatchSim) -> FloatArray:

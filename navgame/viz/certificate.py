@@ -77,10 +77,14 @@ def plot_certificate(
             ax.add_patch(Circle(tuple(c / r0), r / r0, color=OBSTACLE_COLOR))
         ax.add_patch(
             Circle(
-                tuple(world.target_center / r0), world.target_radius / r0, fill=False, lw=2, color=TARGET_COLOR,
+                tuple(world.target_center / r0),
+                world.target_radius / r0,
+                fill=False,
+                lw=2,
+                color=TARGET_COLOR,
                 label="target sphere",
             )
-        )  # fmt: skip
+        )
         for pt in critical_points(world, k).points:
             if pt.in_target:
                 continue
@@ -90,8 +94,14 @@ def plot_certificate(
             )
         handles, labels = ax.get_legend_handles_labels()
         uniq = dict(zip(labels, handles))
-        fig.legend(list(uniq.values()), list(uniq.keys()), loc="lower center", ncol=min(4, len(uniq)),
-                   bbox_to_anchor=(0.45, 0.06), fontsize=style.MIN_FONT_PT)  # fmt: skip
+        fig.legend(
+            list(uniq.values()),
+            list(uniq.keys()),
+            loc="lower center",
+            ncol=min(4, len(uniq)),
+            bbox_to_anchor=(0.45, 0.06),
+            fontsize=style.MIN_FONT_PT,
+        )
         ax.set_title(
             f"phi at k = {k:g}; provable k = {cert.k_provable}" + (f"\n{title}" if title else ""), fontsize=9
         )

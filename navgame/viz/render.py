@@ -94,9 +94,13 @@ class Trajectory:
     def frame(self, i: int) -> Frame:
         """Positions at record ``i``."""
         return Frame(
-            self.robot[i], self.obstacles[i], self.target[i], float(self.t[i]), float(self.phi[i]),
+            self.robot[i],
+            self.obstacles[i],
+            self.target[i],
+            float(self.t[i]),
+            float(self.phi[i]),
             float(self.heading[i]),
-        )  # fmt: skip
+        )
 
     def trails(self, i: int) -> dict[str, FloatArray]:
         """Paths from the start up to record ``i`` (inclusive), for :func:`draw_world`."""
@@ -185,18 +189,34 @@ def record(
     def on_step(sim: BatchSim) -> None:
         s = sim.state
         first_capture[0] = float(s.capture_time[0])
-        frames.append((float(s.t[0]), s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy(),
-                       float(s.phi[0]), float(s.heading[0])))  # fmt: skip
+        frames.append(
+            (
+                float(s.t[0]),
+                s.robot[0].copy(),
+                s.obstacles[0].copy(),
+                s.target[0].copy(),
+                float(s.phi[0]),
+                float(s.heading[0]),
+            )
+        )
 
     ep = rollout(sc, None, adv, [int(seed)], on_step=on_step, max_steps=limit)
     return Trajectory(
-        scenario=sc.name, params=p, adversary=str(spec), seed=int(seed),
-        t=np.array([f[0] for f in frames]), robot=np.array([f[1] for f in frames]),
-        obstacles=np.array([f[2] for f in frames]), target=np.array([f[3] for f in frames]),
-        phi=np.array([f[4] for f in frames]), heading=np.array([f[5] for f in frames]),
-        outcome=OUTCOME_NAMES[int(ep.outcome[0])], collided_with=int(ep.collided_with[0]),
-        min_clearance=float(ep.min_clearance[0]), capture_time=first_capture[0],
-    )  # fmt: skip
+        scenario=sc.name,
+        params=p,
+        adversary=str(spec),
+        seed=int(seed),
+        t=np.array([f[0] for f in frames]),
+        robot=np.array([f[1] for f in frames]),
+        obstacles=np.array([f[2] for f in frames]),
+        target=np.array([f[3] for f in frames]),
+        phi=np.array([f[4] for f in frames]),
+        heading=np.array([f[5] for f in frames]),
+        outcome=OUTCOME_NAMES[int(ep.outcome[0])],
+        collided_with=int(ep.collided_with[0]),
+        min_clearance=float(ep.min_clearance[0]),
+        capture_time=first_capture[0],
+    )
 
 
 # ---------------------------------------------------------------------------------- figures to files
@@ -261,26 +281,55 @@ def snapshot_grid(
             i = int(idx[a])
             r, c = divmod(a, ncols)
             last_row = r == nrows - 1 or a + ncols >= len(idx)
-            draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k,
-                       adversary=traj.adversary, labels=(last_row, c == 0))  # fmt: skip
+            draw_world(
+                ax,
+                traj.frame(i),
+                p,
+                trails=traj.trails(i),
+                contours_k=contours_k,
+                adversary=traj.adversary,
+                labels=(last_row, c == 0),
+            )
             label = f"({chr(97 + a)})" if a < 26 else f"({a + 1})"
-            ax.set_title(f"{label} t = {traj.t[i]:.1f} s\n{style.phi_label(float(traj.phi[i]))}",
-                         fontsize=style.MIN_FONT_PT, pad=2, linespacing=1.1)  # fmt: skip
+            ax.set_title(
+                f"{label} t = {traj.t[i]:.1f} s\n{style.phi_label(float(traj.phi[i]))}",
+                fontsize=style.MIN_FONT_PT,
+                pad=2,
+                linespacing=1.1,
+            )
         handles = [
             Line2D([], [], marker="o", ls="-", color=style.ROBOT_COLOR, ms=4, label="robot"),
-            Patch(facecolor=style.color_of("adversary", traj.adversary), edgecolor=style.OBSTACLE_EDGE,
-                  alpha=0.6, label=f"obstacles ({traj.adversary.split(':')[0]})"),
+            Patch(
+                facecolor=style.color_of("adversary", traj.adversary),
+                edgecolor=style.OBSTACLE_EDGE,
+                alpha=0.6,
+                label=f"obstacles ({traj.adversary.split(':')[0]})",
+            ),
             Patch(facecolor=style.TARGET_COLOR, edgecolor="darkred", alpha=0.6, label="target"),
-        ]  # fmt: skip
+        ]
         title = (
             f"{traj.scenario}: adversary {traj.adversary}, speed ratio {p.speed_ratio:g}, seed {traj.seed}: "
             f"{_outcome_text(traj)}"
         )
         fig.suptitle(_wrap(title, width, 9.0), fontsize=9.0, y=1 - 0.05 / height, va="top")
-        fig.legend(handles=handles, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 1 - 0.3 / height),
-                   fontsize=style.MIN_FONT_PT, handlelength=1.2, columnspacing=1.2, borderaxespad=0.0)  # fmt: skip
-        fig.subplots_adjust(left=0.42 / width, right=1 - 0.06 / width, bottom=0.38 / height,
-                            top=1 - (head + 0.08) / height, wspace=0.08, hspace=0.42 * 1.75 / panel_size)  # fmt: skip
+        fig.legend(
+            handles=handles,
+            loc="upper center",
+            ncol=3,
+            bbox_to_anchor=(0.5, 1 - 0.3 / height),
+            fontsize=style.MIN_FONT_PT,
+            handlelength=1.2,
+            columnspacing=1.2,
+            borderaxespad=0.0,
+        )
+        fig.subplots_adjust(
+            left=0.42 / width,
+            right=1 - 0.06 / width,
+            bottom=0.38 / height,
+            top=1 - (head + 0.08) / height,
+            wspace=0.08,
+            hspace=0.42 * 1.75 / panel_size,
+        )
         out = Path(path)
         style.save(fig, out)
     return out
@@ -337,10 +386,12 @@ def animate(
 
         def update(i: int) -> list[Any]:
             ax.clear()
-            draw_world(ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k,
-                       adversary=traj.adversary)  # fmt: skip
-            ax.set_title(f"{traj.scenario}  t = {traj.t[i]:.1f} s  {style.phi_label(float(traj.phi[i]))}",
-                         fontsize=9)  # fmt: skip
+            draw_world(
+                ax, traj.frame(i), p, trails=traj.trails(i), contours_k=contours_k, adversary=traj.adversary
+            )
+            ax.set_title(
+                f"{traj.scenario}  t = {traj.t[i]:.1f} s  {style.phi_label(float(traj.phi[i]))}", fontsize=9
+            )
             return []
 
         anim = FuncAnimation(fig, update, frames=idx, blit=False, repeat=False)
@@ -367,8 +418,9 @@ def measured_phi(traj: Trajectory, noise: float, seed: int = 0) -> FloatArray:
     robot = traj.robot + gen.normal(0.0, noise, traj.robot.shape)
     obst = traj.obstacles + gen.normal(0.0, noise, traj.obstacles.shape)
     targ = traj.target + gen.normal(0.0, noise, traj.target.shape)
-    world = SphereWorld(1.0, obst / r0, np.asarray(p.obstacle_radii) / r0, targ / r0, p.target_radius / r0,
-                        validate=False)  # fmt: skip
+    world = SphereWorld(
+        1.0, obst / r0, np.asarray(p.obstacle_radii) / r0, targ / r0, p.target_radius / r0, validate=False
+    )
     with np.errstate(all="ignore"):
         phi = np.asarray(evaluate(world, robot / r0, float(p.report_k)).phi, np.float64).reshape(T)
     return np.clip(np.where(np.isfinite(phi), phi, 1.0), 0.0, 1.0)
@@ -400,8 +452,13 @@ def plot_phi(
         tiny = 1e-12
         curves: list[tuple[FloatArray, str, dict[str, Any]]] = []
         if noise is not None and noise > 0:
-            curves.append((measured_phi(traj, noise, noise_seed), f"measured (noise {noise:g} {unit})",
-                           {"color": style.ROBOT_COLOR, "lw": 0.7, "alpha": 0.85}))  # fmt: skip
+            curves.append(
+                (
+                    measured_phi(traj, noise, noise_seed),
+                    f"measured (noise {noise:g} {unit})",
+                    {"color": style.ROBOT_COLOR, "lw": 0.7, "alpha": 0.85},
+                )
+            )
             curves.append((traj.phi, "simulated (noiseless)", {"color": "black", "lw": 0.9}))
         else:
             curves.append((traj.phi, "phi at the robot", {"color": style.ROBOT_COLOR, "lw": 1.2}))
@@ -425,8 +482,13 @@ def plot_phi(
             a.grid(alpha=0.3)
             a.set_xlim(0, float(traj.t[-1]) if traj.t[-1] > 0 else 1.0)
             if cap is not None:
-                a.axvline(cap, color="0.4", ls=":", lw=1.0, label=f"first capture ({cap:.1f} s)" if a is ax
-                          else None)  # fmt: skip
+                a.axvline(
+                    cap,
+                    color="0.4",
+                    ls=":",
+                    lw=1.0,
+                    label=f"first capture ({cap:.1f} s)" if a is ax else None,
+                )
         ax.set_ylabel(r"$\varphi(x(t), t)$")
         axl.set_ylabel(r"$\varphi$ (log axis)")
         ax1.set_ylabel(r"$1 - \varphi$ (log axis)")
@@ -436,8 +498,15 @@ def plot_phi(
         title = f"{traj.scenario}: phi at the robot, seed {traj.seed}: {_outcome_text(traj)}"
         fig.suptitle(_wrap(title, style.FULL_WIDTH, 9.0), fontsize=9.0, y=0.985, va="top")
         h, lab = ax.get_legend_handles_labels()
-        fig.legend(h, lab, loc="upper center", ncol=len(h), bbox_to_anchor=(0.5, 0.91),
-                   fontsize=style.MIN_FONT_PT, borderaxespad=0.0)  # fmt: skip
+        fig.legend(
+            h,
+            lab,
+            loc="upper center",
+            ncol=len(h),
+            bbox_to_anchor=(0.5, 0.91),
+            fontsize=style.MIN_FONT_PT,
+            borderaxespad=0.0,
+        )
         fig.subplots_adjust(left=0.075, right=0.985, bottom=0.15, top=0.74, wspace=0.42)
         out = Path(path)
         style.save(fig, out)

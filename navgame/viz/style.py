@@ -40,10 +40,29 @@ if TYPE_CHECKING:
 
     from navgame.sim import SimParams
 
-__all__ = ["MIN_FONT_PT", "FULL_WIDTH", "COLUMN_WIDTH", "DPI", "RC", "apply", "context", "color_of",
-           "navfn_color", "ADVERSARY_COLORS", "CONTROLLER_COLORS", "ROBOT_COLOR", "TARGET_COLOR",
-           "OBSTACLE_EDGE", "WORKSPACE_COLOR", "axis_labels", "length_unit", "phi_label", "save", "MAX_COLUMNS",
-           "MIN_ANIMATION_PX"]  # fmt: skip
+__all__ = [
+    "MIN_FONT_PT",
+    "FULL_WIDTH",
+    "COLUMN_WIDTH",
+    "DPI",
+    "RC",
+    "apply",
+    "context",
+    "color_of",
+    "navfn_color",
+    "ADVERSARY_COLORS",
+    "CONTROLLER_COLORS",
+    "ROBOT_COLOR",
+    "TARGET_COLOR",
+    "OBSTACLE_EDGE",
+    "WORKSPACE_COLOR",
+    "axis_labels",
+    "length_unit",
+    "phi_label",
+    "save",
+    "MAX_COLUMNS",
+    "MIN_ANIMATION_PX",
+]
 
 MIN_FONT_PT = 8.0
 """No text in a figure is smaller than this (points, at the figure's own size)."""
@@ -111,27 +130,27 @@ WORKSPACE_COLOR = "black"
 """The workspace boundary."""
 
 ADVERSARY_COLORS: dict[str, str] = {
-    "static": "#7f7f7f",       # grey
-    "oscillate": "#ff7f0e",    # orange
-    "circle": "#2ca02c",       # green
-    "random": "#bcbd22",       # olive
-    "swarm": "#9467bd",        # purple
-    "blocker": "#8c564b",      # brown
-    "chaser": "#e377c2",       # pink
-    "ppo": "#17becf",          # cyan
-    "guard": "#393b79",        # indigo
+    "static": "#7f7f7f",  # grey
+    "oscillate": "#ff7f0e",  # orange
+    "circle": "#2ca02c",  # green
+    "random": "#bcbd22",  # olive
+    "swarm": "#9467bd",  # purple
+    "blocker": "#8c564b",  # brown
+    "chaser": "#e377c2",  # pink
+    "ppo": "#17becf",  # cyan
+    "guard": "#393b79",  # indigo
     "interceptor": "#637939",  # moss
-    "net": "#8c6d31",          # ochre
-    "herder": "#7b4173",       # plum
-}  # fmt: skip
+    "net": "#8c6d31",  # ochre
+    "herder": "#7b4173",  # plum
+}
 """The adversaries' colours by name (the part of the spec before the first ``:``)."""
 
 CONTROLLER_COLORS: dict[str, str] = {
     "potential_field": "#9467bd",  # purple
-    "greedy": "#8c564b",           # brown
-    "orca": "#2ca02c",             # green
-    "ppo": "#17becf",              # cyan
-}  # fmt: skip
+    "greedy": "#8c564b",  # brown
+    "orca": "#2ca02c",  # green
+    "ppo": "#17becf",  # cyan
+}
 """The controllers' colours by name; ``navfn`` is coloured by its k (:func:`navfn_color`)."""
 
 NAVFN_CMAP = "Blues"

@@ -26,8 +26,21 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["Frame", "frame_of", "phi_grid", "draw_world", "new_figure", "figure_to_rgb", "show_human",
-           "close_figure", "agg_figure", "display_available", "ROBOT_COLOR", "OBSTACLE_COLOR", "TARGET_COLOR"]  # fmt: skip
+__all__ = [
+    "Frame",
+    "frame_of",
+    "phi_grid",
+    "draw_world",
+    "new_figure",
+    "figure_to_rgb",
+    "show_human",
+    "close_figure",
+    "agg_figure",
+    "display_available",
+    "ROBOT_COLOR",
+    "OBSTACLE_COLOR",
+    "TARGET_COLOR",
+]
 
 FloatArray = NDArray[np.float64]
 ArrayLikeF = Any  # arrays or nested sequences of floats
@@ -91,9 +104,13 @@ def phi_grid(
     if params.n == 3:
         pts[:, 2] = frame.robot[2]
     world = SphereWorld(
-        1.0, frame.obstacles / r0, np.asarray(params.obstacle_radii) / r0, frame.target / r0,
-        params.target_radius / r0, validate=False,
-    )  # fmt: skip
+        1.0,
+        frame.obstacles / r0,
+        np.asarray(params.obstacle_radii) / r0,
+        frame.target / r0,
+        params.target_radius / r0,
+        validate=False,
+    )
     with np.errstate(all="ignore"):
         phi = evaluate(world, pts / r0, float(k)).phi.reshape(resolution, resolution)
     return X, Y, np.ma.masked_invalid(phi)
@@ -166,26 +183,49 @@ def draw_world(
         o = f.obstacles[j]
         ax.add_patch(
             Circle(
-                (o[0], o[1]), rj, facecolor=ocol, edgecolor=style.OBSTACLE_EDGE, alpha=0.6, linewidth=0.6,
-                zorder=3, label=(f"obstacles ({adversary.split(':')[0]})" if adversary else "obstacles")
-                if j == 0 else None,
+                (o[0], o[1]),
+                rj,
+                facecolor=ocol,
+                edgecolor=style.OBSTACLE_EDGE,
+                alpha=0.6,
+                linewidth=0.6,
+                zorder=3,
+                label=(f"obstacles ({adversary.split(':')[0]})" if adversary else "obstacles")
+                if j == 0
+                else None,
             )
-        )  # fmt: skip
-        ax.annotate(str(j), (o[0], o[1]), ha="center", va="center", fontsize=style.MIN_FONT_PT, color="white",
-                    zorder=4)  # fmt: skip
+        )
+        ax.annotate(
+            str(j),
+            (o[0], o[1]),
+            ha="center",
+            va="center",
+            fontsize=style.MIN_FONT_PT,
+            color="white",
+            zorder=4,
+        )
     ax.add_patch(
         Circle(
-            (f.target[0], f.target[1]), params.target_radius, facecolor=TARGET_COLOR, edgecolor="darkred",
-            alpha=0.6, linewidth=0.6, zorder=3, label="target",
+            (f.target[0], f.target[1]),
+            params.target_radius,
+            facecolor=TARGET_COLOR,
+            edgecolor="darkred",
+            alpha=0.6,
+            linewidth=0.6,
+            zorder=3,
+            label="target",
         )
-    )  # fmt: skip
+    )
     ax.plot([f.robot[0]], [f.robot[1]], "o", color=ROBOT_COLOR, markersize=5, zorder=5, label="robot")
     if params.kinematics == "unicycle" and math.isfinite(f.heading):
         L = 0.08 * r0
         ax.annotate(
-            "", xy=(f.robot[0] + L * math.cos(f.heading), f.robot[1] + L * math.sin(f.heading)),
-            xytext=(f.robot[0], f.robot[1]), arrowprops={"arrowstyle": "->", "color": ROBOT_COLOR}, zorder=5,
-        )  # fmt: skip
+            "",
+            xy=(f.robot[0] + L * math.cos(f.heading), f.robot[1] + L * math.sin(f.heading)),
+            xytext=(f.robot[0], f.robot[1]),
+            arrowprops={"arrowstyle": "->", "color": ROBOT_COLOR},
+            zorder=5,
+        )
     lim = 1.05 * r0
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
@@ -207,9 +247,14 @@ def draw_world(
         ax.tick_params(labelleft=False)
     if legend:
         ax.legend(
-            loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=style.MIN_FONT_PT,
-            handlelength=1.0, borderpad=0.3, labelspacing=0.3,
-        )  # fmt: skip
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            borderaxespad=0.0,
+            fontsize=style.MIN_FONT_PT,
+            handlelength=1.0,
+            borderpad=0.3,
+            labelspacing=0.3,
+        )
     return ax
 
 
