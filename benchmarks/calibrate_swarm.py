@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame.core.world import SphereWorld
+from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, make_adversary
 from navgame.policies.adversaries import SwarmAdversary
@@ -176,6 +177,7 @@ class Setting:
             k=self.k,
             speed_ratio=ratio,
             adversary=self.adversary_spec(),
+            nominal=True,  # the calibration is about the nominal starts (benchmark 0.2 also samples others)
         )
         if horizon is not None:
             ov["horizon"] = int(horizon)
@@ -313,18 +315,13 @@ def run_batch(
     obst = np.concatenate([st[1] for st in starts])
     targ = np.concatenate([st[2] for st in starts])
     all_seeds = np.tile(seeds, S)
-    sim = scens[0].make_sim()
-    sim.reset(all_seeds, robot, obst, targ)
 
     def per(attr: str) -> FloatArray:
         return np.repeat([float(getattr(make_adversary(s.adversary_spec()), attr)) for s in settings], E)
 
     adv = PerWorldSwarm(per("nu1"), per("nu2"), per("gain"), per("w_robot"), per("w_target"))
-    adv.reset(sim)
-    while not sim.done.all():
-        sim.step(adv.act(sim))
-    st = sim.state
-    return Outcomes(st.outcome.reshape(S, E).copy(), st.steps.reshape(S, E).copy())
+    ep = rollout(scens[0], None, adv, all_seeds, starts=(robot, obst, targ))
+    return Outcomes(ep.outcome.reshape(S, E).copy(), ep.steps.reshape(S, E).copy())
 
 
 FIELDS = [
@@ -456,16 +453,11 @@ def run_scenario(
     sc: Scenario, episodes: int, seed0: int, horizon_mult: int = 1
 ) -> tuple[dict[str, int], float]:
     """Outcome counts of the scenario's own adversary and controller; returns (counts, median capture step)."""
-    sc = sc.with_overrides(horizon=sc.params.horizon * horizon_mult)
+    sc = sc.with_overrides(horizon=sc.params.horizon * horizon_mult, nominal=True)  # the calibrated starts
     seeds = np.arange(seed0, seed0 + episodes, dtype=np.int64)
-    sim = sc.make_sim()
-    sim.reset(seeds, *sc.sample_start(seeds))
-    adv = make_adversary(sc.adversary)
-    adv.reset(sim)
-    while not sim.done.all():
-        sim.step(adv.act(sim))
-    o = sim.state.outcome
-    caps = sim.state.steps[o == CAPTURE]
+    ep = rollout(sc, None, None, seeds)
+    o = ep.outcome
+    caps = ep.steps[o == CAPTURE]
     counts = {"capture": int((o == CAPTURE).sum()), "collision": int((o == COLLISION).sum())}
     counts["timeout"] = episodes - counts["capture"] - counts["collision"]
     return counts, float(np.median(caps)) if caps.size else math.nan

@@ -60,6 +60,7 @@ def rollout(
     v_obstacle_max: ArrayLike | None = None,
     on_step: Callable[[BatchSim], None] | None = None,
     max_steps: int | None = None,
+    starts: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> Episodes:
     """Run one episode per seed in one :class:`BatchSim` until every world has ended.
 
@@ -77,12 +78,14 @@ def rollout(
         Called with the simulator after the reset and after every step (recording, rendering).
     max_steps:
         Stop after this many steps even if worlds are still running (the horizon still applies).
+    starts:
+        (robot, obstacles, target) to start from instead of ``scenario.sample_start(seeds)`` (validated).
     """
     ctrl = make_controller(controller if controller is not None else scenario.controller)
     adv = make_adversary(adversary if adversary is not None else scenario.adversary)
     seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
     sim = scenario.make_sim(ctrl)
-    state = sim.reset(seeds, *scenario.sample_start(seeds))
+    state = sim.reset(seeds, *(scenario.sample_start(seeds) if starts is None else starts))
     if v_robot_max is not None or v_obstacle_max is not None:
         B = seeds.shape[0]
         vr = None if v_robot_max is None else np.broadcast_to(np.asarray(v_robot_max, np.float64), (B,))
