@@ -306,13 +306,14 @@ def ship_model(
         picked_at = int(best["timesteps"])
     target = (Path(dest) if dest is not None else Path(__file__).resolve().parent / "models") / f"{name}.zip"
     sc = scenarios.make(cfg.scenario)
-    base_spec = baseline or sc.adversary
-    res = evaluate_adversary(f"ppo:{src}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon)
-    base = evaluate_adversary(base_spec, cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon)
+    base_spec = baseline or cfg.imitate or sc.adversary
+    robot = cfg.robot or sc.controller
+    res = evaluate_adversary(f"ppo:{src}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot)
+    base = evaluate_adversary(base_spec, cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot)
     card = {
         "scenario": cfg.scenario,
         "speed_ratio": cfg.speed_ratio,
-        "robot": sc.controller,
+        "robot": robot,
         "use": f"adversary='ppo:training/models/{target.name}'",
         "command": meta.get("command"),
         "picked": (
