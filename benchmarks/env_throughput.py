@@ -1,6 +1,6 @@
 """Throughput of navgame against its peers, measured in the same run on the same machine.
 
-(a) PettingZoo parallel env, one world: navgame's ``parallel_env("fig4")`` (the obstacles as agents, the
+(a) PettingZoo parallel env, one world: navgame's ``parallel_env("fig4", nominal=True)`` (the obstacles as agents, the
     robot on the navigation function) against mpe2's ``simple_tag_v3.parallel_env(continuous_actions=True)``.
     Both get pre-drawn random actions from their own action spaces (so the sampler is not timed) and are
     reset when their episode ends (resets are timed). Unit: env steps per second.
@@ -173,7 +173,7 @@ def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = 
 
     simple_tag_v3 = require_mpe2_simple_tag()
     loops = [
-        ("navgame fig4 parallel_env", pz_loop(parallel_env("fig4"))),
+        ("navgame fig4 parallel_env", pz_loop(parallel_env("fig4", nominal=True))),
         ("mpe2 simple_tag_v3 parallel_env", pz_loop(simple_tag_v3.parallel_env(continuous_actions=True))),
     ]
     for _, fn in loops:  # warm-up (numba's cache, first resets)
@@ -185,7 +185,7 @@ def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = 
 
 def navgame_batch_loop(B: int, adversary: str, scenario: str = "fig4") -> Callable[[], int]:
     """A step function for ``B`` worlds of ``scenario`` with ``adversary``, finished worlds restarted."""
-    sc = make(scenario)
+    sc = make(scenario, nominal=True)  # the paper's start: a fixed workload (the benchmark samples varied ones)
     sim = sc.make_sim()
     adv = make_adversary(adversary)
     seeds = np.arange(B, dtype=np.int64)
@@ -285,7 +285,7 @@ def profile_env_step(steps: int = 3000, top: int = 18) -> str:
     """cProfile of navgame's parallel env stepping with random actions; the ``top`` lines by own time."""
     from navgame.envs.pettingzoo import parallel_env
 
-    fn = pz_loop(parallel_env("fig4"))
+    fn = pz_loop(parallel_env("fig4", nominal=True))
     for _ in range(100):
         fn()
     pr = cProfile.Profile()

@@ -27,11 +27,21 @@ from navgame.bench.config import (
     suite_names,
     validate,
 )
+from navgame.bench.robust import robust_rows
 from navgame.bench.sweep import run_sweep
-from navgame.bench.tables import EPISODE_COLUMNS, SUMMARY_COLUMNS, THRESHOLD_COLUMNS
+from navgame.bench.tables import (
+    CRITICAL_COLUMNS,
+    EPISODE_COLUMNS,
+    SUMMARY_COLUMNS,
+    THRESHOLD_COLUMNS,
+    compute_tables,
+    failure_shares,
+    parse_rows,
+)
 from navgame.cli import main as cli_main
 from navgame.cli.bench import config_from_args
 from navgame.cli.plot import render
+from navgame.viz.bench_plots import k_sweep_plot, k_sweeps
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -68,17 +78,35 @@ def _cfg(**changes: Any) -> BenchConfig:
     return parse_config(raw)
 
 
+class Stop(Exception):
+    """Raised by :func:`_stop_at`'s hook: an interrupted sweep."""
+
+
+def _stop_at(chunks: int) -> Any:
+    """An ``after_chunk`` hook that interrupts the sweep after ``chunks`` finished chunks."""
+
+    def hook(n: int) -> None:
+        if n == chunks:
+            raise Stop
+
+    return hook
+
+
 def _tables(d: Path) -> dict[str, bytes]:
     return {n: (d / n).read_bytes() for n in ("episodes.csv", "summary.csv", "thresholds.csv")}
+
+
+def _rendered(d: Path, cfg: BenchConfig) -> Path:
+    """``d`` after an uninterrupted sweep of ``cfg`` (jobs=1) with plots and report, as `navgame bench` does."""
+    run_sweep(cfg, d, jobs=1, progress=False)
+    render(d)
+    return d
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """An uninterrupted tiny sweep (jobs=1), with plots and report (as `navgame bench` draws them)."""
-    d = tmp_path_factory.mktemp("ref")
-    run_sweep(_cfg(), d, jobs=1, progress=False)
-    render(d)
-    return d
+    return _rendered(tmp_path_factory.mktemp("ref"), _cfg())
 
 
 def test_tiny_sweep_writes_every_file_with_documented_columns(reference: Path) -> None:
@@ -138,16 +166,8 @@ def test_deterministic_regardless_of_jobs_and_chunking(reference: Path, tmp_path
 
 def test_resume_after_interrupt_loses_and_duplicates_nothing(reference: Path, tmp_path: Path) -> None:
     d = tmp_path / "int"
-
-    class Stop(Exception):
-        pass
-
-    def hook(n: int) -> None:
-        if n == 3:
-            raise Stop
-
     with pytest.raises(Stop):
-        run_sweep(_cfg(), d, jobs=1, progress=False, after_chunk=hook)
+        run_sweep(_cfg(), d, jobs=1, progress=False, after_chunk=_stop_at(3))
     assert len(list((d / "chunks").glob("*.csv"))) == 3 and not (d / "episodes.csv").exists()
     meta = run_sweep(_cfg(), d, jobs=1, progress=False)
     assert meta["invocations"][-1]["episodes_run"] == 32 - 3 * 4  # finished chunks are not recomputed
@@ -267,8 +287,8 @@ def test_shipped_toml_copies_match_the_packaged_defaults() -> None:
 
 def test_each_suite_exists_once_as_package_data() -> None:
     suites = REPO / "navgame" / "bench" / "suites"
-    assert {"quick", "default", "baselines"} <= set(suite_names())
-    for name in ("quick", "default", "baselines"):
+    assert {"quick", "default", "baselines", "k_sweep"} <= set(suite_names())
+    for name in ("quick", "default", "baselines", "k_sweep"):
         link = REPO / "benchmarks" / f"{name}.toml"
         assert link.is_symlink() and link.resolve() == (suites / f"{name}.toml").resolve()
         # --config NAME is the packaged suite, the same as the file
@@ -286,3 +306,252 @@ def test_changed_simulator_code_warns_and_reuses_chunks(
     meta = run_sweep(_cfg(), d, jobs=1, progress=False)
     assert "code changed" in capsys.readouterr().err
     assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)
+
+
+# ------------------------------------------------------------------------------------------ critical mode
+
+CRIT: dict[str, Any] = {
+    "name": "tinycrit",
+    "mode": "critical",
+    "controllers": ["navfn:k=2", "navfn:k={kc}"],
+    "adversaries": ["blocker"],
+    "scenarios": ["fig4"],
+    "episodes": 6,
+    "seed": 5,
+    "chunk_size": 2,
+    "bootstrap": 20,
+    "critical": {"ratio_min": 0.5, "ratio_max": 4.0, "rtol": 0.1, "probes": 4},
+    "overrides": {"horizon": 80},
+    "placeholders": {"fig4": {"kc": 10}},
+}
+
+
+def _crit(**changes: Any) -> BenchConfig:
+    raw = copy.deepcopy(CRIT)
+    raw.update(changes)
+    return parse_config(raw)
+
+
+def _crit_tables(d: Path) -> dict[str, bytes]:
+    names = ("critical.csv", "episodes.csv", "summary.csv", "thresholds.csv", "robust.csv")
+    return {n: (d / n).read_bytes() for n in names}
+
+
+@pytest.fixture(scope="module")
+def crit_ref(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An uninterrupted tiny critical-mode sweep (jobs=1), rendered."""
+    return _rendered(tmp_path_factory.mktemp("crit"), _crit())
+
+
+def test_critical_mode_files_and_columns(crit_ref: Path) -> None:
+    with open(crit_ref / "critical.csv", newline="") as f:
+        crit = list(csv.DictReader(f))
+    assert list(crit[0]) == CRITICAL_COLUMNS and len(crit) == 2 * 6
+    assert {r["controller"] for r in crit} == {"navfn:k=2", "navfn:k=10"}  # the placeholder substituted
+    for r in crit:
+        assert r["status"] in ("ALWAYS", "NEVER", "RESOLVED", "NONMONOTONE")
+        lo, up = float(r["lower"]), float(r["upper"])
+        assert lo < up and int(r["seed"]) == 5 * SEED_STRIDE + int(r["episode"])
+        if r["status"] == "RESOLVED":
+            assert up / lo <= 1.1 * (1 + 1e-9) and lo < float(r["estimate"]) < up
+        assert int(r["evaluations"]) >= 4
+    with open(crit_ref / "episodes.csv", newline="") as f:
+        eps = list(csv.DictReader(f))
+    assert list(eps[0]) == EPISODE_COLUMNS and len(eps) == 2 * 6 * 4  # the probe grid
+    assert sorted({float(r["speed_ratio"]) for r in eps}) == list(_crit().speed_ratios)
+    with open(crit_ref / "thresholds.csv", newline="") as f:
+        th = list(csv.DictReader(f))
+    assert list(th[0]) == THRESHOLD_COLUMNS and len(th) == 2
+    for t in th:
+        assert int(t["starts"]) == 6 and t["critical_status"] in (
+            "crossed",
+            "always captures",
+            "never captures",
+        )
+        assert int(t["n_always"]) + int(t["n_never"]) <= 6 and t["intervals_agree"] in ("True", "False")
+        assert float(t["dkw_eps"]) == pytest.approx(math.sqrt(math.log(40) / 12))
+        assert int(t["critical_episodes"]) == sum(
+            int(r["evaluations"]) for r in crit if r["controller"] == t["controller"]
+        )
+    meta = json.loads((crit_ref / "meta.json").read_text())
+    rule = meta["horizon_rule"]["fig4"]
+    assert rule["horizon_s"] == pytest.approx(80 * 0.05) and rule["crossing_s"] == pytest.approx(2 / 0.3)
+    assert meta["episodes_simulated"] == sum(int(r["evaluations"]) for r in crit)
+    report = (crit_ref / "report.md").read_text()
+    assert report.index("## Robust threshold") < report.index("## Run")
+    assert "Non-monotone starts" in report and "horizon / crossing" in report
+
+
+def test_critical_probe_episodes_equal_a_grid_sweep_on_the_probe_ratios(
+    crit_ref: Path, tmp_path: Path
+) -> None:
+    cfg = _crit()
+    raw = copy.deepcopy(CRIT)
+    del raw["mode"], raw["critical"]
+    raw["speed_ratios"] = list(cfg.speed_ratios)
+    run_sweep(parse_config(raw), tmp_path / "g", jobs=1, progress=False)
+    for name in ("episodes.csv", "summary.csv"):
+        assert (tmp_path / "g" / name).read_bytes() == (crit_ref / name).read_bytes()
+
+
+def test_critical_mode_same_for_jobs_chunking_and_after_kill(crit_ref: Path, tmp_path: Path) -> None:
+    run_sweep(_crit(), tmp_path / "j2", jobs=2, progress=False)
+    assert _crit_tables(tmp_path / "j2") == _crit_tables(crit_ref)
+    run_sweep(_crit(chunk_size=4), tmp_path / "c4", jobs=1, progress=False)
+    for name in ("critical.csv", "episodes.csv"):
+        assert (tmp_path / "c4" / name).read_bytes() == (crit_ref / name).read_bytes()
+    d = tmp_path / "killed"
+    with pytest.raises(Stop):
+        run_sweep(_crit(), d, jobs=1, progress=False, after_chunk=_stop_at(2))
+    done = sorted((d / "chunks").glob("*.csv"))
+    assert len(done) == 2 and len(list((d / "chunks").glob("*.starts"))) == 2
+    done[0].unlink()  # killed between its two writes: the .starts file is there, the chunk is not finished
+    (d / "chunks" / ".c00-a00-s00-00002.csv.123.tmp").write_text("half a chunk")  # killed mid-write
+    meta = run_sweep(_crit(), d, jobs=1, progress=False)
+    assert (
+        meta["invocations"][-1]["episodes_reused"] == 1 * 2 * 4
+    )  # one finished chunk of 2 starts x 4 probes
+    assert _crit_tables(d) == _crit_tables(crit_ref)
+    assert not list((d / "chunks").glob(".*.tmp"))
+
+
+def test_critical_config_errors() -> None:
+    with pytest.raises(ValueError, match="speed_ratios"):
+        _crit(speed_ratios=[1.0, 2.0])
+    with pytest.raises(ValueError, match="ratio_min < ratio_max"):
+        _crit(critical={"ratio_min": 4.0, "ratio_max": 1.0})
+    with pytest.raises(ValueError, match="unknown key"):
+        _crit(critical={"probs": 4})
+    with pytest.raises(ValueError, match="mode"):
+        _crit(mode="bisect")
+    with pytest.raises(ValueError, match=r"placeholders\.fig4"):
+        _crit(placeholders={})
+    with pytest.raises(ValueError, match="critical"):
+        _cfg(critical={"probes": 4})
+    cfg = _crit()
+    assert parse_config(cfg.to_dict(), name=cfg.name) == cfg  # --seed round trip
+    assert cfg.speed_ratios[0] == 0.5 and cfg.speed_ratios[-1] == 4.0 and len(cfg.speed_ratios) == 4
+
+
+# ------------------------------------------------------------------------------------------ robust table
+
+
+def _th_row(adv: str, status: str, thr: float, lo: float, hi: float, **kw: str) -> dict[str, str]:
+    row = {c: "" for c in THRESHOLD_COLUMNS}
+    row.update(controller="c", adversary=adv, scenario="s", ratio_min="0.25", ratio_max="8.0", status=status)
+    row.update(threshold=repr(thr), ci_low=repr(lo), ci_high=repr(hi), **kw)
+    return row
+
+
+def test_robust_table_ordering_on_a_synthetic_table() -> None:
+    nan = math.nan
+    always = _th_row("a_always", "always captures", nan, nan, nan)
+    low = _th_row("a_low", "crossed", 1.5, 1.2, 1.9)
+    high = _th_row("a_high", "crossed", 2.5, 2.0, 3.1)
+    never = _th_row("a_never", "never captures", nan, nan, nan)
+    # hand-computed: never > any crossed value > always; the largest crossed value among crossed ones
+    cases = [
+        ([always, low, high], ("a_high", "crossed", 2.5, 2.0, 3.1)),
+        ([high, never, low], ("a_never", "never captures", nan, 8.0, math.inf)),
+        ([always, low], ("a_low", "crossed", 1.5, 1.2, 1.9)),
+        ([always], ("a_always", "always captures", nan, 0.0, 0.25)),
+        ([low, always, never, high], ("a_never", "never captures", nan, 8.0, math.inf)),
+    ]
+    for rows, (adv, status, thr, lo, hi) in cases:
+        other = [dict(r, controller="d") for r in rows[::-1]]  # a second controller, its own row
+        (rob, rob2) = robust_rows(rows + other)
+        assert (rob["controller"], rob["scenario"], rob2["controller"]) == ("c", "s", "d")
+        assert rob["adversary"] == rob2["adversary"] == adv and rob["status"] == status
+        assert rob["adversaries"] == str(len(rows)) and rob["method"] == "grid"
+        got = [float(rob[k]) for k in ("threshold", "ci_low", "ci_high")]
+        assert (math.isnan(got[0]) and math.isnan(thr)) or got[0] == thr
+        assert got[1:] == [lo, hi]
+    # critical mode: the per-start median is the headline, not the grid fit
+    crit_lo = _th_row("x", "crossed", 3.0, 2.5, 3.5, critical_status="crossed", critical_median="1.1",
+                      critical_lo="1.0", critical_hi="1.3")  # fmt: skip
+    crit_hi = _th_row("y", "crossed", 1.0, 0.9, 1.1, critical_status="crossed", critical_median="2.2",
+                      critical_lo="2.0", critical_hi="2.4")  # fmt: skip
+    (rob,) = robust_rows([crit_lo, crit_hi])
+    assert rob["adversary"] == "y" and float(rob["threshold"]) == 2.2 and rob["method"] == "critical"
+    assert (float(rob["ci_low"]), float(rob["ci_high"])) == (2.0, 2.4)
+
+
+# ------------------------------------------------------------------------------------------ decomposition
+
+
+def test_failure_decomposition_on_a_synthetic_episodes_table() -> None:
+    cfg = _cfg(adversaries=["blocker"], speed_ratios=[1.0, 2.0, 4.0], episodes=4, bootstrap=0)
+    outcomes = {  # ratio -> the 4 episodes' outcomes
+        1.0: ["collision", "collision", "timeout", "capture"],
+        2.0: ["collision", "timeout", "timeout", "capture"],
+        4.0: ["capture", "capture", "capture", "timeout"],
+    }
+    rows = [
+        ["navfn:k=10", "blocker", "fig4", repr(r), str(e), str(e), oc, "10", "1.0" if oc == "capture" else "nan",
+         "0.1", "0.0"]
+        for r, ocs in outcomes.items() for e, oc in enumerate(ocs)
+    ]  # fmt: skip
+    _summary, (th,) = compute_tables(cfg, rows)
+    t = dict(zip(THRESHOLD_COLUMNS, th))
+    # capture rates 25 %, 25 %, 75 %: crossed between 2 and 4
+    assert t["status"] == "crossed" and 2.0 < float(t["threshold"]) < 4.0
+    # overall: 3 collisions, 4 timeouts among 7 failures; below the threshold (ratios 1 and 2): 3 and 3 of 6
+    assert (
+        t["failures"] == "7" and float(t["collision_share"]) == 3 / 7 and float(t["timeout_share"]) == 4 / 7
+    )
+    assert t["failures_below"] == "6" and float(t["collision_share_below"]) == 0.5
+    assert float(t["timeout_share_below"]) == 0.5
+    assert t["critical_status"] == "" and t["starts"] == ""  # grid mode: no per-start fields
+    every, none = failure_shares([1.0, 2.0], [1, 0], [0, 2], 0.0)  # "always captures": nothing below
+    assert every == (3, 1 / 3, 2 / 3) and none[0] == 0 and math.isnan(none[1]) and math.isnan(none[2])
+    assert failure_shares([1.0, 2.0], [1, 0], [0, 2], math.inf)[1] == every  # "never captures": all below
+
+
+# ------------------------------------------------------------------------------------------ plots, suites
+
+
+def test_k_sweep_plot_is_written(tmp_path: Path) -> None:
+    ks = [1, 2, 10, 1000]
+    summary, robust = [], []
+    for k in ks:
+        for adv, coll in (("static", 0.0), ("blocker", 0.3 / k)):
+            for ratio in (0.5, 2.0):
+                summary.append({"controller": f"navfn:k={k}", "adversary": adv, "scenario": "swarm4",
+                                "speed_ratio": repr(ratio), "episodes": "10", "collisions": repr(10 * coll),
+                                "collision_rate": repr(coll), "timeout_rate": "0.1"})  # fmt: skip
+        status = "never captures" if k == 1 else "crossed"
+        robust.append({"controller": f"navfn:k={k}", "scenario": "swarm4", "status": status,
+                       "threshold": "nan" if k == 1 else repr(1 + 1 / k), "ci_low": "8.0" if k == 1 else "0.9",
+                       "ci_high": "inf" if k == 1 else "2.5", "adversary": "blocker"})  # fmt: skip
+    assert list(k_sweeps(robust)) == ["swarm4"] and [k for k, _ in k_sweeps(robust)["swarm4"]] == ks
+    paths = k_sweep_plot(summary, robust, (0.5, 2.0), tmp_path / "threshold_vs_k.png")
+    assert paths == [tmp_path / "threshold_vs_k.png", tmp_path / "threshold_vs_k.pdf"]
+    assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and paths[1].read_bytes()[:4] == b"%PDF"
+    # two navfn ks and another controller are no k sweep
+    assert k_sweeps([dict(robust[0], controller=c) for c in ("navfn:k=1", "navfn:k=2", "greedy")]) == {}
+    assert k_sweep_plot(summary, robust[:2], (0.5, 2.0), tmp_path / "none.png") == []
+
+
+def test_default_suites_use_log_grids_over_quarter_to_eight() -> None:
+    for name in ("quick", "default", "k_sweep"):
+        r = sorted(load_suite(name).speed_ratios)
+        assert r[0] <= 0.25 and r[-1] >= 8.0 and len(r) >= 11, name
+        steps = [b / a for a, b in zip(r, r[1:])]
+        assert max(steps) / min(steps) < 1.0 + 1e-9, name  # log-spaced
+    assert load_suite("default").mode == "critical"
+    ks = load_suite("k_sweep")
+    assert set(ks.scenarios) == {"swarm4", "fig4"} and ks.adversaries == load_suite("default").adversaries
+    assert len({c for s in ks.scenarios for c in ks.specs("controller", s)}) == 11  # 9 ks + 2 certified
+
+
+def test_static_obstacles_capture_at_quarter_speed_ratio_in_the_default_suite() -> None:
+    """No horizon artefact: against static obstacles the slow robot (ratio 0.25) still arrives in time."""
+    from navgame.bench.chunks import simulate_chunk
+
+    cfg = load_suite("default")
+    kw = cfg.scenario_kwargs("swarm4")
+    ch = bench.Chunk(0, 0, 24, "x.csv", "navfn:k=10", "static", "swarm4", kw, cfg.seed, speed_ratio=0.25)
+    rows = parse_rows(simulate_chunk(ch))
+    assert len(rows) == 24
+    captured = sum(r[EPISODE_COLUMNS.index("outcome")] == "capture" for r in rows)
+    assert captured / len(rows) >= 0.99

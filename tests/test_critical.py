@@ -20,12 +20,14 @@ from navgame.bench.critical import (
     CROSSED,
     NEVER,
     Status,
-    ThresholdEstimate,
     bisect_critical_ratios,
-    capture_curve,
     grid_counts,
-    intervals_agree,
     log_grid,
+)
+from navgame.bench.critical_stats import (
+    ThresholdEstimate,
+    capture_curve,
+    intervals_agree,
     median_threshold,
     order_statistic_ranks,
 )
@@ -123,7 +125,8 @@ def test_grid_bracket_saves_rounds_and_gives_the_same_answer() -> None:
 def test_log_grid_and_input_validation() -> None:
     g = log_grid(1.0, 4.0, 5)
     assert g[0] == 1.0 and g[-1] == 4.0
-    np.testing.assert_allclose(g, [1.0, math.sqrt(2), 2.0, 2 * math.sqrt(2), 4.0])
+    np.testing.assert_allclose(g, [1.0, math.sqrt(2), 2.0, 2 * math.sqrt(2), 4.0], rtol=1e-11)
+    assert list(log_grid(0.25, 8.0, 11)[::2]) == [0.25, 0.5, 1.0, 2.0, 4.0, 8.0]  # round ratios exact
     run = Monotone(np.ones(3))
     with pytest.raises(ValueError):
         bisect_critical_ratios(run, np.arange(3), 2.0, 1.0)

@@ -6,8 +6,12 @@ A sweep is a grid written as TOML. The suites shipped with navgame live once, as
 ==================  =======================================================================================
 suite               what it runs
 ==================  =======================================================================================
-``quick``           ``navgame bench --quick``: every scripted adversary, 6 ratios, a few minutes on 2 cores
-``default``         ``navgame bench``: the full default suite (150,000 episodes)
+``quick``           ``navgame bench --quick``: grid mode, every scripted adversary, 11 log-spaced ratios
+                    0.25-8, 80 starts per cell; under 3 minutes on 2 cores
+``default``         ``navgame bench``: critical mode, 5 controllers x 5 adversaries x 3 scenarios, 256
+                    starts per cell, bisection on 0.25-8; under 20 minutes on 2 cores
+``k_sweep``         the robust threshold against navfn's k (1 ... 1000 and each scenario's certified k, a
+                    ``[placeholders]`` value), swarm4 and fig4: draws ``threshold_vs_k.png``
 ``baselines``       the navigation function against the robot baselines (ORCA, the shipped PPO robot ...)
 ==================  =======================================================================================
 
@@ -29,9 +33,21 @@ key                 meaning
 ``seed``            base seed (non-negative integer)
 ``chunk_size``      episodes per simulator batch and per chunk file (default 256)
 ``bootstrap``       bootstrap resamples for the threshold interval (default 300; 0: none)
+``mode``            ``"grid"`` (default: every start at every ratio of ``speed_ratios``) or ``"critical"``
+                    (every start's critical ratio by bisection, :mod:`navgame.bench.critical_sweep`)
+``[critical]``      critical mode only: ``ratio_min`` (default 0.25), ``ratio_max`` (8), ``rtol`` (0.01),
+                    ``probes`` (8): the bisection range, its relative tolerance and the log-spaced probe grid
+                    every start runs on first (its episodes are the grid tables' speed ratios; no
+                    ``speed_ratios`` key in this mode); ``chunk_size`` then counts *starts* per chunk
 ``[overrides]``     scenario overrides (``horizon = 1200``, ``dt = 0.05``, any SimParams field, ``jitter``,
                     ``target_motion``) for every scenario; a sub-table ``[overrides.NAME]`` for one scenario
+``[placeholders]``  per-scenario values substituted into specs: ``[placeholders.swarm4] certified_k = 51980``
+                    makes the controller ``"navfn:k={certified_k}"`` run as ``navfn:k=51980`` on swarm4 (and
+                    be written so in every table); every placeholder a spec uses must be set for every scenario
 ==================  =======================================================================================
+
+Adding an adversary (or controller) to a suite is one line: append its spec to ``adversaries``. A spec is a
+registered name with options (``navgame list``), or ``package.module:Class`` (see docs/ARCHITECTURE.md).
 
 A ``ppo:PATH`` spec names a checkpoint relative to the working directory or to the package root
 (:func:`navgame.policies.learned.resolve_model_path`); the config's fingerprint includes the file's digest.
@@ -44,6 +60,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import tomllib
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
@@ -52,12 +69,15 @@ from pathlib import Path
 from typing import Any
 
 from navgame import __version__
+from navgame.bench.critical import log_grid
 from navgame.game import scenarios
 from navgame.policies import make_adversary, make_controller
 from navgame.policies.learned import resolve_model_path
 
 __all__ = [
     "FORMAT_VERSION",
+    "MODES",
+    "CriticalSettings",
     "SEED_STRIDE",
     "BenchConfig",
     "parse_config",
@@ -87,15 +107,40 @@ _KEYS = {
     "seed": int,
     "chunk_size": int,
     "bootstrap": int,
+    "mode": str,
+    "critical": dict,
     "overrides": dict,
+    "placeholders": dict,
 }
-_REQUIRED = ["controllers", "adversaries", "scenarios", "speed_ratios", "episodes"]
+_REQUIRED = ["controllers", "adversaries", "scenarios", "episodes"]
+MODES = ("grid", "critical")
+"""The sweep modes: every start at every ratio, or every start's critical ratio by bisection."""
+_CRITICAL_DEFAULTS: dict[str, float | int] = {"ratio_min": 0.25, "ratio_max": 8.0, "rtol": 0.01, "probes": 8}
+_PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _GRID_AXES = {"speed_ratio", "adversary", "controller", "k"}
 
 
 @dataclass(frozen=True)
+class CriticalSettings:
+    """The ``[critical]`` table: bisection range ``[ratio_min, ratio_max]``, ``rtol`` and ``probes``."""
+
+    ratio_min: float = 0.25
+    ratio_max: float = 8.0
+    rtol: float = 0.01
+    probes: int = 8
+
+    @property
+    def grid(self) -> tuple[float, ...]:
+        """The probe ratios (:func:`navgame.bench.critical.log_grid`): the grid tables' speed ratios."""
+        return tuple(float(r) for r in log_grid(self.ratio_min, self.ratio_max, self.probes))
+
+
+@dataclass(frozen=True)
 class BenchConfig:
-    """A validated sweep grid (see the module docstring for the keys)."""
+    """A validated sweep grid (see the module docstring for the keys).
+
+    In critical mode ``speed_ratios`` is the probe grid of ``critical`` and ``episodes`` the starts per cell.
+    """
 
     name: str
     controllers: tuple[str, ...]
@@ -109,9 +154,13 @@ class BenchConfig:
     description: str = ""
     overrides: dict[str, Any] = field(default_factory=dict)
     scenario_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    mode: str = "grid"
+    critical: CriticalSettings | None = None
+    placeholders: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """The config as TOML-shaped plain data (``overrides`` with per-scenario sub-tables)."""
+        """The config as TOML-shaped plain data (``overrides`` with per-scenario sub-tables);
+        :func:`parse_config` of it gives this config back."""
         d = asdict(self)
         ov = dict(d.pop("overrides"))
         ov.update({k: dict(v) for k, v in d.pop("scenario_overrides").items()})
@@ -122,7 +171,25 @@ class BenchConfig:
             speed_ratios=list(self.speed_ratios),
             overrides=ov,
         )
+        if self.mode == "critical":
+            del d["speed_ratios"]  # the probe grid, derived from [critical]
+        else:
+            del d["critical"]
+        if not self.placeholders:
+            del d["placeholders"]
         return d
+
+    def spec(self, kind: str, index: int, scenario: str) -> str:
+        """Controller (``kind="controller"``) or adversary spec ``index`` on ``scenario``, with the
+        ``[placeholders]`` of that scenario substituted: the spec that runs and that the tables name."""
+        raw = (self.controllers if kind == "controller" else self.adversaries)[index]
+        values = self.placeholders.get(scenario, {})
+        return _PLACEHOLDER.sub(lambda m: _placeholder_text(values[m.group(1)]), raw)
+
+    def specs(self, kind: str, scenario: str) -> list[str]:
+        """Every controller or adversary spec on ``scenario`` (:meth:`spec`), in config order."""
+        n = len(self.controllers if kind == "controller" else self.adversaries)
+        return [self.spec(kind, i, scenario) for i in range(n)]
 
     def fingerprint(self) -> str:
         """Hash of everything that determines the episodes and their chunking (not ``description``)."""
@@ -148,28 +215,34 @@ class BenchConfig:
         out.update(self.scenario_overrides.get(scenario, {}))
         return out
 
-    def cells(self) -> Iterator[tuple[int, int, int, int]]:
-        """Cell indices ``(controller, adversary, scenario, ratio)`` in canonical order."""
+    def groups(self) -> Iterator[tuple[int, int, int]]:
+        """Indices ``(controller, adversary, scenario)`` in canonical order: a threshold each."""
         for ci in range(len(self.controllers)):
             for ai in range(len(self.adversaries)):
                 for si in range(len(self.scenarios)):
-                    for ri in range(len(self.speed_ratios)):
-                        yield ci, ai, si, ri
+                    yield ci, ai, si
+
+    def cells(self) -> Iterator[tuple[int, int, int, int]]:
+        """Cell indices ``(controller, adversary, scenario, ratio)`` in canonical order."""
+        for ci, ai, si in self.groups():
+            for ri in range(len(self.speed_ratios)):
+                yield ci, ai, si, ri
 
     @property
     def n_chunks(self) -> int:
-        """Chunks per cell."""
+        """Chunks per cell (grid mode) or per (controller, adversary, scenario) (critical mode)."""
         return -(-self.episodes // self.chunk_size)
 
     @property
     def total_episodes(self) -> int:
-        """Episodes in the whole sweep."""
+        """Episodes of ``episodes.csv``: every start at every ratio (in critical mode: at every probe ratio;
+        the bisection rounds run more, counted in ``meta.json``)."""
         return (
             len(self.controllers)
             * len(self.adversaries)
             * len(self.scenarios)
             * len(self.speed_ratios)
-            * self.episodes
+            * (self.episodes)
         )
 
 
@@ -179,6 +252,66 @@ def _file_digest(path: str) -> str | None:
         return hashlib.sha256(resolve_model_path(path, "").read_bytes()).hexdigest()
     except FileNotFoundError:
         return None
+
+
+def _placeholder_text(value: Any) -> str:
+    """A placeholder's value as it appears in a spec (``51980.0`` -> ``51980``)."""
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
+def _parse_critical(raw: Any) -> CriticalSettings:
+    """The ``[critical]`` table, checked (defaults: :data:`_CRITICAL_DEFAULTS`)."""
+    if not isinstance(raw, dict):
+        raise _fail("[critical] must be a table")
+    unknown = sorted(set(raw) - set(_CRITICAL_DEFAULTS))
+    if unknown:
+        raise _fail(f"unknown key(s) {unknown} in [critical]; known keys: {sorted(_CRITICAL_DEFAULTS)}")
+    vals = {**_CRITICAL_DEFAULTS, **raw}
+    for key, val in vals.items():
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+            raise _fail(f"[critical] {key} must be a finite number, got {val!r}")
+    if not 0 < vals["ratio_min"] < vals["ratio_max"]:
+        raise _fail(
+            f"[critical] needs 0 < ratio_min < ratio_max, got {vals['ratio_min']}, {vals['ratio_max']}"
+        )
+    if not vals["rtol"] > 0:
+        raise _fail(f"[critical] rtol must be positive, got {vals['rtol']}")
+    if not isinstance(vals["probes"], int) or vals["probes"] < 2:
+        raise _fail(f"[critical] probes must be an integer >= 2, got {vals['probes']!r}")
+    return CriticalSettings(
+        float(vals["ratio_min"]), float(vals["ratio_max"]), float(vals["rtol"]), int(vals["probes"])
+    )
+
+
+def _parse_placeholders(raw: dict[str, Any], lists: dict[str, tuple[str, ...]]) -> dict[str, dict[str, Any]]:
+    """The ``[placeholders]`` sub-tables, checked against the specs that use them."""
+    for scen, table in raw.items():
+        if scen not in lists["scenarios"] or not isinstance(table, dict):
+            raise _fail(f"[placeholders.{scen}] must be a table for a scenario in {lists['scenarios']}")
+    used = {n for key in ("controllers", "adversaries") for v in lists[key] for n in _PLACEHOLDER.findall(v)}
+    for scen in lists["scenarios"]:
+        missing = sorted(used - set(raw.get(scen, {})))
+        if missing:
+            raise _fail(f"placeholder(s) {missing} used in a spec but not set in [placeholders.{scen}]")
+    return {k: dict(raw[k]) for k in lists["scenarios"] if k in raw}
+
+
+def _parse_ratios(raw: Any) -> list[float]:
+    """``speed_ratios``: a non-empty list of distinct positive finite numbers."""
+    if not raw:
+        raise _fail("'speed_ratios' is empty: the grid needs at least one ratio")
+    ratios: list[float] = []
+    for r in raw:
+        if isinstance(r, bool) or not isinstance(r, (int, float)):
+            raise _fail(f"speed ratios must be numbers, got {r!r}")
+        if not (r > 0 and math.isfinite(r)):
+            raise _fail(f"speed ratios must be positive and finite, got {r!r}")
+        ratios.append(float(r))
+    if len(set(ratios)) != len(ratios):
+        raise _fail(f"'speed_ratios' has duplicate entries: {ratios}")
+    return ratios
 
 
 def _fail(msg: str) -> ValueError:
@@ -215,18 +348,22 @@ def parse_config(raw: dict[str, Any], name: str = "custom") -> BenchConfig:
         if len(set(vals)) != len(vals):
             raise _fail(f"{key!r} has duplicate entries: {vals!r}")
         lists[key] = tuple(vals)
-    ratios_raw = raw["speed_ratios"]
-    if not ratios_raw:
-        raise _fail("'speed_ratios' is empty: the grid needs at least one ratio")
-    ratios: list[float] = []
-    for r in ratios_raw:
-        if isinstance(r, bool) or not isinstance(r, (int, float)):
-            raise _fail(f"speed ratios must be numbers, got {r!r}")
-        if not (r > 0 and math.isfinite(r)):
-            raise _fail(f"speed ratios must be positive and finite, got {r!r}")
-        ratios.append(float(r))
-    if len(set(ratios)) != len(ratios):
-        raise _fail(f"'speed_ratios' has duplicate entries: {ratios}")
+    mode = raw.get("mode", "grid")
+    if mode not in MODES:
+        raise _fail(f"'mode' must be one of {list(MODES)}, got {mode!r}")
+    critical: CriticalSettings | None = None
+    if mode == "critical":
+        if "speed_ratios" in raw:
+            raise _fail("critical mode takes no 'speed_ratios': its probe ratios come from [critical]")
+        critical = _parse_critical(raw.get("critical", {}))
+        ratios = list(critical.grid)
+    else:
+        if "critical" in raw:
+            raise _fail('[critical] applies to mode = "critical" only')
+        if "speed_ratios" not in raw:
+            raise _fail("missing key(s) ['speed_ratios']")
+        ratios = _parse_ratios(raw["speed_ratios"])
+    placeholders = _parse_placeholders(raw.get("placeholders", {}), lists)
     episodes = raw["episodes"]
     if not 1 <= episodes <= SEED_STRIDE:
         raise _fail(f"'episodes' must be between 1 and {SEED_STRIDE}, got {episodes}")
@@ -273,6 +410,9 @@ def parse_config(raw: dict[str, Any], name: str = "custom") -> BenchConfig:
         bootstrap=int(boot),
         overrides=common,
         scenario_overrides={k: specific[k] for k in lists["scenarios"] if k in specific},
+        mode=mode,
+        critical=critical,
+        placeholders=placeholders,
     )
 
 
@@ -319,16 +459,17 @@ def validate(cfg: BenchConfig) -> None:
 
     Raises :class:`ValueError` before any episode runs.
     """
-    for spec in cfg.controllers:
-        try:
-            make_controller(spec)
-        except Exception as exc:  # noqa: BLE001 - re-raised with the entry named
-            raise _fail(f"controller {spec!r}: {exc}") from exc
-    for spec in cfg.adversaries:
-        try:
-            make_adversary(spec)
-        except Exception as exc:  # noqa: BLE001
-            raise _fail(f"adversary {spec!r}: {exc}") from exc
+    for name in cfg.scenarios:
+        for spec in cfg.specs("controller", name):
+            try:
+                make_controller(spec)
+            except Exception as exc:  # noqa: BLE001 - re-raised with the entry named
+                raise _fail(f"controller {spec!r}: {exc}") from exc
+        for spec in cfg.specs("adversary", name):
+            try:
+                make_adversary(spec)
+            except Exception as exc:  # noqa: BLE001
+                raise _fail(f"adversary {spec!r}: {exc}") from exc
     for name in cfg.scenarios:
         kw = cfg.scenario_kwargs(name)
         for r in cfg.speed_ratios:

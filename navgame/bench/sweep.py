@@ -3,7 +3,22 @@
 A sweep runs every *cell* (controller x adversary x scenario x speed ratio) for ``episodes`` episodes. Episode
 ``e`` of every cell starts from the scenario's seeded random valid start with seed ``seed * 1_000_000 + e``,
 so cells of one scenario share their starts across adversaries, controllers and ratios (paired
-comparisons). Each world's outcome depends only on its seed, never on the batch it runs in.
+comparisons). Each world's outcome depends only on its seed and its speed cap, never on the batch it runs in.
+
+Speed ratio rule: the robot's speed cap is fixed and the obstacles' cap is ``v_robot_max / ratio``; the horizon
+is the same at every ratio (``meta.json``'s ``horizon_rule`` gives it in seconds and in multiples of the
+longest unobstructed crossing ``2 rho0 / v_robot_max``), so a timeout means the robot was blocked.
+
+Modes (config key ``mode``):
+
+* ``grid`` (default): every start at every ratio of ``speed_ratios``; chunks are (cell, episode range);
+* ``critical``: every start's critical ratio (the ratio above which it is captured) by batched bisection in
+  log ratio (:mod:`navgame.bench.critical`), after a probe grid of ``[critical] probes`` ratios that every start
+  runs first. Chunks are ((controller, adversary, scenario), range of starts); each runs its starts' whole
+  bisection in one worker, one simulator batch per round with every world at its own ratio
+  (:mod:`navgame.bench.chunks`). The probe episodes are ``episodes.csv`` (the grid tables and the logistic fit
+  come with them, on the probe ratios: the same rows a grid sweep on those ratios writes), the per-start
+  results ``critical.csv``.
 
 ==========================  ===============================================================================
 command                     what it does
@@ -12,7 +27,7 @@ command                     what it does
                             on 2 cores; writes ``runs/bench-quick``
 ``navgame bench``           the full default suite (packaged ``default``); writes ``runs/bench``
 ``--config FILE``           a TOML grid (:mod:`navgame.bench.config`); output ``runs/bench-NAME`` by default
-``--config NAME``           a packaged suite: ``quick``, ``default``, ``baselines``
+``--config NAME``           a packaged suite: ``quick``, ``default``, ``baselines``, ``k_sweep``
 ``--out DIR``               output directory
 ``--jobs N``                worker processes (default: all cores)
 ``--seed S``                base seed (overrides the config's ``seed``)
@@ -24,13 +39,16 @@ The config keys and the packaged suites: :mod:`navgame.bench.config`.
 Output files in DIR
 -------------------
 
+``robust.csv`` — the robust threshold: per (controller, scenario) the largest threshold over every adversary;
+columns in :mod:`navgame.bench.robust`. ``report.md`` leads with it and ``navgame bench`` prints it last.
+
 ``episodes.csv`` — one row per episode, in canonical order (config order of controller, adversary, scenario,
-ratio, then episode):
+ratio, then episode; critical mode: the probe-grid episodes):
 
 ==================  =======================================================================================
 column              meaning
 ==================  =======================================================================================
-controller          controller spec as written in the config
+controller          controller spec as written in the config (``[placeholders]`` substituted)
 adversary           adversary spec as written in the config
 scenario            scenario name
 speed_ratio         ``v_robot_max / v_obstacle_max``
@@ -43,6 +61,24 @@ time_to_capture     simulated time of capture; NaN unless ``outcome == capture``
 min_clearance       smallest distance from the robot to any obstacle surface or the boundary (<= 0 on
                     collision)
 final_phi           navigation function value (at the scenario's ``report_k``) at the end; 1 on collision
+==================  =======================================================================================
+
+``critical.csv`` — critical mode: one row per start of every (controller, adversary, scenario), by episode:
+
+==================  =======================================================================================
+column              meaning
+==================  =======================================================================================
+controller          controller spec, adversary spec, scenario name (as in ``episodes.csv``)
+adversary, scenario
+episode, seed       the start (as in ``episodes.csv``)
+status              ``RESOLVED`` (``lower <= r* < upper``, ``upper / lower <= 1 + rtol``), ``ALWAYS``
+                    (captured at ``ratio_min``: left-censored, ``lower = 0``), ``NEVER`` (not captured at
+                    ``ratio_max``: right-censored, ``upper = inf``), ``NONMONOTONE`` (captured at or below a
+                    ratio where it failed; the bracket is the ratio above which every evaluation captured)
+lower, upper        the bracket of the critical ratio: the largest ratio run where it failed, the smallest
+                    ratio above that where it was captured
+estimate            ``sqrt(lower * upper)``; NaN when censored
+evaluations         episodes this start ran (probe grid and bisection rounds)
 ==================  =======================================================================================
 
 ``summary.csv`` — one row per cell (controller, adversary, scenario, speed_ratio as above):
@@ -75,19 +111,45 @@ ci_low, ci_high     bootstrap 95 % percentile interval (starts resampled, the sa
                     / ``inf`` where it extends beyond the sweep; NaN unless crossed
 slope               logistic slope per unit of log speed ratio (negative: capture gets rarer with speed)
 note                special cases in words (separated outcomes, non-monotone rates, open interval)
+failures            episodes not captured (collisions + timeouts), over every ratio
+collision_share     collisions / failures (NaN without failures)
+timeout_share       timeouts / failures
+failures_below      the same three at the ratios below the threshold (critical mode: the median critical
+                    ratio; grid mode: the fitted threshold; every ratio when it is never reached, none when
+                    it is always reached): ``failures_below``, ``collision_share_below``,
+                    ``timeout_share_below``
+starts              critical mode only (empty in grid mode, like the fields below): starts of the cell
+n_always, n_never   left-censored (captured at ``ratio_min``) and right-censored (not at ``ratio_max``) starts
+n_nonmonotone       non-monotone starts (see ``critical.csv``; the capture curve resolves them on the grid)
+critical_status     status of the median critical ratio: ``crossed``, ``always captures``, ``never captures``
+critical_median     median critical ratio (:func:`navgame.bench.critical_stats.median_threshold`); NaN unless
+                    crossed
+critical_lo,        distribution-free order-statistic 95 % interval of the median, widened to the brackets
+critical_hi         (``0`` / ``inf`` beyond the range)
+dkw_eps             half-width of the simultaneous 95 % DKW band of the capture curve, ``sqrt(log(40) / 2N)``
+intervals_agree     whether the median's interval overlaps the grid fit's on the probes (``True`` / ``False``;
+                    empty when the fit has no interval, ``bootstrap = 0``)
+critical_episodes   episodes the cell's bisection ran (probe grid included)
 ==================  =======================================================================================
 
 ``capture_vs_ratio.png``, ``collision_vs_ratio.png`` (panels: rows scenario, columns controller; one line per
-adversary with its Wilson band; thresholds as vertical lines with their interval shaded), ``report.md``,
-``meta.json`` (versions, ``benchmark_version``, code digest, config, seeds, wall time, episodes/s of each
-invocation), ``config.json`` (the config and its fingerprint), ``chunks/`` (one CSV per finished chunk).
+adversary with its Wilson band; thresholds as vertical lines with their interval shaded),
+``failure_shares.png`` (collision and timeout rates stacked, one line style per adversary),
+``threshold_vs_k.png`` / ``.pdf`` (robust threshold and collision rate vs k, drawn when the sweep has >= 3
+navfn controllers differing only in k; :mod:`navgame.viz.bench_plots`), ``report.md``, ``meta.json``
+(versions, ``benchmark_version``, code digest, config, ``mode``, ``horizon_rule``, seeds, wall time,
+``episodes_simulated`` and episodes/s of each invocation; in critical mode ``episodes_run`` counts the
+bisection's episodes too), ``config.json`` (the config and its fingerprint), ``chunks/`` (one CSV per finished
+grid chunk; a ``.starts`` and a ``.csv`` file per critical chunk, the ``.csv`` written last).
 :func:`run_sweep` writes the CSVs and the JSON files; the command then draws the PNGs
 (:mod:`navgame.viz.bench_plots`) and writes ``report.md`` (:mod:`navgame.bench.report`), as ``navgame plot
 DIR`` does again from the CSVs.
 
-Resuming: work is split into chunks (cell x chunk index), each written atomically when finished. Running the
+Resuming: work is split into chunks (cell x chunk index; critical mode: (controller, adversary, scenario) x
+range of starts), each written atomically when finished. Running the
 same command again skips finished chunks and produces the same tables; ``episodes.csv`` is byte-identical
-whatever ``--jobs`` is or how often the sweep was interrupted (even by SIGKILL). ``config.json`` holds the
+whatever ``--jobs`` is or how often the sweep was interrupted (even by SIGKILL); in critical mode so is
+``critical.csv``, whatever the chunking too. ``config.json`` holds the
 config's fingerprint: running a different config (or ``--seed``) into the same DIR is an error (use a new
 ``--out`` or ``--force``). A change of the simulator's *code* only warns (finished chunks are reused), since
 the fingerprint cannot tell a bug fix from a refactoring; recompute with ``--force`` after a fix that
@@ -102,116 +164,45 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
+from navgame.bench.chunks import Chunk, CritChunk, chunks_of, run_chunk, simulate_chunk
 from navgame.bench.config import SEED_STRIDE, BenchConfig, validate
 from navgame.bench.executors import make_executor
 from navgame.bench.files import atomic_write
+from navgame.bench.robust import ROBUST_COLUMNS, robust_rows
 from navgame.bench.tables import (
+    CRITICAL_COLUMNS,
     EPISODE_COLUMNS,
     SUMMARY_COLUMNS,
     THRESHOLD_COLUMNS,
     compute_tables,
     csv_text,
-    fmt_float,
     parse_rows,
 )
 from navgame.game import scenarios
-from navgame.game.rollout import rollout
-from navgame.policies import Adversary, Controller, make_adversary, make_controller
 from navgame.provenance import BENCHMARK_VERSION, code_digest, versions
-from navgame.sim import CAPTURE, OUTCOME_NAMES
 
-__all__ = ["OUTPUT_FILES", "Chunk", "chunks_of", "simulate_chunk", "run_sweep"]
+__all__ = ["OUTPUT_FILES", "Chunk", "CritChunk", "chunks_of", "simulate_chunk", "horizon_rule", "run_sweep"]
 
 OUTPUT_FILES = (
     "episodes.csv",
+    "critical.csv",
     "summary.csv",
     "thresholds.csv",
+    "robust.csv",
     "meta.json",
     "report.md",
     "capture_vs_ratio.png",
     "collision_vs_ratio.png",
+    "failure_shares.png",
+    "threshold_vs_k.png",
+    "threshold_vs_k.pdf",
 )
 """The files of DIR besides ``config.json`` and ``chunks/`` (``--force`` deletes them)."""
-
-
-@dataclass(frozen=True)
-class Chunk:
-    """One unit of work: episodes ``[start, stop)`` of one cell, written to ``chunks/<file>``."""
-
-    cell: tuple[int, int, int, int]
-    index: int
-    start: int
-    stop: int
-    file: str
-    controller: str
-    adversary: str
-    scenario: str
-    speed_ratio: float
-    overrides: dict[str, Any]
-    seed: int
-
-
-def chunks_of(cfg: BenchConfig) -> list[Chunk]:
-    """Every chunk of the sweep, in canonical order."""
-    out = []
-    for cell in cfg.cells():
-        ci, ai, si, ri = cell
-        for j in range(cfg.n_chunks):
-            start = j * cfg.chunk_size
-            stop = min(cfg.episodes, start + cfg.chunk_size)
-            out.append(
-                Chunk(
-                    cell=cell,
-                    index=j,
-                    start=start,
-                    stop=stop,
-                    file=f"c{ci:02d}-a{ai:02d}-s{si:02d}-r{ri:02d}-{j:05d}.csv",
-                    controller=cfg.controllers[ci],
-                    adversary=cfg.adversaries[ai],
-                    scenario=cfg.scenarios[si],
-                    speed_ratio=cfg.speed_ratios[ri],
-                    overrides=cfg.scenario_kwargs(cfg.scenarios[si]),
-                    seed=cfg.seed,
-                )
-            )
-    return out
-
-
-@cache
-def _controller(spec: str) -> Controller:
-    """Controllers are built once per process (a PPO checkpoint loads once)."""
-    return make_controller(spec)
-
-
-@cache
-def _adversary(spec: str) -> Adversary:
-    """Adversaries are built once per process."""
-    return make_adversary(spec)
-
-
-def simulate_chunk(ch: Chunk) -> str:
-    """Run one chunk's episodes through :func:`navgame.game.rollout.rollout` (one batch) and return its CSV
-    rows (``EPISODE_COLUMNS``, no header)."""
-    sc = scenarios.make(ch.scenario, speed_ratio=ch.speed_ratio, **ch.overrides)
-    episodes = np.arange(ch.start, ch.stop, dtype=np.int64)
-    seeds = ch.seed * SEED_STRIDE + episodes
-    ep = rollout(sc, _controller(ch.controller), _adversary(ch.adversary), seeds)
-    cell = [ch.controller, ch.adversary, ch.scenario, fmt_float(ch.speed_ratio)]
-    rows = []
-    for b in range(len(seeds)):
-        oc = int(ep.outcome[b])
-        ttc = fmt_float(ep.t[b]) if oc == CAPTURE else "nan"
-        ends = [fmt_float(ep.min_clearance[b]), fmt_float(ep.phi[b])]
-        rows.append([*cell, int(episodes[b]), int(seeds[b]), OUTCOME_NAMES[oc], int(ep.steps[b]), ttc, *ends])
-    return csv_text(None, rows)
 
 
 def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
@@ -258,18 +249,64 @@ def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
     )
 
 
-def _assemble(chunks: list[Chunk], chunk_dir: Path) -> str:
-    """The rows of every chunk file, in canonical order (checked for completeness)."""
-    parts = []
-    for ch in chunks:
-        text = (chunk_dir / ch.file).read_text()
-        if text.count("\n") != ch.stop - ch.start:
+def _read_chunk(chunk_dir: Path, ch: Chunk | CritChunk) -> list[str]:
+    """The texts of a finished chunk's files (checked for their row counts)."""
+    texts = []
+    for name, expected in zip(ch.files, ch.rows):
+        text = (chunk_dir / name).read_text()
+        if text.count("\n") != expected:
             raise RuntimeError(
-                f"chunk {ch.file} has {text.count(chr(10))} rows, expected {ch.stop - ch.start}; "
-                "delete it and run again"
+                f"chunk {name} has {text.count(chr(10))} rows, expected {expected}; delete it and run again"
             )
-        parts.append(text)
-    return "".join(parts)
+        texts.append(text)
+    return texts
+
+
+def _assemble(cfg: BenchConfig, chunks: list[Chunk] | list[CritChunk], chunk_dir: Path) -> tuple[str, str]:
+    """The episode rows and (critical mode) the per-start rows of every chunk, in canonical order.
+
+    Grid chunks are concatenated; a critical chunk holds every probe ratio of a range of starts, so each
+    (controller, adversary, scenario)'s episode rows are sorted by ratio, then episode (the grid order).
+    """
+    if cfg.mode != "critical":
+        return "".join(_read_chunk(chunk_dir, ch)[0] for ch in chunks), ""
+    starts: list[str] = []
+    episodes: list[str] = []
+    by_group: dict[tuple[int, ...], list[list[str]]] = {}
+    for ch in chunks:
+        assert isinstance(ch, CritChunk)
+        crit, eps = _read_chunk(chunk_dir, ch)
+        starts.append(crit)
+        by_group.setdefault(ch.group, []).extend(parse_rows(eps))
+    col = {c: i for i, c in enumerate(EPISODE_COLUMNS)}
+    for rows in by_group.values():
+        rows.sort(key=lambda r: (float(r[col["speed_ratio"]]), int(r[col["episode"]])))
+        episodes.append(csv_text(None, rows))
+    return "".join(episodes), "".join(starts)
+
+
+def horizon_rule(cfg: BenchConfig) -> dict[str, Any]:
+    """The speed and horizon rule of every scenario of ``cfg`` (``meta.json``'s ``horizon_rule``): the robot's
+    speed is fixed, the obstacles' cap is ``v_robot_max / r``, and the horizon in seconds and in multiples of
+    the longest unobstructed crossing ``2 rho0 / v_robot_max``."""
+    out: dict[str, Any] = {
+        "rule": "the robot's speed cap is fixed; the obstacles' cap is v_robot_max / speed_ratio; the horizon "
+        "is the same at every ratio, so a timeout means the robot was blocked"
+    }
+    for name in cfg.scenarios:
+        p = scenarios.make(name, **cfg.scenario_kwargs(name)).params
+        seconds = p.horizon * p.dt
+        crossing = 2 * p.rho0 / p.v_robot_max
+        out[name] = {
+            "v_robot_max": p.v_robot_max,
+            "v_obstacle_max": f"v_robot_max / speed_ratio = {p.v_robot_max:g} / r",
+            "dt": p.dt,
+            "horizon_steps": p.horizon,
+            "horizon_s": round(seconds, 6),
+            "crossing_s": round(crossing, 6),
+            "horizon_crossings": round(seconds / crossing, 3),
+        }
+    return out
 
 
 def _meta(cfg: BenchConfig, history: list[dict[str, Any]], this: dict[str, Any]) -> dict[str, Any]:
@@ -293,7 +330,10 @@ def _meta(cfg: BenchConfig, history: list[dict[str, Any]], this: dict[str, Any])
             "first": cfg.seed * SEED_STRIDE,
             "last": cfg.seed * SEED_STRIDE + cfg.episodes - 1,
         },
+        "mode": cfg.mode,
+        "horizon_rule": horizon_rule(cfg),
         "episodes_total": cfg.total_episodes,
+        "episodes_simulated": sum(int(h.get("episodes_run") or 0) for h in history),
         "cells": cfg.total_episodes // cfg.episodes,
         "wall_s": this["wall_s"],
         "episodes_per_s": round(tot_run / tot_sim, 2) if tot_run and tot_sim > 0 else None,
@@ -338,9 +378,10 @@ def run_sweep(
     _prepare_dir(cfg, outp, force)
     chunk_dir = outp / "chunks"
     all_chunks = chunks_of(cfg)
-    done = {p.name for p in chunk_dir.glob("*.csv")}
-    todo = [c for c in all_chunks if c.file not in done]
-    ep_todo = sum(c.stop - c.start for c in todo)
+    done = {p.name for p in chunk_dir.glob("*") if p.is_file()}
+    todo = [c for c in all_chunks if not set(c.files) <= done]
+    size = {id(c): c.rows[-1] for c in all_chunks}  # episodes.csv rows of a chunk (the progress unit)
+    ep_todo = sum(size[id(c)] for c in todo)
     bar = tqdm(
         total=cfg.total_episodes,
         initial=cfg.total_episodes - ep_todo,
@@ -352,12 +393,19 @@ def run_sweep(
         smoothing=0.05,
     )
     finished = 0
+    simulated = 0
+    evals = CRITICAL_COLUMNS.index("evaluations")
 
-    def on_result(i: int, text: str) -> None:
-        nonlocal finished
+    def on_result(i: int, texts: tuple[str, ...]) -> None:
+        nonlocal finished, simulated
         ch = todo[i]
-        atomic_write(chunk_dir / ch.file, text)
-        bar.update(ch.stop - ch.start)
+        for name, text in zip(ch.files, texts):  # the last file marks the chunk finished
+            atomic_write(chunk_dir / name, text)
+        if isinstance(ch, CritChunk):
+            simulated += sum(int(r[evals]) for r in parse_rows(texts[0]))
+        else:
+            simulated += ch.stop - ch.start
+        bar.update(size[id(ch)])
         finished += 1
         if after_chunk is not None:
             after_chunk(finished)
@@ -365,15 +413,23 @@ def run_sweep(
     t_sim = time.time()
     try:
         if todo:
-            executor.map(simulate_chunk, todo, on_result)
+            executor.map(run_chunk, todo, on_result)
     finally:
         bar.close()
     sim_wall = time.time() - t_sim
-    body = _assemble(all_chunks, chunk_dir)
+    body, starts = _assemble(cfg, all_chunks, chunk_dir)
     atomic_write(outp / "episodes.csv", csv_text(EPISODE_COLUMNS, []) + body)
-    summary, thresholds = compute_tables(cfg, parse_rows(body))
+    crit_rows = None
+    if cfg.mode == "critical":
+        atomic_write(outp / "critical.csv", csv_text(CRITICAL_COLUMNS, []) + starts)
+        crit_rows = parse_rows(starts)
+    summary, thresholds = compute_tables(cfg, parse_rows(body), crit_rows)
     atomic_write(outp / "summary.csv", csv_text(SUMMARY_COLUMNS, summary))
     atomic_write(outp / "thresholds.csv", csv_text(THRESHOLD_COLUMNS, thresholds))
+    robust = robust_rows([dict(zip(THRESHOLD_COLUMNS, t)) for t in thresholds])
+    atomic_write(
+        outp / "robust.csv", csv_text(ROBUST_COLUMNS, [[r[c] for c in ROBUST_COLUMNS] for r in robust])
+    )
     meta_path = outp / "meta.json"
     this = {
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t_start)),
@@ -381,9 +437,9 @@ def run_sweep(
         "sim_wall_s": round(sim_wall, 3),
         "jobs": max(1, min(executor.jobs, len(todo))),
         "backend": executor.label,
-        "episodes_run": ep_todo,
+        "episodes_run": simulated,
         "episodes_reused": cfg.total_episodes - ep_todo,
-        "episodes_per_s": round(ep_todo / sim_wall, 2) if ep_todo and sim_wall > 0 else None,
+        "episodes_per_s": round(simulated / sim_wall, 2) if simulated and sim_wall > 0 else None,
         "command": " ".join(sys.argv),
     }
     meta = _meta(cfg, _history(meta_path), this)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from navgame.bench.config import BenchConfig, load_config, load_suite, parse_config, validate
 from navgame.bench.files import check_writable
-from navgame.bench.report import threshold_lines
+from navgame.bench.report import robust_lines, threshold_lines
 from navgame.bench.sweep import run_sweep
 from navgame.cli import Command
 from navgame.cli.plot import render
@@ -71,10 +71,11 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or ("runs/bench" if cfg.name == "default" else f"runs/bench-{cfg.name}")
     check_writable(Path(out))
     cells = cfg.total_episodes // cfg.episodes
-    print(
-        f"navgame bench: {cfg.name}: {cfg.total_episodes} episodes ({cells} cells x {cfg.episodes}) -> {out}",
-        file=sys.stderr,
-    )
+    what = f"{cfg.total_episodes} episodes ({cells} cells x {cfg.episodes})"
+    if cfg.mode == "critical":
+        groups = len(list(cfg.groups()))
+        what = f"critical ratios of {groups * cfg.episodes} starts ({groups} cells x {cfg.episodes}; {what} on the probe grid)"
+    print(f"navgame bench: {cfg.name}: {what} -> {out}", file=sys.stderr)
     progress = not args.no_progress
     meta = run_sweep(
         cfg,
@@ -94,7 +95,10 @@ def run(args: argparse.Namespace) -> int:
         f"{last['episodes_reused']} reused{speed}); see {out}/report.md",
         file=sys.stderr,
     )
+    print(f"navgame bench: wall time {last['wall_s']:.1f} s")
     for line in threshold_lines(Path(out)):
+        print(line)
+    for line in robust_lines(Path(out)):  # the headline, last
         print(line)
     return 0
 

@@ -1,9 +1,11 @@
 """``navgame plot DIR``: redraw a benchmark's plots and ``report.md`` from its CSVs alone.
 
 Reads ``DIR/summary.csv`` and ``DIR/thresholds.csv`` (and ``DIR/meta.json`` for the run metadata, if it is
-there) as written by :func:`navgame.bench.sweep.run_sweep`, and writes ``capture_vs_ratio.png`` and
-``collision_vs_ratio.png`` (:mod:`navgame.viz.bench_plots`) and ``report.md`` (:mod:`navgame.bench.report`).
-``navgame bench`` does the same after every sweep.
+there) as written by :func:`navgame.bench.sweep.run_sweep`, recomputes ``robust.csv`` from the thresholds
+(:mod:`navgame.bench.robust`), and writes the plots (:mod:`navgame.viz.bench_plots`: ``capture_vs_ratio.png``,
+``collision_vs_ratio.png``, ``failure_shares.png``, ``threshold_vs_k.png/.pdf`` for a k sweep) and
+``report.md`` (:mod:`navgame.bench.report`), then prints the robust thresholds. ``navgame bench`` does the
+same after every sweep.
 """
 
 from __future__ import annotations
@@ -12,8 +14,10 @@ import argparse
 import os
 from pathlib import Path
 
-from navgame.bench.files import read_tables
-from navgame.bench.report import write_report
+from navgame.bench.files import atomic_write, read_tables
+from navgame.bench.report import robust_lines, write_report
+from navgame.bench.robust import ROBUST_COLUMNS, robust_rows
+from navgame.bench.tables import csv_text
 from navgame.cli import Command
 from navgame.viz.bench_plots import draw_bench_plots
 
@@ -21,11 +25,16 @@ __all__ = ["COMMAND", "add_arguments", "render", "run"]
 
 
 def render(out: str | os.PathLike[str]) -> list[Path]:
-    """Write the two PNGs and ``report.md`` into the output DIR ``out`` from its CSVs; returns the paths."""
+    """Write ``robust.csv``, the plots and ``report.md`` into the output DIR ``out`` from its CSVs; returns the
+    paths."""
     outp = Path(out)
     summary, thresholds, meta = read_tables(outp)
-    paths = draw_bench_plots(outp, summary, thresholds)
-    paths.append(write_report(outp, summary, thresholds, meta))
+    robust = robust_rows(thresholds)
+    atomic_write(
+        outp / "robust.csv", csv_text(ROBUST_COLUMNS, [[r[c] for c in ROBUST_COLUMNS] for r in robust])
+    )
+    paths = [outp / "robust.csv", *draw_bench_plots(outp, summary, thresholds, robust)]
+    paths.append(write_report(outp, summary, thresholds, meta, robust))
     return paths
 
 
@@ -38,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
     """``navgame plot DIR``."""
     for p in render(args.dir):
         print(p)
+    for line in robust_lines(Path(args.dir)):
+        print(line)
     return 0
 
 

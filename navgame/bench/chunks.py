@@ -1,0 +1,213 @@
+"""The sweep's units of work and how one runs: grid chunks and critical-ratio chunks.
+
+==================  ====================================================================================
+chunk               what it runs, what it returns
+==================  ====================================================================================
+:class:`Chunk`      grid mode: episodes ``[start, stop)`` of one cell (controller, adversary, scenario,
+                    ratio) in one batch; its ``episodes.csv`` rows (file ``c..-a..-s..-r..-NNNNN.csv``)
+:class:`CritChunk`  critical mode: starts ``[start, stop)`` of one (controller, adversary, scenario), their
+                    whole bisection (:func:`navgame.bench.critical.bisect_critical_ratios`, one batch per
+                    round, every world at its own ratio); its ``critical.csv`` rows (file
+                    ``c..-a..-s..-NNNNN.starts``, written first) and its probe-grid ``episodes.csv`` rows
+                    (``c..-a..-s..-NNNNN.csv``, written last: the chunk is finished when it exists)
+==================  ====================================================================================
+
+Starts are independent (each world depends only on its seed and its speed cap), so the rows do not depend on
+the chunking or on which worker runs a chunk. :func:`run_chunk` runs either kind and returns its files'
+texts in writing order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navgame.bench.config import SEED_STRIDE, BenchConfig, CriticalSettings
+from navgame.bench.critical import CriticalRatios, Status, bisect_critical_ratios
+from navgame.bench.tables import csv_text, episode_rows, fmt_float
+from navgame.game import scenarios
+from navgame.game.rollout import Episodes, rollout
+from navgame.game.scenarios import Scenario
+from navgame.policies import Adversary, Controller, make_adversary, make_controller
+from navgame.sim import CAPTURE
+
+__all__ = [
+    "Chunk",
+    "CritChunk",
+    "chunks_of",
+    "simulate_chunk",
+    "critical_ratios",
+    "simulate_critical_chunk",
+    "run_chunk",
+]
+
+
+@dataclass(frozen=True)
+class _Work:
+    """What every chunk has: its index in its cell, its starts ``[start, stop)``, its file and specs."""
+
+    index: int
+    start: int
+    stop: int
+    file: str
+    controller: str
+    adversary: str
+    scenario: str
+    overrides: dict[str, Any]
+    seed: int
+
+
+@dataclass(frozen=True)
+class Chunk(_Work):
+    """Grid mode: episodes ``[start, stop)`` of one cell at ``speed_ratio``, written to ``chunks/<file>``."""
+
+    cell: tuple[int, int, int, int] = (0, 0, 0, 0)
+    speed_ratio: float = 1.0
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """The chunk's files in writing order (the last one marks it finished)."""
+        return (self.file,)
+
+    @property
+    def rows(self) -> tuple[int, ...]:
+        """Rows expected in each of :attr:`files`."""
+        return (self.stop - self.start,)
+
+
+@dataclass(frozen=True)
+class CritChunk(_Work):
+    """Critical mode: the bisection of starts ``[start, stop)`` of one (controller, adversary, scenario)."""
+
+    group: tuple[int, int, int] = (0, 0, 0)
+    settings: CriticalSettings = CriticalSettings()
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """``(critical rows file, probe episodes file)``: written in this order, the last marks it finished."""
+        return (self.file[: -len(".csv")] + ".starts", self.file)
+
+    @property
+    def rows(self) -> tuple[int, ...]:
+        """Rows expected in each of :attr:`files`: one per start, one per start and probe ratio."""
+        n = self.stop - self.start
+        return (n, n * self.settings.probes)
+
+
+def chunks_of(cfg: BenchConfig) -> list[Chunk] | list[CritChunk]:
+    """Every chunk of the sweep, in canonical order (grid or critical chunks, by ``cfg.mode``)."""
+    spans = [
+        (j, j * cfg.chunk_size, min(cfg.episodes, (j + 1) * cfg.chunk_size)) for j in range(cfg.n_chunks)
+    ]
+    if cfg.mode == "critical":
+        assert cfg.critical is not None
+        crit: list[CritChunk] = []
+        for ci, ai, si in cfg.groups():
+            scen = cfg.scenarios[si]
+            ctrl, adv = cfg.spec("controller", ci, scen), cfg.spec("adversary", ai, scen)
+            for j, start, stop in spans:
+                name = f"c{ci:02d}-a{ai:02d}-s{si:02d}-{j:05d}.csv"
+                kw = cfg.scenario_kwargs(scen)
+                crit.append(
+                    CritChunk(j, start, stop, name, ctrl, adv, scen, kw, cfg.seed, (ci, ai, si), cfg.critical)
+                )
+        return crit
+    out: list[Chunk] = []
+    for cell in cfg.cells():
+        ci, ai, si, ri = cell
+        scen = cfg.scenarios[si]
+        ctrl, adv = cfg.spec("controller", ci, scen), cfg.spec("adversary", ai, scen)
+        for j, start, stop in spans:
+            name = f"c{ci:02d}-a{ai:02d}-s{si:02d}-r{ri:02d}-{j:05d}.csv"
+            ratio = cfg.speed_ratios[ri]
+            out.append(
+                Chunk(j, start, stop, name, ctrl, adv, scen, cfg.scenario_kwargs(scen), cfg.seed, cell, ratio)
+            )
+    return out
+
+
+@cache
+def _controller(spec: str) -> Controller:
+    """Controllers are built once per process (a PPO checkpoint loads once)."""
+    return make_controller(spec)
+
+
+@cache
+def _adversary(spec: str) -> Adversary:
+    """Adversaries are built once per process."""
+    return make_adversary(spec)
+
+
+def simulate_chunk(ch: Chunk) -> str:
+    """Run one grid chunk's episodes through :func:`navgame.game.rollout.rollout` (one batch) and return its
+    CSV rows (``EPISODE_COLUMNS``, no header)."""
+    sc = scenarios.make(ch.scenario, speed_ratio=ch.speed_ratio, **ch.overrides)
+    episodes = np.arange(ch.start, ch.stop, dtype=np.int64)
+    seeds = ch.seed * SEED_STRIDE + episodes
+    ep = rollout(sc, _controller(ch.controller), _adversary(ch.adversary), seeds)
+    ratios = np.full(seeds.size, ch.speed_ratio)
+    return csv_text(None, episode_rows(ch.controller, ch.adversary, ch.scenario, ratios, episodes, ep))
+
+
+def critical_ratios(
+    scenario: Scenario,
+    controller: Controller,
+    adversary: Adversary,
+    seeds: NDArray[np.int64],
+    settings: CriticalSettings,
+) -> tuple[CriticalRatios, NDArray[np.float64], Episodes, dict[int, int]]:
+    """Bisect the critical ratio of every start ``seeds`` (:func:`navgame.bench.critical.bisect_critical_ratios`)
+    with one :func:`rollout` batch per round, the obstacles' cap ``v_robot_max / ratio`` per world.
+
+    Returns the :class:`CriticalRatios`, the probe round's ratios and :class:`Episodes` (world ``b`` ran
+    ``seeds[b // probes]`` at ``ratios[b]``) and the number of episodes each seed ran.
+    """
+    v_robot = scenario.params.v_robot_max
+    probe: list[tuple[NDArray[np.float64], Episodes]] = []
+    evaluations: dict[int, int] = {}
+
+    def run(s: NDArray[np.int64], ratios: NDArray[np.float64]) -> NDArray[np.bool_]:
+        ep = rollout(scenario, controller, adversary, s, v_obstacle_max=v_robot / ratios)
+        if not probe:
+            probe.append((ratios.copy(), ep))  # the first call is the probe grid
+        for x in s.tolist():
+            evaluations[x] = evaluations.get(x, 0) + 1
+        return np.asarray(ep.outcome == CAPTURE)
+
+    st = settings
+    cr = bisect_critical_ratios(run, seeds, st.ratio_min, st.ratio_max, st.rtol, st.probes)
+    return cr, probe[0][0], probe[0][1], evaluations
+
+
+def simulate_critical_chunk(ch: CritChunk) -> tuple[str, str]:
+    """Bisect the critical ratio of every start of ``ch`` (:func:`critical_ratios`) and return ``(critical
+    rows, probe-grid episode rows)`` as CSV text (``CRITICAL_COLUMNS``, ``EPISODE_COLUMNS``; no header;
+    episodes ordered by ratio, then episode)."""
+    sc = scenarios.make(ch.scenario, **ch.overrides)
+    episodes = np.arange(ch.start, ch.stop, dtype=np.int64)
+    seeds = ch.seed * SEED_STRIDE + episodes
+    cr, ratios, ep, evaluations = critical_ratios(
+        sc, _controller(ch.controller), _adversary(ch.adversary), seeds, ch.settings
+    )
+    cell = [ch.controller, ch.adversary, ch.scenario]
+    crit = []
+    for i in range(cr.n):
+        vals = [fmt_float(v) for v in (cr.lower[i], cr.upper[i], cr.estimate[i])]
+        s = int(cr.seeds[i])
+        crit.append([*cell, int(episodes[i]), s, Status(int(cr.status[i])).name, *vals, evaluations[s]])
+    order = np.lexsort((ep.seeds, ratios))  # by ratio, then episode
+    sub = Episodes(**{f.name: getattr(ep, f.name)[order] for f in fields(ep)})
+    eps = sub.seeds - ch.seed * SEED_STRIDE
+    rows = episode_rows(ch.controller, ch.adversary, ch.scenario, ratios[order], eps, sub)
+    return csv_text(None, crit), csv_text(None, rows)
+
+
+def run_chunk(ch: Chunk | CritChunk) -> tuple[str, ...]:
+    """The texts of a chunk's files (:attr:`Chunk.files` order), grid or critical."""
+    if isinstance(ch, CritChunk):
+        return simulate_critical_chunk(ch)
+    return (simulate_chunk(ch),)
