@@ -260,7 +260,7 @@ class NavGameParallelEnv(ParallelEnv):
         self._np_random_seed: int | None = None
         self._episode_seed = -1
         self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
-        self._phi_prev = np.zeros(1)
+        self._phi_prev = 0.0
         self._state: SimState = None  # type: ignore[assignment]  # set by reset()
         self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         self._fig: Any = None
@@ -348,7 +348,7 @@ class NavGameParallelEnv(ParallelEnv):
         s = sim.state
         assert s is not None
         self._state = s
-        self._phi_prev = s.phi.copy()
+        self._phi_prev = float(s.phi[0])
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
             self._history = [(s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy())]
@@ -414,13 +414,13 @@ class NavGameParallelEnv(ParallelEnv):
         outcome = int(s.outcome[0])
         rules = self.rules
         phi_prev = self._phi_prev
-        self._phi_prev = s.phi.copy()
+        phi = self._phi_prev = float(s.phi[0])
         obs = self._observations()
-        rewards = dict.fromkeys(agents[:nob], float(rules.obstacle_reward(s.outcome, s.phi, phi_prev)[0]))
+        rewards = dict.fromkeys(agents[:nob], float(rules.obstacle_reward(outcome, phi, phi_prev)))
         if self.robot_agent:
-            rewards[ROBOT] = float(rules.robot_reward(s.outcome, s.phi, phi_prev)[0])
-        terminations = dict.fromkeys(agents, bool(rules.terminated(s.outcome)[0]))
-        truncations = dict.fromkeys(agents, bool(rules.truncated(s.outcome)[0]))
+            rewards[ROBOT] = float(rules.robot_reward(outcome, phi, phi_prev))
+        terminations = dict.fromkeys(agents, bool(rules.terminated(outcome)))
+        truncations = dict.fromkeys(agents, bool(rules.truncated(outcome)))
         info = rules.info(s, 0)
         infos = {a: dict(info) for a in agents}
         if self.render_mode is not None:

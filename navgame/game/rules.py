@@ -60,37 +60,32 @@ class Rules:
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
 
-    def _shaping(self, phi: FloatArray, phi_prev: FloatArray) -> FloatArray:
-        if self.reward_shaping:
-            return self.reward_shaping * (phi - phi_prev)
-        return np.zeros(phi.shape)
+    # Every method is plain arithmetic and comparison, so it takes a batch's arrays (B,) (the VecEnvs) or one
+    # world's Python numbers (the PettingZoo env, where numpy's per-call overhead would dominate a step).
 
-    def obstacle_reward(self, outcome: NDArray[Any], phi: FloatArray, phi_prev: FloatArray) -> FloatArray:
-        """Each world's reward to each of its obstacles for the step that ended in ``outcome`` (B,)."""
-        return (
-            self._shaping(phi, phi_prev)
-            - (outcome == CAPTURE)
-            + self.collision_reward * (outcome == COLLISION)
-        )
+    def obstacle_reward(self, outcome: Any, phi: Any, phi_prev: Any) -> Any:
+        """Each world's reward to each of its obstacles for the step that ended in ``outcome``."""
+        shaped = self.reward_shaping * (phi - phi_prev)
+        return shaped - (outcome == CAPTURE) + self.collision_reward * (outcome == COLLISION)
 
-    def robot_reward(self, outcome: NDArray[Any], phi: FloatArray, phi_prev: FloatArray) -> FloatArray:
-        """Each world's reward to the robot (B,)."""
-        return -self._shaping(phi, phi_prev) + (outcome == CAPTURE) - (outcome == COLLISION)
+    def robot_reward(self, outcome: Any, phi: Any, phi_prev: Any) -> Any:
+        """Each world's reward to the robot."""
+        return -self.reward_shaping * (phi - phi_prev) + (outcome == CAPTURE) - (outcome == COLLISION)
 
     @staticmethod
-    def terminated(outcome: NDArray[Any]) -> NDArray[np.bool_]:
-        """Capture or collision (B,)."""
+    def terminated(outcome: Any) -> Any:
+        """Capture or collision."""
         return (outcome == CAPTURE) | (outcome == COLLISION)
 
     @staticmethod
-    def truncated(outcome: NDArray[Any]) -> NDArray[np.bool_]:
-        """Timeout (B,)."""
-        return np.asarray(outcome == TIMEOUT)
+    def truncated(outcome: Any) -> Any:
+        """Timeout."""
+        return outcome == TIMEOUT
 
     @staticmethod
-    def done(outcome: NDArray[Any]) -> NDArray[np.bool_]:
-        """The episode has ended (B,)."""
-        return np.asarray(outcome != RUNNING)
+    def done(outcome: Any) -> Any:
+        """The episode has ended."""
+        return outcome != RUNNING
 
     @staticmethod
     def info(state: SimState, b: int) -> dict[str, float | int]:
