@@ -555,3 +555,22 @@ def test_static_obstacles_capture_at_quarter_speed_ratio_in_the_default_suite() 
     assert len(rows) == 24
     captured = sum(r[EPISODE_COLUMNS.index("outcome")] == "capture" for r in rows)
     assert captured / len(rows) >= 0.99
+
+
+def test_crossplay_table_picks_the_nearest_ratio_and_lays_out_robots_by_adversaries() -> None:
+    from navgame.bench.report import crossplay_rows
+
+    def row(c: str, a: str, r: float, cap: float) -> dict[str, str]:
+        return {"scenario": "swarm4", "controller": c, "adversary": a, "speed_ratio": str(r),
+                "capture_rate": str(cap), "capture_lo": str(max(cap - 0.1, 0)), "capture_hi": str(min(cap + 0.1, 1))}  # fmt: skip
+
+    summary = [row(c, a, r, cap) for c, a, r, cap in [
+        ("navfn:k=2", "swarm", 1.41, 0.2), ("navfn:k=2", "swarm", 2.83, 0.9), ("navfn:k=2", "cage", 1.41, 0.0),
+        ("navfn:k=2", "cage", 2.83, 0.5), ("greedy", "swarm", 2.83, 0.7), ("greedy", "cage", 2.83, 0.1),
+    ]]  # fmt: skip
+    near, advs, rows = crossplay_rows(summary, 3.0)
+    assert near == 2.83 and advs == ["swarm", "cage"]
+    assert rows == [
+        ["swarm4", "navfn:k=2", "90 [80, 100]", "50 [40, 60]"],
+        ["swarm4", "greedy", "70 [60, 80]", "10 [0, 20]"],
+    ]

@@ -18,6 +18,8 @@ from navgame.bench.files import atomic_write, read_csv
 from navgame.bench.robust import headline
 
 __all__ = [
+    "CROSSPLAY_RATIOS",
+    "crossplay_rows",
     "report_markdown",
     "write_report",
     "interval_text",
@@ -134,6 +136,46 @@ def _robust_section(th: list[dict[str, str]], rob: list[dict[str, str]]) -> list
         ),  # fmt: skip
         "",
     ]
+
+
+CROSSPLAY_RATIOS = (2.0, 4.0)
+"""Speed ratios of the cross-play capture-rate tables (the suite's nearest ratios are used)."""
+
+
+def crossplay_rows(summary: list[dict[str, str]], ratio: float) -> tuple[float, list[str], list[list[str]]]:
+    """The cross-play table at the suite's ratio nearest ``ratio``: (that ratio, adversaries, rows of
+    [scenario, controller, "capture % [lo, hi]" per adversary])."""
+    ratios = sorted({_f(r["speed_ratio"]) for r in summary})
+    near = min(ratios, key=lambda x: abs(math.log(x / ratio)))
+    advs = _unique([r["adversary"] for r in summary])
+    cells: dict[tuple[str, str], dict[str, str]] = {}
+    for r in summary:
+        if _f(r["speed_ratio"]) == near:
+            cells.setdefault((r["scenario"], r["controller"]), {})[r["adversary"]] = (
+                f"{100 * _f(r['capture_rate']):.0f} [{100 * _f(r['capture_lo']):.0f}, {100 * _f(r['capture_hi']):.0f}]"
+            )
+    rows = [[s, c, *(d.get(a, "") for a in advs)] for (s, c), d in cells.items()]
+    return near, advs, rows
+
+
+def _crossplay_section(summary: list[dict[str, str]], th: list[dict[str, str]]) -> list[str]:
+    lines = [
+        "## Cross-play",
+        "",
+        "Which adversary breaks which robot: the robot's capture rate (%, Wilson 95 % interval) against each "
+        "adversary at fixed speed ratios (lower: the adversary is stronger), and the thresholds above. Figure: "
+        "`crossplay.png`.",
+        "",
+    ]
+    for ratio in CROSSPLAY_RATIOS:
+        near, advs, rows = crossplay_rows(summary, ratio)
+        lines += [
+            f"Capture rate at speed ratio {near:g}:",
+            "",
+            _md_table(["scenario", "controller", *advs], rows),
+            "",
+        ]
+    return lines
 
 
 def _rule_section(meta: dict[str, Any]) -> list[str]:
@@ -298,6 +340,8 @@ def report_markdown(
         "",
         "![capture rate vs speed ratio](capture_vs_ratio.png)",
         "",
+        "![cross-play: capture rate of each robot against each adversary](crossplay.png)",
+        "",
         "## Collision rate",
         "",
         "![collision rate vs speed ratio](collision_vs_ratio.png)",
@@ -333,6 +377,7 @@ def report_markdown(
     ]
     if notes:
         lines += ["Notes:", "", *notes, ""]
+    lines += _crossplay_section(summary, th)
     lines += _critical_section(th)
     lines += _failure_section(th)
     # capture / collision rates pivot: one row per (scenario, controller, adversary), a column per ratio

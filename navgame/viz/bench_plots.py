@@ -28,6 +28,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from navgame import registry
 
 __all__ = ["grid_plot", "failure_plot", "k_sweeps", "k_sweep_plot", "draw_bench_plots"]
@@ -211,6 +213,48 @@ def failure_plot(summary: list[dict[str, str]], path: Path) -> None:
     _save(fig, path)
 
 
+def crossplay_plot(summary: list[dict[str, str]], path: Path, ratios: tuple[float, ...] = (2.0, 4.0)) -> None:
+    """Heat maps of the robot's capture rate (controllers x adversaries) at the suite's ratios nearest
+    ``ratios``, a panel per (scenario, ratio), each cell annotated with its rate: which adversary breaks which
+    robot at a glance (dark = the adversary blocks)."""
+    plt = _pyplot()
+    scen = list(dict.fromkeys(r["scenario"] for r in summary))
+    ctrl = list(dict.fromkeys(r["controller"] for r in summary))
+    advs = list(dict.fromkeys(r["adversary"] for r in summary))
+    have = sorted({_num(r["speed_ratio"]) for r in summary})
+    near = [min(have, key=lambda x: abs(math.log(x / q))) for q in ratios]
+    panels = [(s, q) for s in scen for q in near]
+    cols = min(len(panels), 2)
+    rows = math.ceil(len(panels) / cols)
+    width = 0.55 * len(advs) * cols + 3.0
+    fig, axes = plt.subplots(rows, cols, figsize=(width, (0.45 * len(ctrl) + 1.8) * rows), squeeze=False,
+                             layout="constrained")  # fmt: skip
+    for idx, (s, q) in enumerate(panels):
+        ax = axes[idx // cols][idx % cols]
+        grid = np.full((len(ctrl), len(advs)), np.nan)
+        for r in summary:
+            if r["scenario"] == s and _num(r["speed_ratio"]) == q:
+                grid[ctrl.index(r["controller"]), advs.index(r["adversary"])] = _num(r["capture_rate"])
+        im = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
+        for i in range(len(ctrl)):
+            for j in range(len(advs)):
+                if np.isfinite(grid[i, j]):
+                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=8,
+                            color="white" if grid[i, j] < 0.5 else "black")  # fmt: skip
+        ax.set_xticks(range(len(advs)), [_short(a) for a in advs], rotation=60, ha="right", fontsize=8)
+        ax.set_yticks(range(len(ctrl)), [_short(c) for c in ctrl] if idx % cols == 0 else [], fontsize=8)
+        ax.set_title(f"{s}, speed ratio {q:g}", fontsize=9)
+    for idx in range(len(panels), rows * cols):
+        axes[idx // cols][idx % cols].axis("off")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="capture rate")
+    _save(fig, path)
+
+
+def _short(spec: str) -> str:
+    """A spec shortened for a tick label (model paths to their file name)."""
+    return spec.rsplit("/", 1)[-1].removesuffix(".zip") if "/" in spec else spec
+
+
 def _k_of(spec: str) -> tuple[tuple[str, ...], float] | None:
     """``(the spec without k, k)`` of a navfn controller spec, None for any other controller."""
     try:
@@ -335,7 +379,9 @@ def draw_bench_plots(
     grid_plot(summary, thresholds, "capture", "capture rate", cap)
     grid_plot(summary, None, "collision", "collision rate", col)
     failure_plot(summary, fail)
-    paths = [cap, col, fail]
+    cross = out / "crossplay.png"
+    crossplay_plot(summary, cross)
+    paths = [cap, col, fail, cross]
     ratios = [_num(r["speed_ratio"]) for r in summary]
     kpaths = k_sweep_plot(summary, robust or [], (min(ratios), max(ratios)), out / "threshold_vs_k.png")
     if not kpaths:
