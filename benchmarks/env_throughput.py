@@ -185,7 +185,9 @@ def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = 
 
 def navgame_batch_loop(B: int, adversary: str, scenario: str = "fig4") -> Callable[[], int]:
     """A step function for ``B`` worlds of ``scenario`` with ``adversary``, finished worlds restarted."""
-    sc = make(scenario, nominal=True)  # the paper's start: a fixed workload (the benchmark samples varied ones)
+    sc = make(
+        scenario, nominal=True
+    )  # the paper's start: a fixed workload (the benchmark samples varied ones)
     sim = sc.make_sim()
     adv = make_adversary(adversary)
     seeds = np.arange(B, dtype=np.int64)

@@ -148,7 +148,7 @@ def test_navgame_never_imports_its_plugins() -> None:
     for mod, path in MODULES.items():
         if not mod.startswith("navgame"):
             continue
-        for base, name, line in _imports(mod):
+        for base, _name, line in _imports(mod):
             if base.split(".")[0] in ("baselines", "training"):
                 bad.append(f"{mod}:{line} imports {base}")
         for node in ast.walk(ast.parse(path.read_text())):
