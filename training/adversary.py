@@ -308,8 +308,12 @@ def ship_model(
     sc = scenarios.make(cfg.scenario)
     base_spec = baseline or cfg.imitate or sc.adversary
     robot = cfg.robot or sc.controller
-    res = evaluate_adversary(f"ppo:{src}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot)
-    base = evaluate_adversary(base_spec, cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot)
+    res = evaluate_adversary(
+        f"ppo:{src}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot
+    )
+    base = evaluate_adversary(
+        base_spec, cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot
+    )
     card = {
         "scenario": cfg.scenario,
         "speed_ratio": cfg.speed_ratio,
