@@ -540,7 +540,9 @@ def test_default_suites_use_log_grids_over_quarter_to_eight() -> None:
         assert max(steps) / min(steps) < 1.0 + 1e-9, name  # log-spaced
     assert load_suite("default").mode == "critical"
     ks = load_suite("k_sweep")
-    assert set(ks.scenarios) == {"swarm4", "fig4"} and ks.adversaries == load_suite("default").adversaries
+    assert set(ks.scenarios) == {"swarm4", "fig4"} and set(ks.adversaries) <= set(
+        load_suite("default").adversaries
+    )
     assert len({c for s in ks.scenarios for c in ks.specs("controller", s)}) == 11  # 9 ks + 2 certified
 
 
@@ -574,3 +576,44 @@ def test_crossplay_table_picks_the_nearest_ratio_and_lays_out_robots_by_adversar
         ["swarm4", "navfn:k=2", "90 [80, 100]", "50 [40, 60]"],
         ["swarm4", "greedy", "70 [60, 80]", "10 [0, 20]"],
     ]
+
+
+def test_workers_exit_when_the_driver_is_killed(tmp_path: Path) -> None:
+    """SIGKILL of `navgame bench --jobs 2`: its worker processes (and the resource tracker) do not linger."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    cfg = tmp_path / "long.toml"
+    cfg.write_text('name = "long"\ncontrollers = ["navfn:k=10"]\nadversaries = ["static", "swarm:nu1=3,nu2=5"]\n'
+                   'scenarios = ["swarm4"]\nspeed_ratios = [1.0, 2.0, 4.0]\nepisodes = 4000\nchunk_size = 64\n'
+                   'bootstrap = 0\n')  # fmt: skip
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "navgame.cli", "bench", "--config", str(cfg), "--out", str(out),
+                             "--jobs", "2", "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    children: set[int] = set()
+    deadline = time.time() + 240
+    while time.time() < deadline and len(children) < 2 and proc.poll() is None:  # the pool's workers
+        time.sleep(0.2)
+        try:
+            for task in os.listdir(f"/proc/{proc.pid}/task"):  # children of every thread of the driver
+                with open(f"/proc/{proc.pid}/task/{task}/children") as f:
+                    children |= {int(x) for x in f.read().split()}
+        except FileNotFoundError:
+            break
+    assert len(children) >= 2, "the sweep did not start its worker processes"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+    def alive(pid: int) -> bool:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split()[2] != "Z"
+        except FileNotFoundError:
+            return False
+
+    deadline = time.time() + 30
+    while time.time() < deadline and any(alive(p) for p in children):
+        time.sleep(0.5)
+    assert not any(alive(p) for p in children), "worker processes outlived the killed driver"

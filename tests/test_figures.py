@@ -217,5 +217,4 @@ def test_navgame_figures(
     for name in ("fig4.png", "fig4.pdf", "fig4_phi.png", "phi_fig4.png", "phi_fig4.pdf"):
         assert (out / name).exists() and f"wrote {out / name}" in text
     assert calls == [(out / "bench_bench", 1, False)]
-    assert "skipped robust threshold" in text and "skipped cross-play" in text
     assert main(["figures", "--out", str(out), "--bench", str(tmp_path / "nope")]) == 2

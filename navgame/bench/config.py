@@ -71,6 +71,7 @@ from typing import Any
 from navgame import __version__
 from navgame.bench.critical import log_grid
 from navgame.game import scenarios
+from navgame.game.rollout import rollout
 from navgame.policies import make_adversary, make_controller
 from navgame.policies.learned import resolve_model_path
 
@@ -481,3 +482,16 @@ def validate(cfg: BenchConfig) -> None:
             sc.sample_start([cfg.seed * SEED_STRIDE])
         except Exception as exc:  # noqa: BLE001
             raise _fail(f"scenario {name!r}: cannot sample a start: {exc}") from exc
+        # a learned policy must fit the scenario (its observation size): one step of one world tells
+        for kind, specs in (
+            ("controller", cfg.specs("controller", name)),
+            ("adversary", cfg.specs("adversary", name)),
+        ):
+            for spec in specs:
+                if not spec.startswith("ppo:"):
+                    continue
+                try:
+                    rollout(sc, spec if kind == "controller" else None, spec if kind == "adversary" else None,
+                            [cfg.seed * SEED_STRIDE], max_steps=1)  # fmt: skip
+                except ValueError as exc:
+                    raise _fail(f"{kind} {spec!r} on scenario {name!r}: {exc}") from exc

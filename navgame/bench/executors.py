@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -58,11 +60,19 @@ class Executor(ABC):
         """
 
 
-def _init_worker() -> None:
-    """One numba thread per worker process: the parallelism is across processes."""
+def _init_worker(driver: int) -> None:
+    """One numba thread per worker process (the parallelism is across processes), and a watchdog: a worker
+    whose driver died (killed, even by SIGKILL) exits instead of lingering with its memory."""
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
     numba.set_num_threads(1)
+
+    def watch() -> None:
+        while os.getppid() == driver:  # re-parented (even before this ran): the driver is gone
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="navgame-orphan-watchdog", daemon=True).start()
 
 
 class LocalExecutor(Executor):
@@ -95,7 +105,9 @@ class LocalExecutor(Executor):
     @staticmethod
     def _pool_map(fn: Work, items: Sequence[Any], first: int, workers: int, on_result: OnResult) -> None:
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+        ) as pool:
             pending: dict[Future[Any], int] = {}
             it = iter(range(first, len(items)))
 

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         groups = len(list(cfg.groups()))
         what = f"critical ratios of {groups * cfg.episodes} starts ({groups} cells x {cfg.episodes}; {what} on the probe grid)"
     print(f"navgame bench: {cfg.name}: {what} -> {out}", file=sys.stderr)
-    progress = not args.no_progress
+    progress = not args.no_progress and sys.stderr.isatty()  # a bar for a terminal, not for a log file
     meta = run_sweep(
         cfg,
         out,

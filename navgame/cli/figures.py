@@ -18,7 +18,6 @@ file                       what it is
 from __future__ import annotations
 
 import argparse
-import inspect
 from pathlib import Path
 from typing import Any
 
@@ -34,16 +33,6 @@ PAPER: tuple[tuple[str, str, dict[str, Any]], ...] = (
 )
 """(file stem, scenario, overrides) of the paper's snapshot figures; scenarios with ``tracking`` run in
 tracking mode."""
-
-BENCH_FIGURES = (
-    ("capture vs ratio (and threshold vs k)", ("draw_bench_plots",)),
-    ("robust threshold", ("plot_robust_threshold", "robust_threshold_plot")),
-    ("cross-play", ("plot_crossplay", "crossplay_plot", "plot_cross_play")),
-)
-"""Headline benchmark figures and the :mod:`navgame.viz.bench_plots` functions that may draw them: the first
-that exists is called as ``f(out_dir, summary, thresholds[, robust])`` (rows of the benchmark's CSVs) when its
-first parameter is ``out``, else as ``f(bench_dir, out_dir)``. ``draw_bench_plots`` also draws threshold vs k
-when ``robust.csv`` holds a k sweep."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -107,24 +96,11 @@ def _contours(out: Path) -> list[Path]:
     return [out / "phi_fig4.png"]
 
 
-def _call_bench(fn: Any, bench: Path, out: Path) -> list[Path]:
-    from navgame.bench.files import read_csv, read_tables
-
-    params = list(inspect.signature(fn).parameters)
-    if params and params[0] == "out":
-        summary, thresholds = read_tables(bench)[:2]
-        kw: dict[str, Any] = {}
-        if "robust" in params and (bench / "robust.csv").is_file():
-            kw["robust"] = read_csv(bench / "robust.csv")
-        res = fn(out, summary, thresholds, **kw)
-    else:
-        res = fn(bench, out)
-    if res is None:
-        return []
-    return [Path(r) for r in (res if isinstance(res, list | tuple) else [res])]
-
-
 def _bench_figures(dirs: list[str], out: Path) -> list[Path]:
+    """Each benchmark directory's headline figures (capture vs ratio, cross-play, failures, threshold vs k),
+    redrawn from its CSVs into ``out/bench_NAME``."""
+    from navgame.bench.files import read_tables
+    from navgame.bench.robust import robust_rows
     from navgame.viz import bench_plots
 
     written: list[Path] = []
@@ -134,18 +110,8 @@ def _bench_figures(dirs: list[str], out: Path) -> list[Path]:
             raise FileNotFoundError(f"--bench {bench}: no such benchmark directory")
         dest = out / f"bench_{bench.name}"
         dest.mkdir(parents=True, exist_ok=True)
-        done: set[int] = set()
-        for what, names in BENCH_FIGURES:
-            fn = next(
-                (getattr(bench_plots, n) for n in names if callable(getattr(bench_plots, n, None))), None
-            )
-            if fn is None:
-                print(f"skipped {what} for {bench}: navgame.viz.bench_plots has no {names[0]}() yet")
-                continue
-            if id(fn) in done:
-                continue
-            done.add(id(fn))
-            written += _call_bench(fn, bench, dest)
+        summary, thresholds = read_tables(bench)[:2]
+        written += bench_plots.draw_bench_plots(dest, summary, thresholds, robust_rows(thresholds) or None)
     return written
 
 
