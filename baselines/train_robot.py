@@ -59,6 +59,7 @@ from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import BatchSim  # noqa: E402
 from training.config import ConfigError, PPOConfig  # noqa: E402
 from training.runs import INTERRUPTED_OUTSIDE_LEARN  # noqa: E402
+from training.seeds import add_run_arguments  # noqa: E402
 
 __all__ = [
     "RobotTrainConfig",
@@ -366,26 +367,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="adversaries of the final evaluation, comma-separated (default swarm,blocker)",
     )
-    p.add_argument(
-        "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
-    )
+    add_run_arguments(p)
     p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the default now (old scripts)
-    p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
-    p.add_argument(
-        "--seeds",
-        default=None,
-        metavar="SPEC",
-        help="train one run per seed, e.g. 0-7 or 0,3,5, each in "
-        "OUT/seed-S; finished runs are skipped, interrupted ones resume; ends with a table across seeds",
-    )
-    p.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        default="local",
-        help="run --seeds one after another here (local) or as Ray tasks (ray)",
-    )
-    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
 
 
 def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:

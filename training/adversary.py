@@ -52,6 +52,7 @@ from typing import Any
 from navgame.cli import Command
 from training.config import ConfigError, PPOConfig
 from training.runs import INTERRUPTED_OUTSIDE_LEARN, latest_checkpoint
+from training.seeds import add_run_arguments
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
 
@@ -370,25 +371,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "from the run's config (recorded in its history); without it such a resume is refused",
     )
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
-    p.add_argument(
-        "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
-    )
-    p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
-    p.add_argument(
-        "--seeds",
-        default=None,
-        metavar="SPEC",
-        help="train one run per seed, e.g. 0-7 or 0,3,5; each run in OUT/seed-S with its own checkpoints and "
-        "logs; finished runs (OUT/seed-S/model.zip) are skipped, interrupted ones resume",
-    )
-    p.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        default="local",
-        help="run --seeds one after another here (local) or as Ray tasks (ray; pip install -e '.[ray]')",
-    )
-    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
+    add_run_arguments(p)
 
 
 _FLAGS = ("scenario", "speed_ratio", "timesteps", "ratios", "ratio_range", "robot", "imitate", "seed", "path")

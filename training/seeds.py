@@ -121,3 +121,27 @@ def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate"
             f"min-max {min(rates):.3f}-{max(rates):.3f}"
         )
     return lines
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments every trainer shares: progress, verbosity, ``--seeds`` and where they run."""
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
+    )
+    p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (1 prints the training tables)")
+    p.add_argument(
+        "--seeds",
+        default=None,
+        metavar="SPEC",
+        help="train one run per seed, e.g. 0-7 or 0,3,5; each run in OUT/seed-S with its own checkpoints and "
+        "logs; finished runs (OUT/seed-S/model.zip) are skipped, interrupted ones resume; ends with a table "
+        "across seeds",
+    )
+    p.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="run --seeds one after another here (local) or as Ray tasks (ray; pip install -e '.[ray]')",
+    )
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")

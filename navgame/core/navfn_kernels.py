@@ -279,30 +279,8 @@ def _rows_scalar(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_
 
 @numba.njit(**_JIT)
 def _rows_block(
-    x,
-    oc,
-    orad,
-    tc,
-    r_t,
-    rho0,
-    k,
-    o_phi,
-    o_lphi,
-    o_grad,
-    o_dir,
-    o_lg,
-    lo,
-    hi,
-    sx,
-    so,
-    st,
-    X,
-    A,
-    V,
-    R,
-    prod,
-    good,
-):
+    x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st, X, A, V, R, prod, good,
+):  # fmt: skip
     """Points ``lo <= p < hi`` (at most ``_BLOCK``) as structure-of-arrays loops that LLVM vectorizes.
 
     The common case (strictly inside the free space, every factor of beta in ``(_SMALL, _BIG)``) is done
@@ -433,30 +411,9 @@ def eval_serial(x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_l
     for lo in range(0, P, _BLOCK):
         hi = min(lo + _BLOCK, P)
         _rows_block(
-            x,
-            oc,
-            orad,
-            tc,
-            r_t,
-            rho0,
-            k,
-            o_phi,
-            o_lphi,
-            o_grad,
-            o_dir,
-            o_lg,
-            lo,
-            hi,
-            sx,
-            so,
-            st,
-            X,
-            A,
-            V,
-            R,
-            prod,
+            x, oc, orad, tc, r_t, rho0, k, o_phi, o_lphi, o_grad, o_dir, o_lg, lo, hi, sx, so, st, X, A, V, R, prod,
             good,
-        )
+        )  # fmt: skip
 
 
 @numba.njit(parallel=True, **_JIT)
