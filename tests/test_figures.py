@@ -218,3 +218,35 @@ def test_navgame_figures(
         assert (out / name).exists() and f"wrote {out / name}" in text
     assert calls == [(out / "bench_bench", 1, False)]
     assert main(["figures", "--out", str(out), "--bench", str(tmp_path / "nope")]) == 2
+
+
+def test_bench_plots_colour_an_adversary_the_same_whatever_its_position(tmp_path: Path) -> None:
+    """Two suites listing the same adversaries in different orders draw each one in the same colour."""
+    from matplotlib.colors import to_hex
+
+    from navgame.viz import bench_plots
+
+    def summary(advs: list[str]) -> list[dict[str, str]]:
+        return [{"scenario": "swarm4", "controller": "navfn:k=10", "adversary": a, "speed_ratio": str(r),
+                 "capture_rate": "0.5", "capture_lo": "0.4", "capture_hi": "0.6", "collision_rate": "0",
+                 "timeout_rate": "0.5"} for a in advs for r in (1.0, 2.0)]  # fmt: skip
+
+    colours = []
+    for advs in (["swarm", "cage", "intercept"], ["intercept", "swarm", "cage"]):
+        captured: dict[str, str] = {}
+        import matplotlib.axes
+
+        orig = matplotlib.axes.Axes.plot
+
+        def spy(self, *args, captured=captured, orig=orig, **kw):  # type: ignore[no-untyped-def]
+            if "label" in kw and "color" in kw:
+                captured[kw["label"]] = to_hex(kw["color"])
+            return orig(self, *args, **kw)
+
+        matplotlib.axes.Axes.plot = spy  # type: ignore[method-assign]
+        try:
+            bench_plots.grid_plot(summary(advs), None, "capture", "capture rate", tmp_path / "c.png")
+        finally:
+            matplotlib.axes.Axes.plot = orig  # type: ignore[method-assign]
+        colours.append(captured)
+    assert colours[0] == colours[1] and len(set(colours[0].values())) == 3

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from navgame import registry
+from navgame.viz.style import color_of
 
 __all__ = ["grid_plot", "failure_plot", "k_sweeps", "k_sweep_plot", "draw_bench_plots"]
 
@@ -61,14 +62,13 @@ def grid_plot(
     """
     plt = _pyplot()
     fig, axes, scen, ctrl, advs = _panels(plt, summary)
-    colors = plt.get_cmap("tab10")
     ratios = sorted({_num(r["speed_ratio"]) for r in summary})
     lo_x, hi_x = ratios[0] / 1.12, ratios[-1] * 1.12  # log axis, a little room at both ends
     thr = {(t["controller"], t["adversary"], t["scenario"]): t for t in (thresholds or [])}
     for i, s in enumerate(scen):
         for j, c in enumerate(ctrl):
             ax = axes[i][j]
-            for k, a in enumerate(advs):
+            for a in advs:
                 rows = [
                     r for r in summary if r["scenario"] == s and r["controller"] == c and r["adversary"] == a
                 ]
@@ -79,7 +79,7 @@ def grid_plot(
                 y = [_num(r[f"{metric}_rate"]) for r in rows]
                 lo = [_num(r[f"{metric}_lo"]) for r in rows]
                 hi = [_num(r[f"{metric}_hi"]) for r in rows]
-                col = colors(k % 10)
+                col = color_of("adversary", a)  # the same colour for an adversary in every figure
                 ax.plot(x, y, "o-", color=col, ms=3, lw=1.4, label=a)
                 ax.fill_between(x, lo, hi, color=col, alpha=0.15, lw=0)
                 t = thr.get((c, a, s))
@@ -297,7 +297,6 @@ def k_sweep_plot(
         2, len(sweeps), figsize=(4.2 * len(sweeps) + 1.6, 6.0), squeeze=False, sharex="col"
     )
     advs = list(dict.fromkeys(r["adversary"] for r in summary))
-    colors = plt.get_cmap("tab10")
     for j, (scen, rows) in enumerate(sweeps.items()):
         top, bottom = axes[0][j], axes[1][j]
         for k, r in rows:
@@ -325,7 +324,7 @@ def k_sweep_plot(
         top.grid(alpha=0.25, which="both")
         ctrls = {r["controller"]: k for k, r in rows}
         tot_c: dict[float, list[float]] = {}
-        for ai, a in enumerate(advs):
+        for a in advs:
             xs, ys = [], []
             for ctrl, k in ctrls.items():
                 cells = [
@@ -339,7 +338,7 @@ def k_sweep_plot(
                 if n:
                     xs.append(k)
                     ys.append(c / n)
-            bottom.plot(xs, ys, "o-", color=colors(ai % 10), lw=0.9, ms=2.5, alpha=0.7, label=a)
+            bottom.plot(xs, ys, "o-", color=color_of("adversary", a), lw=0.9, ms=2.5, alpha=0.7, label=a)
         allk = sorted(tot_c)
         bottom.plot(allk, [tot_c[k][0] / tot_c[k][1] for k in allk], "s-", color="k", lw=2, ms=4, label="all")
         bottom.set_xscale("log")
