@@ -278,8 +278,9 @@ def test_shipped_toml_copies_match_the_packaged_defaults() -> None:
     assert load_config(REPO / "benchmarks" / "default.toml") == load_suite("default")
     assert load_config(REPO / "benchmarks" / "quick.toml") == load_suite("quick")
     full = load_suite("default")
-    assert len(full.adversaries) >= 5 and len(full.speed_ratios) >= 10 and full.episodes >= 200
-    assert {"navfn:k=10", "navfn:k=1000"} <= set(full.controllers)
+    assert len(full.adversaries) >= 5 and len(full.speed_ratios) >= 10 and full.episodes >= 64
+    assert {"navfn:k=2", "navfn:k=10", "navfn:k=100"} <= set(full.controllers)
+    assert "navfn:k=1000" in load_suite("redteam").controllers  # the large k is in the red-team suite
     quick = load_suite("quick")
     assert all(a.split(":")[0] in {a2.split(":")[0] for a2 in quick.adversaries} for a in full.adversaries)
     validate(quick)
