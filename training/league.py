@@ -16,7 +16,6 @@ members are reused, interrupted ones resume from their checkpoints.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -192,12 +191,6 @@ def run(args: argparse.Namespace) -> int:
         f"strongest: {s['adversary']} (mean capture {s['mean_capture']:.3f} over ratios {summary['eval_ratios']})"
     )
     return 0
-
-
-def read_payoff(path: str | Path) -> list[dict[str, str]]:
-    """The rows of a league's ``payoff.csv``."""
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 COMMAND = Command(

@@ -58,10 +58,6 @@ def _wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _perp(u):
-    return np.stack([-u[..., 1], u[..., 0]], axis=-1)
-
-
 _PERMS: dict[int, np.ndarray] = {}
 
 
