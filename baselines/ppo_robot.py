@@ -4,13 +4,16 @@
 what                value
 ==================  ==========================================================================================
 mode                3 (external): one velocity per step, held by the simulator with clearance-bounded substeps
-observation         :func:`navgame.sim.observations.robot_observations` (normalized by rho0 and the speed caps)
+observation         :func:`navgame.sim.observations.robot_observations` (normalized by rho0 and the speed caps),
+                    followed by :func:`~navgame.sim.observations.navfn_features` (phi, direction of -grad phi)
+                    for models trained with ``--nf-features K`` (the model's zip records ``K``)
 action              ``[-1, 1]^n``, clipped, times the world's robot cap (``sim.v_robot_max``, per world; the
                     simulator then caps the norm at it)
 policy              deterministic (the mean action)
 ==================  ==========================================================================================
 
-Build it with ``make_controller("ppo:PATH/TO/model.zip")`` or :class:`PPORobotController`. The shipped model
+Build it with ``make_controller("ppo:PATH/TO/model.zip")`` or :class:`PPORobotController`; behind the
+navigation-function safety filter with ``"nfsafe:ppo:PATH"`` (:class:`navgame.policies.controllers.SafetyFilter`). The shipped model
 is ``baselines/models/ppo_robot_swarm4.zip`` (``navgame train-robot`` makes new ones).
 
 Inside :class:`~navgame.sim.batch.BatchSim` the controller is asked for its velocity during ``step``, after the
@@ -31,9 +34,13 @@ from numpy.typing import NDArray
 from navgame.policies.controllers import Controller
 from navgame.policies.learned import check_obs_dim, load_sb3_model, obstacles_from_size
 from navgame.sim import BatchSim, RobotLaw
-from navgame.sim.observations import robot_obs_dim, robot_observations
+from navgame.sim.observations import navfn_feature_dim, navfn_features, robot_obs_dim, robot_observations
 
-__all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity"]
+__all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity", "NF_FEATURES_ATTR"]
+
+NF_FEATURES_ATTR = "navgame_nf_features"
+"""The model attribute (saved in its zip by ``navgame train-robot``) holding the ``k`` of its navigation-function
+features, or None for a model without them."""
 
 FloatArray = NDArray[np.float64]
 
@@ -79,6 +86,8 @@ class PPORobotController(Controller):
         self.path = str(path)
         self.deterministic = deterministic
         self.model = load_robot_model(path)
+        nf = getattr(self.model, NF_FEATURES_ATTR, None)
+        self.nf_k: float | None = None if nf is None else float(nf)
         self._prev_ov: FloatArray | None = None
 
     def reset(self, sim: BatchSim) -> None:
@@ -87,11 +96,14 @@ class PPORobotController(Controller):
         p = sim.params
         n = p.n
         fix = "train one for it with `navgame train-robot --scenario NAME`"
+        extra = 0 if self.nf_k is None else navfn_feature_dim(p)
         check_obs_dim(
             self.model,
-            robot_obs_dim(p),
+            robot_obs_dim(p) + extra,
             f"this scenario ({p.m} obstacles in {n}-D)",
-            lambda d: obstacles_from_size(d, n, 2 * n + 4, 2 * n + 1),  # robot_obs_dim: 2n + 2mn + m + 4
+            lambda d: obstacles_from_size(
+                d - extra, n, 2 * n + 4, 2 * n + 1
+            ),  # robot_obs_dim: 2n + 2mn + m + 4
             fix=fix,
         )
         act_shape = tuple(self.model.action_space.shape or ())
@@ -113,6 +125,8 @@ class PPORobotController(Controller):
             obs = robot_observations(sim)
         finally:
             s.obstacle_velocity[:] = cur
+        if self.nf_k is not None:
+            obs = np.concatenate([obs, navfn_features(sim, self.nf_k)], axis=1)
         self._prev_ov = cur
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         caps = getattr(sim, "v_robot_max", None)  # per-world caps where the simulator has them

@@ -55,6 +55,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is faste
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
+from baselines.ppo_robot import NF_FEATURES_ATTR  # noqa: E402
 from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import BatchSim  # noqa: E402
 from training.config import ConfigError, PPOConfig  # noqa: E402
@@ -67,7 +68,9 @@ __all__ = [
     "split_specs",
     "resolve_adversary",
     "progress_shaping",
+    "robot_env",
     "make_env",
+    "warm_start",
     "train",
     "evaluate",
     "add_arguments",
@@ -98,12 +101,29 @@ class RobotTrainConfig(PPOConfig):
     """The robot's speed cap is ``speed_ratio * v_obstacle_max`` of the scenario."""
     ratios: list[float] | None = field(default_factory=lambda: [2.0, 3.0])
     """Per-episode speed ratios (RobotVecEnv's curriculum); ``None``: all at ``speed_ratio``."""
+    ratio_range: list[float] | None = None
+    """``[lo, hi]``: every episode draws its ratio log-uniformly from this range instead of ``ratios``."""
     horizon: int | None = 600
     """Episode length in steps during training (``None``: the scenario's); evaluation uses the scenario's."""
     progress_shaping: float = 1.0
     """Weight of the potential-based progress term (:func:`progress_shaping`; 0: off)."""
     phi_shaping: float = 0.0
     """RobotVecEnv's ``reward_shaping`` (potential-based on phi; 0: off)."""
+    collision_penalty: float = 1.0
+    """The robot's loss at a collision (a capture is worth 1); safe robots train with 10 or more."""
+    nf_features: float = 0.0
+    """The ``k`` of the navigation-function features (phi, direction of ``-grad phi``) appended to the
+    observation; 0: none. Recorded in the model's zip, so ``ppo:PATH`` observes them too."""
+    imitate_k: float = 0.0
+    """Warm start (fresh runs): behaviour-clone the navigation function at this ``k`` (its direction held over
+    each step, :func:`training.imitation.collect_robot_demonstrations`) before PPO; 0: off."""
+    imitate_samples: int = 200_000
+    """Observation-action pairs of the warm start."""
+    imitate_epochs: int = 10
+    """Passes over them."""
+    safety_layer: float = 0.0
+    """Train behind the navigation-function safety filter with this layer (units of rho0; 0: off); run the
+    model as ``nfsafe:ppo:PATH,layer=L`` (:class:`navgame.policies.controllers.SafetyFilter`)."""
     # --- the run and PPO (defaults that differ from PPOConfig's)
     n_worlds: int = 32
     """Worlds simulated at once."""
@@ -124,6 +144,14 @@ class RobotTrainConfig(PPOConfig):
             "eval_episodes": self.eval_episodes >= 0,
             "adversary": bool(split_specs(self.adversary)),
             "eval_ratios": all(float(r) > 0 for r in self.eval_ratios),
+            "ratio_range": self.ratio_range is None
+            or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
+            "collision_penalty": self.collision_penalty >= 0,
+            "nf_features": self.nf_features == 0 or self.nf_features >= 1,
+            "safety_layer": 0 <= self.safety_layer < 1,
+            "imitate_k": self.imitate_k == 0 or self.imitate_k >= 1,
+            "imitate_samples": self.imitate_samples >= 1,
+            "imitate_epochs": self.imitate_epochs >= 0,
         }
 
     def adversary_list(self) -> list[str]:
@@ -245,23 +273,32 @@ def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
     return ProgressShaping()
 
 
-def make_env(cfg: RobotTrainConfig) -> Any:
-    """The training VecEnv: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, ``VecMonitor`` (episode
-    statistics with ``is_capture`` / ``is_collision``) and the progress shaping."""
-    from stable_baselines3.common.vec_env import VecMonitor
+def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
+    """The game of the run: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, episode seeds from
+    ``seed``."""
+    from navgame.envs.vec import LogUniform, RobotVecEnv
 
-    from navgame.envs.vec import RobotVecEnv
-
-    env = RobotVecEnv(
+    return RobotVecEnv(
         cfg.scenario,
         n_worlds=cfg.n_worlds,
         adversary=MixedAdversary([resolve_adversary(a, cfg.scenario) for a in cfg.adversary_list()]),
         speed_ratio=cfg.speed_ratio,
-        ratios=cfg.ratios,
+        ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.ratios,  # the range wins
         reward_shaping=cfg.phi_shaping,
-        seed=cfg.seed,
+        seed=seed,
         overrides=cfg.scenario_overrides() or None,
+        collision_penalty=cfg.collision_penalty,
+        nf_features=cfg.nf_features or None,
+        safety_layer=cfg.safety_layer,
     )
+
+
+def make_env(cfg: RobotTrainConfig) -> Any:
+    """The training VecEnv: :func:`robot_env`, ``VecMonitor`` (episode statistics with ``is_capture`` /
+    ``is_collision``) and the progress shaping."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env = robot_env(cfg, cfg.seed)
     venv: Any = VecMonitor(env, info_keywords=("is_capture", "is_collision"))
     if cfg.progress_shaping:
         venv = progress_shaping(venv, env.n, cfg.progress_shaping)
@@ -296,6 +333,9 @@ def train(
     # 2. environment and model
     env = make_env(cfg)
     model = ppo.open_model(cfg, env, out, ckpt, verbose=verbose)
+    setattr(model, NF_FEATURES_ATTR, cfg.nf_features or None)  # saved in the zip: ppo:PATH observes them too
+    if cfg.imitate_k and ckpt is None:
+        warm_start(model, cfg)
     run_file = RunFile(out, cfg)
     run_file.start(command, model.num_timesteps, env.num_envs)
 
@@ -304,6 +344,19 @@ def train(
     run_file.finish(model.num_timesteps, wall)
     env.close()
     return out / "model.zip"
+
+
+def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
+    """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
+    their own episode seeds)."""
+    from training.imitation import clone, collect_robot_demonstrations
+
+    demo_env = robot_env(cfg, cfg.seed + 7_919)
+    obs, act = collect_robot_demonstrations(demo_env, cfg.imitate_k, cfg.imitate_samples)
+    before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed)
+    print(
+        f"warm start: cloned navfn:k={cfg.imitate_k:g} from {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}"
+    )
 
 
 # ---------------------------------------------------------------------------------- evaluation
@@ -317,16 +370,21 @@ def evaluate(
     episodes: int,
     csv_path: str | Path | None = None,
     baselines: Sequence[str] = ("navfn",),
+    safety_layer: float = 0.0,
 ) -> list[dict[str, Any]]:
-    """The trained robot and ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary
-    at each ratio, on the same starts (seeds ``EVAL_SEED_BASE + i``), through
-    :func:`training.evaluate.evaluate_robots`; rows written to ``csv_path`` if given."""
+    """The trained robot (and, with ``safety_layer``, the robot behind the safety filter, ``ppo+nfsafe``) and
+    ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary at each ratio, on the same
+    starts (seeds ``EVAL_SEED_BASE + i``), through :func:`training.evaluate.evaluate_robots`; rows written to
+    ``csv_path`` if given."""
     from baselines.ppo_robot import PPORobotController
     from navgame.game import scenarios
+    from navgame.policies.controllers import SafetyFilter
     from training.evaluate import evaluate_robots
 
     own = scenarios.make(scenario).controller
     ctrls: list[tuple[str, Any]] = [("ppo", PPORobotController(model_path))]
+    if safety_layer:
+        ctrls.append(("ppo+nfsafe", SafetyFilter(PPORobotController(model_path), layer=safety_layer)))
     ctrls += [(b, own if b == "navfn" else b) for b in baselines]
     advs = [resolve_adversary(a, scenario) for a in adversaries]
     return evaluate_robots(ctrls, scenario, advs, ratios, episodes, EVAL_SEED_BASE, csv_path)
@@ -346,6 +404,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed-ratio", type=float, default=None, help="robot cap / obstacle cap (default 3)")
     p.add_argument(
         "--ratios", default=None, help="per-episode speed ratios, comma-separated (default 2,3); 'none': off"
+    )
+    p.add_argument(
+        "--ratio-range",
+        default=None,
+        metavar="LO,HI",
+        help="each episode's ratio log-uniform in [LO, HI], e.g. 1,8 (instead of --ratios)",
+    )
+    p.add_argument(
+        "--collision-penalty", type=float, default=None, help="the robot's loss at a collision (default 1)"
+    )
+    p.add_argument(
+        "--nf-features",
+        type=float,
+        default=None,
+        metavar="K",
+        help="observe phi and the direction of -grad phi at this k (default 0: no)",
+    )
+    p.add_argument(
+        "--safety-layer",
+        type=float,
+        default=None,
+        metavar="L",
+        help="train behind the navigation-function safety filter with layer L (rho0 units; default 0: off)",
     )
     p.add_argument("--timesteps", type=int, default=None, help="robot-steps in total (default 200000)")
     p.add_argument("--n-worlds", type=int, default=None, help="worlds simulated at once (default 32)")
@@ -381,8 +462,14 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
         "n_worlds": args.n_worlds,
         "seed": args.seed,
         "eval_episodes": args.eval_episodes,
+        "ratio_range": getattr(args, "ratio_range", None),
+        "collision_penalty": getattr(args, "collision_penalty", None),
+        "nf_features": getattr(args, "nf_features", None),
+        "safety_layer": getattr(args, "safety_layer", None),
     }
     changes = {k: v for k, v in flags.items() if v is not None}
+    if changes.get("ratio_range") is not None:
+        changes["ratios"] = None
     if getattr(args, "eval_adversaries", None):
         changes["eval_adversaries"] = split_specs(args.eval_adversaries)
     if args.ratios is not None:
@@ -408,6 +495,10 @@ _FLAGS = (
     "config",
     "eval_episodes",
     "eval_adversaries",
+    "ratio_range",
+    "collision_penalty",
+    "nf_features",
+    "safety_layer",
 )
 
 
@@ -478,7 +569,13 @@ def _train_and_evaluate(
     if cfg.eval_episodes > 0:
         t0 = time.perf_counter()
         rows = evaluate(
-            model, cfg.scenario, cfg.eval_adversaries, cfg.eval_ratios, cfg.eval_episodes, out / "eval.csv"
+            model,
+            cfg.scenario,
+            cfg.eval_adversaries,
+            cfg.eval_ratios,
+            cfg.eval_episodes,
+            out / "eval.csv",
+            safety_layer=cfg.safety_layer,
         )
         RunFile(out, cfg).write(eval=rows, eval_wall_s=round(time.perf_counter() - t0, 1))
         for r in rows:

@@ -1,4 +1,5 @@
-"""Warm start by imitation: behaviour cloning of a scripted adversary into a PPO policy before PPO trains it.
+"""Warm start by imitation: behaviour cloning of a scripted adversary (or, for learned robots, the navigation
+function) into a PPO policy before PPO trains it.
 
 PPO from scratch against a strong robot rarely finds the coordinated behaviours the red team's scripted
 strategies encode (interception, target guarding): the reward is sparse and most random policies never block.
@@ -8,6 +9,10 @@ a best response: the learned adversary starts where the scripted one ends.
 The teacher acts in a batch of worlds of the training game (its own episode seeds, disjoint from training's);
 its velocities, divided by each world's speed cap, are the targets of the policy's mean action (mean squared
 error, Adam). The value network is left to PPO.
+
+A robot's teacher is the navigation function's saturated law held over each step, ``u = -v grad phi / |grad
+phi|`` at a given ``k`` (:func:`collect_robot_demonstrations`): a per-step policy, so the student can represent
+it exactly (the kernel's ``navfn`` re-evaluates the law at every substep, which no per-step policy can).
 """
 
 from __future__ import annotations
@@ -17,10 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from navgame.envs.vec import ObstacleVecEnv, reset_rows
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv, reset_rows
 from navgame.policies import make_adversary
+from navgame.sim.observations import navfn_features
 
-__all__ = ["CloneResult", "collect_demonstrations", "clone"]
+__all__ = ["CloneResult", "collect_demonstrations", "collect_robot_demonstrations", "clone"]
 
 
 @dataclass(frozen=True)
@@ -66,6 +72,22 @@ def collect_demonstrations(
         done_worlds = np.asarray(dones, dtype=bool).reshape(env.n_worlds, env.m).any(axis=1)
         if done_worlds.any():
             reset_rows(teacher, env.sim, np.asarray(done_worlds, dtype=np.bool_))
+    return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
+
+
+def collect_robot_demonstrations(env: RobotVecEnv, k: float, samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """(observations, actions) of the navigation function at ``k`` (direction of ``-grad phi``, full speed)
+    driving the robot of ``env`` (auto-resets included) until ``samples`` pairs."""
+    obs = np.asarray(env.reset(), dtype=np.float32)
+    xs, ys = [], []
+    got = 0
+    while got < samples:
+        act = navfn_features(env.sim, k)[:, 1:]
+        xs.append(obs)
+        ys.append(act)
+        got += obs.shape[0]
+        step_obs, _, _, _ = env.step(act)
+        obs = np.asarray(step_obs, dtype=np.float32)
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
 
 

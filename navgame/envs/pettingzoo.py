@@ -255,7 +255,7 @@ class NavGameParallelEnv(ParallelEnv):
         self._orad = np.asarray(p.obstacle_radii, np.float64)
         self._out_o_shape = (1, m, obstacle_obs_dim(p))
         self._out_r_shape = (1, robot_obs_dim(p))
-        self._with_robot = self.robot_agent or self.sim.controller.law == RobotLaw.EXTERNAL
+        self._with_robot = self.robot_agent or RobotLaw(self.sim.controller.law).takes_velocity
         self._np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
         self._episode_seed = -1

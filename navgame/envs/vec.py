@@ -67,9 +67,11 @@ from navgame.core import rng
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
-from navgame.policies.controllers import ExternalController
+from navgame.policies.controllers import ExternalController, SafetyFilter
 from navgame.sim import TIMEOUT, BatchSim
 from navgame.sim.observations import (
+    navfn_feature_dim,
+    navfn_features,
     obstacle_obs_dim,
     obstacle_observations,
     robot_obs_dim,
@@ -428,7 +430,11 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     =================  ====================================================================================
 
     ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an :class:`Adversary`; default the
-    scenario's. Other arguments as :class:`ObstacleVecEnv`.
+    scenario's. ``collision_penalty``: the robot's loss at a collision (:class:`~navgame.game.rules.Rules`).
+    ``nf_features``: a ``k`` to append :func:`~navgame.sim.observations.navfn_features` (phi and the direction
+    of ``-grad phi`` at that ``k``) to the observation (``n + 1`` more numbers). ``safety_layer``: train
+    behind the navigation-function safety filter (:class:`~navgame.policies.controllers.SafetyFilter` with
+    that layer and ``safety_k``; 0: off). Other arguments as :class:`ObstacleVecEnv`.
     """
 
     def __init__(
@@ -441,15 +447,22 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         reward_shaping: float = 0.0,
         seed: int = 0,
         overrides: dict[str, Any] | None = None,
+        collision_penalty: float = 1.0,
+        nf_features: float | None = None,
+        safety_layer: float = 0.0,
+        safety_k: float = 10.0,
     ) -> None:
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
-        ctrl = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")
+        ctrl: Controller = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")
+        if safety_layer:
+            ctrl = SafetyFilter(ctrl, layer=safety_layer, k=safety_k)
         self._core = _Core(scen, n_worlds, ratios, seed, ctrl)
         self.adversary = make_adversary(adversary if adversary is not None else scen.adversary)
         p = scen.params
         self.m, self.n = p.m, p.n
-        self.obs_dim = robot_obs_dim(p)
-        self.rules = Rules(reward_shaping=reward_shaping)
+        self.nf_k = None if nf_features is None else float(nf_features)
+        self.obs_dim = robot_obs_dim(p) + (0 if self.nf_k is None else navfn_feature_dim(p))
+        self.rules = Rules(reward_shaping=reward_shaping, collision_penalty=collision_penalty)
         obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         VecEnv.__init__(self, self._core.B, obs_space, act_space)
@@ -481,7 +494,10 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         return obs, rew.astype(np.float32), dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
-        return robot_observations(self._core.sim)
+        obs = robot_observations(self._core.sim)
+        if self.nf_k is None:
+            return obs
+        return np.concatenate([obs, navfn_features(self._core.sim, self.nf_k)], axis=1)
 
 
 # ---------------------------------------------------------------------------- SuperSuit path

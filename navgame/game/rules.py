@@ -7,10 +7,13 @@ on the other.
 event                       robot           each obstacle
 ==========================  ==============  =========================================================
 capture                     ``+1``          ``-1``
-collision                   ``-1``          ``+collision_reward`` (default 1; 0 rewards blocking only)
+collision                   ``-c``          ``+collision_reward`` (default 1; 0 rewards blocking only)
 timeout / running           ``0``           ``0``
 shaping (every step)        ``-s dphi``     ``+s dphi``, ``s = reward_shaping``, ``dphi = phi_t - phi_{t-1}``
 ==========================  ==============  =========================================================
+
+``c = collision_penalty`` (default 1; robots trained to be safe use more, e.g. ``navgame train-robot
+--collision-penalty 10``).
 
 Shaping is potential-based (Ng et al. 1999, ``gamma = 1``): ``phi`` is the navigation function at the robot
 (``SimState.phi``: 0 at the target, 1 on obstacles and the boundary), so summed over an episode it telescopes
@@ -45,16 +48,19 @@ INFO_KEYS = ("outcome", "collided_with", "min_clearance", "phi", "t", "steps", "
 
 @dataclass(frozen=True)
 class Rules:
-    """Rewards and episode ends (see the module docstring); ``collision_reward`` and ``reward_shaping`` are
-    the game's two settings."""
+    """Rewards and episode ends (see the module docstring); ``collision_reward``, ``reward_shaping`` and
+    ``collision_penalty`` are the game's settings."""
 
     collision_reward: float = 1.0
     """The obstacles' reward when the robot collides."""
     reward_shaping: float = 0.0
     """Weight ``s`` of the potential-based shaping term (0: off)."""
+    collision_penalty: float = 1.0
+    """The robot's loss when it collides (its reward is ``+1`` for a capture, ``-collision_penalty`` for a
+    collision)."""
 
     def __post_init__(self) -> None:
-        for name in ("collision_reward", "reward_shaping"):
+        for name in ("collision_reward", "reward_shaping", "collision_penalty"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not math.isfinite(float(v)):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
@@ -70,7 +76,8 @@ class Rules:
 
     def robot_reward(self, outcome: Any, phi: Any, phi_prev: Any) -> Any:
         """Each world's reward to the robot."""
-        return -self.reward_shaping * (phi - phi_prev) + (outcome == CAPTURE) - (outcome == COLLISION)
+        hit = self.collision_penalty * (outcome == COLLISION)
+        return -self.reward_shaping * (phi - phi_prev) + (outcome == CAPTURE) - hit
 
     @staticmethod
     def terminated(outcome: Any) -> Any:

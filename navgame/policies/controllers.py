@@ -10,6 +10,9 @@ name                 law
                      ``|grad phi|`` is ``1e-1000`` on the plateaus
 ``potential_field``  Khatib's attractive/repulsive superposition (local minima by design)
 ``greedy``           straight at the target center at full speed
+``nfsafe``           a safety filter over any per-step controller (``nfsafe:ppo:PATH``, ``nfsafe:orca``): its
+                     velocity outside a clearance layer, the navigation-function law inside
+                     (:class:`SafetyFilter`)
 ===================  ======================================================================================
 
 Kinematics (single integrator or unicycle via feedback linearization) are a simulator setting and apply to
@@ -34,6 +37,7 @@ __all__ = [
     "PotentialFieldController",
     "GreedyController",
     "ExternalController",
+    "SafetyFilter",
     "make_controller",
 ]
 
@@ -131,9 +135,80 @@ class ExternalController(Controller):
         return np.asarray(self.fn(sim), dtype=np.float64)
 
 
+class SafetyFilter(Controller):
+    """A navigation-function safety filter (a shield) over any controller that gives a velocity per step.
+
+    The rule, applied by the kernel at every substep with the clearance ``c`` of the robot (distance to the
+    nearest obstacle surface or to the workspace boundary) in units of ``rho0``:
+
+    ==========================  ==================================================================
+    clearance                   velocity
+    ==========================  ==================================================================
+    ``c >= layer``              the inner controller's velocity ``u_in`` (held over the step)
+    ``layer / 2 < c < layer``   ``w u_nf + (1 - w) u_in`` with ``w = 2 (1 - c / layer)`` (0 to 1)
+    ``c <= layer / 2``          ``u_nf``, the navigation-function law (:class:`NavFnController` with
+                                tuning ``k``, saturated at the robot's speed cap)
+    ==========================  ==================================================================
+
+    The claim: the filtered robot collides only where the navigation-function robot would, from a state
+    with clearance ``<= layer / 2``. The learned velocity cannot cross the layer: the kernel's substeps are
+    bounded by a fraction of the free path (no substep jumps a surface), and the law is re-evaluated as
+    the clearance shrinks, so the robot enters the inner half of the layer under its own substeps and
+    from there moves by ``-grad phi``, which on the obstacles' boundaries points into the free space
+    (phi = 1 there and < 1 inside: the navigation function's collision avoidance). The rule is tested
+    against the red team with an inner controller that steers straight into the nearest obstacle
+    (``tests/test_safety_filter.py``): it collides in every episode unfiltered and in none filtered at speed
+    ratios >= 1.
+
+    Parameters
+    ----------
+    inner:
+        The controller to filter: a spec (``"ppo:PATH"``, ``"orca"``) or a :class:`Controller` whose law is
+        ``EXTERNAL`` (kernel laws such as ``navfn`` need no filter).
+    layer:
+        The layer's thickness in units of ``rho0`` (default 0.1: two steps of the fastest closing speed at
+        ratio 1, ``2 * 2 * 0.3 * 0.05 / rho0`` on the 0.6-rho0-per-second scenarios).
+    k:
+        The navigation function's tuning parameter inside the layer (default 10; collision avoidance holds
+        for every ``k >= 1``, the benchmark found no navfn collision at k = 2 and 10).
+    """
+
+    law = RobotLaw.FILTERED
+    name = "nfsafe"
+
+    def __init__(self, inner: str | Controller = "", layer: float = 0.1, k: float = 10.0) -> None:
+        if isinstance(inner, str) and not inner.strip():
+            raise ValueError("nfsafe needs the controller to filter: 'nfsafe:ppo:PATH' or 'nfsafe:orca'")
+        self.inner = make_controller(inner)
+        if not RobotLaw(self.inner.law) == RobotLaw.EXTERNAL:
+            raise ValueError(
+                f"nfsafe filters controllers that give a velocity per step (ppo, orca, ...); "
+                f"{self.inner.spec()!r} runs in the kernel already and needs no filter"
+            )
+        if not (0.0 < float(layer) < 1.0):
+            raise ValueError(f"nfsafe layer must be in (0, 1) (units of rho0), got {layer}")
+        if not (float(k) >= 1 and math.isfinite(float(k))):
+            raise ValueError(f"nfsafe k must be a finite number >= 1, got {k}")
+        self.layer = float(layer)
+        self.k = float(k)
+
+    def params_array(self) -> NDArray[np.float64]:
+        return np.array([self.k, math.inf, self.layer])
+
+    def reset(self, sim: BatchSim) -> None:
+        self.inner.reset(sim)
+
+    def velocity(self, sim: BatchSim) -> NDArray[np.float64]:
+        return self.inner.velocity(sim)
+
+    def spec(self) -> str:
+        return f"nfsafe:{self.inner.spec()},layer={self.layer:g},k={self.k:g}"
+
+
 registry.register("controller", "navfn", NavFnController, source="navgame")
 registry.register("controller", "potential_field", PotentialFieldController, source="navgame")
 registry.register("controller", "greedy", GreedyController, source="navgame")
+registry.register("controller", "nfsafe", SafetyFilter, source="navgame")
 
 
 def make_controller(spec: str | Controller) -> Controller:

@@ -50,8 +50,8 @@ _PARALLEL_MIN = 256
 class KernelController(Protocol):
     """What the simulator needs of a robot controller (:mod:`navgame.policies.controllers` implements it).
 
-    ``law`` selects the kernel's feedback law; ``params_array()`` its parameters (3 floats); ``EXTERNAL``
-    controllers give a velocity per step through ``velocity(sim)`` (B, n), held over the step.
+    ``law`` selects the kernel's feedback law; ``params_array()`` its parameters (3 floats); ``EXTERNAL`` and
+    ``FILTERED`` controllers give a velocity per step through ``velocity(sim)`` (B, n), held over the step.
     """
 
     law: RobotLaw
@@ -339,7 +339,7 @@ class BatchSim:
                 f"obstacle velocities contain NaN or inf (world {bad // p.m}, obstacle {bad % p.m}); the "
                 "adversary must output finite numbers"
             )
-        if self.controller.law == RobotLaw.EXTERNAL:
+        if RobotLaw(self.controller.law).takes_velocity:
             rv = self.controller.velocity(self) if robot_velocity is None else robot_velocity
             rv = np.asarray(rv, dtype=np.float64)
             if rv.shape != s.robot.shape:

@@ -52,6 +52,7 @@ FP_RT, FP_RHO0, FP_DT, FP_VT, FP_SEP, FP_TOL, FP_ETA, FP_LOOK, FP_WMAX, FP_REPOR
 IP_MAX_SUB, IP_KIN, IP_LAW, IP_HORIZON, IP_TLAW, IP_CAPTURE_ENDS = range(len(IP))
 _UNICYCLE = int(Kinematics.UNICYCLE)
 _NAVFN, _PFIELD, _GREEDY = int(RobotLaw.NAVFN), int(RobotLaw.POTENTIAL_FIELD), int(RobotLaw.GREEDY)
+_FILTERED = int(RobotLaw.FILTERED)
 _T_STATIC, _T_CIRCLE, _T_OSC, _T_WAYPOINTS = (int(v) for v in TargetLaw)
 N_WORK = 13
 """Work rows per thread besides 2 m rows for the obstacles."""
@@ -211,8 +212,19 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):
         else:
             for a in range(n):
                 pt[a] = xb[a]
-        _robot_velocity(ctrl, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr[b], ext[b], scratch, nbuf, nobs)
         u = scratch[1]
+        if ctrl == _FILTERED and clear < cp[2] * rho0:
+            # safety filter: inside the layer the navigation-function law takes over, fully within half of it
+            _robot_velocity(
+                _NAVFN, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr[b], ext[b], scratch, nbuf, nobs
+            )
+            w = min(1.0, 2.0 * (1.0 - clear / (cp[2] * rho0)))
+            for a in range(n):
+                u[a] = w * u[a] + (1.0 - w) * ext[b, a]
+        else:
+            _robot_velocity(
+                ctrl, cp, xb, pt, ob, orad, orad_s, tb, r_t, rho0, vr[b], ext[b], scratch, nbuf, nobs
+            )
         vlin = 0.0
         omega = 0.0
         if kin == _UNICYCLE:
@@ -242,7 +254,7 @@ def _step_world(b, state, drive, motion, orad, fp, ip, cp, W, orad_s):
             h = eta * free / speed
         # accuracy: the feedback law is re-evaluated every half clearance, down to the scale it varies on
         # (the navigation function's repulsive layer, ~0.15/k thick; 1e-3 rho0 for the other laws)
-        acc = max(clear, (1e-3 / cp[0] if ctrl == _NAVFN else 1e-3) * rho0)
+        acc = max(clear, (1e-3 / cp[0] if ctrl == _NAVFN or ctrl == _FILTERED else 1e-3) * rho0)
         if speed > 0 and eta * acc / speed < h:
             h = eta * acc / speed
         for j in range(m):

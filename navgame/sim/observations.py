@@ -15,6 +15,11 @@ speed ratio            1            ``1 / speed_ratio`` (``v_obstacle_max / v_ro
 time                   1            ``t / (horizon dt)``
 =====================  ===========  ==========================================================
 
+The navigation function's information (:func:`navfn_features`, appended by learned robots trained with it):
+``phi`` at the robot and the unit direction of ``-grad phi`` (``n + 1`` numbers, phi in ``[0, 1]``, the
+direction in ``[-1, 1]``; zero where the gradient vanishes), on the world scaled to ``rho0 = 1`` as the
+simulator's phi, for a given ``k``.
+
 The robot's observation (for learned robots): own position, target and obstacles relative to it, target
 velocity is not observed (as for the navigation function), the obstacles' last velocities over
 ``v_obstacle_max``, radii over ``rho0``, the clearance over ``rho0`` and the time fraction.
@@ -55,6 +60,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from navgame.core.navfn import evaluate_batch
 from navgame.sim import BatchSim, SimParams
 
 __all__ = [
@@ -62,6 +68,8 @@ __all__ = [
     "obstacle_observations",
     "robot_obs_dim",
     "robot_observations",
+    "navfn_feature_dim",
+    "navfn_features",
     "observations_into",
     "obstacle_obs_bounds",
     "robot_obs_bounds",
@@ -242,4 +250,29 @@ def robot_observations(sim: BatchSim) -> FloatArray:
     s = sim.state
     out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
     observations_into(sim, out_robot=out)
+    return out
+
+
+def navfn_feature_dim(params: SimParams) -> int:
+    """Length of :func:`navfn_features`' rows: phi and the direction of ``-grad phi``."""
+    return params.n + 1
+
+
+def navfn_features(sim: BatchSim, k: float) -> FloatArray:
+    """``[phi, -grad phi / |grad phi|]`` at the robot in every world, (B, n + 1) float32 (module docstring)."""
+    s = sim.state
+    p = sim.params
+    inv = 1.0 / p.rho0
+    ev = evaluate_batch(
+        1.0,
+        s.obstacles * inv,
+        np.asarray(sim.obstacle_radii, np.float64) * inv,
+        s.target * inv,
+        p.target_radius * inv,
+        s.robot * inv,
+        float(k),
+    )
+    out = np.empty((s.robot.shape[0], p.n + 1), np.float32)
+    out[:, 0] = np.nan_to_num(ev.phi, nan=1.0)
+    out[:, 1:] = -np.nan_to_num(ev.direction)
     return out

@@ -54,12 +54,20 @@ class Kinematics(IntEnum):
 
 
 class RobotLaw(IntEnum):
-    """Robot feedback laws evaluated inside the kernel at every substep (``EXTERNAL``: a velocity per step)."""
+    """Robot feedback laws evaluated inside the kernel at every substep (``EXTERNAL``: a velocity per step;
+    ``FILTERED``: a velocity per step passed through the navigation-function safety filter at every substep,
+    see :class:`navgame.policies.controllers.SafetyFilter`)."""
 
     NAVFN = 0
     POTENTIAL_FIELD = 1
     GREEDY = 2
     EXTERNAL = 3
+    FILTERED = 4
+
+    @property
+    def takes_velocity(self) -> bool:
+        """Does the controller give a velocity per step (``velocity(sim)``)?"""
+        return self in (RobotLaw.EXTERNAL, RobotLaw.FILTERED)
 
 
 class TargetLaw(IntEnum):
