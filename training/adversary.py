@@ -14,12 +14,27 @@ The game (see :mod:`navgame.envs.vec` for the tables)
   target relative to it, the other obstacles relative to it (cyclic order), the robot's velocity over its cap,
   radii over ``rho0``, ``1 / speed_ratio``, the time fraction.
 * **Action**: a velocity in ``[-1, 1]^n`` times the obstacle speed cap (norm capped); the simulator keeps the
-  obstacles valid (they slide rather than touch) whatever they ask for.
+  obstacles valid (they slide rather than touch) whatever they ask for. With ``base`` (``--base SPEC``), a
+  correction of a scripted strategy instead (below).
 * **Reward** (zero-sum around capture): ``-1`` when the robot captures the target, ``+collision_reward`` when
   it collides (default 1, the negative of the robot's -1), ``0`` on timeout; plus the switchable
   potential-based shaping ``reward_shaping * (phi_t - phi_{t-1})`` (``reward_shaping = 0`` turns it off). The
   shaping telescopes over an episode, so it only densifies the signal: obstacles are paid for keeping the robot
   where the navigation function is high (far from the target, close to obstacles).
+
+Residual adversaries (``--base SPEC --residual-scale S``)
+--------------------------------------------------------
+
+Residual policy learning (Silver et al. 2018, Johannink et al. 2019): the policy learns a correction to a
+scripted adversary, its *base* (e.g. ``switch``, ``cage``, ``widecup`` of :mod:`navgame.policies.redteam`), so
+it starts at the best scripted strategy and can only improve on it. Obstacle ``i`` moves at
+``clip_norm(clip_norm(base_i) + S * a_i * v, v)``, ``v`` its world's speed cap (so the per-world ratios of
+``ratio_range`` apply to base and residual alike), and observes the base's velocity over ``v`` besides the
+usual observation (:mod:`navgame.policies.learned`). The fresh policy's action-mean layer is zero and its
+``log_std_init`` defaults to ``-1.5``: the untrained deterministic policy *is* the base. The model stores
+``{"base": SPEC, "scale": S}`` (``model.navgame_residual``) in its zip (checkpoints, ``model.zip``,
+``best_model.zip``), so ``ppo:DIR/model.zip`` plays base plus residual with nothing else given. ``base``
+excludes ``imitate`` (there is nothing to clone) and needs the native path.
 
 Outputs in ``--out DIR`` (besides the run files of :mod:`training.runs`)
 ------------------------------------------------------------------------
@@ -44,6 +59,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +72,18 @@ from training.seeds import add_run_arguments
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
 
-__all__ = ["TrainConfig", "make_env", "train", "ship_model", "train_seed", "add_arguments", "run", "COMMAND"]
+__all__ = [
+    "TrainConfig",
+    "RESIDUAL_LOG_STD_INIT",
+    "make_env",
+    "make_residual",
+    "train",
+    "ship_model",
+    "train_seed",
+    "add_arguments",
+    "run",
+    "COMMAND",
+]
 
 
 # ------------------------------------------------------------------------------------ config
@@ -79,6 +106,13 @@ class TrainConfig(PPOConfig):
     imitate: str | None = None
     """Warm start: behaviour-clone this scripted adversary (e.g. ``intercept``) into the policy before PPO
     (:mod:`training.imitation`); fresh runs only."""
+    base: str | None = None
+    """Residual learning: the scripted adversary (a spec such as ``switch``, ``cage``, ``widecup``) whose
+    velocities the policy corrects (see the module docstring); the policy starts as exactly this strategy.
+    ``None``: the action is the velocity. Excludes ``imitate``."""
+    residual_scale: float = 0.5
+    """With ``base``: the largest correction per axis as a fraction of the obstacle speed cap (> 0; 0.5: half
+    the cap, 2: enough to override the base completely)."""
     imitate_samples: int = 200_000
     """Demonstration (observation, action) pairs for the warm start."""
     imitate_epochs: int = 10
@@ -106,11 +140,39 @@ class TrainConfig(PPOConfig):
             "path": self.path in ("native", "supersuit"),
             "ratio_range": self.ratio_range is None
             or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
+            "residual_scale": self.residual_scale > 0 and math.isfinite(self.residual_scale),
             "imitate_samples": self.imitate_samples >= 1,
             "imitate_epochs": self.imitate_epochs >= 0,
             "eval_every": self.eval_every >= 0,
             "eval_episodes": self.eval_episodes >= 1,
         }
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.base is None:
+            return
+        if self.imitate is not None:
+            raise ConfigError(
+                f"base={self.base!r} and imitate={self.imitate!r} exclude each other: a residual adversary "
+                "starts as its base already (drop imitate)"
+            )
+        from navgame.policies.learned import build_base
+
+        try:
+            build_base(self.base)
+        except ValueError as exc:
+            raise ConfigError(f"base={self.base!r} is not an adversary spec: {exc}") from None
+
+    def initial_log_std(self) -> float:
+        """``log_std_init``; unset: :data:`RESIDUAL_LOG_STD_INIT` with ``base``, else 0.0."""
+        if self.log_std_init is None and self.base is not None:
+            return RESIDUAL_LOG_STD_INIT
+        return super().initial_log_std()
+
+
+RESIDUAL_LOG_STD_INIT = -1.5
+"""A residual policy's default initial log standard deviation: exploration of about 0.22 of
+``residual_scale`` around its base."""
 
 
 # -------------------------------------------------------------------------------- environments
@@ -140,6 +202,8 @@ def make_env(cfg: TrainConfig) -> Any:
             collision_reward=cfg.collision_reward,
             seed=cfg.seed,
             overrides=cfg.scenario_overrides(),
+            base=cfg.base,
+            residual_scale=cfg.residual_scale,
         )
         return VecMonitor(venv, info_keywords=("is_capture", "is_collision"))
     from navgame.envs.vec import supersuit_vec_env
@@ -166,8 +230,8 @@ def _parallel_env(cfg: TrainConfig) -> Any:
         raise ValueError(
             f"--path supersuit needs navgame.envs.pettingzoo (the PettingZoo env), which failed to import: {exc}"
         ) from exc
-    if cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None:
-        raise ValueError("--ratios, --ratio-range and --robot need --path native")
+    if cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None:
+        raise ValueError("--ratios, --ratio-range, --robot and --base need --path native")
     return pz.parallel_env(
         scenario=cfg.scenario,
         speed_ratio=cfg.speed_ratio,
@@ -179,15 +243,35 @@ def _parallel_env(cfg: TrainConfig) -> Any:
 
 
 def eval_policy(model: Any) -> Any:
-    """The model as a deterministic adversary policy; with VecNormalize the observations are normalized first."""
-    from navgame.policies.learned import PolicyAdversary
+    """The model as a deterministic adversary policy (a residual one on the model's base); with VecNormalize
+    the observations are normalized first."""
+    from navgame.policies.learned import PolicyAdversary, residual_of
 
     vn = model.get_vec_normalize_env()
     if vn is None:
         return PolicyAdversary(model, deterministic=True, name="ppo")
+    res = residual_of(model)
     return PolicyAdversary(
-        lambda obs: model.predict(vn.normalize_obs(obs), deterministic=True)[0], name="ppo+vecnormalize"
+        lambda obs: model.predict(vn.normalize_obs(obs), deterministic=True)[0],
+        name="ppo+vecnormalize",
+        base=None if res is None else res[0],
+        residual_scale=None if res is None else res[1],
     )
+
+
+def make_residual(model: Any, cfg: TrainConfig, fresh: bool) -> None:
+    """Mark ``model`` as a residual on ``cfg.base`` (``model.navgame_residual``, saved in its zip); a ``fresh``
+    model's action-mean layer is zeroed, so its deterministic action is 0 and it plays the base exactly."""
+    import torch
+
+    from navgame.policies.learned import RESIDUAL_ATTR
+
+    assert cfg.base is not None
+    setattr(model, RESIDUAL_ATTR, {"base": cfg.base, "scale": float(cfg.residual_scale)})
+    if fresh:
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
 
 
 # ------------------------------------------------------------------------------------ training
@@ -223,6 +307,8 @@ def train(
     run_file.start(command, model.num_timesteps, env.num_envs)
     if cfg.imitate and ckpt is None:
         warm_start(model, cfg)
+    if cfg.base is not None:
+        make_residual(model, cfg, fresh=ckpt is None)
 
     # 4. learn, evaluating the deterministic policy as an adversary every eval_every timesteps
     def evaluate(m: Any) -> Any:
@@ -307,7 +393,7 @@ def ship_model(
         picked_at = int(best["timesteps"])
     target = (Path(dest) if dest is not None else Path(__file__).resolve().parent / "models") / f"{name}.zip"
     sc = scenarios.make(cfg.scenario)
-    base_spec = baseline or cfg.imitate or sc.adversary
+    base_spec = baseline or cfg.base or cfg.imitate or sc.adversary
     robot = cfg.robot or sc.controller
     res = evaluate_adversary(
         f"ppo:{src}", cfg.scenario, cfg.speed_ratio, episodes, seed, cfg.horizon, robot=robot
@@ -362,6 +448,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="SPEC",
         help="warm start: behaviour-clone this scripted adversary first, e.g. intercept",
     )
+    p.add_argument(
+        "--base",
+        default=None,
+        metavar="SPEC",
+        help="residual learning: the policy corrects this scripted adversary and starts as it, e.g. switch",
+    )
+    p.add_argument(
+        "--residual-scale",
+        type=float,
+        default=None,
+        metavar="X",
+        help="with --base: the largest correction per axis, a fraction of the obstacle speed cap (default 0.5)",
+    )
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument(
@@ -374,7 +473,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
 
 
-_FLAGS = ("scenario", "speed_ratio", "timesteps", "ratios", "ratio_range", "robot", "imitate", "seed", "path")
+_FLAGS = (
+    "scenario",
+    "speed_ratio",
+    "timesteps",
+    "ratios",
+    "ratio_range",
+    "robot",
+    "imitate",
+    "base",
+    "residual_scale",
+    "seed",
+    "path",
+)
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:

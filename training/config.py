@@ -195,8 +195,9 @@ class PPOConfig(ConfigIO):
     """Hidden layer sizes of the policy and of the value network."""
     activation: str = "tanh"
     """``tanh`` or ``relu``."""
-    log_std_init: float = 0.0
-    """Initial log standard deviation of the Gaussian policy."""
+    log_std_init: float | None = None
+    """Initial log standard deviation of the Gaussian policy (``None``: the trainer's default,
+    :meth:`initial_log_std`)."""
     # --- bookkeeping
     checkpoint_every: int = 10_000
     """Save a checkpoint every this many timesteps (at rollout boundaries); Ctrl-C and SIGTERM save one at
@@ -231,6 +232,10 @@ class PPOConfig(ConfigIO):
             "checkpoint_every": self.checkpoint_every >= 1,
         }
 
+    def initial_log_std(self) -> float:
+        """``log_std_init``, or the trainer's default when it is not set (here 0.0)."""
+        return 0.0 if self.log_std_init is None else float(self.log_std_init)
+
     def scenario_overrides(self) -> dict[str, Any]:
         """The scenario overrides of the training game (the horizon, if set)."""
         return {"horizon": self.horizon} if self.horizon is not None else {}
@@ -244,7 +249,7 @@ def config_diff(old: ConfigIO, new: ConfigIO, skip: tuple[str, ...] = ()) -> dic
 
 def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
     """Check ``value`` against the type of the field's default (ints accepted for floats)."""
-    if key in ("robot", "imitate"):
+    if key in ("robot", "imitate", "base"):
         if value is not None and not isinstance(value, str):
             raise ConfigError(f"{source}: {key} must be a spec string, got {value!r}")
         return value
@@ -258,6 +263,12 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
         ):
             raise ConfigError(f"{source}: {key} must be a list of numbers, got {value!r}")
         return [float(x) for x in value]
+    if key == "log_std_init":
+        if value is None:
+            return None
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise ConfigError(f"{source}: log_std_init must be a number, got {value!r}")
+        return float(value)
     if key == "horizon":
         if value is None:
             return None

@@ -1,7 +1,8 @@
 """``navgame league``: grow a pool of adversaries against a robot by repeated best responses.
 
 Each round trains a PPO best response against the robot (warm-started by imitating the pool's strongest
-member when that one is scripted, or continuing from it when it is learned), adds it to the pool, and
+member when that one is scripted, or continuing from it when it is learned; a config with ``base`` trains
+residuals on that base instead, without the warm start), adds it to the pool, and
 evaluates *every* member on held-out starts at the evaluation ratios; the strongest member (lowest mean capture
 rate over those ratios) is the league's answer and seeds the next round. This is double-oracle style: a payoff
 table over the pool, best responses against its strongest entry. A round's training seeds run one after
@@ -112,7 +113,8 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     for rnd in range(args.rounds):
         best = min(pool, key=lambda m: m.mean_capture)
-        warm = {"imitate": best.spec} if best.origin == "scripted" else {}
+        # a residual config (base set) starts at its base already: no behaviour-cloning warm start
+        warm = {"imitate": best.spec} if best.origin == "scripted" and base.base is None else {}
         tasks = []
         for sd in seeds:
             sub = out / f"round-{rnd}" / f"seed-{sd}"

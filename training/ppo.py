@@ -92,7 +92,7 @@ def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
     return {
         "net_arch": list(cfg.net_arch),
         "activation_fn": torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU,
-        "log_std_init": cfg.log_std_init,
+        "log_std_init": cfg.initial_log_std(),
     }
 
 

@@ -14,10 +14,14 @@ ObstacleVecEnv
 
 =================  ========================================================================================
 action space       ``Box(-1, 1, (n,))`` per obstacle, times the world's obstacle speed cap; the velocity's
-                   norm is then capped at that speed (as :class:`navgame.policies.adversaries.PolicyAdversary` does,
-                   so a trained policy behaves the same when it is used as ``adversary="ppo:PATH"``)
+                   norm is then capped at that speed (as :class:`navgame.policies.learned.PolicyAdversary` does,
+                   so a trained policy behaves the same when it is used as ``adversary="ppo:PATH"``). With
+                   ``base``: a residual, ``clip_norm(clip_norm(base) + residual_scale * a * cap, cap)``
+                   (:func:`navgame.policies.learned.compose_residual`; ``a = 0`` plays the base exactly)
 observation        :func:`navgame.sim.observations.obstacle_observations`: ego-centric, positions over ``rho0``, velocities
-                   over their caps, radii, ``1 / speed_ratio``, time fraction; ``(4n + (m-1)n + 4,)`` float32
+                   over their caps, radii, ``1 / speed_ratio``, time fraction; ``(4n + (m-1)n + 4,)`` float32;
+                   with ``base`` the base's velocity for this obstacle over the cap appended (``n`` more, in
+                   ``[-1, 1]``: :func:`navgame.policies.learned.residual_features`)
 reward             zero-sum around capture, per world, shared by its obstacles (see below)
 starting state     :meth:`navgame.game.scenarios.Scenario.sample_start` with one fresh seed per episode
 episode end        capture or collision (``terminated``), timeout after ``horizon`` steps (``truncated``:
@@ -68,6 +72,7 @@ from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
+from navgame.policies.learned import base_velocity, build_base, compose_residual, residual_features
 from navgame.sim import TIMEOUT, BatchSim
 from navgame.sim.observations import (
     navfn_feature_dim,
@@ -109,24 +114,39 @@ def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
 
     The hooks take the whole batch; per-world state they keep is batch-first arrays (e.g. the oscillating
     adversary's start positions). Rows of every ``(B, ...)`` array attribute that are *not* in ``mask`` are
-    restored after the hook ran, so running worlds keep theirs. Hooks that keep non-array per-world state
-    would need a per-world reset API of their own.
+    restored after the hook ran, so running worlds keep theirs; so are those of the adversaries an object holds
+    (a residual's base, a switch's strategies: attributes, or tuples and lists of them, that are adversaries or
+    controllers). Hooks that keep non-array per-world state would need a per-world reset API of their own.
     """
     hook = getattr(type(obj), "reset", None)
     if hook is None or hook is Adversary.reset or hook is Controller.reset:
         return  # no hook, or the base classes' no-op
     B = mask.shape[0]
-    before = {
-        k: v.copy()
-        for k, v in vars(obj).items()
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == B
-    }
+    before = [(o, k, v.copy()) for o in _with_parts(obj) for k, v in _batch_arrays(o, B)]
     obj.reset(sim)
     keep = ~mask
-    for k, old in before.items():
-        new = getattr(obj, k, None)
+    for o, k, old in before:
+        new = getattr(o, k, None)
         if isinstance(new, np.ndarray) and new.shape == old.shape:
             new[keep] = old[keep]
+
+
+def _batch_arrays(obj: Any, B: int) -> list[tuple[str, NDArray[Any]]]:
+    return [
+        (k, v) for k, v in vars(obj).items() if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == B
+    ]
+
+
+def _with_parts(obj: Any, depth: int = 0) -> list[Any]:
+    """``obj`` and the adversaries and controllers it holds (recursively, a few levels deep)."""
+    out = [obj]
+    if depth >= 4 or not hasattr(obj, "__dict__"):
+        return out
+    for v in vars(obj).values():
+        for part in v if isinstance(v, tuple | list) else (v,):
+            if isinstance(part, Adversary | Controller) and part is not obj:
+                out += _with_parts(part, depth + 1)
+    return out
 
 
 def _resolve_scenario(
@@ -355,6 +375,22 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         The robot's controller spec (default: the scenario's).
     overrides:
         Further scenario overrides (``horizon``, ``k``, ...).
+    base:
+        Residual learning: a scripted adversary (spec such as ``"switch"`` or an :class:`Adversary`) whose
+        velocity the action corrects (see the table above); ``None``: the action is the velocity.
+    residual_scale:
+        With ``base``: the largest correction per axis, as a fraction of the obstacle speed cap (> 0).
+
+    =================  ========================================================================================
+    option             with ``base``
+    =================  ========================================================================================
+    ``base``           spec or :class:`Adversary`; reset with the worlds (:func:`reset_rows`); evaluated on the
+                       whole batch for every observation (twice on a step where worlds restart), so it must be a
+                       function of the state, as every scripted adversary is
+    ``residual_scale`` ``0.5``: the policy moves each velocity component by at most half the cap
+    observation        ``obs_dim = 4n + (m-1)n + 4 + n``; the observation space's bounds are ``[-1, 1]`` for the
+                       ``n`` appended numbers (``-inf, inf`` for the rest, as without ``base``)
+    =================  ========================================================================================
     """
 
     def __init__(
@@ -368,16 +404,25 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         seed: int = 0,
         controller: Any = None,
         overrides: dict[str, Any] | None = None,
+        base: str | Adversary | None = None,
+        residual_scale: float = 0.5,
     ) -> None:
+        if base is not None and not (float(residual_scale) > 0 and math.isfinite(float(residual_scale))):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
+        self.base: Adversary | None = None if base is None else build_base(base)
+        self.residual_scale = float(residual_scale)
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
         self._core = _Core(scen, n_worlds, ratios, seed, controller)
         p = scen.params
         self.m, self.n = p.m, p.n
         if self.m < 1:
             raise ValueError("the scenario has no obstacles: nothing to learn")
-        self.obs_dim = obstacle_obs_dim(p)
+        extra = self.n if self.base is not None else 0
+        self.obs_dim = obstacle_obs_dim(p) + extra
         self.rules = Rules(collision_reward=collision_reward, reward_shaping=reward_shaping)
-        obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        lo = np.concatenate([np.full(self.obs_dim - extra, -np.inf), np.full(extra, -1.0)]).astype(np.float32)
+        obs_space = spaces.Box(lo, -lo, (self.obs_dim,), np.float32)
+        self._base_v: FloatArray | None = None
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         VecEnv.__init__(self, self._core.B * self.m, obs_space, act_space)
         self._actions: NDArray[np.float32] | None = None
@@ -388,7 +433,11 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         c = self._core
         B, m, n = c.B, self.m, self.n
         a = self._take_actions((B, m, n))
-        s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
+        if self.base is None:
+            s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
+        else:
+            assert self._base_v is not None  # set by the observation the actions answer
+            s = c.sim.step(compose_residual(self._base_v, a, self.residual_scale, c.sim))
         c.steps_done += B
         r_world = self.rules.obstacle_reward(s.outcome, s.phi, c.phi_prev)
         c.phi_prev = s.phi.copy()
@@ -404,14 +453,25 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
                 for i in range(m):
                     infos[b * m + i] = _finished_info(self.rules, c.sim, b, term[b, i])
             c.reset_subset(idx)
+            if self.base is not None:
+                reset_rows(self.base, c.sim, done_w)
             fresh = self._obs()
             obs = obs.reshape(B, m, -1)
             obs[idx] = fresh.reshape(B, m, -1)[idx]
             obs = obs.reshape(B * m, -1)
         return obs, rewards, dones, infos
 
+    def _on_reset(self) -> None:
+        if self.base is not None:
+            self.base.reset(self._core.sim)
+
     def _obs(self) -> NDArray[np.float32]:
-        return obstacle_observations(self._core.sim).reshape(self._core.B * self.m, self.obs_dim)
+        sim = self._core.sim
+        obs = obstacle_observations(sim)
+        if self.base is not None:
+            v = self._base_v = base_velocity(self.base, sim)
+            obs = np.concatenate([obs, residual_features(v, sim)], axis=-1)
+        return obs.reshape(self._core.B * self.m, self.obs_dim)
 
 
 # --------------------------------------------------------------------------------- robot env

@@ -4,6 +4,24 @@ that say what is wrong, and run as obstacle policies (``ppo:PATH``).
 A model ``DIR/model.zip`` may have a provenance file beside it (``DIR/model.json`` or the training run's
 ``config.json``): when the model's observation shape does not fit the scenario, the error names what the
 model was trained for.
+
+Residual adversaries
+--------------------
+
+A *residual* model (residual policy learning: Silver et al. 2018, Johannink et al. 2019; ``navgame
+train-adversary --base SPEC``) learns a correction to a scripted adversary, its *base*. Obstacle ``i`` of a
+world whose speed cap is ``v`` moves at
+
+    ``velocity_i = clip_norm(clip_norm(base.act(sim)[:, i], v) + residual_scale * a_i * v, v)``
+
+(:func:`compose_residual`; the inner ``clip_norm`` is the base's effective velocity, the simulator caps every
+command at ``v``, so a base that asks for more, such as a one-step tracking velocity, does not drown the
+residual), ``a_i`` in ``[-1, 1]^n`` the shared policy's action; a row whose residual is exactly zero passes
+the base's own command to the simulator, so a zero residual plays the base bit for bit. The policy observes
+the usual obstacle observation with the base's velocity over the cap appended (:func:`residual_features`,
+``n`` numbers in ``[-1, 1]``). The model is self-describing: its zip stores ``{"base": SPEC, "scale": s}`` as
+the model attribute ``navgame_residual`` (:data:`RESIDUAL_ATTR`; SB3 saves the attributes of a model and
+restores them on load), and ``ppo:PATH`` runs base plus residual from that alone.
 """
 
 from __future__ import annotations
@@ -24,6 +42,13 @@ from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
 
 __all__ = [
     "PolicyAdversary",
+    "RESIDUAL_ATTR",
+    "residual_of",
+    "residual_features",
+    "compose_residual",
+    "clip_norm",
+    "build_base",
+    "base_velocity",
     "load_ppo_adversary",
     "load_sb3_model",
     "resolve_model_path",
@@ -123,6 +148,81 @@ def obstacles_from_size(size: int, n: int, fixed: int, per_obstacle: int) -> int
     return m if rest == 0 and m >= 1 else None
 
 
+RESIDUAL_ATTR = "navgame_residual"
+"""The model attribute ``{"base": SPEC, "scale": s}`` of a residual adversary (saved in its zip by SB3)."""
+
+
+def residual_of(model: Any) -> tuple[str, float] | None:
+    """``(base spec, residual scale)`` of a residual model (its :data:`RESIDUAL_ATTR`), ``None`` for a plain one;
+    a malformed attribute is a ``ValueError``."""
+    info = getattr(model, RESIDUAL_ATTR, None)
+    if info is None:
+        return None
+    f = getattr(model, "navgame_file", None)
+    if (
+        not isinstance(info, dict)
+        or not isinstance(info.get("base"), str)
+        or not isinstance(info.get("scale"), int | float)
+        or not float(info["scale"]) > 0
+    ):
+        raise ValueError(
+            f"model {str(f) if f else ''!r} has a malformed {RESIDUAL_ATTR} {info!r}: expected "
+            "{'base': 'SPEC', 'scale': s > 0}; retrain it with `navgame train-adversary --base SPEC`"
+        )
+    return info["base"], float(info["scale"])
+
+
+def clip_norm(v: FloatArray, cap: FloatArray) -> FloatArray:
+    """``v`` (B, m, n) with each row's norm capped at ``cap`` (broadcast to (B, m, 1)), with the simulator's
+    arithmetic (:func:`navgame.sim.kernel.clip_rows`)."""
+    sp = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+    f = np.where(sp > cap, cap / np.where(sp > 0, sp, 1.0), 1.0)
+    return v * f
+
+
+def _caps(sim: BatchSim) -> FloatArray:
+    return sim.v_obstacle_max[:, None, None]
+
+
+def base_velocity(base: Adversary, sim: BatchSim) -> FloatArray:
+    """``base.act(sim)`` as float64, checked to be (B, m, n)."""
+    v = np.asarray(base.act(sim), dtype=np.float64)
+    shape = sim.state.obstacles.shape
+    if v.shape != shape:
+        raise ValueError(f"residual base {base.spec()!r} returned velocities of shape {v.shape}, not {shape}")
+    return v
+
+
+def residual_features(base_velocity: FloatArray, sim: BatchSim) -> NDArray[np.float32]:
+    """What a residual policy observes of its base: the base's velocity capped at and divided by each world's
+    obstacle speed cap, (B, m, n) float32 in ``[-1, 1]``."""
+    cap = _caps(sim)
+    u = clip_norm(base_velocity, cap) / np.maximum(cap, 1e-300)
+    return np.clip(u, -1.0, 1.0).astype(np.float32)
+
+
+def compose_residual(
+    base_velocity: FloatArray, action: FloatArray, scale: float, sim: BatchSim
+) -> FloatArray:
+    """The obstacles' velocities (B, m, n) of a residual adversary: ``clip_norm(clip_norm(base) + scale *
+    clip(a, -1, 1) * v, v)`` with ``v`` each world's obstacle speed cap; rows whose residual is exactly zero
+    get the base's own velocity (capped by the simulator exactly as for the base alone)."""
+    cap = _caps(sim)
+    delta = float(scale) * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * cap
+    v = clip_norm(clip_norm(base_velocity, cap) + delta, cap)
+    return np.where(np.any(delta != 0.0, axis=-1, keepdims=True), v, base_velocity)
+
+
+def build_base(spec: str | Adversary) -> Adversary:
+    """The base adversary of a residual (a spec or an :class:`Adversary`); a bad spec is a ``RegistryError``."""
+    if isinstance(spec, Adversary):
+        return spec
+    adv = registry.build("adversary", spec)
+    if not callable(getattr(adv, "act", None)):
+        raise registry.RegistryError(f"residual base {spec!r} built a {type(adv).__name__} without act(sim)")
+    return adv
+
+
 _ADV_FIX = (
     "train one with `navgame train-adversary --out DIR` and pass 'ppo:DIR/model.zip', or use the shipped "
     "'ppo:training/models/ppo_swarm4_r3.zip'"
@@ -134,33 +234,73 @@ class PolicyAdversary(Adversary):
 
     ``policy`` is an SB3 model (anything with ``predict(obs, deterministic=True)``) or a callable mapping
     observations (N, obs_dim) to actions (N, n) in [-1, 1]; actions are scaled by ``v_obstacle_max``.
+
+    ``base`` (a spec or an :class:`Adversary`) makes it a residual adversary (see the module docstring): the
+    policy observes the base's velocity as well and its action is a correction of ``residual_scale`` times
+    the cap to it. Default: what the model says (:func:`residual_of`), else a plain policy.
     """
 
     name = "policy"
 
-    def __init__(self, policy: Any, deterministic: bool = True, name: str = "policy") -> None:
+    def __init__(
+        self,
+        policy: Any,
+        deterministic: bool = True,
+        name: str = "policy",
+        base: str | Adversary | None = None,
+        residual_scale: float | None = None,
+    ) -> None:
         self.policy = policy
         self.deterministic = deterministic
         self.name = name
+        if base is None:
+            stored = residual_of(policy)
+            if stored is not None:
+                base, stored_scale = stored
+                residual_scale = stored_scale if residual_scale is None else residual_scale
+        self.residual_scale = 0.5 if residual_scale is None else float(residual_scale)
+        if base is not None and not (self.residual_scale > 0 and np.isfinite(self.residual_scale)):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
+        self.base_spec = base if isinstance(base, str) or base is None else base.spec()
+        if base is None:
+            self.base: Adversary | None = None
+        else:
+            try:
+                self.base = build_base(base)
+            except ValueError as exc:
+                raise ValueError(
+                    f"adversary {name!r} is a residual on base {self.base_spec!r}: {exc}"
+                ) from None
 
     def reset(self, sim: BatchSim) -> None:
-        """Check at the episode's start that the model observes what this scenario gives."""
+        """Check at the episode's start that the model observes what this scenario gives; reset the base."""
         self._check(sim)
+        if self.base is not None:
+            self.base.reset(sim)
 
     def _check(self, sim: BatchSim) -> None:
         p = sim.params
         n = p.n
+        extra = n if self.base is not None else 0
+        what = f"this scenario ({p.m} obstacles in {n}-D)"
+        if self.base is not None:
+            what += f" with the {n} base-velocity numbers of its residual on {self.base_spec!r}"
         check_obs_dim(
             self.policy,
-            obstacle_obs_dim(p),
-            f"this scenario ({p.m} obstacles in {n}-D)",
-            lambda d: obstacles_from_size(d, n, 3 * n + 4, n),  # obstacle_obs_dim: 4n + (m - 1) n + 4
+            obstacle_obs_dim(p) + extra,
+            what,
+            # obstacle_obs_dim: 4n + (m - 1) n + 4, plus n for a residual's base velocity
+            lambda d: obstacles_from_size(d, n, 3 * n + 4 + extra, n),
             fix=f"use an adversary model trained on this scenario: {_ADV_FIX}",
         )
 
     def act(self, sim: BatchSim) -> FloatArray:
         p = sim.params
         obs = obstacle_observations(sim)
+        base_v = None
+        if self.base is not None:
+            base_v = base_velocity(self.base, sim)
+            obs = np.concatenate([obs, residual_features(base_v, sim)], axis=-1)
         B, m, d = obs.shape
         flat = obs.reshape(B * m, d)
         self._check(sim)
@@ -171,11 +311,14 @@ class PolicyAdversary(Adversary):
         act = np.asarray(act, dtype=np.float64).reshape(B, m, p.n)
         if not np.all(np.isfinite(act)):
             raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
+        if base_v is not None:
+            return compose_residual(base_v, act, self.residual_scale, sim)
         return np.clip(act, -1.0, 1.0) * sim.v_obstacle_max[:, None, None]
 
 
 def load_ppo_adversary(path: str, deterministic: bool = True) -> PolicyAdversary:
-    """An SB3 PPO model saved as ``.zip`` (``ppo:PATH``) wrapped as an adversary shared by all obstacles."""
+    """An SB3 PPO model saved as ``.zip`` (``ppo:PATH``) wrapped as an adversary shared by all obstacles; a
+    residual model (:data:`RESIDUAL_ATTR`) runs with its base."""
     model = load_sb3_model(path, _ADV_FIX)
     return PolicyAdversary(model, deterministic=deterministic, name=f"ppo:{path}")
 
