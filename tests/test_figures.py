@@ -107,10 +107,18 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     colors_b = {a: style.color_of("adversary", a) for a in config_b}
     assert colors_a == colors_b
     assert style.color_of("adversary", "swarm:nu1=3") == style.color_of("adversary", "swarm:nu1=9")
-    names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "guard",
-             "interceptor", "net", "herder"]  # fmt: skip
+    names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "intercept", "cage",
+             "cupguard", "leadcup", "hugguard", "guard", "widecup", "switch", "pocket", "shieldcup"]  # fmt: skip
+    assert set(names) == set(style.ADVERSARY_COLORS) == set(style.ADVERSARY_MARKERS)
     assert len({style.color_of("adversary", n) for n in names}) == len(names)
     assert style.TARGET_COLOR not in {style.color_of("adversary", n) for n in names}
+    # learned adversaries: a colour per model file, whatever the folder or the options
+    models = [f"ppo:training/models/redteam_{m}.zip" for m in ("k2", "k10", "k1000", "ppo")]
+    assert len({style.color_of("adversary", m) for m in models}) == len(models)
+    assert style.color_of("adversary", models[0]) == style.color_of(
+        "adversary", "ppo:elsewhere/redteam_k2.zip"
+    )
+    assert style.marker_of("adversary", "swarm:nu1=3") == style.marker_of("adversary", "swarm") == "o"
     ctrl = ["potential_field", "greedy", "orca", "ppo:runs/a.zip", "navfn:k=2", "navfn:k=10", "navfn:k=100"]
     assert len({style.color_of("controller", c) for c in ctrl}) == len(ctrl)
     assert style.color_of("controller", "navfn") == style.color_of("controller", "navfn:k=10")
@@ -250,3 +258,115 @@ def test_bench_plots_colour_an_adversary_the_same_whatever_its_position(tmp_path
             matplotlib.axes.Axes.plot = orig  # type: ignore[method-assign]
         colours.append(captured)
     assert colours[0] == colours[1] and len(set(colours[0].values())) == 3
+
+
+def _bench_tables(
+    controllers: list[str], adversaries: list[str], scenarios: list[str]
+) -> tuple[list[dict[str, str]], list[dict[str, str]], list[dict[str, str]]]:
+    """Synthetic ``summary.csv`` / ``thresholds.csv`` / ``robust.csv`` rows: capture rising with the ratio."""
+    ratios = [0.5, 1.0, 2.0, 4.0, 8.0]
+    summary, thresholds, robust = [], [], []
+    for s in scenarios:
+        for ci, c in enumerate(controllers):
+            for ai, a in enumerate(adversaries):
+                mid = 1.0 + 0.5 * ai + 0.3 * ci
+                for r in ratios:
+                    cap = 1 / (1 + (mid / r) ** 3)
+                    coll = 0.5 * (1 - cap) if r < 1 else 0.0
+                    summary.append({"scenario": s, "controller": c, "adversary": a, "speed_ratio": repr(r),
+                                    "episodes": "20", "collisions": repr(20 * coll), "capture_rate": repr(cap),
+                                    "capture_lo": repr(max(cap - 0.1, 0)), "capture_hi": repr(min(cap + 0.1, 1)),
+                                    "collision_rate": repr(coll), "collision_lo": "0", "collision_hi": repr(coll),
+                                    "timeout_rate": repr(1 - cap - coll)})  # fmt: skip
+                thresholds.append(
+                    {
+                        "scenario": s,
+                        "controller": c,
+                        "adversary": a,
+                        "status": "crossed",
+                        "threshold": repr(mid),
+                        "ci_low": repr(mid / 1.2),
+                        "ci_high": repr(mid * 1.2),
+                    }
+                )
+            worst = len(adversaries) - 1
+            status = "never captures" if ci == len(controllers) - 1 else "crossed"
+            mid = 1.0 + 0.5 * worst + 0.3 * ci
+            robust.append({"controller": c, "scenario": s, "status": status,
+                           "threshold": "nan" if status != "crossed" else repr(mid),
+                           "ci_low": "8.0" if status != "crossed" else repr(mid / 1.2),
+                           "ci_high": "inf" if status != "crossed" else repr(mid * 1.2),
+                           "adversary": adversaries[worst], "adversaries": str(len(adversaries)),
+                           "method": "grid"})  # fmt: skip
+    return summary, thresholds, robust
+
+
+def test_bench_plots_follow_the_style(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every benchmark figure: PNG + PDF, at most 7 in wide with fonts >= 8 pt, at most 4 panel columns (6
+    controllers), the legend outside every axes, each adversary's lines in its fixed colour; the robust
+    threshold names its adversary in that colour."""
+    from matplotlib.colors import to_hex
+    from matplotlib.lines import Line2D
+
+    from navgame.viz import bench_plots
+
+    figs = _capture_figures(monkeypatch)
+    ctrl = ["navfn:k=2", "navfn:k=10", "navfn:k=100", "potential_field", "greedy", "ppo:runs/robot.zip"]
+    advs = ["static", "swarm:nu1=3,nu2=5", "cage", "intercept"]
+    summary, thresholds, robust = _bench_tables(ctrl, advs, ["swarm4", "fig4"])
+    paths = bench_plots.draw_bench_plots(tmp_path, summary, thresholds, robust)
+    for stem in bench_plots.PLOTS:
+        assert (tmp_path / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", stem
+        assert (tmp_path / f"{stem}.pdf").read_bytes()[:4] == b"%PDF", stem
+        assert tmp_path / f"{stem}.png" in paths and tmp_path / f"{stem}.pdf" in paths
+    assert len(figs) == len(bench_plots.PLOTS)
+    for fig in figs:
+        sizes = _font_sizes(fig)
+        assert sizes and min(sizes) >= style.MIN_FONT_PT
+        assert fig.get_figwidth() <= style.FULL_WIDTH + 1e-9
+        panels = [a for a in fig.axes if a.get_visible() and a.get_subplotspec() is not None]
+        assert max(a.get_subplotspec().colspan.stop for a in panels) <= style.MAX_COLUMNS
+        renderer = fig.canvas.get_renderer()
+        for legend in fig.legends:
+            box = legend.get_window_extent(renderer)
+            assert not any(box.overlaps(a.get_window_extent(renderer)) for a in panels)
+        for ax in panels:
+            assert ax.get_legend() is None  # never on the data
+    capture = figs[0]
+    lines = [ln for ax in capture.axes for ln in ax.get_lines() if ln.get_label() in advs]
+    assert lines and all(
+        to_hex(ln.get_color()) == style.color_of("adversary", str(ln.get_label())) for ln in lines
+    )
+    robust_fig = figs[bench_plots.PLOTS.index("robust_threshold")]
+    named = [t for t in robust_fig.findobj(Text) if t.get_text().endswith(" intercept")]
+    assert len(named) == 2 * len(ctrl)  # every robot in both scenarios, the worst adversary named
+    assert all(to_hex(t.get_color()) == style.color_of("adversary", "intercept") for t in named)
+    assert any(t.get_text().startswith("> 8") for t in named)  # never captures: beyond the range
+    edges = [ln for ax in robust_fig.axes for ln in ax.get_lines() if isinstance(ln, Line2D)
+             and ln.get_marker() == ">"]  # fmt: skip
+    assert len(edges) >= 2
+
+
+def test_panel_layout_has_at_most_four_columns() -> None:
+    from navgame.viz.bench_plots import panel_layout
+
+    c6 = [f"c{i}" for i in range(6)]
+    assert panel_layout(["a", "b"], c6)[:2] == (6, 2) and panel_layout(["a", "b"], c6)[3] == "controller rows"
+    assert panel_layout(["a", "b"], c6[:4])[:2] == (2, 4)
+    rows, cols, pos, mode = panel_layout(["a"], c6)
+    assert (rows, cols, mode) == (2, 3, "wrapped") and pos[("a", "c5")] == (1, 2)
+    rows, cols, pos, mode = panel_layout([f"s{i}" for i in range(5)], c6)
+    assert cols == 4 and rows == 8 and len(set(pos.values())) == 30
+
+
+def test_robust_plot_needs_rows(tmp_path: Path) -> None:
+    from navgame.viz.bench_plots import draw_bench_plots, robust_plot
+
+    assert robust_plot([], (0.5, 8.0), tmp_path / "r.png") == []
+    summary, thresholds, robust = _bench_tables(["navfn:k=10", "greedy"], ["static", "cage"], ["swarm4"])
+    draw_bench_plots(tmp_path, summary, thresholds, robust)
+    assert (tmp_path / "robust_threshold.png").exists() and not (tmp_path / "threshold_vs_k.png").exists()
+    draw_bench_plots(tmp_path, summary, thresholds, None)  # a stale robust figure is removed
+    assert (
+        not (tmp_path / "robust_threshold.png").exists() and not (tmp_path / "robust_threshold.pdf").exists()
+    )

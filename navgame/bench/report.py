@@ -260,7 +260,8 @@ def _failure_section(th: list[dict[str, str]]) -> list[str]:
         "",
         "How the failures (episodes not captured) split into collisions and timeouts (blocked), over every ratio "
         "and at the ratios below the threshold (the headline threshold of the thresholds table; every ratio "
-        "when it is never reached, none when it is always); `failure_shares.png` draws them by ratio.",
+        "when it is never reached, none when it is always); `failure_shares.png` draws them by ratio (pooled "
+        "over the adversaries).",
         "",
         _md_table(
             [
@@ -325,6 +326,16 @@ def report_markdown(
     else:
         meta_rows.append(["metadata", "meta.json not found"])
     lines += ["## Run", "", _md_table(["", ""], meta_rows), ""]
+    if (out / "robust_threshold.png").is_file():
+        lines += [
+            "## Robust thresholds",
+            "",
+            "Each robot's robust threshold (the worst adversary's, named; 95 % interval; triangles: beyond the "
+            "probed range), a panel per scenario.",
+            "",
+            "![robust threshold per robot and scenario](robust_threshold.png)",
+            "",
+        ]
     if (out / "threshold_vs_k.png").is_file():
         lines += [
             "## Threshold against k",

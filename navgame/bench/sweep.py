@@ -132,11 +132,13 @@ intervals_agree     whether the median's interval overlaps the grid fit's on the
 critical_episodes   episodes the cell's bisection ran (probe grid included)
 ==================  =======================================================================================
 
-``capture_vs_ratio.png``, ``collision_vs_ratio.png`` (panels: rows scenario, columns controller; one line per
-adversary with its Wilson band; thresholds as vertical lines with their interval shaded),
-``failure_shares.png`` (collision and timeout rates stacked, one line style per adversary),
-``threshold_vs_k.png`` / ``.pdf`` (robust threshold and collision rate vs k, drawn when the sweep has >= 3
-navfn controllers differing only in k; :mod:`navgame.viz.bench_plots`), ``report.md``, ``meta.json``
+the plots, each a PNG with a PDF beside it (:mod:`navgame.viz.bench_plots`): ``capture_vs_ratio``,
+``collision_vs_ratio`` (a panel per scenario and controller, at most 4 columns; one line per adversary in its
+fixed colour with its Wilson interval; thresholds as ticks on the 50 % line with their interval),
+``failure_shares`` (collision and timeout rates stacked, pooled over the adversaries), ``crossplay`` (capture
+rate, robots x adversaries, at ratios 2 and 4), ``robust_threshold`` (each robot's robust threshold and its
+adversary, a panel per scenario), ``threshold_vs_k`` (robust threshold and collision rate vs k, drawn when the
+sweep has >= 3 navfn controllers differing only in k); ``report.md``, ``meta.json``
 (versions, ``benchmark_version``, code digest, config, ``mode``, ``horizon_rule``, seeds, wall time,
 ``episodes_simulated`` and episodes/s of each invocation; in critical mode ``episodes_run`` counts the
 bisection's episodes too), ``config.json`` (the config and its fingerprint), ``chunks/`` (one CSV per finished

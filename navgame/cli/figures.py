@@ -11,7 +11,9 @@ file                       what it is
 ``fig7_phi.png``           Fig. 7: phi(t) of ``sphero_lab`` (tracking), noiseless and from noisy measurements
 ``fig3_phi.png`` ...       phi(t) of Figs. 3-5
 ``phi_fig4.png``           phi's contours on fig4's start with its critical points (:mod:`navgame.viz.certificate`)
-``bench_<name>_*.png``     with ``--bench DIR``: the figures :mod:`navgame.viz.bench_plots` draws from DIR's tables
+``bench_<name>/*.png``     with ``--bench DIR``: the figures :mod:`navgame.viz.bench_plots` draws from DIR's tables
+                           (capture and collision vs ratio, failures, cross-play, robust threshold, threshold
+                           vs k), into a folder named after its suite (``meta.json``) or DIR
 =========================  ======================================================================================
 """
 
@@ -97,20 +99,25 @@ def _contours(out: Path) -> list[Path]:
 
 
 def _bench_figures(dirs: list[str], out: Path) -> list[Path]:
-    """Each benchmark directory's headline figures (capture vs ratio, cross-play, failures, threshold vs k),
-    redrawn from its CSVs into ``out/bench_NAME``."""
+    """Each benchmark directory's headline figures (capture vs ratio, cross-play, failures, robust threshold,
+    threshold vs k), redrawn from its CSVs into ``out/bench_NAME``: NAME is the suite's name from its
+    ``meta.json`` (``bench_default``, ``bench_redteam``), else the directory's name."""
     from navgame.bench.files import read_tables
     from navgame.bench.robust import robust_rows
     from navgame.viz import bench_plots
 
     written: list[Path] = []
+    used: set[str] = set()
     for d in dirs:
         bench = Path(d)
         if not bench.is_dir():
             raise FileNotFoundError(f"--bench {bench}: no such benchmark directory")
-        dest = out / f"bench_{bench.name}"
+        summary, thresholds, meta = read_tables(bench)
+        name = str(meta.get("name") or bench.name)
+        name = bench.name if name in used else name
+        used.add(name)
+        dest = out / f"bench_{name}"
         dest.mkdir(parents=True, exist_ok=True)
-        summary, thresholds = read_tables(bench)[:2]
         written += bench_plots.draw_bench_plots(dest, summary, thresholds, robust_rows(thresholds) or None)
     return written
 
@@ -130,10 +137,12 @@ def run(args: argparse.Namespace) -> int:
     written += _contours(out)
     if args.bench:
         written += _bench_figures(args.bench, out)
+    shown = set()
     for w in written:
-        print(f"wrote {w}")
-        if w.suffix == ".png" and w.with_suffix(".pdf").exists():
-            print(f"wrote {w.with_suffix('.pdf')}")
+        for f in (w, w.with_suffix(".pdf")) if w.suffix == ".png" else (w,):
+            if f not in shown and (f == w or f.exists()):
+                shown.add(f)
+                print(f"wrote {f}")
     return 0
 
 

@@ -2,8 +2,9 @@
 
 Reads ``DIR/summary.csv`` and ``DIR/thresholds.csv`` (and ``DIR/meta.json`` for the run metadata, if it is
 there) as written by :func:`navgame.bench.sweep.run_sweep`, recomputes ``robust.csv`` from the thresholds
-(:mod:`navgame.bench.robust`), and writes the plots (:mod:`navgame.viz.bench_plots`: ``capture_vs_ratio.png``,
-``collision_vs_ratio.png``, ``failure_shares.png``, ``threshold_vs_k.png/.pdf`` for a k sweep) and
+(:mod:`navgame.bench.robust`), and writes the plots (:mod:`navgame.viz.bench_plots`, each a PNG and a PDF:
+``capture_vs_ratio``, ``collision_vs_ratio``, ``failure_shares``, ``crossplay``, ``robust_threshold``,
+``threshold_vs_k`` for a k sweep) and
 ``report.md`` (:mod:`navgame.bench.report`), then prints the robust thresholds. ``navgame bench`` does the
 same after every sweep.
 """

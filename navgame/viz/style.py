@@ -6,7 +6,9 @@ name                        what it gives
 :data:`RC`, :func:`apply`,  matplotlib rcParams: fonts of at least :data:`MIN_FONT_PT` at the figure's intended
 :func:`context`             width (figures are drawn at print size: :data:`FULL_WIDTH`, :data:`COLUMN_WIDTH`)
 :func:`color_of`            ONE fixed colour per adversary and per controller, whatever the figure or the order
-                            of a config (a fixed table; a stable hash of the name for unknown ones)
+                            of a config (a fixed table; a stable hash of the name for unknown ones; a shade of
+                            cyan per model file for learned ``ppo:PATH`` adversaries)
+:func:`marker_of`           one fixed line marker per adversary likewise
 :func:`axis_labels`         ``x [cm]`` / ``y [cm]`` for the Sphero lab (``rho0 = 150`` cm), ``x / rho0`` else
 :func:`phi_label`           ``phi`` with enough digits near 1 (``phi = 1 - 2.3e-04``, never ``1.000``)
 :func:`save`                a PNG and a PDF beside it (or just the vector file asked for)
@@ -21,7 +23,7 @@ Other figure code (``navgame.viz.bench_plots``) uses it as::
     from navgame.viz import style
     with style.context():
         fig = ...; ax.plot(x, y, color=style.color_of("adversary", spec), label=spec)
-        fig.legend(..., loc="outside right")   # legends outside the data
+        fig.legend(..., loc="outside lower center")   # legends outside the data
     style.save(fig, out / "capture_vs_ratio.png")   # also capture_vs_ratio.pdf
 """
 
@@ -50,8 +52,11 @@ __all__ = [
     "context",
     "color_of",
     "navfn_color",
+    "marker_of",
     "ADVERSARY_COLORS",
+    "ADVERSARY_MARKERS",
     "CONTROLLER_COLORS",
+    "OUTCOME_COLORS",
     "ROBOT_COLOR",
     "TARGET_COLOR",
     "OBSTACLE_EDGE",
@@ -62,6 +67,7 @@ __all__ = [
     "save",
     "MAX_COLUMNS",
     "MIN_ANIMATION_PX",
+    "MARKERS",
 ]
 
 MIN_FONT_PT = 8.0
@@ -130,20 +136,37 @@ WORKSPACE_COLOR = "black"
 """The workspace boundary."""
 
 ADVERSARY_COLORS: dict[str, str] = {
+    # scripted (navgame.policies.adversaries)
     "static": "#7f7f7f",  # grey
     "oscillate": "#ff7f0e",  # orange
-    "circle": "#2ca02c",  # green
+    "circle": "#1b7837",  # dark green (the Sphero lab; intercept is the brighter green)
     "random": "#bcbd22",  # olive
     "swarm": "#9467bd",  # purple
     "blocker": "#8c564b",  # brown
-    "chaser": "#e377c2",  # pink
+    "chaser": "#f7b6d2",  # light pink (examples/plugins)
+    # the red team (navgame.policies.redteam)
+    "intercept": "#2ca02c",  # green
+    "cage": "#393b79",  # indigo
+    "cupguard": "#e377c2",  # pink
+    "leadcup": "#00796b",  # dark teal
+    "hugguard": "#637939",  # moss
+    "guard": "#7b4173",  # plum
+    "widecup": "#6b6ecf",  # periwinkle
+    "switch": "#e7ba52",  # gold
+    "pocket": "#ce6dbd",  # orchid
+    "shieldcup": "#8c6d31",  # ochre
+    # learned: ppo:PATH, a shade of cyan per model file (:func:`color_of`)
     "ppo": "#17becf",  # cyan
-    "guard": "#393b79",  # indigo
-    "interceptor": "#637939",  # moss
-    "net": "#8c6d31",  # ochre
-    "herder": "#7b4173",  # plum
 }
-"""The adversaries' colours by name (the part of the spec before the first ``:``)."""
+"""The adversaries' colours by name (the part of the spec before the first ``:``); a learned adversary
+(``ppo:PATH``) gets a shade of cyan fixed by its model file, so that several models in one figure differ."""
+
+ADVERSARY_MARKERS: dict[str, str] = {
+    "static": "s", "oscillate": "^", "circle": "v", "random": "D", "swarm": "o", "blocker": "P",
+    "chaser": "X", "intercept": ">", "cage": "h", "cupguard": "<", "leadcup": "d", "hugguard": "p",
+    "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
+}  # fmt: skip
+"""The adversaries' line markers by name (with the colour, they tell the lines of a panel apart)."""
 
 CONTROLLER_COLORS: dict[str, str] = {
     "potential_field": "#9467bd",  # purple
@@ -152,6 +175,9 @@ CONTROLLER_COLORS: dict[str, str] = {
     "ppo": "#17becf",  # cyan
 }
 """The controllers' colours by name; ``navfn`` is coloured by its k (:func:`navfn_color`)."""
+
+OUTCOME_COLORS: dict[str, str] = {"capture": "#1b9e77", "collision": "#252525", "timeout": "#bdbdbd"}
+"""Outcomes in the failure figures: collisions dark, timeouts light grey (legible in grey scale too)."""
 
 NAVFN_CMAP = "Blues"
 NAVFN_K_RANGE = (1.0, 1000.0)
@@ -218,7 +244,48 @@ def color_of(kind: str, spec: str) -> str:
             k = 10.0
         return navfn_color(k)
     table = ADVERSARY_COLORS if kind == "adversary" else CONTROLLER_COLORS
+    if name == "ppo" and kind == "adversary":
+        model = _model_of(spec)
+        if model:
+            return _model_color(model)
     return table.get(name) or _hashed_color(f"{kind}:{name}")
+
+
+def _model_of(spec: str) -> str:
+    """The model file's stem of a ``ppo:PATH`` spec (``""`` without a path)."""
+    rest = str(spec).strip().split(":", 1)[1:] or [""]
+    return Path(rest[0].split(",")[0]).stem.lower()
+
+
+def _model_color(model: str) -> str:
+    """A shade of cyan fixed by the model file's stem (md5: the same in every process): hue from cyan to sky
+    blue, value from medium to light (darker teal is ``leadcup``'s)."""
+    import colorsys
+
+    h = hashlib.md5(f"cyan:{model}".encode()).digest()
+    hue = 0.50 + 0.10 * (h[0] / 255.0)
+    val = 0.55 + 0.40 * (h[1] / 255.0)
+    r, g, b = colorsys.hsv_to_rgb(hue, 0.85, val)
+    return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
+
+
+MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">", "h", "p", "*", "d", "8", "H")
+"""The markers :func:`marker_of` picks from for names not in :data:`ADVERSARY_MARKERS`."""
+
+
+def marker_of(kind: str, spec: str) -> str:
+    """The line marker of an adversary or controller spec, the same in every figure (a fixed table for the
+    packaged adversaries, ``o`` for controllers, a stable hash of the name otherwise)."""
+    name, _opts = _spec_name(spec)
+    if kind == "controller":
+        return "o"
+    if name == "ppo" and _model_of(spec):
+        key = _model_of(spec)
+    elif name in ADVERSARY_MARKERS:
+        return ADVERSARY_MARKERS[name]
+    else:
+        key = name
+    return MARKERS[hashlib.md5(f"cyan:{key}".encode()).digest()[2] % len(MARKERS)]
 
 
 # ---------------------------------------------------------------------------------------------- labels
@@ -256,7 +323,8 @@ def phi_label(phi: float, prefix: str = r"$\varphi$ = ") -> str:
 
 def save(fig: Figure, path: str | Path, *, vector: str = "pdf", dpi: float | None = None) -> list[Path]:
     """Write ``fig`` to ``path`` and, for a raster ``path`` (``.png``), a ``vector`` copy beside it
-    (``.pdf`` or ``.svg``, same stem); each file is written atomically. Returns the paths written."""
+    (``.pdf`` or ``.svg``, same stem); each file is written atomically, without a creation date (the same
+    figure gives the same bytes, so regenerated figures in docs/ do not churn). Returns the paths written."""
     out = Path(path)
     paths = [out]
     if out.suffix.lower() not in (".pdf", ".svg"):
@@ -265,6 +333,7 @@ def save(fig: Figure, path: str | Path, *, vector: str = "pdf", dpi: float | Non
         paths.append(out.with_suffix(f".{vector}"))
     for p in paths:
         tmp = p.with_name(f".{p.stem}.{os.getpid()}.tmp{p.suffix}")
-        fig.savefig(tmp, dpi=dpi if dpi is not None else fig.dpi)
+        undated = {".pdf": {"CreationDate": None}, ".svg": {"Date": None}}.get(p.suffix.lower())
+        fig.savefig(tmp, dpi=dpi if dpi is not None else fig.dpi, metadata=undated)
         os.replace(tmp, p)
     return paths
