@@ -121,6 +121,9 @@ class RobotTrainConfig(PPOConfig):
     """Observation-action pairs of the warm start."""
     imitate_epochs: int = 10
     """Passes over them."""
+    imitate_rounds: int = 0
+    """DAgger rounds after the first fit: the student drives, the navigation function labels, another
+    ``imitate_samples`` pairs join the data and the student is fitted again."""
     safety_layer: float = 0.0
     """Train behind the navigation-function safety filter with this layer (units of rho0; 0: off); run the
     model as ``nfsafe:ppo:PATH,layer=L`` (:class:`navgame.policies.controllers.SafetyFilter`)."""
@@ -152,6 +155,7 @@ class RobotTrainConfig(PPOConfig):
             "imitate_k": self.imitate_k == 0 or self.imitate_k >= 1,
             "imitate_samples": self.imitate_samples >= 1,
             "imitate_epochs": self.imitate_epochs >= 0,
+            "imitate_rounds": self.imitate_rounds >= 0,
         }
 
     def adversary_list(self) -> list[str]:
@@ -357,6 +361,11 @@ def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     print(
         f"warm start: cloned navfn:k={cfg.imitate_k:g} from {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}"
     )
+    for r in range(cfg.imitate_rounds):  # DAgger: the student's states, the teacher's labels, aggregated
+        o2, a2 = collect_robot_demonstrations(demo_env, cfg.imitate_k, cfg.imitate_samples, student=model)
+        obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
+        before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed + r + 1)
+        print(f"DAgger round {r + 1}: {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}")
 
 
 # ---------------------------------------------------------------------------------- evaluation

@@ -295,3 +295,65 @@ def test_train_robot_resume_with_a_changed_config_refuses_unless_override(tmp_pa
     assert meta["final_timesteps"] == 128 and meta["config"]["speed_ratio"] == 2.0
     assert meta["history"][-1]["changed"]["speed_ratio"] == [3.0, 2.0]
     assert "--resume --override" in meta["history"][-1]["command"]
+
+
+def test_train_robot_with_navfn_features_warm_start_and_safety_filter(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A robot trained with --nf-features observes phi and -grad phi under ppo:PATH too (the zip says so); the
+    navfn warm start fits the policy to the navigation function's direction (checked on fresh states); the
+    filtered evaluation row is there."""
+    import csv
+    import json
+
+    from baselines.ppo_robot import PPORobotController
+    from navgame.cli import main
+    from navgame.game.scenarios import make
+    from navgame.sim.observations import navfn_features, robot_obs_dim
+
+    out = tmp_path / "run"
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(
+        "n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 100\neval_ratios = [2.0]\nlearning_rate = 1e-6\n"
+        "imitate_k = 2.0\nimitate_samples = 4000\nimitate_epochs = 60\nimitate_rounds = 1\nlog_std_init = -3.0\n"
+    )
+    argv = ["train-robot", "--adversary", "static", "--ratio-range", "1,4", "--collision-penalty", "10",
+            "--nf-features", "2", "--safety-layer", "0.1", "--timesteps", "128", "--n-worlds", "4",
+            "--out", str(out), "--eval-episodes", "2", "--eval-adversaries", "static", "--config", str(cfg)]  # fmt: skip
+    assert main(argv) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["config"]["ratio_range"] == [1.0, 4.0] and meta["config"]["collision_penalty"] == 10.0
+    rows = list(csv.DictReader((out / "eval.csv").open()))
+    assert {r["controller"] for r in rows} == {"ppo", "ppo+nfsafe", "navfn"}
+    ctrl = PPORobotController(out / "model.zip")
+    assert ctrl.nf_k == 2.0
+    scen = make("swarm4")
+    assert ctrl.model.observation_space.shape == (robot_obs_dim(scen.params) + 3,)
+    # the clone follows the teacher: its action is close to the direction of -grad phi at k = 2
+    from navgame.game.rollout import rollout
+
+    got = []
+
+    def probe(sim):  # type: ignore[no-untyped-def]
+        ctrl.reset(sim)
+        v = ctrl.velocity(sim) / np.asarray(sim.v_robot_max)[:, None]
+        got.append((v, navfn_features(sim, 2.0)[:, 1:]))
+
+    rollout(scen, "navfn:k=2", "static", np.arange(500, 532), max_steps=1, on_step=probe)
+    v, teacher = got[0]
+    cos = np.sum(v * teacher, axis=1) / np.maximum(np.linalg.norm(v, axis=1), 1e-12)
+    assert np.median(cos) > 0.9
+    # and it runs behind the filter by spec
+    assert make_controller(f"nfsafe:ppo:{out / 'model.zip'},layer=0.1").law == RobotLaw.FILTERED
+
+
+@pytest.mark.parametrize(
+    "flag,value,words",
+    [("--safety-layer", "1.5", "safety_layer"), ("--nf-features", "0.5", "nf_features"),
+     ("--collision-penalty", "-1", "collision_penalty"), ("--ratio-range", "4,1", "ratio_range")],
+)  # fmt: skip
+def test_train_robot_rejects_bad_new_options(tmp_path, capsys, flag, value, words) -> None:  # type: ignore[no-untyped-def]
+    from navgame.cli import main
+
+    code = main(["train-robot", "--out", str(tmp_path / "r"), flag, value, "--timesteps", "64"])
+    err = capsys.readouterr().err
+    assert code != 0 and words in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()

@@ -158,3 +158,56 @@ def test_paired_matrix_gives_the_counts_point_estimate() -> None:
         fit_threshold(r, m[:-1])
     with pytest.raises(ValueError, match="0 \\(not captured\\) or 1"):
         fit_threshold(r, 2 * m)
+
+
+# ----------------------------------------------------------------------------- across training seeds
+
+
+def test_seed_variant_groups_specs_that_differ_only_in_the_seed():
+    from navgame.bench.seeds import seed_variant
+
+    assert seed_variant("ppo:runs/r/seed-3/model.zip") == ("ppo:runs/r/seed-*/model.zip", 3)
+    assert seed_variant("nfsafe:ppo:runs/r/seed-12/model.zip,layer=0.1") == (
+        "nfsafe:ppo:runs/r/seed-*/model.zip,layer=0.1",
+        12,
+    )
+    assert seed_variant("navfn:k=10") is None
+
+
+def test_iqm_is_the_mean_of_the_middle_half_and_its_interval_covers_it():
+    from navgame.bench.seeds import bootstrap_iqm, iqm
+
+    assert iqm([5.0, 1.0, 3.0, 100.0, 2.0]) == pytest.approx((2 + 3 + 5) / 3)  # 5 seeds: drop 1 each end
+    assert iqm([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]) == pytest.approx((3 + 4 + 5 + 6) / 4)
+    assert iqm([1.0, 2.0, np.inf, np.inf, np.inf]) == np.inf  # beyond the sweep in the middle: beyond
+    assert iqm([1.0, 2.0, 3.0, 4.0, np.inf]) == pytest.approx(3.0)  # one outlier seed is trimmed
+    lo, hi = bootstrap_iqm([0.1, 0.2, 0.3, 0.4, 0.9])
+    assert 0.1 <= lo <= iqm([0.1, 0.2, 0.3, 0.4, 0.9]) <= hi <= 0.9
+    assert bootstrap_iqm([0.5] * 5) == (0.5, 0.5)
+
+
+def test_seed_rows_pool_each_seed_over_ratios_at_least_one():
+    from navgame.bench.seeds import seed_rows
+
+    def row(ctrl, ratio, cap, col, n=10):
+        return {"controller": ctrl, "adversary": "intercept", "scenario": "swarm4", "speed_ratio": str(ratio),
+                "captures": str(cap), "collisions": str(col), "episodes": str(n)}  # fmt: skip
+
+    summary = []
+    for sd, (cap1, cap2) in enumerate([(2, 6), (4, 8), (10, 10)]):
+        spec = f"ppo:runs/r/seed-{sd}/model.zip"
+        summary += [row(spec, 0.5, 0, 10), row(spec, 1.0, cap1, 1), row(spec, 2.0, cap2, 0)]
+    robust = [
+        {"controller": f"ppo:runs/r/seed-{sd}/model.zip", "scenario": "swarm4", "status": st, "threshold": v,
+         "ci_low": lo, "ci_high": hi, "adversary": "intercept", "adversaries": "1", "method": "grid"}
+        for sd, (st, v, lo, hi) in enumerate(
+            [("crossed", "1.5", "1.2", "1.8"), ("crossed", "2.5", "2", "3"), ("never captures", "nan", "2.0", "inf")]
+        )
+    ]  # fmt: skip
+    rows = {r["metric"]: r for r in seed_rows(summary, [], robust) if r["role"] == "controller"}
+    cap = [(2 + 6) / 20, (4 + 8) / 20, 20 / 20]  # ratio 0.5 left out
+    assert float(rows["capture_rate"]["iqm"]) == pytest.approx(sum(cap) / 3)  # 3 seeds: nothing to trim
+    assert rows["capture_rate"]["per_seed"].split() == [f"{c:.4g}" for c in cap]
+    assert float(rows["collision_rate"]["max"]) == pytest.approx(1 / 20)
+    assert rows["robust_threshold"]["per_seed"] == "1.5 2.5 inf"
+    assert rows["robust_threshold"]["variant"] == "ppo:runs/r/seed-*/model.zip"

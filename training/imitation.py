@@ -13,6 +13,8 @@ error, Adam). The value network is left to PPO.
 A robot's teacher is the navigation function's saturated law held over each step, ``u = -v grad phi / |grad
 phi|`` at a given ``k`` (:func:`collect_robot_demonstrations`): a per-step policy, so the student can represent
 it exactly (the kernel's ``navfn`` re-evaluates the law at every substep, which no per-step policy can).
+Cloning the teacher's own states leaves the student unsure exactly where it matters, close to the obstacles the
+teacher keeps away from; DAgger rounds (the student drives, the teacher labels, the data aggregate) cover them.
 """
 
 from __future__ import annotations
@@ -75,9 +77,12 @@ def collect_demonstrations(
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
 
 
-def collect_robot_demonstrations(env: RobotVecEnv, k: float, samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """(observations, actions) of the navigation function at ``k`` (direction of ``-grad phi``, full speed)
-    driving the robot of ``env`` (auto-resets included) until ``samples`` pairs."""
+def collect_robot_demonstrations(
+    env: RobotVecEnv, k: float, samples: int, student: Any = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(observations, actions) until ``samples`` pairs: the navigation function's action at ``k`` (direction of
+    ``-grad phi``, full speed) in the states of ``env`` (auto-resets included), driven by the teacher itself or,
+    for DAgger (Ross et al. 2011), by ``student`` (an SB3 model, deterministic) while the teacher labels."""
     obs = np.asarray(env.reset(), dtype=np.float32)
     xs, ys = [], []
     got = 0
@@ -86,7 +91,8 @@ def collect_robot_demonstrations(env: RobotVecEnv, k: float, samples: int) -> tu
         xs.append(obs)
         ys.append(act)
         got += obs.shape[0]
-        step_obs, _, _, _ = env.step(act)
+        drive = act if student is None else student.predict(obs, deterministic=True)[0]
+        step_obs, _, _, _ = env.step(drive)
         obs = np.asarray(step_obs, dtype=np.float32)
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
 

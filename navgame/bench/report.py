@@ -138,6 +138,28 @@ def _robust_section(th: list[dict[str, str]], rob: list[dict[str, str]]) -> list
     ]
 
 
+def _seeds_section(rows: list[dict[str, str]]) -> list[str]:
+    def val(x: str) -> str:
+        v = _f(x)
+        return "> max" if v == math.inf else f"{v:.3g}"
+
+    table = [
+        [r["variant"], r["scenario"], r["against"], r["metric"], f"{val(r['iqm'])} [{val(r['ci_low'])}, "
+         f"{val(r['ci_high'])}]", r["seeds"], r["per_seed"]]
+        for r in rows
+    ]  # fmt: skip
+    return [
+        "## Across training seeds",
+        "",
+        "Learned robots and adversaries listed with several training seeds (`seed-N` in their specs): the "
+        "interquartile mean across seeds with its 95 % bootstrap interval (seeds resampled; rliable's "
+        "conventions), rates pooled per seed over the ratios >= 1 (`seeds.csv`).",
+        "",
+        _md_table(["variant", "scenario", "against", "metric", "IQM [95% CI]", "seeds", "per seed"], table),
+        "",
+    ]
+
+
 CROSSPLAY_RATIOS = (2.0, 4.0)
 """Speed ratios of the cross-play capture-rate tables (the suite's nearest ratios are used)."""
 
@@ -296,6 +318,8 @@ def report_markdown(
         lines += [meta["description"], ""]
     if robust:
         lines += _robust_section(th, robust)
+    if (out / "seeds.csv").is_file():
+        lines += _seeds_section(read_csv(out / "seeds.csv"))
     lines += _rule_section(meta)
     ratios = sorted({_f(r["speed_ratio"]) for r in summary})
     n_eps = _unique([r["episodes"] for r in summary])

@@ -42,6 +42,10 @@ Output files in DIR
 ``robust.csv`` — the robust threshold: per (controller, scenario) the largest threshold over every adversary;
 columns in :mod:`navgame.bench.robust`. ``report.md`` leads with it and ``navgame bench`` prints it last.
 
+``seeds.csv`` — where the suite lists several training seeds of a learned robot or adversary (specs that differ
+only in ``seed-N``): per variant the interquartile mean across seeds and its bootstrap interval of the capture
+rate, the collision rate and the (robust) threshold; columns in :mod:`navgame.bench.seeds`.
+
 ``episodes.csv`` — one row per episode, in canonical order (config order of controller, adversary, scenario,
 ratio, then episode; critical mode: the probe-grid episodes):
 
@@ -176,6 +180,7 @@ from navgame.bench.config import SEED_STRIDE, BenchConfig, validate
 from navgame.bench.executors import make_executor
 from navgame.bench.files import atomic_write
 from navgame.bench.robust import ROBUST_COLUMNS, robust_rows
+from navgame.bench.seeds import SEED_COLUMNS, seed_rows
 from navgame.bench.tables import (
     CRITICAL_COLUMNS,
     EPISODE_COLUMNS,
@@ -196,6 +201,7 @@ OUTPUT_FILES = (
     "summary.csv",
     "thresholds.csv",
     "robust.csv",
+    "seeds.csv",
     "meta.json",
     "report.md",
     "capture_vs_ratio.png",
@@ -428,10 +434,16 @@ def run_sweep(
     summary, thresholds = compute_tables(cfg, parse_rows(body), crit_rows)
     atomic_write(outp / "summary.csv", csv_text(SUMMARY_COLUMNS, summary))
     atomic_write(outp / "thresholds.csv", csv_text(THRESHOLD_COLUMNS, thresholds))
-    robust = robust_rows([dict(zip(THRESHOLD_COLUMNS, t)) for t in thresholds])
+    th_dicts = [dict(zip(THRESHOLD_COLUMNS, t)) for t in thresholds]
+    robust = robust_rows(th_dicts)
     atomic_write(
         outp / "robust.csv", csv_text(ROBUST_COLUMNS, [[r[c] for c in ROBUST_COLUMNS] for r in robust])
     )
+    across = seed_rows([dict(zip(SUMMARY_COLUMNS, r)) for r in summary], th_dicts, robust)
+    if across:
+        atomic_write(
+            outp / "seeds.csv", csv_text(SEED_COLUMNS, [[r[c] for c in SEED_COLUMNS] for r in across])
+        )
     meta_path = outp / "meta.json"
     this = {
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t_start)),
