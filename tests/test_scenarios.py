@@ -160,3 +160,17 @@ def test_swarm4_threshold_blocked_at_2_through_at_3() -> None:
     assert (out3 == CAPTURE).mean() >= 0.9
     assert (out2 == CAPTURE).mean() <= 0.1
     assert not np.any(out2 == COLLISION)  # a block, not a collision
+
+
+def test_swarm4_nominal_start_shows_figs_4_and_5() -> None:
+    """docs/fig4_swarm4.png and fig5_swarm4.png: on its nominal start the calibrated four-obstacle swarm lets
+    navfn k = 2 through at speed ratio 3 and blocks it for the whole horizon at ratio 2 (the paper's finding)."""
+    from navgame.game.rollout import rollout
+    from navgame.sim import CAPTURE, TIMEOUT
+
+    out = {}
+    for ratio in (2.0, 3.0):
+        sc = make("swarm4", nominal=True, jitter=0.0, speed_ratio=ratio)
+        out[ratio] = rollout(sc, None, None, [0])
+    assert out[3.0].outcome[0] == CAPTURE
+    assert out[2.0].outcome[0] == TIMEOUT and out[2.0].t[0] == pytest.approx(60.0)

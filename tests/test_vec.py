@@ -250,3 +250,24 @@ def test_supersuit_navgame_env() -> None:
     v.reset()
     o, r, d, infos = v.step(np.zeros((8, 2), np.float32))
     assert o.shape[0] == 8 and r.shape == (8,) and len(infos) == 8
+
+
+def test_obstacle_distance_shaping_pays_the_robots_distance_gain() -> None:
+    """With distance_shaping = w each obstacle earns w (d_t - d_{t-1}) / rho0 per step (d: robot to target center),
+    computed here from the simulator's positions before and after each step."""
+    from navgame.envs.vec import ObstacleVecEnv
+
+    env = ObstacleVecEnv("swarm4", n_worlds=3, distance_shaping=2.0, reward_shaping=0.0, seed=5)
+    env.reset()
+    m = env.m
+    s = env.sim.state
+    rho0 = env.sim.params.rho0
+    for _ in range(5):
+        d0 = np.linalg.norm(s.robot - s.target, axis=1) / rho0
+        _obs, rew, dones, _ = env.step(np.zeros((3 * m, 2), np.float32))
+        assert not dones.any()
+        d1 = np.linalg.norm(s.robot - s.target, axis=1) / rho0
+        np.testing.assert_allclose(rew.reshape(3, m), np.repeat((2.0 * (d1 - d0))[:, None], m, 1), atol=1e-6)
+        assert np.abs(d1 - d0).min() > 0  # the robot moved: the term is not trivially zero
+    with pytest.raises(ValueError, match="distance_shaping"):
+        ObstacleVecEnv("swarm4", n_worlds=1, distance_shaping=float("nan"))

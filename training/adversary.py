@@ -123,6 +123,9 @@ class TrainConfig(PPOConfig):
     """Weight of the potential-based term ``phi_t - phi_{t-1}`` (0: off); see :mod:`navgame.envs.vec`."""
     collision_reward: float = 1.0
     """The obstacles' reward when the robot collides (capture is -1, timeout 0)."""
+    distance_shaping: float = 0.0
+    """Weight of the potential-based term ``(d_t - d_{t-1}) / rho0``, ``d`` the robot's distance to the target
+    (native path; 0: off); see :class:`navgame.envs.vec.ObstacleVecEnv`."""
     normalize: bool = False
     """VecNormalize of observations and rewards (its statistics are checkpointed beside the model). Off by
     default: observations are already scaled by rho0, and a model without it loads as ``ppo:PATH`` as is."""
@@ -200,6 +203,7 @@ def make_env(cfg: TrainConfig) -> Any:
             controller=cfg.robot,
             reward_shaping=cfg.reward_shaping,
             collision_reward=cfg.collision_reward,
+            distance_shaping=cfg.distance_shaping,
             seed=cfg.seed,
             overrides=cfg.scenario_overrides(),
             base=cfg.base,
@@ -230,8 +234,9 @@ def _parallel_env(cfg: TrainConfig) -> Any:
         raise ValueError(
             f"--path supersuit needs navgame.envs.pettingzoo (the PettingZoo env), which failed to import: {exc}"
         ) from exc
-    if cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None:
-        raise ValueError("--ratios, --ratio-range, --robot and --base need --path native")
+    if (cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None
+            or cfg.distance_shaping):  # fmt: skip
+        raise ValueError("--ratios, --ratio-range, --robot, --base and distance_shaping need --path native")
     return pz.parallel_env(
         scenario=cfg.scenario,
         speed_ratio=cfg.speed_ratio,

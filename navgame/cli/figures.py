@@ -7,6 +7,9 @@ file                       what it is
 ``fig3.png``               Fig. 3: snapshot grid of ``fig3`` (nominal start): back-off from the closing gap, pass
 ``fig4.png``               Fig. 4: ``fig4`` at speed ratio 3 (the paper's nominal start)
 ``fig5.png``               Fig. 5: ``fig5`` at speed ratio 2 (the paper's nominal start)
+``fig4_swarm4.png``        Figs. 4-5 with the calibrated four-obstacle swarm (``swarm4``, nominal start): through
+``fig5_swarm4.png``        at ratio 3, blocked for the whole 60 s at ratio 2 (the two-obstacle ``fig5`` does not
+                           block: ``docs/calibration.md``)
 ``fig6.png``               Fig. 6: ``sphero_lab`` in tracking mode (60 s), snapshot grid in cm
 ``fig7_phi.png``           Fig. 7: phi(t) of ``sphero_lab`` (tracking), noiseless and from noisy measurements
 ``fig3_phi.png`` ...       phi(t) of Figs. 3-5
@@ -31,6 +34,8 @@ PAPER: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("fig3", "fig3", {}),
     ("fig4", "fig4", {"nominal": True, "jitter": 0.0}),
     ("fig5", "fig5", {"nominal": True, "jitter": 0.0}),
+    ("fig4_swarm4", "swarm4", {"nominal": True, "jitter": 0.0, "speed_ratio": 3.0}),
+    ("fig5_swarm4", "swarm4", {"nominal": True, "jitter": 0.0, "speed_ratio": 2.0}),
     ("fig6", "sphero_lab", {"jitter": 0.0}),
 )
 """(file stem, scenario, overrides) of the paper's snapshot figures; scenarios with ``tracking`` run in

@@ -181,6 +181,7 @@ class _Core:
         self.steps_done = 0
         self.world_ratio = np.full(self.B, self.ratio)
         self.phi_prev = np.zeros(self.B)
+        self.dist_prev = np.zeros(self.B)
 
     def ratio_list(self, steps: int) -> list[float]:
         spec = self.ratios
@@ -215,13 +216,20 @@ class _Core:
         self.sim.reset(seeds, *self.scenario.sample_start(seeds))
         self._set_ratios(np.arange(self.B), seeds)
         self.phi_prev = self.sim.state.phi.copy()
+        self.dist_prev = self.target_distance()
         return seeds
+
+    def target_distance(self) -> FloatArray:
+        """The robot's distance to the target center over rho0, per world."""
+        s = self.sim.state
+        return np.linalg.norm(s.robot - s.target, axis=1) / self.scenario.params.rho0
 
     def reset_subset(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
         seeds = self.next_seeds(idx.shape[0])
         self.sim.reset_worlds(idx, seeds, *self.scenario.sample_start(seeds))
         self._set_ratios(idx, seeds)
         self.phi_prev[idx] = self.sim.state.phi[idx]
+        self.dist_prev[idx] = self.target_distance()[idx]
         return seeds
 
     def _set_ratios(self, idx: NDArray[np.int64], seeds: NDArray[np.int64]) -> None:
@@ -367,6 +375,10 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         (``steps_done`` counts world-steps of this env); ``None``: every world at ``speed_ratio``.
     reward_shaping:
         Weight of the potential-based term ``phi_t - phi_{t-1}`` (0 switches it off).
+    distance_shaping:
+        Weight of a second potential-based term, ``(d_t - d_{t-1}) / rho0`` with ``d`` the robot's distance to
+        the target center: the obstacles are paid for every centimetre they hold the robot off (dense where
+        phi is flat, as at large k; telescopes over an episode; 0 switches it off).
     collision_reward:
         The obstacles' reward when the robot collides.
     seed:
@@ -403,6 +415,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         collision_reward: float = 1.0,
         seed: int = 0,
         controller: Any = None,
+        distance_shaping: float = 0.0,
         overrides: dict[str, Any] | None = None,
         base: str | Adversary | None = None,
         residual_scale: float = 0.5,
@@ -420,6 +433,9 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         extra = self.n if self.base is not None else 0
         self.obs_dim = obstacle_obs_dim(p) + extra
         self.rules = Rules(collision_reward=collision_reward, reward_shaping=reward_shaping)
+        if not math.isfinite(float(distance_shaping)):
+            raise ValueError(f"distance_shaping must be a finite number, got {distance_shaping!r}")
+        self.distance_shaping = float(distance_shaping)
         lo = np.concatenate([np.full(self.obs_dim - extra, -np.inf), np.full(extra, -1.0)]).astype(np.float32)
         obs_space = spaces.Box(lo, -lo, (self.obs_dim,), np.float32)
         self._base_v: FloatArray | None = None
@@ -441,6 +457,10 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         c.steps_done += B
         r_world = self.rules.obstacle_reward(s.outcome, s.phi, c.phi_prev)
         c.phi_prev = s.phi.copy()
+        if self.distance_shaping:
+            d = c.target_distance()
+            r_world = r_world + self.distance_shaping * (d - c.dist_prev)
+            c.dist_prev = d
         obs = self._obs()
         rewards = np.repeat(r_world, m).astype(np.float32)
         done_w = self.rules.done(s.outcome)
