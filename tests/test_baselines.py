@@ -357,3 +357,31 @@ def test_train_robot_rejects_bad_new_options(tmp_path, capsys, flag, value, word
     err = capsys.readouterr().err
     assert code != 0 and words in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
+
+
+def test_ship_robot_picks_the_safest_seed_on_its_own_evaluation(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from baselines.ship_robot import main, ship_robot
+
+    def row(ratio, cap, col, to, ctrl="ppo"):  # type: ignore[no-untyped-def]
+        return {"controller": ctrl, "speed_ratio": ratio, "capture": cap, "collision": col, "timeout": to}
+
+    evals = {
+        0: [row(1.0, 9, 1, 0), row(2.0, 10, 0, 0)],  # 1 collision
+        1: [row(0.5, 0, 9, 1), row(1.0, 5, 0, 5), row(2.0, 6, 0, 4)],  # collisions only below ratio 1
+        2: [row(1.0, 3, 0, 7), row(2.0, 4, 0, 6), row(1.0, 10, 0, 0, ctrl="navfn")],  # fewer captures than 1
+    }
+    for sd, rows in evals.items():
+        d = tmp_path / "set" / f"seed-{sd}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(
+            json.dumps({"command": f"navgame train-robot --seed {sd}", "eval": rows})
+        )
+        (d / "model.zip").write_bytes(b"model %d" % sd)
+    card = ship_robot(tmp_path / "set", "best", dest=tmp_path / "models")
+    assert card["picked"]["seed"] == 1
+    assert (tmp_path / "models" / "best.zip").read_bytes() == b"model 1"
+    written = json.loads((tmp_path / "models" / "best.json").read_text())
+    assert written["command"] == "navgame train-robot --seed 1" and written["seeds"]["2"]["captures"] == 7
+    assert main([str(tmp_path / "nothing"), "x"]) == 2  # a clear error, no traceback
