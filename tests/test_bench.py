@@ -621,3 +621,27 @@ def test_workers_exit_when_the_driver_is_killed(tmp_path: Path) -> None:
     while time.time() < deadline and any(alive(p) for p in children):
         time.sleep(0.5)
     assert not any(alive(p) for p in children), "worker processes outlived the killed driver"
+
+
+def test_learned_vs_scripted_compares_each_robots_best_of_each_kind() -> None:
+    from navgame.bench.report import learned_vs_scripted
+
+    def t(ctrl, adv, status, thr, lo, hi):  # type: ignore[no-untyped-def]
+        return {"controller": ctrl, "adversary": adv, "scenario": "swarm4", "status": status, "threshold": thr,
+                "ci_low": lo, "ci_high": hi, "ratio_min": "1", "ratio_max": "8"}  # fmt: skip
+
+    th = [
+        t("a", "cage", "crossed", "3.1", "2.9", "3.3"),
+        t("a", "intercept", "crossed", "2.0", "1.9", "2.1"),
+        t("a", "ppo:m1.zip", "crossed", "3.0", "2.8", "3.2"),
+        t("a", "ppo:m2.zip", "crossed", "1.5", "1.4", "1.6"),
+        t("b", "cage", "crossed", "3.1", "2.9", "3.3"),
+        t("b", "ppo:m1.zip", "never captures", "nan", "nan", "nan"),
+        t("c", "cage", "crossed", "4.0", "3.9", "4.1"),
+        t("c", "ppo:m1.zip", "crossed", "2.0", "1.9", "2.1"),
+        t("d", "cage", "crossed", "4.0", "3.9", "4.1"),  # no learned adversary: not compared
+    ]
+    rows = {r["controller"]: r for r in learned_vs_scripted(th)}
+    assert set(rows) == {"a", "b", "c"}
+    assert rows["a"]["learned"]["adversary"] == "ppo:m1.zip" and rows["a"]["scripted"]["adversary"] == "cage"
+    assert [rows[c]["learned_matches"] for c in "abc"] == ["within CI", "yes", "no"]

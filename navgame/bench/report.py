@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from navgame.bench.files import atomic_write, read_csv
-from navgame.bench.robust import headline
+from navgame.bench.robust import headline, rank, robust_rows
 
 __all__ = [
     "CROSSPLAY_RATIOS",
@@ -134,6 +134,51 @@ def _robust_section(th: list[dict[str, str]], rob: list[dict[str, str]]) -> list
             ["scenario", "controller", "robust threshold [95% CI]", "attained by", "adversaries", "method"],
             rows,
         ),  # fmt: skip
+        "",
+    ]
+
+
+def learned_vs_scripted(th: list[dict[str, str]]) -> list[dict[str, str]]:
+    """Per (controller, scenario) with both kinds of adversary: the robust threshold over the learned
+    adversaries (``ppo:`` specs) and over the scripted ones, and whether the learned one is at least as high
+    (``learned_matches``: its threshold's rank, :func:`navgame.bench.robust.rank`, is not below; or the two
+    95 % intervals overlap)."""
+    learned = {(r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if _is_learned(t)])}
+    scripted = {
+        (r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if not _is_learned(t)])
+    }
+    out = []
+    for key, s in scripted.items():
+        if key not in learned:
+            continue
+        lr = learned[key]
+        at_least = rank(lr) >= rank(s)
+        overlap = _f(lr["ci_high"]) >= _f(s["ci_low"]) and _f(s["ci_high"]) >= _f(lr["ci_low"])
+        out.append({"controller": key[0], "scenario": key[1], "learned": lr, "scripted": s,
+                    "learned_matches": "yes" if at_least else ("within CI" if overlap else "no")})  # fmt: skip
+    return out
+
+
+def _is_learned(t: dict[str, str]) -> bool:
+    return t["adversary"].startswith("ppo:")
+
+
+def _learned_section(th: list[dict[str, str]]) -> list[str]:
+    rows = learned_vs_scripted(th)
+    if not rows:
+        return []
+    table = [
+        [r["scenario"], r["controller"], f"{_robust_text(r['learned'], th)} ({r['learned']['adversary']})",
+         f"{_robust_text(r['scripted'], th)} ({r['scripted']['adversary']})", r["learned_matches"]]
+        for r in rows
+    ]  # fmt: skip
+    return [
+        "## Learned vs scripted adversaries",
+        "",
+        "The robust threshold over the learned adversaries alone (`ppo:` models) against that over the scripted "
+        "ones: does the best learned adversary match the best scripted one?",
+        "",
+        _md_table(["scenario", "controller", "best learned", "best scripted", "learned >= scripted"], table),
         "",
     ]
 
@@ -320,6 +365,7 @@ def report_markdown(
         lines += _robust_section(th, robust)
     if (out / "seeds.csv").is_file():
         lines += _seeds_section(read_csv(out / "seeds.csv"))
+    lines += _learned_section(th)
     lines += _rule_section(meta)
     ratios = sorted({_f(r["speed_ratio"]) for r in summary})
     n_eps = _unique([r["episodes"] for r in summary])
