@@ -11,6 +11,7 @@ import pytest
 from navgame.game.scenarios import make  # noqa: E402
 from navgame.policies import make_controller  # noqa: E402
 from navgame.policies import redteam as RT
+from navgame.sim import CAPTURE
 
 
 def _sim(name="swarm4", ratios=(1.0,), E=3, base=0, ctrl="navfn:k=10"):
@@ -135,6 +136,7 @@ def test_cupguard_defaults_are_documented_roles():
         RT.WideCup,
         RT.LeadCup,
         RT.RatioSwitch,
+        RT.Trap,
     ],
 )
 def test_batch_independent_and_deterministic(cls):
@@ -161,6 +163,7 @@ def test_runs_a_few_steps(name):
         RT.WideCup,
         RT.LeadCup,
         RT.RatioSwitch,
+        RT.Trap,
     ):
         adv = cls()
         adv.reset(sim)
@@ -275,3 +278,78 @@ def test_new_variants_defaults_and_registry():
         a = make_adversary(name)
         assert type(a) is cls and a.name == name
     assert make_adversary("cage:alpha=0.5").alpha == 0.5
+
+
+# ----------------------------------------------------------------------------- trap (white-box MPC)
+
+
+def test_trap_defaults_registry_and_robot_k():
+    from navgame.policies import make_adversary
+
+    t = make_adversary("trap")
+    assert type(t) is RT.Trap and t.k == 0 and t.horizon == 3.0 and t.replan == 4
+    assert [type(a) for a in t._prior_advs] == [RT.Interceptor, RT.Cage]
+    # k = 0: the modelled robot's k is the simulator's navfn controller's; an explicit k wins
+    assert t.robot_k(_sim(E=1, ctrl="navfn:k=2")) == 2.0
+    assert make_adversary("trap:k=7").robot_k(_sim(E=1, ctrl="navfn:k=2")) == 7.0
+    assert make_adversary("trap:priors=intercept+cupguard+swarm")._prior_advs[1].name == "cupguard"
+
+
+@pytest.mark.parametrize(
+    "opts",
+    ["k=0.5", "k=inf", "horizon=0", "dt_look=5", "replan=0", "replan=1.5", "n_dirs=0", "sweeps=-1", "wd=-1"],
+)
+def test_trap_rejects_bad_options_in_one_line(opts):
+    from navgame.policies import make_adversary
+
+    with pytest.raises(ValueError, match=r"trap: ") as e:
+        make_adversary(f"trap:{opts}")
+    assert "\n" not in str(e.value)
+
+
+def test_trap_model_matches_the_simulator_unobstructed():
+    """With the obstacles standing still the look-ahead's capture time is the simulator's (within a few steps)."""
+    sim = _sim(E=1)
+    s, p = sim.state, sim.params
+    s.obstacles[0] = [[-0.6, 0.5], [0.6, 0.5], [-0.6, -0.3], [0.6, -0.3]]  # out of the robot's way
+    s.robot[0], s.target[0] = [0.0, -0.7], [0.0, 0.6]
+    args = (np.empty((4, 2)), np.empty(2), np.empty((1, 2)), np.empty(2))
+    orad = np.asarray(p.obstacle_radii, float)
+    t_model = RT._trap_score(
+        s.robot[0], s.obstacles[0], np.zeros((4, 2)), s.target[0], orad, p.target_radius, 10.0, 0.3, 10.0,
+        p.dt, p.separation, 1.0, *args,
+    )  # fmt: skip
+    steps = 0
+    while not sim.done[0]:
+        sim.step(np.zeros((1, 4, 2)))
+        steps += 1
+    assert sim.state.outcome[0] == CAPTURE
+    assert abs(t_model - steps * p.dt) <= 3 * p.dt
+    assert t_model < 10.0  # captured in the look-ahead
+
+
+def test_trap_speed_caps_and_plan_held_between_replans():
+    sim = _sim(ratios=(2.0, 4.0, 8.0), E=2)
+    t = RT.Trap()
+    t.reset(sim)
+    v = t.act(sim)
+    assert np.all(np.linalg.norm(v, axis=-1) <= sim.v_obstacle_max[:, None] * (1 + 1e-9))
+    # between replans the plan is held
+    sim.step(v)
+    np.testing.assert_array_equal(t.act(sim), v)
+
+
+def test_trap_blocks_more_than_intercept_on_fixed_starts():
+    """Over the first 200 steps (10 s, ~2 unobstructed crossings) at ratio 4 the trap's robots end farther from
+    the target, on average, than intercept's, from the same starts (the robot captures less and later)."""
+    dist = {}
+    for name in ("intercept", "trap"):
+        sim = _sim(ratios=(4.0,), E=6, base=7)
+        adv = RT.Trap() if name == "trap" else RT.Interceptor()
+        adv.reset(sim)
+        for _ in range(200):
+            sim.step(adv.act(sim))
+        s = sim.state
+        d = np.linalg.norm(s.robot - s.target, axis=-1) - sim.params.target_radius
+        dist[name] = np.where(s.outcome == CAPTURE, 0.0, d)
+    assert dist["trap"].mean() > dist["intercept"].mean() + 0.1

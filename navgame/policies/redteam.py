@@ -31,18 +31,28 @@ name            behaviour (literature idea)
 ``widecup``     cupguard with wider gaps (0.08): a roomier cup round the target for k = 2 (r = 3-4)
 ``leadcup``     shieldcup predicting the robot 0.55 s ahead: two obstacles (fig4), k = 10
 ``switch``      per-world mode switch on the speed ratio (default: cage for r <= 3, intercept above)
+``trap``        white-box model-predictive blocking: every few steps each world simulates the robot's known
+                law (navfn at its k, full speed) a few seconds ahead for candidate obstacle velocities (the
+                held plan, intercept's, cage's, standing still, then each obstacle's heading improved in turn)
+                and keeps the plan that delays capture most / leaves the robot farthest from the target: the
+                obstacles steer the robot into a spurious minimum of phi (or a dynamic block) and hold it
 ==============  ===========================================================================================
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from navgame import registry
+from navgame.core.navfn_kernels import eval_point
 from navgame.policies.adversaries import Adversary, track
+from navgame.sim import RobotLaw
+from navgame.sim.geometry import obstacle_ok, slide
 
 
 def _unit(v, eps=1e-12):
@@ -420,6 +430,261 @@ class RatioSwitch(Adversary):
         return np.where((r <= self.threshold * (1 + 1e-9))[:, None, None], vl, vh)
 
 
+@numba.njit(cache=True)
+def _trap_score(x0, ob0, vel, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbuf, newpos):
+    """The robot's navfn law (full speed ``vr``) against obstacles at constant velocities ``vel`` (kept valid
+    as the simulator does) for ``T`` s, in units of rho0 (workspace radius 1). Steps of ``dt``, shortened to
+    half the robot's clearance over its speed (at least ``dt / 10``). Returns the capture time if the robot
+    reaches the target sphere, else ``T + wd * (distance to the target surface)`` (``T + 2 wd`` if it is
+    pinned against a surface): larger is better for the obstacles."""
+    m, n = ob0.shape
+    for j in range(m):
+        for a in range(n):
+            ob[j, a] = ob0[j, a]
+    for a in range(n):
+        x[a] = x0[a]
+    t = 0.0
+    it = 0
+    while t < T and it < 50.0 * T / dt:
+        it += 1
+        xn = 0.0
+        for a in range(n):
+            xn += x[a] * x[a]
+        clear = 1.0 - math.sqrt(xn)
+        for j in range(m):
+            d2 = 0.0
+            for a in range(n):
+                d2 += (x[a] - ob[j, a]) ** 2
+            clear = min(clear, math.sqrt(d2) - orad[j])
+        if clear <= 1e-4:
+            return T + 2.0 * wd
+        h = min(dt, T - t, max(0.5 * clear / vr, 0.1 * dt))
+        _lp, lg = eval_point(x, ob, orad, tc, r_t, 1.0, k, dirbuf, 0)
+        for j in range(m):
+            for a in range(n):
+                newpos[a] = ob[j, a] + vel[j, a] * h
+            if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
+                slide(j, newpos, ob, orad, tc, r_t, 1.0, sep)
+                if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
+                    continue
+            for a in range(n):
+                ob[j, a] = newpos[a]
+        if lg == lg and lg > -math.inf:
+            for a in range(n):
+                x[a] -= vr * h * dirbuf[0, a]
+        t += h
+        d2 = 0.0
+        for a in range(n):
+            d2 += (x[a] - tc[a]) ** 2
+        if math.sqrt(d2) <= r_t + 1e-3:
+            return t
+    d2 = 0.0
+    for a in range(n):
+        d2 += (x[a] - tc[a]) ** 2
+    return T + wd * (math.sqrt(d2) - r_t)
+
+
+@numba.njit(cache=True)
+def _trap_plan(
+    robot, obst, target, active, orad, r_t, k, vr, vo, T, dt, sep, wd, priors, plan, n_dirs, sweeps, score
+):
+    """For every active world (units of rho0): the best of the held ``plan`` and the ``priors`` (B, P, m, n)
+    by :func:`_trap_score`, then ``sweeps`` rounds of coordinate ascent, each obstacle in turn trying
+    ``n_dirs`` headings at full speed ``vo`` and standing still. Writes ``plan`` and ``score`` in place."""
+    B, m, n = obst.shape
+    ob = np.empty((m, n))
+    x = np.empty(n)
+    dirbuf = np.empty((1, n))
+    newpos = np.empty(n)
+    trial = np.empty((m, n))
+    for b in range(B):
+        if not active[b]:
+            continue
+        best = plan[b]
+        sb = _trap_score(
+            robot[b], obst[b], best, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos
+        )
+        for p in range(priors.shape[1]):
+            s = _trap_score(
+                robot[b],
+                obst[b],
+                priors[b, p],
+                target[b],
+                orad,
+                r_t,
+                k,
+                vr[b],
+                T,
+                dt,
+                sep,
+                wd,
+                ob,
+                x,
+                dirbuf,
+                newpos,
+            )
+            if s > sb + 1e-9:
+                sb = s
+                best[:, :] = priors[b, p]
+        for _ in range(sweeps):
+            improved = False
+            for j in range(m):
+                trial[:, :] = best
+                for c in range(n_dirs + 1):
+                    if c == n_dirs:
+                        trial[j, 0] = 0.0
+                        trial[j, 1] = 0.0
+                    else:
+                        ang = 2.0 * math.pi * c / n_dirs
+                        trial[j, 0] = vo[b] * math.cos(ang)
+                        trial[j, 1] = vo[b] * math.sin(ang)
+                    s = _trap_score(
+                        robot[b],
+                        obst[b],
+                        trial,
+                        target[b],
+                        orad,
+                        r_t,
+                        k,
+                        vr[b],
+                        T,
+                        dt,
+                        sep,
+                        wd,
+                        ob,
+                        x,
+                        dirbuf,
+                        newpos,
+                    )
+                    if s > sb + 1e-9:
+                        sb = s
+                        improved = True
+                        best[j, 0] = trial[j, 0]
+                        best[j, 1] = trial[j, 1]
+            if not improved:
+                break
+        score[b] = sb
+
+
+@dataclass
+class Trap(Adversary):
+    """White-box model-predictive blocking (receding horizon) against the navigation-function robot.
+
+    Every ``replan`` steps (per world, on its step count) each world simulates the robot's known law — ``u =
+    -v_r grad phi / |grad phi|`` at the robot's ``k``, on the world scaled to rho0 = 1 — ``horizon`` s ahead
+    while the obstacles hold candidate constant velocities, and scores a candidate by the capture time if the
+    robot captures within the horizon, else ``horizon + wd * (its final distance to the target surface)``.
+    Candidates: the plan held since the last replan, the ``priors`` (registered strategies' current
+    velocities, capped at full speed) and standing still; then ``sweeps`` rounds of coordinate ascent in which
+    each obstacle in turn tries ``n_dirs`` headings at full speed and stopping. The best plan is played (and
+    held) until the next replan. In effect the obstacles steer the robot into a spurious local minimum of phi
+    that they create (at uncertified k) or a dynamic block, and then stand still or shadow it. Planar worlds;
+    deterministic and batch-independent; the model ignores the robot's substeps and speed gain (saturated law).
+    Cost: about ``(P + 1 + sweeps * m * (n_dirs + 1)) * horizon / dt_look`` navfn evaluations per world and
+    replan (~0.2-0.6 ms per world-step at the defaults, one core). Measured (swarm4, 100 held-out starts,
+    horizon 1200): capture 0.50 / 0.61 / 0.73 against navfn k = 10 at ratios 4 / 5.66 / 8 (intercept 0.70 /
+    0.81 / 0.88), 0.73 / 0.84 against k = 2 at 4 / 5.66 (intercept 1.0); no gain against k = 1000 (1.0; cage
+    0.38 at ratio 4) nor on fig4 (0.99).
+
+    ==================  =================  ======================================================
+    parameter           default            meaning
+    ==================  =================  ======================================================
+    k                   0                  the robot's k in the model; 0: the simulator's navfn
+                                           controller's k (10 for any other controller)
+    horizon             3.0                look-ahead (s)
+    dt_look             0.05               look-ahead step (s), shortened near surfaces
+    replan              4                  replan every this many steps (>= 1)
+    n_dirs              8                  headings tried per obstacle (>= 1)
+    sweeps              1                  rounds of coordinate ascent (>= 0)
+    wd                  1.0                weight of the final distance in the score (s per rho0)
+    priors              "intercept+cage"   '+'-separated registered strategies seeding the plan
+    ==================  =================  ======================================================
+    """
+
+    k: float = 0.0
+    horizon: float = 3.0
+    dt_look: float = 0.05
+    replan: int = 4
+    n_dirs: int = 8
+    sweeps: int = 1
+    wd: float = 1.0
+    priors: str = "intercept+cage"
+    name = "trap"
+
+    def __post_init__(self) -> None:
+        checks = (
+            (
+                self.k == 0 or 1 <= self.k < math.inf,
+                f"k must be 0 (the robot's) or a finite number >= 1, got {self.k}",
+            ),
+            (0 < self.horizon < math.inf, f"horizon must be > 0 s, got {self.horizon}"),
+            (0 < self.dt_look <= self.horizon, f"dt_look must be in (0, horizon], got {self.dt_look}"),
+            (int(self.replan) == self.replan >= 1, f"replan must be an integer >= 1, got {self.replan}"),
+            (int(self.n_dirs) == self.n_dirs >= 1, f"n_dirs must be an integer >= 1, got {self.n_dirs}"),
+            (int(self.sweeps) == self.sweeps >= 0, f"sweeps must be an integer >= 0, got {self.sweeps}"),
+            (self.wd >= 0, f"wd must be >= 0, got {self.wd}"),
+        )
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(f"trap: {msg}")
+        self._prior_advs = [registry.build("adversary", s) for s in str(self.priors).split("+") if s]
+        self._plan: np.ndarray | None = None
+
+    def robot_k(self, sim) -> float:
+        """The k of the modelled robot."""
+        if self.k:
+            return float(self.k)
+        ctrl = sim.controller
+        if getattr(ctrl, "law", None) == RobotLaw.NAVFN and hasattr(ctrl, "k"):
+            return float(ctrl.k)
+        return 10.0
+
+    def reset(self, sim) -> None:
+        self._plan = None
+        for a in self._prior_advs:
+            a.reset(sim)
+
+    def act(self, sim):
+        s, p = sim.state, sim.params
+        B, m, n = s.obstacles.shape
+        if n != 2:
+            raise ValueError(f"trap: planar worlds only (n = 2), got n = {n}")
+        vo = sim.v_obstacle_max
+        if self._plan is None or self._plan.shape != (B, m, n):
+            self._plan = np.zeros((B, m, n))
+        active = ~sim.done & (s.steps % int(self.replan) == 0)
+        if active.any():
+            cand = [np.asarray(a.act(sim), np.float64) for a in self._prior_advs] + [np.zeros((B, m, n))]
+            pri = np.stack(cand, axis=1)
+            nrm = np.linalg.norm(pri, axis=-1, keepdims=True)
+            cap = vo[:, None, None, None]
+            pri = np.where(nrm > cap, pri * cap / np.maximum(nrm, 1e-300), pri)
+            inv = 1.0 / p.rho0
+            plan = np.ascontiguousarray(self._plan * inv)
+            _trap_plan(
+                np.ascontiguousarray(s.robot * inv),
+                np.ascontiguousarray(s.obstacles * inv),
+                np.ascontiguousarray(s.target * inv),
+                active,
+                np.asarray(p.obstacle_radii, np.float64) * inv,
+                p.target_radius * inv,
+                self.robot_k(sim),
+                sim.v_robot_max * inv,
+                vo * inv,
+                float(self.horizon),
+                float(self.dt_look),
+                p.separation * inv,
+                float(self.wd),
+                np.ascontiguousarray(pri * inv),
+                plan,
+                int(self.n_dirs),
+                int(self.sweeps),
+                np.empty(B),
+            )
+            self._plan = plan * p.rho0
+        return self._plan.copy()
+
+
 STRATEGIES = {
     "intercept": Interceptor,
     "hugguard": HugGuard,
@@ -431,6 +696,7 @@ STRATEGIES = {
     "widecup": WideCup,
     "leadcup": LeadCup,
     "switch": RatioSwitch,
+    "trap": Trap,
 }
 __all__ = [
     "Interceptor",
@@ -443,6 +709,7 @@ __all__ = [
     "WideCup",
     "LeadCup",
     "RatioSwitch",
+    "Trap",
     "STRATEGIES",
 ]
 
@@ -458,5 +725,6 @@ for _name, _cls in (
     ("widecup", WideCup),
     ("leadcup", LeadCup),
     ("switch", RatioSwitch),
+    ("trap", Trap),
 ):
     registry.register("adversary", _name, _cls, source="navgame")

@@ -155,6 +155,7 @@ ADVERSARY_COLORS: dict[str, str] = {
     "switch": "#e7ba52",  # gold
     "pocket": "#ce6dbd",  # orchid
     "shieldcup": "#8c6d31",  # ochre
+    "trap": "#843c39",  # dark brick (white-box MPC)
     # learned: ppo:PATH, a shade of cyan per model file (:func:`color_of`)
     "ppo": "#17becf",  # cyan
 }
@@ -165,6 +166,7 @@ ADVERSARY_MARKERS: dict[str, str] = {
     "static": "s", "oscillate": "^", "circle": "v", "random": "D", "swarm": "o", "blocker": "P",
     "chaser": "X", "intercept": ">", "cage": "h", "cupguard": "<", "leadcup": "d", "hugguard": "p",
     "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
+    "trap": "x",
 }  # fmt: skip
 """The adversaries' line markers by name (with the colour, they tell the lines of a panel apart)."""
 
