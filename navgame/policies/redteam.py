@@ -505,24 +505,7 @@ def _trap_plan(
             robot[b], obst[b], best, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos
         )
         for p in range(priors.shape[1]):
-            s = _trap_score(
-                robot[b],
-                obst[b],
-                priors[b, p],
-                target[b],
-                orad,
-                r_t,
-                k,
-                vr[b],
-                T,
-                dt,
-                sep,
-                wd,
-                ob,
-                x,
-                dirbuf,
-                newpos,
-            )
+            s = _trap_score(robot[b], obst[b], priors[b, p], target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
             if s > sb + 1e-9:
                 sb = s
                 best[:, :] = priors[b, p]
@@ -538,24 +521,7 @@ def _trap_plan(
                         ang = 2.0 * math.pi * c / n_dirs
                         trial[j, 0] = vo[b] * math.cos(ang)
                         trial[j, 1] = vo[b] * math.sin(ang)
-                    s = _trap_score(
-                        robot[b],
-                        obst[b],
-                        trial,
-                        target[b],
-                        orad,
-                        r_t,
-                        k,
-                        vr[b],
-                        T,
-                        dt,
-                        sep,
-                        wd,
-                        ob,
-                        x,
-                        dirbuf,
-                        newpos,
-                    )
+                    s = _trap_score(robot[b], obst[b], trial, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
                     if s > sb + 1e-9:
                         sb = s
                         improved = True
