@@ -138,7 +138,7 @@ def _robust_section(th: list[dict[str, str]], rob: list[dict[str, str]]) -> list
     ]
 
 
-def learned_vs_scripted(th: list[dict[str, str]]) -> list[dict[str, str]]:
+def learned_vs_scripted(th: list[dict[str, str]]) -> list[dict[str, Any]]:
     """Per (controller, scenario) with both kinds of adversary: the robust threshold over the learned
     adversaries (``ppo:`` specs) and over the scripted ones, and whether the learned one is at least as high
     (``learned_matches``: its threshold's rank, :func:`navgame.bench.robust.rank`, is not below; or the two

@@ -35,13 +35,14 @@ from collections import defaultdict
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.stats import trim_mean
 
 from navgame.bench.robust import headline
 
 __all__ = ["SEED_COLUMNS", "seed_variant", "iqm", "bootstrap_iqm", "seed_rows"]
 
-SEED_COLUMNS = (
+SEED_COLUMNS = [
     "role",
     "variant",
     "scenario",
@@ -55,7 +56,7 @@ SEED_COLUMNS = (
     "min",
     "max",
     "per_seed",
-)
+]
 
 _SEED = re.compile(r"seed-(\d+)")
 
@@ -69,7 +70,7 @@ def seed_variant(spec: str) -> tuple[str, int] | None:
     return spec[: last.start()] + "seed-*" + spec[last.end() :], int(last.group(1))
 
 
-def iqm(values: Sequence[float]) -> float:
+def iqm(values: ArrayLike) -> float:
     """The interquartile mean (the mean of the middle 50 %); ``inf`` where the middle holds an ``inf``."""
     x = np.sort(np.asarray(values, np.float64))
     if not np.isinf(x).any():
@@ -79,7 +80,7 @@ def iqm(values: Sequence[float]) -> float:
     return float(np.inf) if np.isposinf(mid).any() else float(np.mean(mid))
 
 
-def bootstrap_iqm(values: Sequence[float], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+def bootstrap_iqm(values: ArrayLike, reps: int = 2000, seed: int = 0) -> tuple[float, float]:
     """95 % percentile interval of the IQM over seeds resampled with replacement."""
     x = np.asarray(values, np.float64)
     if len(x) < 2:
