@@ -259,3 +259,24 @@ def test_resume_with_a_changed_config_refuses_unless_override(
     last = meta["history"][-1]
     assert last["changed"] == {"speed_ratio": [3.0, 2.0], "timesteps": [300, 512]}
     assert "--resume --override" in last["command"] and "--speed-ratio 2.0" in last["command"]
+
+
+def test_compact_model_keeps_the_policy_and_drops_adams_moments(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from training.runs import compact_model
+
+    model = PPO("MlpPolicy", gym.make("CartPole-v1"), n_steps=64, batch_size=64, n_epochs=1, seed=0,
+                policy_kwargs={"net_arch": [128, 128]}, device="cpu")  # fmt: skip
+    model.learn(64)  # Adam has moments now
+    model.navgame_residual = {"base": "cage", "scale": 0.5}  # attributes navgame keeps in the zip survive
+    src, dest = tmp_path / "m.zip", tmp_path / "c.zip"
+    model.save(src)
+    compact_model(src, dest)
+    assert dest.stat().st_size < 0.6 * src.stat().st_size
+    a, b = PPO.load(src, device="cpu"), PPO.load(dest, device="cpu")
+    x = np.random.default_rng(0).uniform(-1, 1, (64, 4)).astype(np.float32)
+    np.testing.assert_array_equal(a.predict(x, deterministic=True)[0], b.predict(x, deterministic=True)[0])
+    assert b.navgame_residual == {"base": "cage", "scale": 0.5}

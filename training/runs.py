@@ -22,9 +22,9 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import shlex
-import shutil
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -42,6 +42,7 @@ __all__ = [
     "planned_timesteps",
     "RunFile",
     "ship_model",
+    "compact_model",
     "command_line",
     "resume_command",
     "says_how_to_resume",
@@ -170,13 +171,28 @@ class RunFile:
         self.write(final_timesteps=int(timesteps), train_wall_s=round(total, 1), **extra)
 
 
+def compact_model(src: Path, dest: Path) -> None:
+    """Write the SB3 PPO model ``src`` to ``dest`` with a fresh optimizer state instead of Adam's moments: the
+    policy, its spaces and the attributes navgame stores in the zip are unchanged (the same actions), the file
+    is about a third of the size. Resuming training from a shipped model restarts Adam's moments."""
+    from stable_baselines3 import PPO
+
+    model = PPO.load(src, device="cpu")
+    pol = model.policy
+    lr = pol.optimizer.param_groups[0]["lr"]
+    pol.optimizer = pol.optimizer_class(pol.parameters(), lr=lr, **pol.optimizer_kwargs)
+    tmp = dest.with_name(f".{dest.stem}.tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, dest)
+
+
 def ship_model(src: Path, dest: Path, card: dict[str, Any]) -> dict[str, Any]:
-    """Copy the model ``src`` to ``dest`` (a ``.zip``) and write ``card`` beside it as ``dest.json``, with the
+    """Copy the model ``src`` to ``dest`` (a ``.zip``, compacted: :func:`compact_model`) and write ``card`` beside it as ``dest.json``, with the
     model's file name and size and the benchmark version added; returns the card as written."""
     if not src.is_file():
         raise FileNotFoundError(f"no model at {str(src)!r}")
     dest.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, dest)
+    compact_model(src, dest)
     full = {
         "model": dest.name,
         "size_bytes": dest.stat().st_size,

@@ -200,9 +200,9 @@ class BenchConfig:
         d.pop("bootstrap")  # tables only; they are recomputed on every run
         # a learned policy is named by its path; its checkpoint's content decides the episodes
         models = {
-            spec: _file_digest(spec[4:])
+            spec: _file_digest(m.group(1))
             for spec in self.controllers + self.adversaries
-            if spec.startswith("ppo:")
+            if (m := _MODEL_IN_SPEC.search(spec))
         }
         key: dict[str, Any] = {"format": FORMAT_VERSION, "navgame": __version__, "config": d}
         if models:
@@ -245,6 +245,10 @@ class BenchConfig:
             * len(self.speed_ratios)
             * (self.episodes)
         )
+
+
+_MODEL_IN_SPEC = re.compile(r"(?:^|:)ppo:([^,]+)")
+"""The model path of a ``ppo:PATH`` spec, also inside a wrapper such as ``nfsafe:ppo:PATH,layer=0.1``."""
 
 
 def _file_digest(path: str) -> str | None:
