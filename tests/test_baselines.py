@@ -385,3 +385,19 @@ def test_ship_robot_picks_the_safest_seed_on_its_own_evaluation(tmp_path) -> Non
     written = json.loads((tmp_path / "models" / "best.json").read_text())
     assert written["command"] == "navgame train-robot --seed 1" and written["seeds"]["2"]["captures"] == 7
     assert main([str(tmp_path / "nothing"), "x"]) == 2  # a clear error, no traceback
+
+
+@pytest.mark.parametrize("adversary", ["intercept", "cage", "random", "swarm:nu1=3,nu2=5"])
+def test_shipped_ppo_robot_behind_the_safety_filter_never_collides(adversary: str) -> None:
+    """The learned-yet-safe robot: the shipped plain PPO robot behind nfsafe, against red-team adversaries at
+    speed ratios 1 and 2 on starts it was not trained or picked on."""
+    from baselines import SHIPPED_ROBOT
+    from navgame.game import scenarios
+    from navgame.game.rollout import rollout
+
+    if not SHIPPED_ROBOT.is_file():
+        pytest.skip("the shipped model is not there yet")
+    for ratio in (1.0, 2.0):
+        sc = scenarios.make("swarm4", speed_ratio=ratio, horizon=400)
+        ep = rollout(sc, f"nfsafe:ppo:{SHIPPED_ROBOT},layer=0.1", adversary, 900_000_000 + np.arange(12))
+        assert ep.collisions == 0, (adversary, ratio)
