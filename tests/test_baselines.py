@@ -362,6 +362,9 @@ def test_train_robot_rejects_bad_new_options(tmp_path, capsys, flag, value, word
 def test_ship_robot_picks_the_safest_seed_on_its_own_evaluation(tmp_path) -> None:  # type: ignore[no-untyped-def]
     import json
 
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
     from baselines.ship_robot import main, ship_robot
 
     def row(ratio, cap, col, to, ctrl="ppo"):  # type: ignore[no-untyped-def]
@@ -378,10 +381,16 @@ def test_ship_robot_picks_the_safest_seed_on_its_own_evaluation(tmp_path) -> Non
         (d / "config.json").write_text(
             json.dumps({"command": f"navgame train-robot --seed {sd}", "eval": rows})
         )
-        (d / "model.zip").write_bytes(b"model %d" % sd)
+        PPO("MlpPolicy", gym.make("CartPole-v1"), n_steps=32, batch_size=32, seed=sd, device="cpu",
+            policy_kwargs={"net_arch": [8]}).save(d / "model.zip")  # fmt: skip
     card = ship_robot(tmp_path / "set", "best", dest=tmp_path / "models")
     assert card["picked"]["seed"] == 1
-    assert (tmp_path / "models" / "best.zip").read_bytes() == b"model 1"
+    x = np.random.default_rng(0).uniform(-1, 1, (32, 4)).astype(np.float32)
+    shipped = PPO.load(tmp_path / "models" / "best.zip", device="cpu").predict(x, deterministic=True)[0]
+    picked = PPO.load(tmp_path / "set" / "seed-1" / "model.zip", device="cpu").predict(x, deterministic=True)[
+        0
+    ]
+    np.testing.assert_array_equal(shipped, picked)
     written = json.loads((tmp_path / "models" / "best.json").read_text())
     assert written["command"] == "navgame train-robot --seed 1" and written["seeds"]["2"]["captures"] == 7
     assert main([str(tmp_path / "nothing"), "x"]) == 2  # a clear error, no traceback
