@@ -180,7 +180,8 @@ def compact_model(src: Path, dest: Path) -> None:
     model = PPO.load(src, device="cpu")
     pol = model.policy
     lr = pol.optimizer.param_groups[0]["lr"]
-    pol.optimizer = pol.optimizer_class(pol.parameters(), lr=lr, **pol.optimizer_kwargs)
+    kwargs = {"lr": lr, **pol.optimizer_kwargs}
+    pol.optimizer = pol.optimizer_class(pol.parameters(), **kwargs)
     tmp = dest.with_name(f".{dest.stem}.tmp.zip")
     model.save(tmp)
     os.replace(tmp, dest)
