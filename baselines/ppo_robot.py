@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from navgame.policies.controllers import Controller
 from navgame.policies.learned import check_obs_dim, load_sb3_model, obstacles_from_size
 from navgame.sim import BatchSim, RobotLaw
-from navgame.sim.observations import navfn_feature_dim, navfn_features, robot_obs_dim, robot_observations
+from navgame.sim.observations import robot_obs_dim, robot_observations
 
 __all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity", "NF_FEATURES_ATTR"]
 
@@ -96,10 +96,10 @@ class PPORobotController(Controller):
         p = sim.params
         n = p.n
         fix = "train one for it with `navgame train-robot --scenario NAME`"
-        extra = 0 if self.nf_k is None else navfn_feature_dim(p)
+        extra = robot_obs_dim(p, self.nf_k) - robot_obs_dim(p)
         check_obs_dim(
             self.model,
-            robot_obs_dim(p) + extra,
+            robot_obs_dim(p, self.nf_k),
             f"this scenario ({p.m} obstacles in {n}-D)",
             lambda d: obstacles_from_size(
                 d - extra, n, 2 * n + 4, 2 * n + 1
@@ -122,11 +122,9 @@ class PPORobotController(Controller):
         prev[s.steps == 0] = 0.0  # a (re)started world: RobotVecEnv observes zero velocities after reset
         s.obstacle_velocity[:] = prev
         try:
-            obs = robot_observations(sim)
+            obs = robot_observations(sim, self.nf_k)
         finally:
             s.obstacle_velocity[:] = cur
-        if self.nf_k is not None:
-            obs = np.concatenate([obs, navfn_features(sim, self.nf_k)], axis=1)
         self._prev_ov = cur
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         caps = getattr(sim, "v_robot_max", None)  # per-world caps where the simulator has them

@@ -444,13 +444,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", required=True, help="run directory (model.zip, config.json, checkpoints, tb, eval.csv)"
     )
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    p.add_argument(
-        "--override",
-        action="store_true",
-        help="with --resume: apply flags or --config values that differ "
-        "from the run's config (recorded in its history); without it such a resume is refused",
-    )
     p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation cell (0: none)")
     p.add_argument(
         "--eval-adversaries",

@@ -123,22 +123,23 @@ def test_cupguard_defaults_are_documented_roles():
     assert RT.HugGuard().route is True and RT.WideGuard().ring_margin == 0.08
 
 
-@pytest.mark.parametrize(
-    "cls",
-    [
-        RT.Interceptor,
-        RT.HugGuard,
-        RT.CupGuard,
-        RT.WideGuard,
-        RT.Pocket,
-        RT.ShieldCup,
-        RT.Cage,
-        RT.WideCup,
-        RT.LeadCup,
-        RT.RatioSwitch,
-        RT.Trap,
-    ],
+ALL_STRATEGIES = (
+    RT.Interceptor,
+    RT.HugGuard,
+    RT.CupGuard,
+    RT.WideGuard,
+    RT.Pocket,
+    RT.ShieldCup,
+    RT.Cage,
+    RT.WideCup,
+    RT.LeadCup,
+    RT.RatioSwitch,
+    RT.Trap,
 )
+"""Every scripted red-team class."""
+
+
+@pytest.mark.parametrize("cls", ALL_STRATEGIES)
 def test_batch_independent_and_deterministic(cls):
     sim = _sim(E=4)
     a = cls().act(sim)
@@ -152,19 +153,7 @@ def test_batch_independent_and_deterministic(cls):
 @pytest.mark.parametrize("name", ["swarm4", "fig4", "random"])
 def test_runs_a_few_steps(name):
     sim = _sim(name, ratios=(1.0, 3.0), E=2)
-    for cls in (
-        RT.Interceptor,
-        RT.HugGuard,
-        RT.CupGuard,
-        RT.WideGuard,
-        RT.Pocket,
-        RT.ShieldCup,
-        RT.Cage,
-        RT.WideCup,
-        RT.LeadCup,
-        RT.RatioSwitch,
-        RT.Trap,
-    ):
+    for cls in ALL_STRATEGIES:
         adv = cls()
         adv.reset(sim)
         for _ in range(3):

@@ -467,13 +467,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="with --base: the largest correction per axis, a fraction of the obstacle speed cap (default 0.5)",
     )
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    p.add_argument(
-        "--override",
-        action="store_true",
-        help="with --resume: apply flags or --config values that differ "
-        "from the run's config (recorded in its history); without it such a resume is refused",
-    )
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
     add_run_arguments(p)
 

@@ -124,7 +124,15 @@ def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate"
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments every trainer shares: progress, verbosity, ``--seeds`` and where they run."""
+    """The arguments every trainer shares: ``--resume`` / ``--override``, progress, verbosity, ``--seeds`` and
+    where they run."""
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--override",
+        action="store_true",
+        help="with --resume: apply flags or --config values that differ "
+        "from the run's config (recorded in its history); without it such a resume is refused",
+    )
     p.add_argument(
         "--no-progress", action="store_true", help="no progress bar (shown when stderr is a terminal)"
     )

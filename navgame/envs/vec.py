@@ -75,8 +75,6 @@ from navgame.policies.controllers import ExternalController, SafetyFilter
 from navgame.policies.learned import base_velocity, build_base, compose_residual, residual_features
 from navgame.sim import TIMEOUT, BatchSim
 from navgame.sim.observations import (
-    navfn_feature_dim,
-    navfn_features,
     obstacle_obs_dim,
     obstacle_observations,
     robot_obs_dim,
@@ -541,7 +539,7 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         p = scen.params
         self.m, self.n = p.m, p.n
         self.nf_k = None if nf_features is None else float(nf_features)
-        self.obs_dim = robot_obs_dim(p) + (0 if self.nf_k is None else navfn_feature_dim(p))
+        self.obs_dim = robot_obs_dim(p, self.nf_k)
         self.rules = Rules(reward_shaping=reward_shaping, collision_penalty=collision_penalty)
         obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
@@ -574,10 +572,7 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         return obs, rew.astype(np.float32), dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
-        obs = robot_observations(self._core.sim)
-        if self.nf_k is None:
-            return obs
-        return np.concatenate([obs, navfn_features(self._core.sim, self.nf_k)], axis=1)
+        return robot_observations(self._core.sim, self.nf_k)
 
 
 # ---------------------------------------------------------------------------- SuperSuit path

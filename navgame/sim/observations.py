@@ -85,10 +85,10 @@ def obstacle_obs_dim(params: SimParams) -> int:
     return 4 * n + (m - 1) * n + 4
 
 
-def robot_obs_dim(params: SimParams) -> int:
-    """Length of the robot's observation vector."""
+def robot_obs_dim(params: SimParams, nf_k: float | None = None) -> int:
+    """Length of the robot's observation vector (with ``nf_k``: and its :func:`navfn_features`)."""
     n, m = params.n, params.m
-    return 2 * n + 2 * m * n + m + 4
+    return 2 * n + 2 * m * n + m + 4 + (0 if nf_k is None else navfn_feature_dim(params))
 
 
 def _ratio_high(params: SimParams, inverse_ratio_max: float | None) -> float:
@@ -245,12 +245,15 @@ def obstacle_observations(sim: BatchSim) -> FloatArray:
     return out
 
 
-def robot_observations(sim: BatchSim) -> FloatArray:
-    """The robot's observation in every world, shape (B, obs_dim), float32."""
+def robot_observations(sim: BatchSim, nf_k: float | None = None) -> FloatArray:
+    """The robot's observation in every world, shape (B, obs_dim), float32; with ``nf_k`` followed by
+    :func:`navfn_features` at that k (learned robots trained with them)."""
     s = sim.state
     out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
     observations_into(sim, out_robot=out)
-    return out
+    if nf_k is None:
+        return out
+    return np.concatenate([out, navfn_features(sim, nf_k)], axis=1)
 
 
 def navfn_feature_dim(params: SimParams) -> int:
