@@ -114,6 +114,10 @@ class RobotTrainConfig(PPOConfig):
     nf_features: float = 0.0
     """The ``k`` of the navigation-function features (phi, direction of ``-grad phi``) appended to the
     observation; 0: none. Recorded in the model's zip, so ``ppo:PATH`` observes them too."""
+    geometry_features: bool = False
+    """Compute each obstacle's (and the boundary's) clearance, log clearance, direction away and closing speed
+    inside the network from the plain observation (:class:`baselines.geometry.GeometryFeatures`; no
+    navigation-function information). Stored in the model's zip by SB3."""
     imitate_k: float = 0.0
     """Warm start (fresh runs): behaviour-clone the navigation function at this ``k`` (its direction held over
     each step, :func:`training.imitation.collect_robot_demonstrations`) before PPO; 0: off."""
@@ -121,6 +125,12 @@ class RobotTrainConfig(PPOConfig):
     """Observation-action pairs of the warm start."""
     imitate_epochs: int = 10
     """Passes over them."""
+    imitate_batch: int = 4096
+    """Minibatch size of the warm start's fits (smaller: more Adam steps per pass over the data)."""
+    imitate_near_weight: float = 0.0
+    """Weight the warm start's pairs by ``1 + w exp(-c / 0.05)``, ``c`` the robot's clearance over rho0 (the
+    observation's clearance slot): the clone's errors matter next to obstacles, where the teacher turns
+    sharply; 0: unweighted."""
     imitate_rounds: int = 0
     """DAgger rounds after the first fit: the student drives, the navigation function labels, another
     ``imitate_samples`` pairs join the data and the student is fitted again."""
@@ -156,6 +166,22 @@ class RobotTrainConfig(PPOConfig):
             "imitate_samples": self.imitate_samples >= 1,
             "imitate_epochs": self.imitate_epochs >= 0,
             "imitate_rounds": self.imitate_rounds >= 0,
+            "imitate_near_weight": self.imitate_near_weight >= 0,
+            "imitate_batch": self.imitate_batch >= 1,
+        }
+
+    def extra_policy_kwargs(self) -> dict[str, Any]:
+        """With :attr:`geometry_features`: the :class:`~baselines.geometry.GeometryFeatures` extractor for the
+        scenario's ``m`` and ``n``."""
+        if not self.geometry_features:
+            return {}
+        from baselines.geometry import GeometryFeatures
+        from navgame.game import scenarios
+
+        params = scenarios.make(self.scenario).params
+        return {
+            "features_extractor_class": GeometryFeatures,
+            "features_extractor_kwargs": {"m": params.m, "n": params.n},
         }
 
     def adversary_list(self) -> list[str]:
@@ -353,18 +379,30 @@ def train(
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
     their own episode seeds)."""
+    from navgame.sim.observations import robot_clearance_index
     from training.imitation import clone, collect_robot_demonstrations
 
     demo_env = robot_env(cfg, cfg.seed + 7_919)
+    slot = robot_clearance_index(demo_env.sim.params)
+
+    def weights(o: np.ndarray) -> np.ndarray | None:
+        if not cfg.imitate_near_weight:
+            return None
+        return 1.0 + cfg.imitate_near_weight * np.exp(-np.maximum(o[:, slot], 0.0) / 0.05)
+
     obs, act = collect_robot_demonstrations(demo_env, cfg.imitate_k, cfg.imitate_samples)
-    before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed)
+    before, after = clone(
+        model, obs, act, cfg.imitate_epochs, batch=cfg.imitate_batch, seed=cfg.seed, weights=weights(obs)
+    )
     print(
         f"warm start: cloned navfn:k={cfg.imitate_k:g} from {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}"
     )
     for r in range(cfg.imitate_rounds):  # DAgger: the student's states, the teacher's labels, aggregated
         o2, a2 = collect_robot_demonstrations(demo_env, cfg.imitate_k, cfg.imitate_samples, student=model)
         obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
-        before, after = clone(model, obs, act, cfg.imitate_epochs, seed=cfg.seed + r + 1)
+        before, after = clone(
+            model, obs, act, cfg.imitate_epochs, seed=cfg.seed + r + 1, weights=weights(obs)
+        )
         print(f"DAgger round {r + 1}: {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}")
 
 

@@ -410,3 +410,88 @@ def test_shipped_ppo_robot_behind_the_safety_filter_never_collides(adversary: st
         sc = scenarios.make("swarm4", speed_ratio=ratio, horizon=400)
         ep = rollout(sc, f"nfsafe:ppo:{SHIPPED_ROBOT},layer=0.1", adversary, 900_000_000 + np.arange(12))
         assert ep.collisions == 0, (adversary, ratio)
+
+
+def test_geometry_features_are_the_range_sensor_readings_of_the_state() -> None:
+    """GeometryFeatures, run on the plain observation, returns each obstacle's clearance, its log, the unit
+    direction away and the closing speed, and the boundary's, as computed here from the simulator's state."""
+    import torch
+    from gymnasium import spaces
+
+    from baselines.geometry import GeometryFeatures, geometry_dim
+    from navgame.game.rollout import rollout
+    from navgame.game.scenarios import make
+    from navgame.sim.observations import robot_obs_dim, robot_observations
+
+    scen = make("swarm4")
+    p = scen.params
+    m, n, r0 = p.m, p.n, p.rho0
+    d = robot_obs_dim(p)
+    ext = GeometryFeatures(spaces.Box(-2.0, 2.0, (d,)), m=m, n=n)
+    assert ext.features_dim == d + geometry_dim(m, n)
+    seen = []
+
+    def probe(sim):  # type: ignore[no-untyped-def]
+        if int(sim.state.steps.max()) in (0, 30):
+            obs = robot_observations(sim)
+            feats = ext(torch.as_tensor(obs)).numpy()
+            seen.append((sim.state.robot.copy(), sim.state.obstacles.copy(), sim.state.obstacle_velocity.copy(),
+                         sim.v_obstacle_max.copy(), obs, feats))  # fmt: skip
+
+    rollout(scen, "navfn:k=10", "random", np.arange(40, 56), max_steps=31, on_step=probe)
+    assert len(seen) == 2
+    rad = np.asarray(p.obstacle_radii)
+    for x, o, ov, vcap, obs, feats in seen:
+        np.testing.assert_array_equal(feats[:, :d], obs)  # the observation passes through
+        g = feats[:, d:]
+        delta = x[:, None, :] - o  # robot minus obstacle, world units
+        dist = np.linalg.norm(delta, axis=-1)
+        clear = (dist - rad) / r0
+        away = delta / dist[..., None]
+        np.testing.assert_allclose(g[:, :m], clear, atol=1e-5)
+        np.testing.assert_allclose(g[:, m : 2 * m], np.log(np.maximum(clear, 1e-4)), atol=1e-4)
+        np.testing.assert_allclose(g[:, 2 * m : 2 * m + m * n].reshape(-1, m, n), away, atol=1e-5)
+        # closing speed: the obstacles' last velocity towards the robot, over their cap
+        closing = np.sum(ov / vcap[:, None, None] * away, axis=-1)
+        np.testing.assert_allclose(g[:, 2 * m + m * n : 3 * m + m * n], closing, atol=1e-5)
+        b = g[:, 3 * m + m * n :]
+        rx = np.linalg.norm(x, axis=-1)
+        np.testing.assert_allclose(b[:, 0], 1 - rx / r0, atol=1e-5)
+        np.testing.assert_allclose(b[:, 2 : 2 + n], -x / rx[:, None], atol=1e-5)
+    # at step 30 the random obstacles move: some closing speeds are far from zero
+    assert np.abs(seen[1][5][:, d + 2 * m + m * n : d + 3 * m + m * n]).max() > 0.5
+
+
+def test_geometry_features_reject_a_short_observation() -> None:
+    from gymnasium import spaces
+
+    from baselines.geometry import GeometryFeatures
+
+    with pytest.raises(ValueError, match="needs a robot observation of at least"):
+        GeometryFeatures(spaces.Box(-1.0, 1.0, (10,)), m=4, n=2)
+
+
+def test_train_robot_with_geometry_features_runs_as_ppo_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`geometry_features = true` trains through the extractor; the zip carries it (SB3 stores the class), so
+    `ppo:PATH` runs the model in the bench with nothing else given, and its resume keeps it."""
+    from baselines.geometry import GeometryFeatures
+    from baselines.ppo_robot import PPORobotController
+    from navgame.cli import main
+    from navgame.game.rollout import rollout
+    from navgame.game.scenarios import make
+
+    out = tmp_path / "run"
+    cfg = tmp_path / "geo.toml"
+    cfg.write_text("n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\ngeometry_features = true\n")
+    argv = ["train-robot", "--adversary", "random", "--timesteps", "128", "--n-worlds", "4", "--out", str(out),
+            "--eval-episodes", "0", "--config", str(cfg)]  # fmt: skip
+    assert main(argv) == 0
+    ctrl = PPORobotController(out / "model.zip")
+    assert isinstance(ctrl.model.policy.features_extractor, GeometryFeatures)
+    res = rollout(make("swarm4"), f"ppo:{out / 'model.zip'}", "random", np.arange(4), max_steps=20)
+    assert res.steps.shape == (4,)
+    assert (
+        main(["train-robot", "--out", str(out), "--resume", "--timesteps", "256", "--eval-episodes", "0"])
+        == 0
+    )
+    assert isinstance(PPORobotController(out / "model.zip").model.policy.features_extractor, GeometryFeatures)

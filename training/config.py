@@ -236,6 +236,10 @@ class PPOConfig(ConfigIO):
         """``log_std_init``, or the trainer's default when it is not set (here 0.0)."""
         return 0.0 if self.log_std_init is None else float(self.log_std_init)
 
+    def extra_policy_kwargs(self) -> dict[str, Any]:
+        """SB3 ``policy_kwargs`` a trainer adds to the MLP's (here none)."""
+        return {}
+
     def scenario_overrides(self) -> dict[str, Any]:
         """The scenario overrides of the training game (the horizon, if set)."""
         return {"horizon": self.horizon} if self.horizon is not None else {}

@@ -105,14 +105,20 @@ def clone(
     lr: float = 1e-3,
     batch: int = 4096,
     seed: int = 0,
+    weights: np.ndarray | None = None,
 ) -> tuple[float, float]:
-    """Fit the policy's mean action to ``actions`` (MSE); returns the loss before and after."""
+    """Fit the policy's mean action to ``actions`` (mean squared error, each pair weighted by ``weights`` if
+    given, normalised to mean 1); returns the (unweighted) loss before and after."""
     import torch
 
     policy = model.policy
     device = policy.device
     x = torch.as_tensor(obs, device=device)
     y = torch.as_tensor(actions, device=device)
+    w = torch.ones(x.shape[0], device=device)
+    if weights is not None:
+        w = torch.as_tensor(np.asarray(weights, np.float32), device=device)
+        w = w / w.mean()
     params = [
         p
         for name, p in policy.named_parameters()
@@ -130,7 +136,8 @@ def clone(
         perm = torch.randperm(x.shape[0], generator=gen)
         for i in range(0, x.shape[0], batch):
             idx = perm[i : i + batch]
-            loss = ((policy.get_distribution(x[idx]).distribution.mean - y[idx]) ** 2).mean()
+            err = ((policy.get_distribution(x[idx]).distribution.mean - y[idx]) ** 2).mean(dim=1)
+            loss = (w[idx] * err).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -88,11 +88,13 @@ def _signals_held() -> Iterator[None]:
 
 
 def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
-    """The MLP of ``cfg``: layer sizes, activation, initial log standard deviation."""
+    """The MLP of ``cfg``: layer sizes, activation, initial log standard deviation, and the trainer's own
+    additions (:meth:`~training.config.PPOConfig.extra_policy_kwargs`, e.g. a features extractor)."""
     return {
         "net_arch": list(cfg.net_arch),
         "activation_fn": torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU,
         "log_std_init": cfg.initial_log_std(),
+        **cfg.extra_policy_kwargs(),
     }
 
 

@@ -67,6 +67,7 @@ __all__ = [
     "obstacle_obs_dim",
     "obstacle_observations",
     "robot_obs_dim",
+    "robot_clearance_index",
     "robot_observations",
     "navfn_feature_dim",
     "navfn_features",
@@ -89,6 +90,12 @@ def robot_obs_dim(params: SimParams, nf_k: float | None = None) -> int:
     """Length of the robot's observation vector (with ``nf_k``: and its :func:`navfn_features`)."""
     n, m = params.n, params.m
     return 2 * n + 2 * m * n + m + 4 + (0 if nf_k is None else navfn_feature_dim(params))
+
+
+def robot_clearance_index(params: SimParams) -> int:
+    """Where the robot's observation holds its clearance over ``rho0`` (the nearest surface, boundary included)."""
+    n, m = params.n, params.m
+    return 2 * n + 2 * m * n + m + 1
 
 
 def _ratio_high(params: SimParams, inverse_ratio_max: float | None) -> float:
