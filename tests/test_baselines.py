@@ -495,3 +495,28 @@ def test_train_robot_with_geometry_features_runs_as_ppo_spec(tmp_path) -> None: 
         == 0
     )
     assert isinstance(PPORobotController(out / "model.zip").model.policy.features_extractor, GeometryFeatures)
+
+
+def test_weighted_clone_fits_the_weighted_mean_of_conflicting_labels() -> None:
+    """Two labels for the same observation: the weighted MSE fit's mean action is their weighted mean
+    (closed form: w1 a1 + w2 a2 over w1 + w2), not the plain mean."""
+    import gymnasium as gym
+    from gymnasium import spaces
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from training.imitation import clone
+
+    class Const(gym.Env):  # type: ignore[type-arg]
+        observation_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    model = PPO("MlpPolicy", DummyVecEnv([Const]), device="cpu", seed=0)
+    x = np.tile(np.float32([[0.2, -0.4, 0.7]]), (400, 1))
+    y = np.zeros((400, 2), np.float32)
+    y[:200] = (0.8, 0.0)
+    y[200:] = (0.0, -0.8)
+    w = np.r_[np.full(200, 3.0), np.full(200, 1.0)]
+    clone(model, x, y, epochs=300, lr=3e-3, batch=400, weights=w)
+    mean = model.policy.get_distribution(model.policy.obs_to_tensor(x[:1])[0]).distribution.mean
+    np.testing.assert_allclose(mean.detach().numpy()[0], [0.6, -0.2], atol=0.02)
