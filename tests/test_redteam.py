@@ -135,6 +135,7 @@ ALL_STRATEGIES = (
     RT.LeadCup,
     RT.RatioSwitch,
     RT.Trap,
+    RT.Snare,
 )
 """Every scripted red-team class."""
 
@@ -305,8 +306,8 @@ def test_trap_model_matches_the_simulator_unobstructed():
     args = (np.empty((4, 2)), np.empty(2), np.empty((1, 2)), np.empty(2))
     orad = np.asarray(p.obstacle_radii, float)
     t_model = RT._trap_score(
-        s.robot[0], s.obstacles[0], np.zeros((4, 2)), s.target[0], orad, p.target_radius, 10.0, 0.3, 10.0,
-        p.dt, p.separation, 1.0, *args,
+        s.robot[0], s.obstacles[0], np.zeros((4, 2)), np.full(4, 10.0), s.target[0], orad, p.target_radius,
+        10.0, 0.3, 10.0, p.dt, p.separation, 1.0, *args,
     )  # fmt: skip
     steps = 0
     while not sim.done[0]:
@@ -342,3 +343,71 @@ def test_trap_blocks_more_than_intercept_on_fixed_starts():
         d = np.linalg.norm(s.robot - s.target, axis=-1) - sim.params.target_radius
         dist[name] = np.where(s.outcome == CAPTURE, 0.0, d)
     assert dist["trap"].mean() > dist["intercept"].mean() + 0.1
+
+
+def _cup_start(shift):
+    """A three-obstacle cup (gaps 0.021, opening towards the robot) 0.4 rho0 ahead of the robot on its line
+    to the target, its left flank moved ``shift`` outwards; the fourth obstacle out of the way."""
+    ro, R, y0 = 0.12, 0.17, -0.35
+    dth = 2 * np.arcsin((2 * ro + 0.021) / (2 * R))
+    cup = [[R * np.cos(np.pi / 2 + a), y0 + R * np.sin(np.pi / 2 + a)] for a in (-dth, 0.0, dth)]
+    obst = np.array(cup + [[0.65, -0.2]])
+    u = obst[0] - [0.0, y0]
+    obst[0] += shift * u / np.linalg.norm(u)
+    return np.array([[0.0, -0.75]]), obst[None], np.array([[0.0, 0.6]])
+
+
+def test_snare_builds_and_holds_a_static_trap_at_ratio_4():
+    """From an open cup that the robot (navfn k = 10) passes when the obstacles stand still, the snare at
+    ratio 4 brings it to rest short of the target and keeps it there: over the last 2 s of 15 the robot moves
+    less than 0.05 rho0 (it would cover 0.6 at full speed), well away from the target; speed caps kept."""
+    from navgame.game.rollout import rollout
+
+    sc = make("swarm4", speed_ratio=4.0, horizon=300)
+    start = _cup_start(0.15)
+    assert rollout(sc, "navfn:k=10", "static", [0], starts=start).outcome[0] == CAPTURE  # the pocket is open
+    traj, vmax = [], []
+
+    def rec(sim):
+        traj.append(sim.state.robot[0].copy())
+        vmax.append(np.linalg.norm(sim.state.obstacle_velocity[0], axis=-1).max() / sim.v_obstacle_max[0])
+
+    ep = rollout(sc, "navfn:k=10", "snare", [0], starts=start, on_step=rec)
+    assert ep.outcome[0] != CAPTURE
+    traj = np.asarray(traj)
+    assert np.linalg.norm(traj[-1] - traj[-41]) < 0.05
+    assert np.linalg.norm(traj[-1] - start[2][0]) > 0.5
+    assert max(vmax) <= 1 + 1e-6
+
+
+def test_snare_defaults_registry_and_trap_unchanged():
+    from navgame.policies import make_adversary
+
+    a = make_adversary("snare")
+    assert isinstance(a, RT.Snare) and isinstance(a, RT.Trap)
+    assert (a.horizon, a.settle, a.stops, a.arrive) == (5.0, 2.0, "1+0.5+0.25", True)
+    t = make_adversary("trap")
+    assert (t.settle, t.stops, t.arrive) == (0.0, "1", False)  # the trap's plans: moving throughout
+    with pytest.raises(ValueError, match=r"snare: stops"):
+        make_adversary("snare:stops=0+1")
+    with pytest.raises(ValueError, match=r"trap: settle"):
+        make_adversary("trap:settle=-1")
+
+
+def test_trap_score_stop_times_park_the_obstacles():
+    """In the look-ahead an obstacle moves only for its stop time: moving for 0 s is standing still, and
+    moving for the whole horizon is the constant-velocity plan (the trap's)."""
+    sim = _sim(E=1)
+    s, p = sim.state, sim.params
+    orad = np.asarray(p.obstacle_radii, float)
+    vel = np.tile([0.0, -0.075], (4, 1))  # every obstacle towards the robot at ratio 4
+
+    def score(v, stop, T=4.0):
+        args = (np.empty((4, 2)), np.empty(2), np.empty((1, 2)), np.empty(2))
+        return RT._trap_score(
+            s.robot[0], s.obstacles[0], v, stop, s.target[0], orad, p.target_radius, 10.0, 0.3, T, p.dt,
+            p.separation, 1.0, *args,
+        )  # fmt: skip
+
+    assert score(vel, np.zeros(4)) == score(np.zeros((4, 2)), np.full(4, 4.0))
+    assert score(vel, np.full(4, 4.0)) == score(vel, np.full(4, 1e9))

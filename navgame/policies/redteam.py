@@ -36,6 +36,10 @@ name            behaviour (literature idea)
                 held plan, intercept's, cage's, standing still, then each obstacle's heading improved in turn)
                 and keeps the plan that delays capture most / leaves the robot farthest from the target: the
                 obstacles steer the robot into a spurious minimum of phi (or a dynamic block) and hold it
+``snare``       trap for high ratios: a 5 s look-ahead whose plans may park obstacles (headings held for
+                part of the horizon, priors driven to their formation and stopped), scored with the
+                obstacles frozen for 2 s after the horizon: it prefers static traps (spurious minima the
+                obstacles build and hold) to dynamic delays that the fast robot outruns
 ==============  ===========================================================================================
 """
 
@@ -431,12 +435,13 @@ class RatioSwitch(Adversary):
 
 
 @numba.njit(cache=True)
-def _trap_score(x0, ob0, vel, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbuf, newpos):
+def _trap_score(x0, ob0, vel, stop, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbuf, newpos):
     """The robot's navfn law (full speed ``vr``) against obstacles at constant velocities ``vel`` (kept valid
-    as the simulator does) for ``T`` s, in units of rho0 (workspace radius 1). Steps of ``dt``, shortened to
-    half the robot's clearance over its speed (at least ``dt / 10``). Returns the capture time if the robot
-    reaches the target sphere, else ``T + wd * (distance to the target surface)`` (``T + 2 wd`` if it is
-    pinned against a surface): larger is better for the obstacles."""
+    as the simulator does), obstacle ``j`` moving for the first ``stop[j]`` s and standing still after, for
+    ``T`` s in all, in units of rho0 (workspace radius 1). Steps of ``dt``, shortened to half the robot's
+    clearance over its speed (at least ``dt / 10``). Returns the capture time if the robot reaches the target
+    sphere, else ``T + wd * (distance to the target surface)`` (``T + 2 wd`` if it is pinned against a
+    surface): larger is better for the obstacles."""
     m, n = ob0.shape
     for j in range(m):
         for a in range(n):
@@ -461,8 +466,11 @@ def _trap_score(x0, ob0, vel, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbu
         h = min(dt, T - t, max(0.5 * clear / vr, 0.1 * dt))
         _lp, lg = eval_point(x, ob, orad, tc, r_t, 1.0, k, dirbuf, 0)
         for j in range(m):
+            hj = min(h, stop[j] - t)
+            if hj <= 0.0:
+                continue
             for a in range(n):
-                newpos[a] = ob[j, a] + vel[j, a] * h
+                newpos[a] = ob[j, a] + vel[j, a] * hj
             if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
                 slide(j, newpos, ob, orad, tc, r_t, 1.0, sep)
                 if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
@@ -486,47 +494,55 @@ def _trap_score(x0, ob0, vel, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbu
 
 @numba.njit(cache=True)
 def _trap_plan(
-    robot, obst, target, active, orad, r_t, k, vr, vo, T, dt, sep, wd, priors, plan, n_dirs, sweeps, score
-):
-    """For every active world (units of rho0): the best of the held ``plan`` and the ``priors`` (B, P, m, n)
-    by :func:`_trap_score`, then ``sweeps`` rounds of coordinate ascent, each obstacle in turn trying
-    ``n_dirs`` headings at full speed ``vo`` and standing still. Writes ``plan`` and ``score`` in place."""
+    robot, obst, target, active, orad, r_t, k, vr, vo, T, dt, sep, wd, priors, pstop, plan, stop, n_dirs, durs,
+    sweeps, score,
+):  # fmt: skip
+    """For every active world (units of rho0): the best of the held ``plan`` (obstacle ``j`` moving for
+    ``stop[b, j]`` s) and the ``priors`` (B, P, m, n) with their stop times ``pstop`` (B, P, m) by
+    :func:`_trap_score`, then ``sweeps`` rounds of coordinate ascent, each obstacle in turn trying ``n_dirs``
+    headings at full speed ``vo`` for each duration of ``durs`` (s) and standing still. Writes ``plan``,
+    ``stop`` and ``score`` in place."""
     B, m, n = obst.shape
     ob = np.empty((m, n))
     x = np.empty(n)
     dirbuf = np.empty((1, n))
     newpos = np.empty(n)
     trial = np.empty((m, n))
+    tstop = np.empty(m)
     for b in range(B):
         if not active[b]:
             continue
         best = plan[b]
-        sb = _trap_score(
-            robot[b], obst[b], best, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos
-        )
+        bstop = stop[b]
+        sb = _trap_score(robot[b], obst[b], best, bstop, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
         for p in range(priors.shape[1]):
-            s = _trap_score(robot[b], obst[b], priors[b, p], target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
+            s = _trap_score(robot[b], obst[b], priors[b, p], pstop[b, p], target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
             if s > sb + 1e-9:
                 sb = s
                 best[:, :] = priors[b, p]
+                bstop[:] = pstop[b, p]
         for _ in range(sweeps):
             improved = False
             for j in range(m):
                 trial[:, :] = best
-                for c in range(n_dirs + 1):
-                    if c == n_dirs:
+                tstop[:] = bstop
+                for c in range(n_dirs * durs.shape[0] + 1):
+                    if c == n_dirs * durs.shape[0]:
                         trial[j, 0] = 0.0
                         trial[j, 1] = 0.0
+                        tstop[j] = 0.0
                     else:
-                        ang = 2.0 * math.pi * c / n_dirs
+                        ang = 2.0 * math.pi * (c % n_dirs) / n_dirs
                         trial[j, 0] = vo[b] * math.cos(ang)
                         trial[j, 1] = vo[b] * math.sin(ang)
-                    s = _trap_score(robot[b], obst[b], trial, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
+                        tstop[j] = durs[c // n_dirs]
+                    s = _trap_score(robot[b], obst[b], trial, tstop, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
                     if s > sb + 1e-9:
                         sb = s
                         improved = True
                         best[j, 0] = trial[j, 0]
                         best[j, 1] = trial[j, 1]
+                        bstop[j] = tstop[j]
             if not improved:
                 break
         score[b] = sb
@@ -546,11 +562,12 @@ class Trap(Adversary):
     held) until the next replan. In effect the obstacles steer the robot into a spurious local minimum of phi
     that they create (at uncertified k) or a dynamic block, and then stand still or shadow it. Planar worlds;
     deterministic and batch-independent; the model ignores the robot's substeps and speed gain (saturated law).
-    Cost: about ``(P + 1 + sweeps * m * (n_dirs + 1)) * horizon / dt_look`` navfn evaluations per world and
-    replan (~0.2-0.6 ms per world-step at the defaults, one core). Measured (swarm4, 100 held-out starts,
-    horizon 1200): capture 0.50 / 0.61 / 0.73 against navfn k = 10 at ratios 4 / 5.66 / 8 (intercept 0.70 /
-    0.81 / 0.88), 0.73 / 0.84 against k = 2 at 4 / 5.66 (intercept 1.0); no gain against k = 1000 (1.0; cage
-    0.38 at ratio 4) nor on fig4 (0.99).
+    Cost: about ``(P (1 + arrive) + 1 + sweeps * m * (n_dirs * len(stops) + 1)) * (horizon + settle) /
+    dt_look`` navfn evaluations per world and replan (~0.2-0.6 ms per world-step at the defaults, one core).
+    Measured (swarm4, 100 held-out starts, horizon 1200): capture 0.50 / 0.61 / 0.73 against navfn k = 10 at
+    ratios 4 / 5.66 / 8 (intercept 0.70 / 0.81 / 0.88), 0.73 / 0.84 against k = 2 at 4 / 5.66 (intercept
+    1.0); no gain against k = 1000 (1.0; cage 0.38 at ratio 4) nor on fig4 (0.99). The defaults of
+    ``settle``, ``stops`` and ``arrive`` give the plans described above; :class:`Snare` turns them on.
 
     ==================  =================  ======================================================
     parameter           default            meaning
@@ -564,6 +581,14 @@ class Trap(Adversary):
     sweeps              1                  rounds of coordinate ascent (>= 0)
     wd                  1.0                weight of the final distance in the score (s per rho0)
     priors              "intercept+cage"   '+'-separated registered strategies seeding the plan
+    settle              0.0                after the horizon the obstacles stand still and the robot
+                                           runs on for this long (s): plans whose block outlasts
+                                           the obstacles' motion (a static trap) score higher
+    stops               "1"                '+'-separated fractions of the horizon: each heading of
+                                           the ascent is also tried moving for only that long, then
+                                           standing still ("1": moving throughout, the old plans)
+    arrive              False              each prior also as "full speed to its one-step target,
+                                           then stop" (formations that park, e.g. a pocket)
     ==================  =================  ======================================================
     """
 
@@ -575,6 +600,9 @@ class Trap(Adversary):
     sweeps: int = 1
     wd: float = 1.0
     priors: str = "intercept+cage"
+    settle: float = 0.0
+    stops: str = "1"
+    arrive: bool = False
     name = "trap"
 
     def __post_init__(self) -> None:
@@ -589,10 +617,19 @@ class Trap(Adversary):
             (int(self.n_dirs) == self.n_dirs >= 1, f"n_dirs must be an integer >= 1, got {self.n_dirs}"),
             (int(self.sweeps) == self.sweeps >= 0, f"sweeps must be an integer >= 0, got {self.sweeps}"),
             (self.wd >= 0, f"wd must be >= 0, got {self.wd}"),
+            (0 <= self.settle < math.inf, f"settle must be >= 0 s, got {self.settle}"),
         )
         for ok, msg in checks:
             if not ok:
-                raise ValueError(f"trap: {msg}")
+                raise ValueError(f"{self.name}: {msg}")
+        try:
+            self._durs = np.array([float(f) for f in str(self.stops).split("+") if f], np.float64)
+        except ValueError:
+            self._durs = np.empty(0)
+        if not (self._durs.size and np.all((self._durs > 0) & (self._durs <= 1))):
+            raise ValueError(
+                f"{self.name}: stops must be '+'-separated fractions in (0, 1], got {self.stops!r}"
+            )
         self._prior_advs = [registry.build("adversary", s) for s in str(self.priors).split("+") if s]
         self._plan: np.ndarray | None = None
 
@@ -614,17 +651,30 @@ class Trap(Adversary):
         s, p = sim.state, sim.params
         B, m, n = s.obstacles.shape
         if n != 2:
-            raise ValueError(f"trap: planar worlds only (n = 2), got n = {n}")
+            raise ValueError(f"{self.name}: planar worlds only (n = 2), got n = {n}")
         vo = sim.v_obstacle_max
+        H = float(self.horizon)
         if self._plan is None or self._plan.shape != (B, m, n):
             self._plan = np.zeros((B, m, n))
+            self._stop = np.full((B, m), H)
+            self._t0 = s.t.copy()
         active = ~sim.done & (s.steps % int(self.replan) == 0)
         if active.any():
             cand = [np.asarray(a.act(sim), np.float64) for a in self._prior_advs] + [np.zeros((B, m, n))]
             pri = np.stack(cand, axis=1)
             nrm = np.linalg.norm(pri, axis=-1, keepdims=True)
             cap = vo[:, None, None, None]
+            pstop = np.full(pri.shape[:3], H)
+            if self.arrive:  # each prior also as "go at full speed to its one-step target, then stop"
+                arr = np.minimum(nrm[..., 0] * p.dt / np.maximum(cap[..., 0], 1e-300), H)
+                pri = np.concatenate([pri, pri], axis=1)
+                pstop = np.concatenate([pstop, arr], axis=1)
+                nrm = np.concatenate([nrm, nrm], axis=1)
             pri = np.where(nrm > cap, pri * cap / np.maximum(nrm, 1e-300), pri)
+            # the held plan's remaining motion: a full-horizon stop is "moving throughout"
+            el = (s.t - self._t0)[:, None]
+            held = np.where(self._stop >= H - 1e-9, H, np.maximum(self._stop - el, 0.0))
+            stop = np.ascontiguousarray(np.where(active[:, None], held, self._stop))
             inv = 1.0 / p.rho0
             plan = np.ascontiguousarray(self._plan * inv)
             _trap_plan(
@@ -637,18 +687,63 @@ class Trap(Adversary):
                 self.robot_k(sim),
                 sim.v_robot_max * inv,
                 vo * inv,
-                float(self.horizon),
+                H + float(self.settle),
                 float(self.dt_look),
                 p.separation * inv,
                 float(self.wd),
                 np.ascontiguousarray(pri * inv),
+                np.ascontiguousarray(pstop),
                 plan,
+                stop,
                 int(self.n_dirs),
+                self._durs * H,
                 int(self.sweeps),
                 np.empty(B),
             )
             self._plan = plan * p.rho0
-        return self._plan.copy()
+            self._stop = stop
+            self._t0 = np.where(active, s.t, self._t0)
+        # obstacle j moves for the first stop[j] s after its world's last replan (a partial last step)
+        frac = np.clip((self._stop - (s.t - self._t0)[:, None]) / p.dt, 0.0, 1.0)
+        frac = np.where(self._stop >= H - 1e-9, 1.0, frac)
+        return self._plan * frac[..., None]
+
+
+@dataclass
+class Snare(Trap):
+    """:class:`Trap` tuned to build a *static* trap at high speed ratios: plans may park obstacles.
+
+    At ratio >= 4 the robot is past the obstacles in a few seconds unless it comes to rest in a spurious
+    minimum of phi, where its speed no longer matters. Three changes to the look-ahead aim at that: every
+    heading of the coordinate ascent is also tried for only part of the horizon and then standing still
+    (``stops``: a formation the obstacles reach and hold), every prior is also tried as "go at full speed to
+    its one-step target, then stop" (``arrive``: the pocket, cage and cup formations parked), and after the
+    ``horizon`` the obstacles freeze while the robot runs on ``settle`` s, so a plan only scores as a block
+    if the robot stays blocked once the obstacles stop (a static trap, not a dynamic delay). The horizon is
+    5 s (the robot's whole unobstructed approach, ~1.2 rho0 at 0.3 rho0/s) and the priors add ``pocket`` and
+    ``cupguard``. Cost about 3-3.5x the trap's (1.8-2.1 ms per world-step on a core shared with other jobs,
+    the trap 0.6 there). Measured (swarm4, 100 held-out starts, horizon 1200, ratios 2.83 / 4 / 5.66 / 8):
+    capture 0.00 / 0.36 / 0.71 / 0.81 against navfn k = 2 (trap 0.43 / 0.66 / 0.78 / 0.82; widecup 0.70 at
+    4), 0.43 / 0.59 / 0.67 / 0.72 against k = 10 (trap 0.41 / 0.52 / 0.68 / 0.78: no significant
+    difference), 1.0 against k = 1000 (no gain, as the trap). Other parameters as :class:`Trap`.
+
+    ==================  ======================================  ==========================================
+    parameter           default                                 meaning
+    ==================  ======================================  ==========================================
+    horizon             5.0                                     look-ahead while the obstacles move (s)
+    settle              2.0                                     then obstacles still, robot runs on (s)
+    stops               "1+0.5+0.25"                            heading durations (fractions of horizon)
+    arrive              True                                    priors also parked at their targets
+    priors              "intercept+cage+pocket+cupguard"        strategies seeding the plan
+    ==================  ======================================  ==========================================
+    """
+
+    horizon: float = 5.0
+    settle: float = 2.0
+    stops: str = "1+0.5+0.25"
+    arrive: bool = True
+    priors: str = "intercept+cage+pocket+cupguard"
+    name = "snare"
 
 
 STRATEGIES = {
@@ -663,6 +758,7 @@ STRATEGIES = {
     "leadcup": LeadCup,
     "switch": RatioSwitch,
     "trap": Trap,
+    "snare": Snare,
 }
 __all__ = [
     "Interceptor",
@@ -676,6 +772,7 @@ __all__ = [
     "LeadCup",
     "RatioSwitch",
     "Trap",
+    "Snare",
     "STRATEGIES",
 ]
 
@@ -692,5 +789,6 @@ for _name, _cls in (
     ("leadcup", LeadCup),
     ("switch", RatioSwitch),
     ("trap", Trap),
+    ("snare", Snare),
 ):
     registry.register("adversary", _name, _cls, source="navgame")
