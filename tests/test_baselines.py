@@ -412,6 +412,25 @@ def test_shipped_ppo_robot_behind_the_safety_filter_never_collides(adversary: st
         assert ep.collisions == 0, (adversary, ratio)
 
 
+def test_shipped_plain_ppo_robot_rarely_collides_with_static_and_random_obstacles() -> None:
+    """The safety bar of the plain robot: at most 5 % collisions against static and random obstacles over
+    speed ratios 1-8 (the suites' sqrt-2 grid), on starts it was not trained, warm-started or picked on."""
+    from baselines import SHIPPED_ROBOT
+    from navgame.game import scenarios
+    from navgame.game.rollout import rollout
+
+    if not SHIPPED_ROBOT.is_file():
+        pytest.skip("the shipped model is not there yet")
+    collisions = episodes = 0
+    for ratio in 2.0 ** (np.arange(7) / 2):
+        sc = scenarios.make("swarm4", speed_ratio=float(ratio))
+        for adversary in ("static", "random"):
+            ep = rollout(sc, f"ppo:{SHIPPED_ROBOT}", adversary, 910_000_000 + np.arange(24))
+            collisions += ep.collisions
+            episodes += len(ep.seeds)
+    assert collisions <= 0.05 * episodes, (collisions, episodes)
+
+
 def test_geometry_features_are_the_range_sensor_readings_of_the_state() -> None:
     """GeometryFeatures, run on the plain observation, returns each obstacle's clearance, its log, the unit
     direction away and the closing speed, and the boundary's, as computed here from the simulator's state."""
