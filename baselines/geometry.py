@@ -8,9 +8,8 @@ each obstacle and for the workspace boundary, what a range sensor reports (clear
 unit direction away, the closing speed). It is a deterministic function of the observation the plain robot
 already has: no navigation-function information, nothing the observation does not contain.
 
-Input layout (:mod:`navgame.sim.observations`, ``robot_obs_dim = 2n + 2mn + m + 4``): own position, target
-relative, obstacles relative ``(o_j - x) / rho0``, obstacle velocities over their cap, radii over rho0, the
-target's radius, the minimum clearance, the speed ratio ``v_o / v_r`` and the time fraction.
+Input layout: :func:`navgame.sim.observations.robot_obs_layout` (own position, target relative, obstacles
+relative ``(o_j - x) / rho0``, obstacle velocities over their cap, radii over rho0, ...).
 
 Features appended to the observation, per obstacle ``j`` (with ``d_j = |o_j - x| / rho0``) and then for the
 boundary (``d = 1 - |x| / rho0``, the direction away is ``-x / |x|``):
@@ -21,7 +20,8 @@ feature                size  meaning
 clearance              1     ``c_j = d_j - rho_j / rho0`` (boundary: ``1 - |x| / rho0``)
 log clearance          1     ``log(max(c_j, 1e-4))``: resolves the last few percent of rho0
 direction away         n     ``-(o_j - x) / |o_j - x|`` (boundary: ``-x / |x|``)
-closing speed          1     ``v_j . (x - o_j) / |x - o_j|`` in units of the obstacle cap (boundary: 0)
+closing speed          1     ``v_j . (x - o_j) / |x - o_j|`` in units of the obstacle cap (boundary: a
+                             constant 0, kept so the shipped models' input size stays)
 =====================  ====  ===================================================================
 
 SB3 stores the extractor's class and arguments in the model's zip, so ``ppo:PATH`` runs such a model with no
@@ -34,6 +34,8 @@ from typing import Any
 
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+from navgame.sim.observations import robot_obs_layout
 
 __all__ = ["GeometryFeatures", "geometry_dim"]
 
@@ -51,20 +53,22 @@ class GeometryFeatures(BaseFeaturesExtractor):
 
     def __init__(self, observation_space: Any, m: int, n: int) -> None:
         d = int(observation_space.shape[0])
-        expect = 2 * n + 2 * m * n + m + 4
+        layout = robot_obs_layout(m, n)
+        expect = layout["time"].stop
         if d < expect:
             raise ValueError(
                 f"GeometryFeatures(m={m}, n={n}) needs a robot observation of at least {expect} numbers, got {d}"
             )
         super().__init__(observation_space, d + geometry_dim(m, n))
         self.m, self.n = int(m), int(n)
+        self.layout = layout
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        m, n = self.m, self.n
-        x = obs[:, :n]
-        rel = obs[:, 2 * n : 2 * n + m * n].reshape(-1, m, n)  # (o_j - x) / rho0
-        vel = obs[:, 2 * n + m * n : 2 * n + 2 * m * n].reshape(-1, m, n)
-        rad = obs[:, 2 * n + 2 * m * n : 2 * n + 2 * m * n + m]
+        m, n, at = self.m, self.n, self.layout
+        x = obs[:, at["position"]]
+        rel = obs[:, at["obstacles"]].reshape(-1, m, n)  # (o_j - x) / rho0
+        vel = obs[:, at["velocities"]].reshape(-1, m, n)
+        rad = obs[:, at["radii"]]
         dist = torch.linalg.norm(rel, dim=-1)
         away = -rel / dist.clamp_min(_EPS).unsqueeze(-1)
         clear = dist - rad

@@ -126,7 +126,9 @@ class RobotTrainConfig(PPOConfig):
     imitate_epochs: int = 10
     """Passes over them."""
     imitate_batch: int = 4096
-    """Minibatch size of the warm start's fits (smaller: more Adam steps per pass over the data)."""
+    """Minibatch size of the warm start's first fit (smaller: more Adam steps per pass over the data). The
+    DAgger rounds fit in minibatches of 4096 whatever this says (the recipe the shipped robots were trained
+    with)."""
     imitate_near_weight: float = 0.0
     """Weight the warm start's pairs by ``1 + w exp(-c / 0.05)``, ``c`` the robot's clearance over rho0 (the
     observation's clearance slot): the clone's errors matter next to obstacles, where the teacher turns
@@ -379,11 +381,11 @@ def train(
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
     their own episode seeds)."""
-    from navgame.sim.observations import robot_clearance_index
+    from navgame.sim.observations import robot_obs_layout
     from training.imitation import clone, collect_robot_demonstrations
 
     demo_env = robot_env(cfg, cfg.seed + 7_919)
-    slot = robot_clearance_index(demo_env.sim.params)
+    slot = robot_obs_layout(demo_env.m, demo_env.n)["clearance"].start
 
     def weights(o: np.ndarray) -> np.ndarray | None:
         if not cfg.imitate_near_weight:
@@ -400,8 +402,8 @@ def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     for r in range(cfg.imitate_rounds):  # DAgger: the student's states, the teacher's labels, aggregated
         o2, a2 = collect_robot_demonstrations(demo_env, cfg.imitate_k, cfg.imitate_samples, student=model)
         obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
-        before, after = clone(
-            model, obs, act, cfg.imitate_epochs, seed=cfg.seed + r + 1, weights=weights(obs)
+        before, after = clone(  # minibatches of 4096, see imitate_batch
+            model, obs, act, cfg.imitate_epochs, batch=4096, seed=cfg.seed + r + 1, weights=weights(obs)
         )
         print(f"DAgger round {r + 1}: {len(obs)} pairs, MSE {before:.3f} -> {after:.3f}")
 

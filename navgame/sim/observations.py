@@ -67,7 +67,7 @@ __all__ = [
     "obstacle_obs_dim",
     "obstacle_observations",
     "robot_obs_dim",
-    "robot_clearance_index",
+    "robot_obs_layout",
     "robot_observations",
     "navfn_feature_dim",
     "navfn_features",
@@ -86,16 +86,23 @@ def obstacle_obs_dim(params: SimParams) -> int:
     return 4 * n + (m - 1) * n + 4
 
 
+def robot_obs_layout(m: int, n: int) -> dict[str, slice]:
+    """Where each part of the robot's observation sits (``m`` obstacles in ``n``-D; the table in the module
+    docstring): ``position``, ``target``, ``obstacles`` (``(o_j - x) / rho0``, m n), ``velocities`` (m n),
+    ``radii`` (m), ``target_radius``, ``clearance``, ``ratio``, ``time``."""
+    sizes = [("position", n), ("target", n), ("obstacles", m * n), ("velocities", m * n), ("radii", m)]
+    sizes += [("target_radius", 1), ("clearance", 1), ("ratio", 1), ("time", 1)]
+    out, at = {}, 0
+    for name, size in sizes:
+        out[name] = slice(at, at + size)
+        at += size
+    return out
+
+
 def robot_obs_dim(params: SimParams, nf_k: float | None = None) -> int:
     """Length of the robot's observation vector (with ``nf_k``: and its :func:`navfn_features`)."""
-    n, m = params.n, params.m
-    return 2 * n + 2 * m * n + m + 4 + (0 if nf_k is None else navfn_feature_dim(params))
-
-
-def robot_clearance_index(params: SimParams) -> int:
-    """Where the robot's observation holds its clearance over ``rho0`` (the nearest surface, boundary included)."""
-    n, m = params.n, params.m
-    return 2 * n + 2 * m * n + m + 1
+    end = robot_obs_layout(params.m, params.n)["time"].stop
+    return end + (0 if nf_k is None else navfn_feature_dim(params))
 
 
 def _ratio_high(params: SimParams, inverse_ratio_max: float | None) -> float:
