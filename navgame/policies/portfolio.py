@@ -76,6 +76,8 @@ class Portfolio(Adversary):
         self._specs = specs
         self._members = self._build()
         self._choice = np.empty(0, np.int64)
+        self._blocked = np.empty(0, bool)
+        self._planned_at = np.empty(0, np.int64)
 
     def _build(self) -> list[Adversary]:
         out = []
@@ -100,6 +102,16 @@ class Portfolio(Adversary):
     def choice(self) -> np.ndarray:
         """Per world (B,), the index into the members of the strategy it plays (-1 before its first plan)."""
         return self._choice
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """Per world (B,), whether its last plan forecast a block (the robot not captured by the horizon)."""
+        return self._blocked
+
+    @property
+    def specs(self) -> list[str]:
+        """The members' specs, in the order they are tried."""
+        return list(self._specs)
 
     def act(self, sim: BatchSim) -> np.ndarray:
         s = sim.state

@@ -1,0 +1,57 @@
+"""Which member of the portfolio blocks which start: the portfolio's capture rate on held-out starts, the member
+it plays in each blocked world, and whether its forecasts matched the played outcomes.
+
+    python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4
+    python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members cage+intercept+trap+snare
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from navgame.bench.config import SEED_STRIDE  # noqa: E402
+from navgame.game.rollout import rollout  # noqa: E402
+from navgame.game.scenarios import make  # noqa: E402
+from navgame.policies.portfolio import Portfolio  # noqa: E402
+from navgame.sim import CAPTURE  # noqa: E402
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="swarm4")
+    p.add_argument("--controller", required=True)
+    p.add_argument("--ratio", type=float, required=True)
+    p.add_argument("--members", default=Portfolio.members, help="'+'-separated strategies (default: its own)")
+    p.add_argument("--replan", type=int, default=Portfolio.replan)
+    p.add_argument("--starts", type=int, default=100)
+    p.add_argument(
+        "--seed", type=int, default=777, help="base seed: starts seed * 1,000,000 + e (default 777)"
+    )
+    p.add_argument("--horizon", type=int, default=1200)
+    a = p.parse_args()
+    seeds = a.seed * SEED_STRIDE + np.arange(a.starts)
+    adv = Portfolio(members=a.members, replan=a.replan)
+    t0 = time.perf_counter()
+    ep = rollout(make(a.scenario, speed_ratio=a.ratio, horizon=a.horizon), a.controller, adv, seeds)
+    wall = time.perf_counter() - t0
+    blocked = ep.outcome != CAPTURE
+    print(
+        f"{a.controller} vs portfolio at ratio {a.ratio:g} ({a.scenario}, {a.starts} starts from seed "
+        f"{seeds[0]}): capture {ep.captures / len(ep):.2f}, blocked {int(blocked.sum())} "
+        f"(collisions {ep.collisions}), {wall:.1f} s"
+    )
+    counts = np.bincount(adv.choice[blocked], minlength=len(adv.specs))
+    for spec, c in zip(adv.specs, counts):
+        if c:
+            print(f"  {spec:12s} plays {c} of the blocked worlds")
+    print(f"  forecast != played outcome in {int(np.sum(adv.blocked != blocked))} of {len(ep)} worlds")
+
+
+if __name__ == "__main__":
+    main()
