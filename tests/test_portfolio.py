@@ -95,3 +95,15 @@ def test_spec_round_trips():
     adv = make_adversary("portfolio:members=cage+intercept,replan=50,lookahead=200")
     again = make_adversary(adv.spec())
     assert (again.members, again.replan, again.lookahead) == ("cage+intercept", 50, 200)
+
+
+def test_short_lookahead_counts_running_worlds_as_blocked():
+    """With a look-ahead too short for any capture every forecast is a block, so every world plays the first
+    member: the episodes are those of the first member alone."""
+    sc = _scenario()
+    adv = Portfolio(members="intercept+cage", replan=0, lookahead=3)
+    ep = rollout(sc, "navfn:k=10", adv, SEEDS)
+    alone = rollout(sc, "navfn:k=10", "intercept", SEEDS)
+    assert np.all(adv.choice == 0) and adv.blocked.all()
+    np.testing.assert_array_equal(ep.outcome, alone.outcome)
+    np.testing.assert_array_equal(ep.t, alone.t)
