@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from navgame import registry
 from navgame.policies.adversaries import Adversary
+from navgame.policies.portfolio import Portfolio
 from navgame.sim import BatchSim
 from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
 
@@ -271,6 +272,15 @@ class PolicyAdversary(Adversary):
                 raise ValueError(
                     f"adversary {name!r} is a residual on base {self.base_spec!r}: {exc}"
                 ) from None
+            if isinstance(self.base, Portfolio):
+                # the portfolio's forecasts play each member with this residual on top: what is then played
+                self.base.play_as = self.on_base
+
+    def on_base(self, base: Adversary) -> PolicyAdversary:
+        """The same policy as a residual on another base (a portfolio's member, for its forecasts)."""
+        return PolicyAdversary(
+            self.policy, self.deterministic, f"{self.name} on {base.spec()}", base, self.residual_scale
+        )
 
     def reset(self, sim: BatchSim) -> None:
         """Check at the episode's start that the model observes what this scenario gives; reset the base."""

@@ -37,6 +37,7 @@ RVO2 simulators cannot be copied). Planar or not: as its members.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,6 +76,10 @@ class Portfolio(Adversary):
             )
         self._specs = specs
         self._members = self._build()
+        self.play_as: Callable[[Adversary], Adversary] | None = None
+        """How a member is played, if not alone: a residual adversary on the portfolio sets its own policy on
+        top of the member here (:meth:`navgame.policies.learned.PolicyAdversary.on_base`), so the forecasts play
+        what is then played."""
         self._choice = np.empty(0, np.int64)
         self._blocked = np.empty(0, bool)
         self._planned_at = np.empty(0, np.int64)
@@ -139,6 +144,8 @@ class Portfolio(Adversary):
         horizon plus the final distance to the target: larger is better for the obstacles). The game and the
         member are untouched."""
         f_sim, f_adv = copy.deepcopy((sim, self._members[member]))
+        if self.play_as is not None:
+            f_adv = self.play_as(f_adv)
         f_sim.state.outcome[~worlds] = TIMEOUT  # frozen: the kernel and the members skip finished worlds
         limit = int(self.lookahead) or sim.params.horizon
         for _ in range(limit):
