@@ -107,3 +107,26 @@ def test_short_lookahead_counts_running_worlds_as_blocked():
     assert np.all(adv.choice == 0) and adv.blocked.all()
     np.testing.assert_array_equal(ep.outcome, alone.outcome)
     np.testing.assert_array_equal(ep.t, alone.t)
+
+
+def _nudge(obs):
+    """A fixed 'policy' for residual tests: a correction that depends on the observation (in [-1, 1])."""
+    return np.tanh(3.0 * obs[:, 2:4]) * np.array([1.0, -1.0])
+
+
+def test_a_residual_on_the_portfolio_forecasts_what_it_plays():
+    """A residual adversary on the portfolio: its forecasts play each member with the residual on top, so a world
+    is blocked iff one of the members, with the same residual on top and played alone, blocks it."""
+    from navgame.policies.learned import PolicyAdversary
+
+    sc = _scenario()
+    members = ["cage", "intercept", "cupguard"]
+    alone = [
+        rollout(sc, "navfn:k=10", PolicyAdversary(_nudge, base=m, residual_scale=0.5), SEEDS) for m in members
+    ]
+    blocked_alone = np.array([ep.outcome != CAPTURE for ep in alone])
+    pf = Portfolio(members="+".join(members), replan=0)
+    adv = PolicyAdversary(_nudge, base=pf, residual_scale=0.5)
+    ep = rollout(sc, "navfn:k=10", adv, SEEDS)
+    np.testing.assert_array_equal(pf.blocked, ep.outcome != CAPTURE)  # the forecast is the game
+    np.testing.assert_array_equal(ep.outcome != CAPTURE, blocked_alone.any(axis=0))
