@@ -23,6 +23,21 @@ from navgame.game.rollout import rollout  # noqa: E402
 from navgame.game.scenarios import make  # noqa: E402
 
 
+def add_start_arguments(p: argparse.ArgumentParser) -> None:
+    """``--starts``, ``--seed`` and ``--horizon``: the held-out starts of the suites (base seed 777) and their
+    1200-step horizon (also used by ``portfolio_choices.py``)."""
+    p.add_argument("--starts", type=int, default=100)
+    p.add_argument(
+        "--seed", type=int, default=777, help="base seed: starts seed * 1,000,000 + e (default 777)"
+    )
+    p.add_argument("--horizon", type=int, default=1200)
+
+
+def start_seeds(a: argparse.Namespace) -> np.ndarray:
+    """The episode seeds of :func:`add_start_arguments`' starts."""
+    return a.seed * SEED_STRIDE + np.arange(a.starts)
+
+
 def crossing(ratios: list[float], rates: list[float]) -> str:
     """The first ratio where the rate reaches 0.5, interpolated linearly on log ratio; '<' or '>' if none."""
     if rates[0] >= 0.5:
@@ -40,13 +55,9 @@ def main() -> None:
     p.add_argument("--controllers", nargs="+", required=True)
     p.add_argument("--adversaries", nargs="+", required=True)
     p.add_argument("--ratios", nargs="+", type=float, required=True)
-    p.add_argument("--starts", type=int, default=100)
-    p.add_argument(
-        "--seed", type=int, default=777, help="base seed: starts seed * 1,000,000 + e (default 777)"
-    )
-    p.add_argument("--horizon", type=int, default=1200)
+    add_start_arguments(p)
     a = p.parse_args()
-    seeds = a.seed * SEED_STRIDE + np.arange(a.starts)
+    seeds = start_seeds(a)
     ratios = sorted(a.ratios)
     for ctrl in a.controllers:
         for adv in a.adversaries:

@@ -14,8 +14,8 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from fine_grid import add_start_arguments, start_seeds  # noqa: E402 - the script beside this one
 
-from navgame.bench.config import SEED_STRIDE  # noqa: E402
 from navgame.game.rollout import rollout  # noqa: E402
 from navgame.game.scenarios import make  # noqa: E402
 from navgame.policies.portfolio import Portfolio  # noqa: E402
@@ -29,13 +29,9 @@ def main() -> None:
     p.add_argument("--ratio", type=float, required=True)
     p.add_argument("--members", default=Portfolio.members, help="'+'-separated strategies (default: its own)")
     p.add_argument("--replan", type=int, default=Portfolio.replan)
-    p.add_argument("--starts", type=int, default=100)
-    p.add_argument(
-        "--seed", type=int, default=777, help="base seed: starts seed * 1,000,000 + e (default 777)"
-    )
-    p.add_argument("--horizon", type=int, default=1200)
+    add_start_arguments(p)
     a = p.parse_args()
-    seeds = a.seed * SEED_STRIDE + np.arange(a.starts)
+    seeds = start_seeds(a)
     adv = Portfolio(members=a.members, replan=a.replan)
     t0 = time.perf_counter()
     ep = rollout(make(a.scenario, speed_ratio=a.ratio, horizon=a.horizon), a.controller, adv, seeds)
