@@ -109,7 +109,7 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     assert style.color_of("adversary", "swarm:nu1=3") == style.color_of("adversary", "swarm:nu1=9")
     names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "intercept", "cage",
              "cupguard", "leadcup", "hugguard", "guard", "widecup", "switch", "pocket", "shieldcup", "trap", "snare",
-             "portfolio"]  # fmt: skip
+             "portfolio", "portfolio_snare"]  # fmt: skip
     assert set(names) == set(style.ADVERSARY_COLORS) == set(style.ADVERSARY_MARKERS)
     assert len({style.color_of("adversary", n) for n in names}) == len(names)
     assert style.TARGET_COLOR not in {style.color_of("adversary", n) for n in names}

@@ -44,14 +44,17 @@ def test_plan_once_blocks_exactly_the_worlds_some_member_blocks_alone():
         np.testing.assert_array_equal(ep.t[sel], e.t[sel])
 
 
-def test_replanning_keeps_every_block_and_is_reproducible():
+def test_replanning_keeps_every_block_finds_more_and_is_reproducible():
     """Re-planning only touches worlds forecast to be captured: every world blocked when planned once stays
-    blocked, and the same seeds give the same episodes bit for bit."""
+    blocked, switching blocks more here, the final forecasts are the played outcomes, and the same seeds give
+    the same episodes bit for bit."""
     sc = _scenario(ratio=2.83)
     once = rollout(sc, "navfn:k=2", "portfolio:members=cage+intercept,replan=0", SEEDS)
-    again = [rollout(sc, "navfn:k=2", "portfolio:members=cage+intercept,replan=20", SEEDS) for _ in range(2)]
+    advs = [Portfolio(members="cage+intercept", replan=20) for _ in range(2)]
+    again = [rollout(sc, "navfn:k=2", a, SEEDS) for a in advs]
     assert np.all(again[0].outcome[once.outcome != CAPTURE] != CAPTURE)
-    assert again[0].captures <= once.captures
+    assert again[0].captures < once.captures
+    np.testing.assert_array_equal(advs[0].blocked, again[0].outcome != CAPTURE)
     for f in ("outcome", "t", "min_clearance", "phi"):
         np.testing.assert_array_equal(getattr(again[0], f), getattr(again[1], f))
 
@@ -65,7 +68,8 @@ def test_forecast_leaves_the_game_untouched_and_predicts_it():
     adv = Portfolio(members="cage", replan=0)
     adv.reset(sim)
     before = sim.state.robot.copy(), sim.state.obstacles.copy(), sim.state.steps.copy()
-    cap, score = adv.forecast(sim, 0, np.ones(len(SEEDS), bool))
+    cap, final, score = adv.forecast(sim, 0, np.ones(len(SEEDS), bool))
+    assert final.all()  # to the horizon: every world ends
     np.testing.assert_array_equal(sim.state.robot, before[0])
     np.testing.assert_array_equal(sim.state.obstacles, before[1])
     np.testing.assert_array_equal(sim.state.steps, before[2])
@@ -83,6 +87,10 @@ def test_forecast_leaves_the_game_untouched_and_predicts_it():
         ("portfolio:members=cage+portfolio", "cannot contain itself"),
         ("portfolio:replan=-1", "replan must be an integer >= 0"),
         ("portfolio:lookahead=2.5", "lookahead must be an integer >= 0"),
+        ("portfolio:replan=inf", "replan must be an integer >= 0"),
+        ("portfolio:lookahead=nan", "lookahead must be an integer >= 0"),
+        ("portfolio:replan=True", "replan must be an integer >= 0"),
+        ("portfolio:members=cage+ppo:no/such/model.zip", "member 'ppo:no/such/model.zip'"),
     ],
 )
 def test_bad_options_are_one_line_errors(spec, words):
@@ -97,16 +105,75 @@ def test_spec_round_trips():
     assert (again.members, again.replan, again.lookahead) == ("cage+intercept", 50, 200)
 
 
-def test_short_lookahead_counts_running_worlds_as_blocked():
-    """With a look-ahead too short for any capture every forecast is a block, so every world plays the first
-    member: the episodes are those of the first member alone."""
+def test_short_lookahead_plays_the_member_that_leaves_the_robot_farthest():
+    """A look-ahead too short for any capture ends every forecast with the world running: no forecast is a
+    block, every member is tried, and each world plays the one that leaves its robot farthest from the target
+    after the look-ahead (first on ties), as each member played alone for those steps shows."""
     sc = _scenario()
-    adv = Portfolio(members="intercept+cage", replan=0, lookahead=3)
-    ep = rollout(sc, "navfn:k=10", adv, SEEDS)
-    alone = rollout(sc, "navfn:k=10", "intercept", SEEDS)
-    assert np.all(adv.choice == 0) and adv.blocked.all()
-    np.testing.assert_array_equal(ep.outcome, alone.outcome)
-    np.testing.assert_array_equal(ep.t, alone.t)
+    members = ["intercept", "cage", "cupguard"]
+    alone = [rollout(sc, "navfn:k=10", m, SEEDS, max_steps=3) for m in members]
+    dist = []
+    for m in members:
+        sim = sc.make_sim(make_controller("navfn:k=10"))
+        sim.reset(SEEDS, *sc.sample_start(SEEDS))
+        a = make_adversary(m)
+        a.reset(sim)
+        for _ in range(3):
+            sim.step(a.act(sim))
+        dist.append(np.linalg.norm(sim.state.robot - sim.state.target, axis=-1))
+    assert all(len(e) == len(SEEDS) for e in alone)
+    adv = Portfolio(members="+".join(members), replan=0, lookahead=3)
+    sim = sc.make_sim(make_controller("navfn:k=10"))
+    sim.reset(SEEDS, *sc.sample_start(SEEDS))
+    adv.reset(sim)
+    adv.act(sim)
+    np.testing.assert_array_equal(adv.choice, np.argmax(np.array(dist), axis=0))
+    assert not adv.blocked.any()
+
+
+def test_unsupported_robots_are_one_line_errors():
+    """A controller that cannot be copied (ORCA's RVO2 simulators) and the RL robot, whose velocity comes from
+    the agent, cannot be forecast: a one-line error, not a traceback or a robot that stands still."""
+    from navgame.envs.vec import RobotVecEnv
+
+    with pytest.raises(ValueError, match="cannot be copied") as exc:
+        rollout(_scenario(), "orca", "portfolio:members=cage,replan=0", SEEDS[:2])
+    assert "\n" not in str(exc.value)
+    env = RobotVecEnv("swarm4", n_worlds=2, adversary="portfolio:members=cage,replan=0")
+    env.reset()
+    with pytest.raises(ValueError, match="cannot be simulated ahead"):
+        env.step(np.zeros((2, 2), np.float32))
+
+
+def test_trap_keeps_running_worlds_through_a_per_world_reset():
+    """The trap (a portfolio member) keeps its per-world state in batch-first arrays: restarting world 0 the
+    way a VecEnv does (reset_worlds, then reset_rows on the adversary) leaves the other worlds' episodes bit for
+    bit as without the restart, and a second call at the same step plays the same velocities."""
+    from navgame.envs.vec import reset_rows
+    from navgame.policies.redteam import Trap
+
+    sc = _scenario()
+    seeds = SEEDS[:3]
+    runs = []
+    for restart in (False, True):
+        sim = sc.make_sim(make_controller("navfn:k=10"))
+        sim.reset(seeds, *sc.sample_start(seeds))
+        trap = Trap(horizon=1.0)
+        trap.reset(sim)
+        traj = []
+        for step in range(16):
+            if restart and step == 6:
+                new = np.array([9_000_000])
+                sim.reset_worlds([0], new, *sc.sample_start(new))
+                mask = np.array([True, False, False])
+                reset_rows(trap, sim, mask)
+            v = trap.act(sim)
+            np.testing.assert_array_equal(v, trap.act(sim))  # called twice: the same plan
+            sim.step(v)
+            traj.append(sim.state.robot.copy())
+        runs.append(np.array(traj))
+    np.testing.assert_array_equal(runs[0][:, 1:], runs[1][:, 1:])
+    assert not np.array_equal(runs[0][:, 0], runs[1][:, 0])
 
 
 def _nudge(obs):

@@ -147,6 +147,15 @@ def _with_parts(obj: Any, depth: int = 0) -> list[Any]:
     return out
 
 
+def _agent_velocity(sim: BatchSim) -> FloatArray:
+    """The RL robot's controller: its velocity comes from the agent with every step, so a simulation of the
+    robot without the agent (an adversary's forecast) is an error, not a robot standing still."""
+    raise ValueError(
+        "the RL robot's velocity comes from the agent at every step, so it cannot be simulated ahead: train it "
+        "against adversaries that do not forecast the robot (not portfolio)"
+    )
+
+
 def _resolve_scenario(
     scenario: str | Scenario, speed_ratio: float | None, overrides: dict[str, Any] | None
 ) -> Scenario:
@@ -531,7 +540,7 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         safety_k: float = 10.0,
     ) -> None:
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
-        ctrl: Controller = ExternalController(lambda sim: np.zeros_like(sim.state.robot), name="rl")
+        ctrl: Controller = ExternalController(_agent_velocity, name="rl")
         if safety_layer:
             ctrl = SafetyFilter(ctrl, layer=safety_layer, k=safety_k)
         self._core = _Core(scen, n_worlds, ratios, seed, ctrl)

@@ -11,34 +11,43 @@ from another half-way (a herding phase, then a cage).
 The forecast is exact when the members and the controller are deterministic and batch-independent (every
 navgame strategy and controller is): the copy is the whole batch (:func:`copy.deepcopy` of the simulator,
 controller included, and of the member), the worlds not being planned are marked finished in it, and the
-member that the forecast runs is, bit for bit, the one that then plays. Members only act while some running
+member that the forecast runs is, bit for bit, the one that then plays (a residual adversary on a portfolio
+plays its residual on top in the forecasts too: :attr:`Portfolio.play_as`). Members only act while some running
 world plays them, so their cost is paid where they are used.
 
 ==================  ==================================================  ===========================================
 parameter           default                                             meaning
 ==================  ==================================================  ===========================================
-members             "cage+intercept+switch+cupguard+widecup+guard+      '+'-separated registered strategies (names
-                    leadcup+hugguard+shieldcup+pocket"                  with their default options)
+members             "cage+intercept+cupguard+widecup+guard+leadcup+     '+'-separated registered strategies, tried
+                    hugguard+shieldcup+pocket+trap"                     in this order (names with their default
+                                                                        options, or one option each:
+                                                                        ``cage:gap_margin=0.02``)
 replan              100                                                 re-plan worlds forecast to be captured
                                                                         every this many steps (0: plan once, at the
                                                                         episode's start)
 lookahead           0                                                   forecast this many steps (0: to the
-                                                                        episode's horizon); a running world at the
-                                                                        forecast's end counts as blocked, scored by
-                                                                        its distance to the target
+                                                                        episode's horizon); a world still running
+                                                                        at the forecast's end is scored by its
+                                                                        distance to the target and stays open: it
+                                                                        is re-planned like a capture
 ==================  ==================================================  ===========================================
 
-Cost: at each plan, one forecast per member over the planned worlds' remaining episode, so roughly ``1 + len(
-members)`` times a member's episode where every start is blocked by the first member tried, less where captures
-end forecasts early. Needs a controller that :func:`copy.deepcopy` can copy (every navgame controller; ORCA's
-RVO2 simulators cannot be copied). Planar or not: as its members.
+Cost: at each plan, members are forecast in order over the planned worlds' remaining episode, each only where
+no earlier member blocks: about twice a member's episode where the first member blocks every start, up to
+``1 + len(members)`` times where none does (less where captures end forecasts early); the costly members
+(``trap``) go last. Needs a controller that :func:`copy.deepcopy` can copy (ORCA's RVO2 simulators cannot be
+copied) and that gives the robot's velocity itself (not the RL robot of :class:`navgame.envs.vec.RobotVecEnv`,
+whose velocity comes from the agent). Planar or not: as its members.
 """
 
 from __future__ import annotations
 
 import copy
+import math
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -46,9 +55,19 @@ from navgame import registry
 from navgame.policies.adversaries import Adversary
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
-__all__ = ["Portfolio"]
+__all__ = ["Portfolio", "SnarePortfolio"]
 
-_DEFAULT_MEMBERS = "cage+intercept+switch+cupguard+widecup+guard+leadcup+hugguard+shieldcup+pocket+trap"
+# switch is not a member: it plays cage or intercept per world, which come first and win its ties
+_DEFAULT_MEMBERS = "cage+intercept+cupguard+widecup+guard+leadcup+hugguard+shieldcup+pocket+trap"
+
+
+def _steps(name: str, key: str, value: Any, meaning: str) -> int:
+    """``value`` as a whole number of steps >= 0, else a one-line ValueError naming ``key``."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    ok = ok and math.isfinite(float(value)) and float(value).is_integer() and float(value) >= 0
+    if not ok:
+        raise ValueError(f"{name}: {key} must be an integer >= 0 ({meaning}), got {value!r}")
+    return int(value)
 
 
 @dataclass
@@ -68,28 +87,27 @@ class Portfolio(Adversary):
             raise ValueError(f"{self.name}: members must name at least one strategy, got {self.members!r}")
         if self.name in specs:
             raise ValueError(f"{self.name}: a portfolio cannot contain itself")
-        if not (int(self.replan) == self.replan >= 0):
-            raise ValueError(f"{self.name}: replan must be an integer >= 0 (0: plan once), got {self.replan}")
-        if not (int(self.lookahead) == self.lookahead >= 0):
-            raise ValueError(
-                f"{self.name}: lookahead must be an integer >= 0 steps (0: the horizon), got {self.lookahead}"
-            )
+        self.replan = _steps(self.name, "replan", self.replan, "0: plan once")
+        self.lookahead = _steps(self.name, "lookahead", self.lookahead, "steps; 0: the horizon")
         self._specs = specs
         self._members = self._build()
         self.play_as: Callable[[Adversary], Adversary] | None = None
         """How a member is played, if not alone: a residual adversary on the portfolio sets its own policy on
         top of the member here (:meth:`navgame.policies.learned.PolicyAdversary.on_base`), so the forecasts play
         what is then played."""
-        self._choice = np.empty(0, np.int64)
-        self._blocked = np.empty(0, bool)
-        self._planned_at = np.empty(0, np.int64)
+        self._alloc(0)
+
+    def _alloc(self, B: int) -> None:
+        self._choice = np.full(B, -1, np.int64)
+        self._blocked = np.zeros(B, bool)
+        self._planned_at = np.zeros(B, np.int64)
 
     def _build(self) -> list[Adversary]:
         out = []
         for s in self._specs:
             try:
                 out.append(registry.build("adversary", s))
-            except (ValueError, registry.RegistryError) as exc:
+            except (ValueError, OSError, registry.RegistryError) as exc:
                 raise ValueError(f"{self.name}: member {s!r}: {exc}") from None
         return out
 
@@ -98,10 +116,7 @@ class Portfolio(Adversary):
         arrays, so a VecEnv's per-world reset (:func:`navgame.envs.vec.reset_rows`) keeps the running worlds'."""
         for a in self._members:
             a.reset(sim)
-        B = sim.batch_size
-        self._choice = np.full(B, -1, np.int64)
-        self._blocked = np.zeros(B, bool)
-        self._planned_at = np.zeros(B, np.int64)
+        self._alloc(sim.batch_size)
 
     @property
     def choice(self) -> np.ndarray:
@@ -110,7 +125,8 @@ class Portfolio(Adversary):
 
     @property
     def blocked(self) -> np.ndarray:
-        """Per world (B,), whether its last plan forecast a block (the robot not captured by the horizon)."""
+        """Per world (B,), whether its last plan forecast a block (the robot not captured by the end of its
+        episode; with a ``lookahead``, only a forecast that reached the episode's end counts)."""
         return self._blocked
 
     @property
@@ -122,67 +138,103 @@ class Portfolio(Adversary):
         s = sim.state
         B = sim.batch_size
         if self._choice.shape != (B,):
-            self._choice = np.full(B, -1, np.int64)
-            self._blocked = np.zeros(B, bool)
-            self._planned_at = np.zeros(B, np.int64)
-        running = ~sim.done
+            raise ValueError(
+                f"{self.name}: call reset(sim) before act: it was reset for {self._choice.shape[0]} worlds, the "
+                f"simulator has {B}"
+            )
+        running = ~sim.done & ~np.isfinite(s.capture_time)  # tracking mode: a capture cannot be undone
         need = running & ((s.steps == 0) | (self._choice < 0))
         if self.replan:
-            need |= running & ~self._blocked & (s.steps - self._planned_at >= int(self.replan))
+            need |= running & ~self._blocked & (s.steps - self._planned_at >= self.replan)
         if need.any():
             self._plan(sim, need)
         out = np.zeros(s.obstacles.shape)
+        live = ~sim.done
         for j, a in enumerate(self._members):
-            sel = running & (self._choice == j)
+            sel = live & (self._choice == j)
             if sel.any():
                 out[sel] = np.asarray(a.act(sim), np.float64)[sel]
         return out
 
-    def forecast(self, sim: BatchSim, member: int, worlds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Play member ``member`` on a copy of the game in the worlds ``worlds`` (B,) bool from their current
-        state: per world (B,), captured in the forecast, and its score (capture time if captured, else the
-        horizon plus the final distance to the target: larger is better for the obstacles). The game and the
-        member are untouched."""
-        f_sim, f_adv = copy.deepcopy((sim, self._members[member]))
+    def forecast(
+        self, sim: BatchSim, member: int, worlds: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Play member ``member`` on a copy of the game in the worlds ``worlds`` ((B,) bool) from their current
+        state. Per world (B,): captured in the forecast; final (the forecast reached the episode's end: a
+        capture, a collision or the horizon); and the score (capture time if captured, else the horizon plus
+        the final distance to the target: larger is better for the obstacles). The game and the member are
+        untouched."""
+        B = sim.batch_size
+        worlds = np.asarray(worlds)
+        if worlds.dtype != bool or worlds.shape != (B,):
+            raise ValueError(
+                f"{self.name}: worlds must be a (B,) = ({B},) bool mask, got {worlds.dtype} {worlds.shape}"
+            )
+        if not (isinstance(member, numbers.Integral) and 0 <= member < len(self._members)):
+            raise ValueError(
+                f"{self.name}: member must be an index in [0, {len(self._members)}), got {member!r}"
+            )
+        try:
+            f_sim, f_adv = copy.deepcopy((sim, self._members[member]))
+        except TypeError as exc:
+            raise ValueError(
+                f"{self.name}: the robot's controller {sim.controller.spec()!r} cannot be copied for the forecasts "
+                f"({exc}); play a member alone against it"
+            ) from None
         if self.play_as is not None:
             f_adv = self.play_as(f_adv)
         f_sim.state.outcome[~worlds] = TIMEOUT  # frozen: the kernel and the members skip finished worlds
-        limit = int(self.lookahead) or sim.params.horizon
+        fs = f_sim.state
+        limit = self.lookahead or sim.params.horizon
         for _ in range(limit):
-            if f_sim.done.all():
+            if np.all(f_sim.done | np.isfinite(fs.capture_time)):
                 break
             f_sim.step(f_adv.act(f_sim))
-        fs = f_sim.state
         captured = (fs.outcome == CAPTURE) | np.isfinite(fs.capture_time)  # tracking mode runs on
+        final = captured | f_sim.done
         dist = np.linalg.norm(fs.robot - fs.target, axis=-1)
         late = sim.params.horizon * sim.params.dt + 1.0
-        return captured, np.where(captured, fs.capture_time, late + dist)
+        return captured, final, np.where(captured, fs.capture_time, late + dist)
 
     def _plan(self, sim: BatchSim, need: np.ndarray) -> None:
         """Members in order, each forecast only in the worlds that no earlier member blocks (the costly
         strategies go last); per world the member with the best score, the current one on ties."""
         K, B = len(self._members), need.shape[0]
         score = np.full((K, B), -np.inf)
-        captured = np.ones((K, B), bool)
+        blocks = np.zeros((K, B), bool)
         open_ = need.copy()
         for j in range(K):
             if not open_.any():
                 break
-            cap, sc = self.forecast(sim, j, open_)
-            captured[j] = np.where(open_, cap, True)
+            cap, final, sc = self.forecast(sim, j, open_)
+            blocks[j] = open_ & final & ~cap
             score[j] = np.where(open_, sc, -np.inf)
-            open_ &= cap
+            open_ &= ~blocks[j]
         cur = self._choice
         cols = np.arange(B)
         best = np.argmax(score, axis=0)  # ties: the first member
         keep = (cur >= 0) & (score[np.maximum(cur, 0), cols] >= score[best, cols])  # ties: the current one
         pick = np.where(keep, cur, best)
         self._choice = np.where(need, pick, cur)
-        self._blocked = np.where(need, ~captured[pick, cols], self._blocked)
+        self._blocked = np.where(need, blocks[pick, cols], self._blocked)
         self._planned_at = np.where(need, sim.state.steps, self._planned_at)
 
     def spec(self) -> str:
         return f"{self.name}:members={self.members},replan={self.replan},lookahead={self.lookahead}"
 
 
+@dataclass
+class SnarePortfolio(Portfolio):
+    """The portfolio with ``snare`` (the trap for high ratios) as its last member.
+
+    Tried only in the worlds that no other member blocks, so it costs where the others fail: at ratios >= 4
+    against small k, several times the portfolio's cost there (about 3.7x for navfn k = 10 at ratio 4, where
+    it lowers the capture rate from 0.27 to 0.24 on 100 held-out starts: ``python
+    benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members ...+trap+snare``)."""
+
+    members: str = _DEFAULT_MEMBERS + "+snare"
+    name = "portfolio_snare"
+
+
 registry.register("adversary", "portfolio", Portfolio, source="navgame")
+registry.register("adversary", "portfolio_snare", SnarePortfolio, source="navgame")

@@ -643,7 +643,14 @@ class Trap(Adversary):
         return 10.0
 
     def reset(self, sim) -> None:
-        self._plan = None
+        """Per-world state (held plan, its stop times, its start, the step last planned) as batch-first arrays,
+        so a VecEnv's per-world reset (:func:`navgame.envs.vec.reset_rows`) keeps the running worlds'."""
+        s = sim.state
+        B, m, n = s.obstacles.shape
+        self._plan = np.zeros((B, m, n))
+        self._stop = np.full((B, m), float(self.horizon))
+        self._t0 = s.t.copy()
+        self._last = np.full(B, -1, np.int64)
         for a in self._prior_advs:
             a.reset(sim)
 
@@ -658,7 +665,9 @@ class Trap(Adversary):
             self._plan = np.zeros((B, m, n))
             self._stop = np.full((B, m), H)
             self._t0 = s.t.copy()
-        active = ~sim.done & (s.steps % int(self.replan) == 0)
+            self._last = np.full(B, -1, np.int64)
+        # a second call at the same step (a VecEnv's restart) plays the plan made at the first
+        active = ~sim.done & (s.steps % int(self.replan) == 0) & (self._last != s.steps)
         if active.any():
             cand = [np.asarray(a.act(sim), np.float64) for a in self._prior_advs] + [np.zeros((B, m, n))]
             pri = np.stack(cand, axis=1)
@@ -703,6 +712,7 @@ class Trap(Adversary):
             self._plan = plan * p.rho0
             self._stop = stop
             self._t0 = np.where(active, s.t, self._t0)
+            self._last = np.where(active, s.steps, self._last)
         # obstacle j moves for the first stop[j] s after its world's last replan (a partial last step)
         frac = np.clip((self._stop - (s.t - self._t0)[:, None]) / p.dt, 0.0, 1.0)
         frac = np.where(self._stop >= H - 1e-9, 1.0, frac)

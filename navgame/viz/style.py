@@ -158,6 +158,7 @@ ADVERSARY_COLORS: dict[str, str] = {
     "trap": "#843c39",  # dark brick (white-box MPC)
     "snare": "#ad494a",  # brick (the trap for high ratios)
     "portfolio": "#000000",  # black: the strongest (white box, per world the blocking member)
+    "portfolio_snare": "#525252",  # dark grey: the same with snare
     # learned: ppo:PATH, a shade of cyan per model file (:func:`color_of`)
     "ppo": "#17becf",  # cyan
 }
@@ -168,7 +169,7 @@ ADVERSARY_MARKERS: dict[str, str] = {
     "static": "s", "oscillate": "^", "circle": "v", "random": "D", "swarm": "o", "blocker": "P",
     "chaser": "X", "intercept": ">", "cage": "h", "cupguard": "<", "leadcup": "d", "hugguard": "p",
     "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
-    "trap": "x", "snare": "+", "portfolio": "*",
+    "trap": "x", "snare": "+", "portfolio": "*", "portfolio_snare": "P",
 }  # fmt: skip
 """The adversaries' line markers by name (with the colour, they tell the lines of a panel apart)."""
 
