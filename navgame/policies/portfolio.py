@@ -223,16 +223,23 @@ class Portfolio(Adversary):
         return f"{self.name}:members={self.members},replan={self.replan},lookahead={self.lookahead}"
 
 
+_CHEAP = _DEFAULT_MEMBERS.removesuffix("+trap")
+
+
 @dataclass
 class SnarePortfolio(Portfolio):
-    """The portfolio with ``snare`` (the trap for high ratios) as its last member.
+    """The portfolio with two wider cages before the trap and ``snare`` (the trap for high ratios) after it.
 
-    Tried only in the worlds that no other member blocks, so it costs where the others fail: at ratios >= 4
-    against small k, several times the portfolio's cost there (about 3.7x for navfn k = 10 at ratio 4, where
-    it lowers the capture rate from 0.27 to 0.24 on 100 held-out starts: ``python
-    benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members ...+trap+snare``)."""
+    The cages (``gap_margin`` or ``ring_margin`` 0.02) were picked on training starts (base seed 5, ``python
+    benchmarks/portfolio_variants.py --controller navfn:k=1000 --ratio 4``): against navfn k = 1000 at ratio 4
+    each blocks 4 of 100 starts that no default member blocks; against k = 10 at ratio 5.66 no variant of the
+    20 tried added more than one. Snare is tried only in the worlds that no other member
+    blocks, so it costs where the others fail: at ratios >= 4 against small k, several times the portfolio's
+    cost there (about 3.7x for navfn k = 10 at ratio 4, where it lowers the capture rate from 0.27 to 0.24 on
+    100 held-out starts: ``python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members
+    ...+trap+snare``)."""
 
-    members: str = _DEFAULT_MEMBERS + "+snare"
+    members: str = _CHEAP + "+cage:gap_margin=0.02+cage:ring_margin=0.02+trap+snare"
     name = "portfolio_snare"
 
 
