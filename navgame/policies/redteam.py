@@ -645,14 +645,17 @@ class Trap(Adversary):
     def reset(self, sim) -> None:
         """Per-world state (held plan, its stop times, its start, the step last planned) as batch-first arrays,
         so a VecEnv's per-world reset (:func:`navgame.envs.vec.reset_rows`) keeps the running worlds'."""
-        s = sim.state
+        self._alloc(sim.state)
+        for a in self._prior_advs:
+            a.reset(sim)
+
+    def _alloc(self, s) -> None:
+        """No plan yet in any world: standing still, "moving throughout", never planned."""
         B, m, n = s.obstacles.shape
         self._plan = np.zeros((B, m, n))
         self._stop = np.full((B, m), float(self.horizon))
         self._t0 = s.t.copy()
         self._last = np.full(B, -1, np.int64)
-        for a in self._prior_advs:
-            a.reset(sim)
 
     def act(self, sim):
         s, p = sim.state, sim.params
@@ -662,10 +665,7 @@ class Trap(Adversary):
         vo = sim.v_obstacle_max
         H = float(self.horizon)
         if self._plan is None or self._plan.shape != (B, m, n):
-            self._plan = np.zeros((B, m, n))
-            self._stop = np.full((B, m), H)
-            self._t0 = s.t.copy()
-            self._last = np.full(B, -1, np.int64)
+            self._alloc(s)
         # a second call at the same step (a VecEnv's restart) plays the plan made at the first
         active = ~sim.done & (s.steps % int(self.replan) == 0) & (self._last != s.steps)
         if active.any():
