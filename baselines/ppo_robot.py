@@ -6,7 +6,9 @@ what                value
 mode                3 (external): one velocity per step, held by the simulator with clearance-bounded substeps
 observation         :func:`navgame.sim.observations.robot_observations` (normalized by rho0 and the speed caps),
                     followed by :func:`~navgame.sim.observations.navfn_features` (phi, direction of -grad phi)
-                    for models trained with ``--nf-features K`` (the model's zip records ``K``)
+                    for models trained with ``--nf-features K`` (the model's zip records ``K``); recast for
+                    ``S`` obstacle slots, nearest first, for models trained over several scenarios
+                    (``obstacle_slots``; the zip records ``S``): such a robot plays any number of obstacles
 action              ``[-1, 1]^n``, clipped, times the world's robot cap (``sim.v_robot_max``, per world; the
                     simulator then caps the norm at it)
 policy              deterministic (the mean action)
@@ -36,11 +38,22 @@ from navgame.policies.learned import check_obs_dim, load_sb3_model, obstacles_fr
 from navgame.sim import BatchSim, RobotLaw
 from navgame.sim.observations import robot_obs_dim, robot_observations
 
-__all__ = ["PPORobotController", "load_robot_model", "robot_action_to_velocity", "NF_FEATURES_ATTR"]
+__all__ = [
+    "PPORobotController",
+    "load_robot_model",
+    "robot_action_to_velocity",
+    "NF_FEATURES_ATTR",
+    "OBSTACLE_SLOTS_ATTR",
+]
 
 NF_FEATURES_ATTR = "navgame_nf_features"
 """The model attribute (saved in its zip by ``navgame train-robot``) holding the ``k`` of its navigation-function
 features, or None for a model without them."""
+
+OBSTACLE_SLOTS_ATTR = "navgame_obstacle_slots"
+"""The model attribute (saved in its zip by ``navgame train-robot``) holding its number of obstacle slots
+(:func:`navgame.sim.observations.pad_robot_observations`), or None for a model that observes its scenario's
+``m`` obstacles in index order."""
 
 FloatArray = NDArray[np.float64]
 
@@ -88,6 +101,8 @@ class PPORobotController(Controller):
         self.model = load_robot_model(path)
         nf = getattr(self.model, NF_FEATURES_ATTR, None)
         self.nf_k: float | None = None if nf is None else float(nf)
+        slots = getattr(self.model, OBSTACLE_SLOTS_ATTR, None)
+        self.slots: int | None = None if slots is None else int(slots)
         self._prev_ov: FloatArray | None = None
 
     def reset(self, sim: BatchSim) -> None:
@@ -99,7 +114,7 @@ class PPORobotController(Controller):
         extra = robot_obs_dim(p, self.nf_k) - robot_obs_dim(p)
         check_obs_dim(
             self.model,
-            robot_obs_dim(p, self.nf_k),
+            robot_obs_dim(p, self.nf_k, self.slots),
             f"this scenario ({p.m} obstacles in {n}-D)",
             lambda d: obstacles_from_size(
                 d - extra, n, 2 * n + 4, 2 * n + 1
@@ -122,7 +137,7 @@ class PPORobotController(Controller):
         prev[s.steps == 0] = 0.0  # a (re)started world: RobotVecEnv observes zero velocities after reset
         s.obstacle_velocity[:] = prev
         try:
-            obs = robot_observations(sim, self.nf_k)
+            obs = robot_observations(sim, self.nf_k, self.slots)
         finally:
             s.obstacle_velocity[:] = cur
         self._prev_ov = cur

@@ -55,7 +55,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is faste
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from baselines.ppo_robot import NF_FEATURES_ATTR  # noqa: E402
+from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR  # noqa: E402
 from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import BatchSim  # noqa: E402
 from training.config import ConfigError, PPOConfig  # noqa: E402
@@ -71,6 +71,7 @@ __all__ = [
     "robot_env",
     "make_env",
     "warm_start",
+    "start_from",
     "train",
     "evaluate",
     "add_arguments",
@@ -94,6 +95,16 @@ class RobotTrainConfig(PPOConfig):
     TOML_TABLE = "train_robot"
 
     # --- the game
+    scenarios: list[str] = field(default_factory=list)
+    """Train over several scenarios at once (``["swarm4", "fig4", "random:m=2", ...]``): the worlds split
+    evenly among them (one :class:`~navgame.envs.vec.RobotVecEnv` each, in a
+    :class:`~navgame.envs.vec.ConcatVecEnv`), and the final evaluation runs on each; empty: ``scenario``
+    alone."""
+    obstacle_slots: int = 0
+    """Observe this many obstacle slots, nearest first, phantoms in the empty ones
+    (:func:`navgame.sim.observations.pad_robot_observations`; the model's zip records it, so ``ppo:PATH``
+    plays any number of obstacles); 0: the largest ``m`` of :attr:`scenarios` when they are set, else the
+    scenario's ``m`` in index order (the shipped swarm4 robots)."""
     adversary: str = "swarm,blocker"
     """Comma-separated adversary specs; each episode gets one, by its seed (bare names that are the
     scenario's own adversary get its options: see :func:`resolve_adversary`)."""
@@ -118,6 +129,9 @@ class RobotTrainConfig(PPOConfig):
     """Compute each obstacle's (and the boundary's) clearance, log clearance, direction away and closing speed
     inside the network from the plain observation (:class:`baselines.geometry.GeometryFeatures`; no
     navigation-function information). Stored in the model's zip by SB3."""
+    init_model: str = ""
+    """Start a fresh run from this robot's weights (a ``navgame train-robot`` ``model.zip`` of the same
+    observation and network: the robot league's later rounds) instead of the warm start; empty: off."""
     imitate_k: float = 0.0
     """Warm start (fresh runs): behaviour-clone the navigation function at this ``k`` (its direction held over
     each step, :func:`training.imitation.collect_robot_demonstrations`) before PPO; 0: off."""
@@ -170,7 +184,23 @@ class RobotTrainConfig(PPOConfig):
             "imitate_rounds": self.imitate_rounds >= 0,
             "imitate_near_weight": self.imitate_near_weight >= 0,
             "imitate_batch": self.imitate_batch >= 1,
+            "obstacle_slots": self.obstacle_slots >= 0,
         }
+
+    def scenario_list(self) -> list[str]:
+        """The scenarios of the run: :attr:`scenarios`, or ``[scenario]``."""
+        return list(self.scenarios) or [self.scenario]
+
+    def slots(self) -> int | None:
+        """The robot's obstacle slots (:attr:`obstacle_slots`; with several scenarios and 0, their largest
+        ``m``); None: the scenario's ``m`` in index order."""
+        if self.obstacle_slots:
+            return self.obstacle_slots
+        if not self.scenarios:
+            return None
+        from navgame.game import scenarios
+
+        return max(scenarios.make(name).params.m for name in self.scenarios)
 
     def extra_policy_kwargs(self) -> dict[str, Any]:
         """With :attr:`geometry_features`: the :class:`~baselines.geometry.GeometryFeatures` extractor for the
@@ -180,10 +210,11 @@ class RobotTrainConfig(PPOConfig):
         from baselines.geometry import GeometryFeatures
         from navgame.game import scenarios
 
-        params = scenarios.make(self.scenario).params
+        params = scenarios.make(self.scenario_list()[0]).params
+        slots = self.slots()
         return {
             "features_extractor_class": GeometryFeatures,
-            "features_extractor_kwargs": {"m": params.m, "n": params.n},
+            "features_extractor_kwargs": {"m": params.m if slots is None else slots, "n": params.n},
         }
 
     def adversary_list(self) -> list[str]:
@@ -193,9 +224,13 @@ class RobotTrainConfig(PPOConfig):
     @classmethod
     def check_types(cls, kw: dict[str, Any], source: str) -> None:
         """The evaluation's settings are lists."""
-        for key in ("eval_ratios", "eval_adversaries"):
+        for key in ("eval_ratios", "eval_adversaries", "scenarios"):
             if key in kw and not isinstance(kw[key], list):
                 raise ConfigError(f"{source}: {key} must be a list, got {kw[key]!r}")
+        if not all(isinstance(x, str) for x in kw.get("scenarios", [])):
+            raise ConfigError(
+                f"{source}: scenarios must be a list of scenario names, got {kw['scenarios']!r}"
+            )
 
 
 def split_specs(text: str) -> list[str]:
@@ -307,22 +342,36 @@ def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
 
 def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
     """The game of the run: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, episode seeds from
-    ``seed``."""
-    from navgame.envs.vec import LogUniform, RobotVecEnv
+    ``seed``; over several :attr:`~RobotTrainConfig.scenarios`, one such env per scenario (the worlds split
+    evenly, the first ones taking the remainder) in a :class:`~navgame.envs.vec.ConcatVecEnv`."""
+    from navgame.envs.vec import ConcatVecEnv, LogUniform, RobotVecEnv
 
-    return RobotVecEnv(
-        cfg.scenario,
-        n_worlds=cfg.n_worlds,
-        adversary=MixedAdversary([resolve_adversary(a, cfg.scenario) for a in cfg.adversary_list()]),
-        speed_ratio=cfg.speed_ratio,
-        ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.ratios,  # the range wins
-        reward_shaping=cfg.phi_shaping,
-        seed=seed,
-        overrides=cfg.scenario_overrides() or None,
-        collision_penalty=cfg.collision_penalty,
-        nf_features=cfg.nf_features or None,
-        safety_layer=cfg.safety_layer,
-    )
+    names = cfg.scenario_list()
+    if cfg.n_worlds < len(names):
+        raise ValueError(f"n_worlds ({cfg.n_worlds}) must be at least the number of scenarios ({len(names)})")
+    share, extra = divmod(cfg.n_worlds, len(names))
+    envs = [
+        RobotVecEnv(
+            name,
+            n_worlds=share + (i < extra),
+            adversary=MixedAdversary([resolve_adversary(a, name) for a in cfg.adversary_list()]),
+            speed_ratio=cfg.speed_ratio,
+            ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.ratios,  # range wins
+            reward_shaping=cfg.phi_shaping,
+            seed=seed,
+            overrides=cfg.scenario_overrides() or None,
+            collision_penalty=cfg.collision_penalty,
+            nf_features=cfg.nf_features or None,
+            safety_layer=cfg.safety_layer,
+            obstacle_slots=cfg.slots(),
+        )
+        for i, name in enumerate(names)
+    ]
+    if not cfg.scenarios:
+        return envs[0]
+    env = ConcatVecEnv(envs)
+    env.seed(seed)
+    return env
 
 
 def make_env(cfg: RobotTrainConfig) -> Any:
@@ -366,7 +415,10 @@ def train(
     env = make_env(cfg)
     model = ppo.open_model(cfg, env, out, ckpt, verbose=verbose)
     setattr(model, NF_FEATURES_ATTR, cfg.nf_features or None)  # saved in the zip: ppo:PATH observes them too
-    if cfg.imitate_k and ckpt is None:
+    setattr(model, OBSTACLE_SLOTS_ATTR, cfg.slots())  # and observes these slots
+    if cfg.init_model and ckpt is None:
+        start_from(model, cfg.init_model)
+    elif cfg.imitate_k and ckpt is None:
         warm_start(model, cfg)
     run_file = RunFile(out, cfg)
     run_file.start(command, model.num_timesteps, env.num_envs)
@@ -378,14 +430,39 @@ def train(
     return out / "model.zip"
 
 
+def start_from(model: Any, path: str | Path) -> None:
+    """Copy the weights of the robot at ``path`` into the fresh ``model``; a missing or corrupt file, or one of
+    another observation or network, is an error naming the fix."""
+    from baselines.ppo_robot import load_robot_model
+
+    other = load_robot_model(path)
+    for attr in (NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR):
+        if getattr(other, attr, None) != getattr(model, attr, None):
+            raise ValueError(
+                f"init_model {str(path)!r} has {attr} = {getattr(other, attr, None)}, this run "
+                f"{getattr(model, attr, None)}: start from a robot trained with the same observation"
+            )
+    try:
+        model.set_parameters(other.get_parameters(), exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(
+            f"init_model {str(path)!r} does not fit this run's network ({first}); start from a robot trained "
+            "with the same scenarios, obstacle slots, features and net_arch, or drop init_model"
+        ) from None
+    print(f"started from the weights of {path}")
+
+
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
     their own episode seeds)."""
+    from navgame.game import scenarios
     from navgame.sim.observations import robot_obs_layout
     from training.imitation import clone, collect_robot_demonstrations
 
     demo_env = robot_env(cfg, cfg.seed + 7_919)
-    slot = robot_obs_layout(demo_env.m, demo_env.n)["clearance"].start
+    params = scenarios.make(cfg.scenario_list()[0]).params
+    slot = robot_obs_layout(cfg.slots() or params.m, params.n)["clearance"].start
 
     def weights(o: np.ndarray) -> np.ndarray | None:
         if not cfg.imitate_near_weight:
@@ -413,7 +490,7 @@ def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
 
 def evaluate(
     model_path: str | Path,
-    scenario: str,
+    scenario: str | Sequence[str],
     adversaries: Sequence[str],
     ratios: Sequence[float],
     episodes: int,
@@ -423,20 +500,27 @@ def evaluate(
 ) -> list[dict[str, Any]]:
     """The trained robot (and, with ``safety_layer``, the robot behind the safety filter, ``ppo+nfsafe``) and
     ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary at each ratio, on the same
-    starts (seeds ``EVAL_SEED_BASE + i``), through :func:`training.evaluate.evaluate_robots`; rows written to
-    ``csv_path`` if given."""
+    starts (seeds ``EVAL_SEED_BASE + i``), on ``scenario`` or each of several, through
+    :func:`training.evaluate.evaluate_robots`; rows written to ``csv_path`` if given."""
     from baselines.ppo_robot import PPORobotController
     from navgame.game import scenarios
     from navgame.policies.controllers import SafetyFilter
     from training.evaluate import evaluate_robots
 
-    own = scenarios.make(scenario).controller
-    ctrls: list[tuple[str, Any]] = [("ppo", PPORobotController(model_path))]
-    if safety_layer:
-        ctrls.append(("ppo+nfsafe", SafetyFilter(PPORobotController(model_path), layer=safety_layer)))
-    ctrls += [(b, own if b == "navfn" else b) for b in baselines]
-    advs = [resolve_adversary(a, scenario) for a in adversaries]
-    return evaluate_robots(ctrls, scenario, advs, ratios, episodes, EVAL_SEED_BASE, csv_path)
+    rows: list[dict[str, Any]] = []
+    names = [scenario] if isinstance(scenario, str) else list(scenario)
+    for i, name in enumerate(names):
+        own = scenarios.make(name).controller
+        ctrls: list[tuple[str, Any]] = [("ppo", PPORobotController(model_path))]
+        if safety_layer:
+            ctrls.append(("ppo+nfsafe", SafetyFilter(PPORobotController(model_path), layer=safety_layer)))
+        ctrls += [(b, own if b == "navfn" else b) for b in baselines]
+        advs = [resolve_adversary(a, name) for a in adversaries]
+        last = i == len(names) - 1
+        rows = evaluate_robots(
+            ctrls, name, advs, ratios, episodes, EVAL_SEED_BASE, csv_path if last else None, rows
+        )
+    return rows
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -576,8 +660,12 @@ def run(args: argparse.Namespace) -> int:
         cfg = config_from_args(args)
     except ConfigError as exc:
         raise ValueError(str(exc)) from exc
-    for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:  # unknown names fail before --out exists
-        make_adversary(resolve_adversary(spec, cfg.scenario))
+    from navgame.game import scenarios
+
+    for name in cfg.scenario_list():  # unknown names fail before --out exists
+        scenarios.make(name)
+        for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:
+            make_adversary(resolve_adversary(spec, name))
     seeds = check_run_args(args)
     if not seeds:
         with says_how_to_resume(f"resume with: {resume_command('train-robot', args.out)}"):
@@ -612,7 +700,7 @@ def _train_and_evaluate(
         t0 = time.perf_counter()
         rows = evaluate(
             model,
-            cfg.scenario,
+            cfg.scenario_list(),
             cfg.eval_adversaries,
             cfg.eval_ratios,
             cfg.eval_episodes,
@@ -622,7 +710,7 @@ def _train_and_evaluate(
         RunFile(out, cfg).write(eval=rows, eval_wall_s=round(time.perf_counter() - t0, 1))
         for r in rows:
             print(
-                f"{r['controller']:6s} vs {r['adversary']:18s} ratio {r['speed_ratio']:g}: capture "
+                f"{r['controller']:6s} on {r['scenario']} vs {r['adversary']:18s} ratio {r['speed_ratio']:g}: capture "
                 f"{r['capture_rate']:.2f} [{r['capture_lo']:.2f}, {r['capture_hi']:.2f}], collision "
                 f"{r['collision_rate']:.2f} [{r['collision_lo']:.2f}, {r['collision_hi']:.2f}]"
             )

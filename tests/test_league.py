@@ -54,3 +54,53 @@ def test_league_round_pool_payoff_and_resume(tmp_path: Path) -> None:
     r2 = _league(tmp_path)  # rerun: the finished member is reused, not retrained
     assert r2.returncode == 0, r2.stderr
     assert (tmp_path / "lg" / "round-0" / "seed-0" / "model.zip").stat().st_mtime == first
+
+
+ROBOT_TINY = """[train_robot]
+scenario = "swarm4"
+adversary = "static,cupguard"
+timesteps = 256
+n_worlds = 4
+n_steps = 32
+batch_size = 64
+n_epochs = 1
+horizon = 100
+eval_episodes = 0
+"""
+
+
+def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path: Path) -> None:
+    """One round: an adversary trained against the initial robot joins the pool, the robot's best response
+    starts from the initial robot's weights and trains against the learned member too, and the payoff table
+    has every member against both robots; rerunning reuses both training runs."""
+    import torch
+
+    from baselines.ppo_robot import load_robot_model
+    from navgame.cli import main
+
+    (tmp_path / "robot.toml").write_text(ROBOT_TINY)
+    (tmp_path / "adv.toml").write_text(TINY)
+    first = tmp_path / "r0"
+    assert main(["train-robot", "--config", str(tmp_path / "robot.toml"), "--out", str(first)]) == 0
+    argv = ["robot-league", "--out", str(tmp_path / "rl"), "--robot", f"ppo:{first / 'model.zip'}",
+            "--robot-config", str(tmp_path / "robot.toml"), "--adversary-config", str(tmp_path / "adv.toml"),
+            "--pool", "static,cupguard", "--rounds", "1", "--eval-ratios", "2", "--eval-episodes", "4"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "rl" / "league.json").read_text())
+    assert [r["origin"] for r in summary["robots"]] == ["initial", "round 0"]
+    assert len(summary["pool"]) == 3 and summary["pool"][2].startswith("ppo:")
+    with open(tmp_path / "rl" / "payoff.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 + 3  # the scripted pair against the initial robot, all three against the new one
+    cfg = json.loads((tmp_path / "rl" / "round-0" / "robot" / "config.json").read_text())
+    assert summary["pool"][2][4:] in cfg["config"]["adversary"]
+    assert cfg["config"]["init_model"] == str(first / "model.zip")
+    # a fine-tune: the new robot's weights moved from the initial ones, not from a fresh initialisation
+    a = load_robot_model(first / "model.zip").policy.state_dict()
+    b = load_robot_model(tmp_path / "rl" / "round-0" / "robot" / "model.zip").policy.state_dict()
+    flat_a = torch.cat([a[k].flatten() for k in sorted(a)])
+    flat_b = torch.cat([b[k].flatten() for k in sorted(a)])
+    assert 0 < float((flat_a - flat_b).norm() / flat_a.norm()) < 0.1
+    stamp = (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime
+    assert main(argv) == 0
+    assert (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime == stamp

@@ -186,10 +186,12 @@ def evaluate_robots(
     episodes: int,
     seed: int,
     csv_path: str | Path | None = None,
+    rows: Sequence[dict[str, Any]] = (),
 ) -> list[dict[str, Any]]:
-    """Each ``(label, controller)`` against each adversary at each ratio, all on the same starts (seeds
-    ``seed, seed + 1, ...``); one row each (:meth:`EvalResult.row`), written to ``csv_path`` if given."""
-    rows = []
+    """Each ``(label, controller)`` against each adversary at each ratio on ``scenario``, all on the same
+    starts (seeds ``seed, seed + 1, ...``); one row each (:meth:`EvalResult.row`), after ``rows`` (those of
+    other scenarios), all written to ``csv_path`` if given."""
+    rows = list(rows)
     for adv in adversaries:
         for r in ratios:
             for label, ctrl in controllers:
@@ -199,6 +201,7 @@ def evaluate_robots(
                     {
                         "controller": label,
                         "spec": spec,
+                        "scenario": scenario,
                         "adversary": adv,
                         "speed_ratio": float(r),
                         **res.row(),

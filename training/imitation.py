@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv, reset_rows
+from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv, reset_rows
 from navgame.policies import make_adversary
 from navgame.sim.observations import navfn_features
 
@@ -78,7 +78,7 @@ def collect_demonstrations(
 
 
 def collect_robot_demonstrations(
-    env: RobotVecEnv, k: float, samples: int, student: Any = None
+    env: RobotVecEnv | ConcatVecEnv, k: float, samples: int, student: Any = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(observations, actions) until ``samples`` pairs: the navigation function's action at ``k`` (direction of
     ``-grad phi``, full speed) in the states of ``env`` (auto-resets included), driven by the teacher itself or,
@@ -87,7 +87,7 @@ def collect_robot_demonstrations(
     xs, ys = [], []
     got = 0
     while got < samples:
-        act = navfn_features(env.sim, k)[:, 1:]
+        act = np.concatenate([navfn_features(sim, k)[:, 1:] for sim in env.sims])
         xs.append(obs)
         ys.append(act)
         got += obs.shape[0]

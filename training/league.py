@@ -30,7 +30,7 @@ from training.adversary import TrainConfig, train_seed
 from training.evaluate import EvalResult, evaluate_adversary
 from training.seeds import parse_seeds, run_seeds
 
-__all__ = ["Member", "evaluate_pool", "run_league", "COMMAND"]
+__all__ = ["Member", "evaluate_pool", "payoff_lines", "PAYOFF_HEADER", "run_league", "EVAL_SEED", "COMMAND"]
 
 EVAL_SEED = 5_000_000
 """Held-out evaluation starts: seeds ``EVAL_SEED + e`` (training uses ``seed * 2**32 + e``)."""
@@ -70,10 +70,16 @@ def evaluate_pool(
             }
 
 
-def _write_payoff(out: Path, pool: list[Member]) -> None:
-    rows = [
-        "adversary,origin,speed_ratio,episodes,capture_rate,capture_lo,capture_hi,collision_rate,timeout_rate"
-    ]
+PAYOFF_HEADER = (
+    "adversary,origin,speed_ratio,episodes,capture_rate,capture_lo,capture_hi,collision_rate,timeout_rate"
+)
+"""The columns of :func:`payoff_lines`."""
+
+
+def payoff_lines(pool: list[Member]) -> list[str]:
+    """One CSV line (:data:`PAYOFF_HEADER`'s columns) per evaluated member and ratio: rates with the capture
+    rate's Wilson interval."""
+    rows = []
     for m in pool:
         assert m.results is not None
         for r, res in m.results.items():
@@ -82,7 +88,11 @@ def _write_payoff(out: Path, pool: list[Member]) -> None:
                 f"{m.spec},{m.origin},{r:g},{res.episodes},{res.capture_rate:.4f},{lo:.4f},{hi:.4f},"
                 f"{res.collision_rate:.4f},{res.timeout_rate:.4f}"
             )
-    atomic_write(out / "payoff.csv", "\n".join(rows) + "\n")
+    return rows
+
+
+def _write_payoff(out: Path, pool: list[Member]) -> None:
+    atomic_write(out / "payoff.csv", "\n".join([PAYOFF_HEADER, *payoff_lines(pool)]) + "\n")
 
 
 def run_league(args: argparse.Namespace) -> dict[str, Any]:

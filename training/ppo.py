@@ -36,7 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
+from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
 from training.config import PPOConfig
 from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
@@ -159,7 +159,7 @@ def open_model(
     if seed_env:
         env.seed(cfg.seed)
         base = env.unwrapped
-        if not isinstance(base, ObstacleVecEnv | RobotVecEnv):
+        if not isinstance(base, ObstacleVecEnv | RobotVecEnv | ConcatVecEnv):
             raise TypeError(f"seed_env needs one of navgame's VecEnvs, not a {type(base).__name__}")
         base.skip_episodes(model.num_timesteps + cfg.n_worlds)  # episode seeds not yet used
     return model

@@ -8,6 +8,8 @@ Python loop over worlds):
   robot runs the scenario's controller (the navigation function by default).
 * :class:`RobotVecEnv`: the **robot** learns (one slot per world) against a scripted or learned adversary
   (the PPO robot baseline of ``baselines/``).
+* :class:`ConcatVecEnv`: several of them as one VecEnv (one per scenario, with a common number of obstacle
+  slots), so one policy trains on swarm4, fig4 and random worlds in every rollout.
 
 ObstacleVecEnv
 --------------
@@ -81,7 +83,15 @@ from navgame.sim.observations import (
     robot_observations,
 )
 
-__all__ = ["ObstacleVecEnv", "RobotVecEnv", "LogUniform", "reset_rows", "supersuit_vec_env", "RatioSpec"]
+__all__ = [
+    "ObstacleVecEnv",
+    "RobotVecEnv",
+    "ConcatVecEnv",
+    "LogUniform",
+    "reset_rows",
+    "supersuit_vec_env",
+    "RatioSpec",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -519,7 +529,10 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     ``adversary``: a spec (``"swarm:nu1=3,nu2=5"``, ``"ppo:PATH"``) or an :class:`Adversary`; default the
     scenario's. ``collision_penalty``: the robot's loss at a collision (:class:`~navgame.game.rules.Rules`).
     ``nf_features``: a ``k`` to append :func:`~navgame.sim.observations.navfn_features` (phi and the direction
-    of ``-grad phi`` at that ``k``) to the observation (``n + 1`` more numbers). ``safety_layer``: train
+    of ``-grad phi`` at that ``k``) to the observation (``n + 1`` more numbers). ``obstacle_slots``: observe
+    that many obstacle slots, nearest first, phantoms in the empty ones
+    (:func:`~navgame.sim.observations.pad_robot_observations`), so one policy plays any number of obstacles
+    (several scenarios at once: :class:`ConcatVecEnv`); ``None``: the scenario's ``m`` in index order. ``safety_layer``: train
     behind the navigation-function safety filter (:class:`~navgame.policies.controllers.SafetyFilter` with
     that layer and ``safety_k``; 0: off). Other arguments as :class:`ObstacleVecEnv`.
     """
@@ -538,7 +551,10 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         nf_features: float | None = None,
         safety_layer: float = 0.0,
         safety_k: float = 10.0,
+        obstacle_slots: int | None = None,
     ) -> None:
+        if obstacle_slots is not None and int(obstacle_slots) < 1:
+            raise ValueError(f"obstacle_slots must be >= 1 (or None: the scenario's m), got {obstacle_slots}")
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
         ctrl: Controller = ExternalController(_agent_velocity, name="rl")
         if safety_layer:
@@ -548,7 +564,8 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         p = scen.params
         self.m, self.n = p.m, p.n
         self.nf_k = None if nf_features is None else float(nf_features)
-        self.obs_dim = robot_obs_dim(p, self.nf_k)
+        self.obstacle_slots = None if obstacle_slots is None else int(obstacle_slots)
+        self.obs_dim = robot_obs_dim(p, self.nf_k, self.obstacle_slots)
         self.rules = Rules(reward_shaping=reward_shaping, collision_penalty=collision_penalty)
         obs_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
@@ -581,7 +598,129 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         return obs, rew.astype(np.float32), dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
-        return robot_observations(self._core.sim, self.nf_k)
+        return robot_observations(self._core.sim, self.nf_k, self.obstacle_slots)
+
+    @property
+    def sims(self) -> list[BatchSim]:
+        """The simulators behind the slots, in slot order (here one; :class:`ConcatVecEnv` has several)."""
+        return [self._core.sim]
+
+
+# ------------------------------------------------------------------------------ several games
+
+
+EPISODE_BLOCK = 2**28
+"""Episodes of one env of a :class:`ConcatVecEnv` before its seeds would reach the next env's."""
+
+
+class ConcatVecEnv(VecEnv):
+    """Several :class:`RobotVecEnv` as one, their slots concatenated in order: e.g. one per scenario (with a
+    common ``obstacle_slots``), so one PPO policy trains on all of them in every rollout.
+
+    The envs must share their observation and action spaces. :meth:`seed` seeds every env with ``seed`` and
+    starts env ``i``'s episode counter at ``i * 2**28`` (:data:`EPISODE_BLOCK`): distinct episode seeds in
+    every env, within the seed's own range; ``skip_episodes``, ``sims`` and ``n`` reach through to the envs.
+    Attributes are read from the env that holds the slot.
+    """
+
+    def __init__(self, envs: Sequence[RobotVecEnv]) -> None:
+        if not envs:
+            raise ValueError("ConcatVecEnv needs at least one env")
+        first = envs[0]
+        for e in envs[1:]:
+            if e.observation_space != first.observation_space or e.action_space != first.action_space:
+                raise ValueError(
+                    f"ConcatVecEnv: every env must have the same spaces; got {e.observation_space} / "
+                    f"{e.action_space} beside {first.observation_space} / {first.action_space} (robots over "
+                    "several scenarios need a common obstacle_slots)"
+                )
+        self.envs = list(envs)
+        self._starts = np.cumsum([0] + [e.num_envs for e in self.envs])
+        super().__init__(int(self._starts[-1]), first.observation_space, first.action_space)
+        self.n = getattr(first, "n", None)
+
+    def _split(self, indices: VecEnvIndices) -> list[tuple[int, list[int]]]:
+        """``(env, local slots)`` pairs for the requested global slots, in order."""
+        slots = (
+            range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices
+        )
+        out: list[tuple[int, list[int]]] = []
+        for g in slots:
+            i = int(np.searchsorted(self._starts, int(g), side="right")) - 1
+            if out and out[-1][0] == i:
+                out[-1][1].append(int(g) - int(self._starts[i]))
+            else:
+                out.append((i, [int(g) - int(self._starts[i])]))
+        return out
+
+    def reset(self) -> NDArray[np.float32]:
+        """Reset every env; the observations concatenated."""
+        obs = [np.asarray(e.reset()) for e in self.envs]
+        self.reset_infos = [info for e in self.envs for info in getattr(e, "reset_infos", [{}] * e.num_envs)]
+        return np.concatenate(obs)
+
+    def step_async(self, actions: NDArray[np.float32]) -> None:
+        """Hand each env its rows of ``actions``."""
+        a = np.asarray(actions)
+        if a.shape[0] != self.num_envs:
+            raise ValueError(f"actions must have {self.num_envs} rows (one per slot), got shape {a.shape}")
+        for i, e in enumerate(self.envs):
+            e.step_async(a[self._starts[i] : self._starts[i + 1]])
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every env; observations, rewards, dones and infos concatenated."""
+        parts = [e.step_wait() for e in self.envs]
+        infos = [info for p in parts for info in p[3]]
+        return (
+            np.concatenate([p[0] for p in parts]),
+            np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]),
+            infos,
+        )
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed every env with ``seed``, env ``i``'s episodes from ``i * EPISODE_BLOCK`` on (at the next
+        reset)."""
+        if seed is None:
+            return [None] * self.num_envs
+        out: list[int | None] = []
+        for i, e in enumerate(self.envs):
+            out += list(e.seed(int(seed)))
+            e.skip_episodes(i * EPISODE_BLOCK)
+        return out
+
+    def skip_episodes(self, count: int) -> None:
+        """Every env continues its episode seeds ``count`` episodes further on (a resumed run)."""
+        for e in self.envs:
+            e.skip_episodes(count)
+
+    @property
+    def sims(self) -> list[BatchSim]:
+        """The envs' simulators, in slot order."""
+        return [s for e in self.envs for s in e.sims]
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [v for i, loc in self._split(indices) for v in self.envs[i].get_attr(attr_name, loc)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for i, loc in self._split(indices):
+            self.envs[i].set_attr(attr_name, value, loc)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        return [
+            v
+            for i, loc in self._split(indices)
+            for v in self.envs[i].env_method(method_name, *method_args, indices=loc, **method_kwargs)
+        ]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [v for i, loc in self._split(indices) for v in self.envs[i].env_is_wrapped(wrapper_class, loc)]
 
 
 # ---------------------------------------------------------------------------- SuperSuit path

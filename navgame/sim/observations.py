@@ -24,6 +24,12 @@ The robot's observation (for learned robots): own position, target and obstacles
 velocity is not observed (as for the navigation function), the obstacles' last velocities over
 ``v_obstacle_max``, radii over ``rho0``, the clearance over ``rho0`` and the time fraction.
 
+One robot for every obstacle count (:func:`pad_robot_observations`): the observation of ``m`` obstacles recast
+as that of ``K`` slots, the nearest first (by clearance ``|o_j - x| - rho_j``); slots beyond ``m`` hold a
+*phantom* (radius 0, at rest, ``2 rho0`` from the robot in the direction of the nearest wall, so outside the
+workspace and farther than the wall), and with ``m > K`` the farthest obstacles are left out. The other
+slots (own position, target, clearance, ratio, time, appended features) are unchanged.
+
 Bounds (:func:`obstacle_obs_bounds`, :func:`robot_obs_bounds`; the PettingZoo env's observation spaces use
 them). The workspace is the ball of radius ``rho0`` about the origin and the simulator keeps every state valid,
 so each component provably lies in:
@@ -69,6 +75,7 @@ __all__ = [
     "robot_obs_dim",
     "robot_obs_layout",
     "robot_observations",
+    "pad_robot_observations",
     "navfn_feature_dim",
     "navfn_features",
     "observations_into",
@@ -99,9 +106,10 @@ def robot_obs_layout(m: int, n: int) -> dict[str, slice]:
     return out
 
 
-def robot_obs_dim(params: SimParams, nf_k: float | None = None) -> int:
-    """Length of the robot's observation vector (with ``nf_k``: and its :func:`navfn_features`)."""
-    end = robot_obs_layout(params.m, params.n)["time"].stop
+def robot_obs_dim(params: SimParams, nf_k: float | None = None, slots: int | None = None) -> int:
+    """Length of the robot's observation vector (with ``nf_k``: and its :func:`navfn_features`; with
+    ``slots``: recast for that many obstacle slots, :func:`pad_robot_observations`)."""
+    end = robot_obs_layout(params.m if slots is None else int(slots), params.n)["time"].stop
     return end + (0 if nf_k is None else navfn_feature_dim(params))
 
 
@@ -259,15 +267,64 @@ def obstacle_observations(sim: BatchSim) -> FloatArray:
     return out
 
 
-def robot_observations(sim: BatchSim, nf_k: float | None = None) -> FloatArray:
+def robot_observations(sim: BatchSim, nf_k: float | None = None, slots: int | None = None) -> FloatArray:
     """The robot's observation in every world, shape (B, obs_dim), float32; with ``nf_k`` followed by
-    :func:`navfn_features` at that k (learned robots trained with them)."""
+    :func:`navfn_features` at that k (learned robots trained with them); with ``slots`` recast for that many
+    obstacle slots, nearest first (:func:`pad_robot_observations`: one robot for every obstacle count)."""
     s = sim.state
     out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
     observations_into(sim, out_robot=out)
-    if nf_k is None:
+    if nf_k is not None:
+        out = np.concatenate([out, navfn_features(sim, nf_k)], axis=1)
+    if slots is None:
         return out
-    return np.concatenate([out, navfn_features(sim, nf_k)], axis=1)
+    return pad_robot_observations(out, sim.params.m, sim.params.n, int(slots))
+
+
+PHANTOM_DISTANCE = 2.0
+"""How far (over rho0) from the robot :func:`pad_robot_observations` puts a phantom: beyond the wall, since the
+robot is inside the unit ball."""
+
+
+def pad_robot_observations(obs: NDArray[np.float32], m: int, n: int, slots: int) -> NDArray[np.float32]:
+    """Robot observations (B, d) of ``m`` obstacles in ``n``-D recast for ``slots`` obstacle slots, nearest
+    first, phantoms in the empty slots (the module docstring); numbers after the layout's ``time`` slot
+    (appended features) are kept. ``m == slots`` still sorts."""
+    obs = np.asarray(obs, np.float32)
+    if obs.ndim != 2:
+        raise ValueError(f"robot observations must be (B, d), got shape {obs.shape}")
+    src = robot_obs_layout(m, n)
+    if obs.shape[1] < src["time"].stop:
+        raise ValueError(
+            f"a robot observation of {m} obstacles in {n}-D has >= {src['time'].stop} numbers, got {obs.shape[1]}"
+        )
+    if slots < 1:
+        raise ValueError(f"slots must be >= 1, got {slots}")
+    B = obs.shape[0]
+    rel = obs[:, src["obstacles"]].reshape(B, m, n)
+    vel = obs[:, src["velocities"]].reshape(B, m, n)
+    rad = obs[:, src["radii"]]
+    order = np.argsort(np.linalg.norm(rel, axis=-1) - rad, axis=1, kind="stable")[:, :slots]
+    keep = min(m, slots)
+    out_rel = np.zeros((B, slots, n), np.float32)
+    out_vel = np.zeros((B, slots, n), np.float32)
+    out_rad = np.zeros((B, slots), np.float32)
+    out_rel[:, :keep] = np.take_along_axis(rel, order[:, :, None], axis=1)
+    out_vel[:, :keep] = np.take_along_axis(vel, order[:, :, None], axis=1)
+    out_rad[:, :keep] = np.take_along_axis(rad, order, axis=1)
+    if keep < slots:
+        x = obs[:, src["position"]].astype(np.float64)
+        r = np.linalg.norm(x, axis=1, keepdims=True)
+        wall = np.where(r > 1e-9, x / np.maximum(r, 1e-300), np.eye(n)[0])
+        out_rel[:, keep:] = (PHANTOM_DISTANCE * wall)[:, None, :].astype(np.float32)
+    dst = robot_obs_layout(slots, n)
+    out = np.empty((B, dst["time"].stop + obs.shape[1] - src["time"].stop), np.float32)
+    out[:, : 2 * n] = obs[:, : 2 * n]
+    out[:, dst["obstacles"]] = out_rel.reshape(B, slots * n)
+    out[:, dst["velocities"]] = out_vel.reshape(B, slots * n)
+    out[:, dst["radii"]] = out_rad
+    out[:, dst["target_radius"].start :] = obs[:, src["target_radius"].start :]
+    return out
 
 
 def navfn_feature_dim(params: SimParams) -> int:
