@@ -6,8 +6,8 @@ Round ``r``, robot ``R_r`` (``R_0`` = ``--robot``, a ``navgame train-robot`` mod
 1. **adversary best response**: ``navgame train-adversary`` with ``--adversary-config`` against ``ppo:R_r``
    (warm-started by imitating the pool's strongest scripted member against ``R_r`` unless the config trains a
    residual), into ``round-R/adversary/``; it joins the pool;
-2. **payoff**: every member of the pool (the scripted starters of ``--pool`` and each learned member) plays
-   ``R_r`` on the held-out starts at ``--eval-ratios``;
+2. **payoff**: every member of the pool (the scripted starters of ``--pool``, each learned member, the new
+   one included) plays ``R_r`` on the held-out starts at ``--eval-ratios``;
 3. **robot best response**: ``navgame train-robot`` with ``--robot-config``, its adversary mix plus every
    learned member of the pool, started from ``R_r``'s weights (``init_model``: a fine-tune, not a fresh
    robot), into ``round-R/robot/``: ``R_{r+1}``.
@@ -16,8 +16,8 @@ After the last round the pool plays the final robot as well. ``payoff.csv`` has 
 ratio) with the capture, collision and timeout rates and the capture rate's Wilson interval; ``league.json``
 the robots, the pool, each robot's *worst case* (its lowest mean capture rate over the pool's members: the
 robust score a robot best response should raise) and the strongest member against the final robot. Rerunning
-the same command resumes: finished training runs are reused, an interrupted one resumes from its checkpoints,
-and the (deterministic) evaluations are rerun.
+the same command resumes: finished training runs are reused (a run made with other settings is an error, not
+reused), an interrupted one resumes from its checkpoints, and the (deterministic) evaluations are rerun.
 """
 
 from __future__ import annotations
@@ -27,14 +27,15 @@ import json
 from pathlib import Path
 from typing import Any
 
-from baselines.train_robot import RobotTrainConfig, split_specs
+from baselines.train_robot import RobotTrainConfig, check_init_model, split_specs
 from baselines.train_robot import train_seed as train_robot_seed
 from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command
 from training.adversary import TrainConfig
 from training.adversary import train_seed as train_adversary_seed
-from training.config import ConfigError
+from training.config import ConfigError, config_diff
 from training.league import EVAL_SEED, PAYOFF_HEADER, Member, evaluate_pool, payoff_lines
+from training.runs import command_line
 
 __all__ = ["run_robot_league", "add_arguments", "run", "COMMAND"]
 
@@ -69,51 +70,77 @@ def _configs(args: argparse.Namespace, out: Path) -> tuple[TrainConfig, RobotTra
     return adv, rob
 
 
+def _reusable(run: Path, cfg: TrainConfig | RobotTrainConfig) -> None:
+    """A finished or interrupted run in ``run`` must have been trained with ``cfg``: else a one-line error (a
+    rerun with other configs or another ``--robot`` would silently keep stale rounds)."""
+    saved = run / "config.json"
+    if not saved.is_file():
+        return
+    diff = config_diff(type(cfg).from_json(saved), cfg)
+    if diff:
+        keys = ", ".join(f"{k} ({a!r} -> {b!r})" for k, (a, b) in sorted(diff.items()))
+        raise ValueError(
+            f"{run} was trained with other settings: {keys}; rerun with the league's own arguments, or use "
+            "another --out"
+        )
+
+
 def run_robot_league(args: argparse.Namespace) -> dict[str, Any]:
     """Run (or resume) the robot league of ``args``; returns the ``league.json`` content."""
-    from baselines.ppo_robot import load_robot_model
-
     out = Path(args.out)
     check_writable(out)
     ratios = [float(x) for x in args.eval_ratios.split(",")]
     adv_cfg, rob_cfg = _configs(args, out)
     robot = _robot_path(args.robot)
-    load_robot_model(robot)  # a missing or corrupt robot fails before any work
+    check_init_model(
+        rob_cfg.replace(init_model=robot)
+    )  # fails before any work, not after round 0's adversary
     pool = [Member(s.strip(), "scripted") for s in split_specs(args.pool)]
     if not pool:
         raise ValueError("--pool needs at least one scripted adversary to start from, e.g. cupguard,widecup")
     out.mkdir(parents=True, exist_ok=True)
     scenario, horizon = adv_cfg.scenario, adv_cfg.horizon
-    robots: list[dict[str, Any]] = [{"robot": f"ppo:{robot}", "origin": "initial"}]
+    robots: list[dict[str, Any]] = []
     lines: list[str] = []
 
-    def play(rob: str) -> list[Member]:
-        """The pool's results against robot ``rob``; payoff lines added."""
-        members = [Member(m.spec, m.origin) for m in pool]
-        evaluate_pool(members, f"ppo:{rob}", scenario, ratios, args.eval_episodes, horizon)
-        lines.extend(f"ppo:{rob},{line}" for line in payoff_lines(members))
-        return members
+    def play(rob: str, members: list[Member]) -> list[Member]:
+        """``members``' results against robot ``rob`` (fresh copies, evaluated on the held-out starts)."""
+        got = [Member(m.spec, m.origin) for m in members]
+        evaluate_pool(got, f"ppo:{rob}", scenario, ratios, args.eval_episodes, horizon)
+        return got
 
+    def score(rob: str, origin: str, results: list[Member]) -> None:
+        """Record robot ``rob``'s payoff lines and its worst case over ``results``."""
+        lines.extend(f"ppo:{rob},{line}" for line in payoff_lines(results))
+        robots.append(
+            {"robot": f"ppo:{rob}", "origin": origin, "worst_case": min(m.mean_capture for m in results)}
+        )
+
+    origin = "initial"
     for rnd in range(args.rounds):
         sub = out / f"round-{rnd}"
-        # 1. the adversaries' best response against the current robot
-        vs_robot = play(robot)
-        robots[-1]["worst_case"] = min(m.mean_capture for m in vs_robot)
-        best = min(vs_robot, key=lambda m: m.mean_capture)
-        warm = {"imitate": best.spec} if best.origin == "scripted" and adv_cfg.base is None else {}
+        # 1. the adversaries' best response against the current robot, warm-started from the strongest
+        #    scripted member against it (a residual config starts at its base instead)
+        vs_robot = play(robot, pool)
+        scripted = min((m for m in vs_robot if m.origin == "scripted"), key=lambda m: m.mean_capture)
+        warm = {"imitate": scripted.spec} if adv_cfg.base is None else {}
         acfg = adv_cfg.replace(robot=f"ppo:{robot}", **warm)
+        _reusable(sub / "adversary", acfg)
         cmd = f"{_command(args)}  # round {rnd}, adversary"
-        pool.append(
-            Member(f"ppo:{train_adversary_seed(acfg.to_dict(), str(sub / 'adversary'), cmd)}", f"round {rnd}")
+        member = Member(
+            f"ppo:{train_adversary_seed(acfg.to_dict(), str(sub / 'adversary'), cmd)}", f"round {rnd}"
         )
-        # 2. the robot's best response against its mix and every learned member, from the current weights
+        pool.append(member)
+        # 2. the robot's payoff against the whole pool, its own best response included
+        score(robot, origin, vs_robot + play(robot, [member]))
+        # 3. the robot's best response against its mix and every learned member, from the current weights
         learned = [m.spec for m in pool if m.origin != "scripted"]
         rcfg = rob_cfg.replace(adversary=",".join([*rob_cfg.adversary_list(), *learned]), init_model=robot)
+        _reusable(sub / "robot", rcfg)
         cmd = f"{_command(args)}  # round {rnd}, robot"
-        robot = train_robot_seed(rcfg.to_dict(), str(sub / "robot"), cmd)
-        robots.append({"robot": f"ppo:{robot}", "origin": f"round {rnd}"})
-    final = play(robot)
-    robots[-1]["worst_case"] = min(m.mean_capture for m in final)
+        robot, origin = train_robot_seed(rcfg.to_dict(), str(sub / "robot"), cmd), f"round {rnd}"
+    final = play(robot, pool)
+    score(robot, origin, final)
     atomic_write(out / "payoff.csv", "\n".join(["robot," + PAYOFF_HEADER, *lines]) + "\n")
     strongest = min(final, key=lambda m: m.mean_capture)
     summary = {
@@ -133,25 +160,22 @@ def run_robot_league(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
+_FLAGS = (
+    "robot",
+    "robot_config",
+    "adversary_config",
+    "robot_timesteps",
+    "adversary_timesteps",
+    "pool",
+    "rounds",
+    "seed",
+    "eval_ratios",
+    "eval_episodes",
+)
+
+
 def _command(args: argparse.Namespace) -> str:
-    parts = ["navgame robot-league"]
-    for flag in (
-        "robot",
-        "robot_config",
-        "adversary_config",
-        "robot_timesteps",
-        "adversary_timesteps",
-        "pool",
-        "rounds",
-        "seed",
-        "eval_ratios",
-        "eval_episodes",
-    ):
-        v = getattr(args, flag, None)
-        if v is not None:
-            parts.append(f"--{flag.replace('_', '-')} {v}")
-    parts.append(f"--out {args.out}")
-    return " ".join(parts)
+    return command_line("robot-league", args, _FLAGS)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

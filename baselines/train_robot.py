@@ -71,6 +71,7 @@ __all__ = [
     "robot_env",
     "make_env",
     "warm_start",
+    "check_init_model",
     "start_from",
     "train",
     "evaluate",
@@ -190,6 +191,21 @@ class RobotTrainConfig(PPOConfig):
     def scenario_list(self) -> list[str]:
         """The scenarios of the run: :attr:`scenarios`, or ``[scenario]``."""
         return list(self.scenarios) or [self.scenario]
+
+    def check_scenarios(self) -> None:
+        """The scenarios exist, share their dimension ``n`` and each gets a world; else a one-line error."""
+        from navgame.game import scenarios
+
+        names = self.scenario_list()
+        dims = {name: scenarios.make(name).params.n for name in names}
+        if len(set(dims.values())) > 1:
+            raise ValueError(
+                f"scenarios must all have the same dimension n, got {dims}: train one robot per n"
+            )
+        if self.n_worlds < len(names):
+            raise ValueError(
+                f"n_worlds ({self.n_worlds}) must be at least the number of scenarios ({len(names)}): raise it"
+            )
 
     def slots(self) -> int | None:
         """The robot's obstacle slots (:attr:`obstacle_slots`; with several scenarios and 0, their largest
@@ -346,9 +362,8 @@ def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
     evenly, the first ones taking the remainder) in a :class:`~navgame.envs.vec.ConcatVecEnv`."""
     from navgame.envs.vec import ConcatVecEnv, LogUniform, RobotVecEnv
 
+    cfg.check_scenarios()
     names = cfg.scenario_list()
-    if cfg.n_worlds < len(names):
-        raise ValueError(f"n_worlds ({cfg.n_worlds}) must be at least the number of scenarios ({len(names)})")
     share, extra = divmod(cfg.n_worlds, len(names))
     envs = [
         RobotVecEnv(
@@ -417,7 +432,7 @@ def train(
     setattr(model, NF_FEATURES_ATTR, cfg.nf_features or None)  # saved in the zip: ppo:PATH observes them too
     setattr(model, OBSTACLE_SLOTS_ATTR, cfg.slots())  # and observes these slots
     if cfg.init_model and ckpt is None:
-        start_from(model, cfg.init_model)
+        start_from(model, cfg)
     elif cfg.imitate_k and ckpt is None:
         warm_start(model, cfg)
     run_file = RunFile(out, cfg)
@@ -430,27 +445,47 @@ def train(
     return out / "model.zip"
 
 
-def start_from(model: Any, path: str | Path) -> None:
-    """Copy the weights of the robot at ``path`` into the fresh ``model``; a missing or corrupt file, or one of
-    another observation or network, is an error naming the fix."""
+def check_init_model(cfg: RobotTrainConfig) -> Any:
+    """The robot of ``cfg.init_model``, loaded; a missing or corrupt file, or a robot of another observation
+    (navigation-function features, obstacle slots, size), feature layer or network than ``cfg`` trains, is an
+    error naming the fix (checked before any work: ``run`` and the robot league call it first)."""
+    from baselines.geometry import GeometryFeatures
     from baselines.ppo_robot import load_robot_model
+    from navgame.game import scenarios
+    from navgame.sim.observations import robot_obs_dim
 
-    other = load_robot_model(path)
-    for attr in (NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR):
-        if getattr(other, attr, None) != getattr(model, attr, None):
+    other = load_robot_model(cfg.init_model)
+    params = scenarios.make(cfg.scenario_list()[0]).params
+    arch = other.policy.net_arch
+    mine = {
+        NF_FEATURES_ATTR: cfg.nf_features or None,
+        OBSTACLE_SLOTS_ATTR: cfg.slots(),
+        "observation size": robot_obs_dim(params, cfg.nf_features or None, cfg.slots()),
+        "geometry_features": cfg.geometry_features,
+        "net_arch": list(cfg.net_arch),
+    }
+    theirs = {
+        NF_FEATURES_ATTR: getattr(other, NF_FEATURES_ATTR, None),
+        OBSTACLE_SLOTS_ATTR: getattr(other, OBSTACLE_SLOTS_ATTR, None),
+        "observation size": int(other.observation_space.shape[0]),
+        "geometry_features": isinstance(other.policy.features_extractor, GeometryFeatures),
+        "net_arch": list(arch["pi"] if isinstance(arch, dict) else arch),
+    }
+    for key, val in mine.items():
+        if theirs[key] != val:
             raise ValueError(
-                f"init_model {str(path)!r} has {attr} = {getattr(other, attr, None)}, this run "
-                f"{getattr(model, attr, None)}: start from a robot trained with the same observation"
+                f"init_model {cfg.init_model!r} has {key} = {theirs[key]}, this run {val}: start from a robot "
+                "trained with the same scenarios, obstacle slots, features and net_arch, or drop init_model"
             )
-    try:
-        model.set_parameters(other.get_parameters(), exact_match=True, device="cpu")
-    except (RuntimeError, ValueError, KeyError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ValueError(
-            f"init_model {str(path)!r} does not fit this run's network ({first}); start from a robot trained "
-            "with the same scenarios, obstacle slots, features and net_arch, or drop init_model"
-        ) from None
-    print(f"started from the weights of {path}")
+    return other
+
+
+def start_from(model: Any, cfg: RobotTrainConfig) -> None:
+    """Copy the weights of the robot ``cfg.init_model`` (checked by :func:`check_init_model`) into the fresh
+    ``model``."""
+    other = check_init_model(cfg)
+    model.set_parameters(other.get_parameters(), exact_match=True, device="cpu")
+    print(f"started from the weights of {cfg.init_model}")
 
 
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
@@ -505,21 +540,20 @@ def evaluate(
     from baselines.ppo_robot import PPORobotController
     from navgame.game import scenarios
     from navgame.policies.controllers import SafetyFilter
-    from training.evaluate import evaluate_robots
+    from training.evaluate import evaluate_robots, write_rows
 
     rows: list[dict[str, Any]] = []
     names = [scenario] if isinstance(scenario, str) else list(scenario)
-    for i, name in enumerate(names):
+    for name in names:
         own = scenarios.make(name).controller
         ctrls: list[tuple[str, Any]] = [("ppo", PPORobotController(model_path))]
         if safety_layer:
             ctrls.append(("ppo+nfsafe", SafetyFilter(PPORobotController(model_path), layer=safety_layer)))
         ctrls += [(b, own if b == "navfn" else b) for b in baselines]
         advs = [resolve_adversary(a, name) for a in adversaries]
-        last = i == len(names) - 1
-        rows = evaluate_robots(
-            ctrls, name, advs, ratios, episodes, EVAL_SEED_BASE, csv_path if last else None, rows
-        )
+        rows += evaluate_robots(ctrls, name, advs, ratios, episodes, EVAL_SEED_BASE)
+    if csv_path is not None:
+        write_rows(rows, csv_path)
     return rows
 
 
@@ -660,10 +694,10 @@ def run(args: argparse.Namespace) -> int:
         cfg = config_from_args(args)
     except ConfigError as exc:
         raise ValueError(str(exc)) from exc
-    from navgame.game import scenarios
-
+    cfg.check_scenarios()
+    if cfg.init_model:  # a missing, corrupt or unfitting model fails before --out exists
+        check_init_model(cfg)
     for name in cfg.scenario_list():  # unknown names fail before --out exists
-        scenarios.make(name)
         for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:
             make_adversary(resolve_adversary(spec, name))
     seeds = check_run_args(args)

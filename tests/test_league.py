@@ -91,7 +91,10 @@ def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path
     assert len(summary["pool"]) == 3 and summary["pool"][2].startswith("ppo:")
     with open(tmp_path / "rl" / "payoff.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 2 + 3  # the scripted pair against the initial robot, all three against the new one
+    assert len(rows) == 3 + 3  # the whole pool (its best response included) against each robot
+    first_rows = [r for r in rows if r["robot"] == f"ppo:{first / 'model.zip'}"]
+    assert [r["origin"] for r in first_rows] == ["scripted", "scripted", "round 0"]
+    assert summary["robots"][0]["worst_case"] == min(float(r["capture_rate"]) for r in first_rows)
     cfg = json.loads((tmp_path / "rl" / "round-0" / "robot" / "config.json").read_text())
     assert summary["pool"][2][4:] in cfg["config"]["adversary"]
     assert cfg["config"]["init_model"] == str(first / "model.zip")

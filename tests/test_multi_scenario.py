@@ -10,22 +10,30 @@ from navgame.game.scenarios import make
 from navgame.sim.observations import pad_robot_observations, robot_obs_layout, robot_observations
 
 
-def _sim(name: str, seeds: np.ndarray):  # type: ignore[no-untyped-def]
-    scen = make(name)
+def _sim(name: str, seeds: np.ndarray, **overrides):  # type: ignore[no-untyped-def]
+    scen = make(name, **overrides)
     sim = scen.make_sim()
     sim.reset(seeds, *scen.sample_start(seeds))
     return scen, sim
 
 
-@pytest.mark.parametrize(("name", "slots"), [("random:m=3", 6), ("random:m=6", 6), ("random:m=6", 2)])
+UNEQUAL = {"obstacle_radii": (0.05, 0.2, 0.1, 0.15)}
+
+
+@pytest.mark.parametrize(
+    ("name", "slots", "overrides"),
+    [("random:m=3", 6, {}), ("random:m=6", 6, {}), ("random:m=6", 2, {}), ("random:m=4", 6, UNEQUAL),
+     ("random:m=4", 3, UNEQUAL)],
+)  # fmt: skip
 def test_padded_observation_lists_the_nearest_obstacles_first_then_phantoms_beyond_the_wall(
-    name: str, slots: int
+    name: str, slots: int, overrides: dict[str, tuple[float, ...]]
 ) -> None:
     """Checked against the state itself: slot j holds the obstacle of j-th smallest clearance |o - x| - rho
-    (positions, velocities, radii of the same obstacle), the empty slots a phantom at rest, radius 0, farther
-    than the wall and outside the workspace; the other numbers are the unpadded observation's."""
+    (positions, velocities, radii of the same obstacle, radii unequal too), the empty slots a phantom at rest,
+    radius 0, farther than the wall and outside the workspace; the other numbers are the unpadded
+    observation's."""
     seeds = np.arange(12)
-    scen, sim = _sim(name, seeds)
+    scen, sim = _sim(name, seeds, **overrides)
     rng = np.random.default_rng(0)
     sim.state.obstacle_velocity[:] = rng.uniform(-1, 1, sim.state.obstacle_velocity.shape) * 0.1
     p = scen.params
@@ -62,11 +70,15 @@ def test_padded_observation_does_not_depend_on_the_obstacles_order() -> None:
     """Relabelling the obstacles of a world leaves its padded observation unchanged (the unpadded one
     changes)."""
     seeds = np.arange(6)
-    _, sim = _sim("random:m=4", seeds)
+    _, sim = _sim("random:m=4", seeds, **UNEQUAL)
     a = robot_observations(sim, slots=6)
     perm = np.array([2, 0, 3, 1])
-    sim.state.obstacles[:] = sim.state.obstacles[:, perm]
-    b = robot_observations(sim, slots=6)
+    relabelled = make(
+        "random:m=4", obstacle_radii=tuple(np.asarray(UNEQUAL["obstacle_radii"])[perm])
+    ).make_sim()
+    s = sim.state
+    relabelled.reset(seeds, s.robot, s.obstacles[:, perm], s.target)
+    b = robot_observations(relabelled, slots=6)
     np.testing.assert_array_equal(a, b)
 
 
@@ -100,6 +112,12 @@ def test_concat_vec_env_gives_each_scenario_its_own_episode_seeds_and_checks_spa
         ConcatVecEnv([RobotVecEnv("fig4", n_worlds=2), RobotVecEnv("swarm4", n_worlds=2)])
     with pytest.raises(ValueError, match="obstacle_slots must be >= 1"):
         RobotVecEnv("fig4", n_worlds=2, obstacle_slots=0)
+    with pytest.raises(IndexError, match="slots 0 to 4"):
+        env.get_attr("obstacle_slots", [5])
+    # without seed(): the envs' episodes are distinct too (two envs of one scenario do not replay each other)
+    twin = ConcatVecEnv([RobotVecEnv("fig4", n_worlds=2, obstacle_slots=2) for _ in range(2)])
+    twin.reset()
+    assert len({int(x) for sim in twin.sims for x in sim.state.seeds}) == 4
 
 
 def test_robot_trained_over_scenarios_plays_every_obstacle_count(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -135,3 +153,41 @@ def test_robot_trained_over_scenarios_plays_every_obstacle_count(tmp_path) -> No
 
     rows = list(csv.DictReader(open(out / "eval.csv")))
     assert {r["scenario"] for r in rows} == {"fig4", "random:m=6", "swarm4"}
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [('scenarios = ["fig4", "nowhere"]', "nowhere"), ('scenarios = "fig4"', "scenarios must be a list"),
+     ("obstacle_slots = -1", "obstacle_slots"), ('init_model = "missing/model.zip"', "no PPO model"),
+     ('init_model = "baselines/models/ppo_robot_swarm4.json"', "not an SB3 model"),
+     ('scenarios = ["swarm4", "random:n=3"]', "same dimension n"),
+     ('scenarios = ["swarm4", "fig4", "random"]\nn_worlds = 2', "n_worlds (2) must be at least")],
+)  # fmt: skip
+def test_train_robot_rejects_bad_scenario_options_in_one_line(
+    tmp_path, capsys, text: str, words: str
+) -> None:  # type: ignore[no-untyped-def]
+    from navgame.cli import main
+
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text + "\n")
+    code = main(["train-robot", "--out", str(tmp_path / "r"), "--config", str(cfg), "--timesteps", "64"])
+    err = capsys.readouterr().err
+    assert code != 0 and words in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_init_model_of_another_observation_is_refused(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Fine-tuning the swarm4-only robot in a run over several scenarios (other slots) names the mismatch."""
+    from navgame.cli import main
+
+    cfg = tmp_path / "multi.toml"
+    cfg.write_text(
+        'scenarios = ["fig4", "swarm4"]\ngeometry_features = true\nn_steps = 32\nbatch_size = 64\n'
+        'init_model = "baselines/models/ppo_robot_swarm4.zip"\n'
+    )
+    code = main(["train-robot", "--out", str(tmp_path / "r"), "--config", str(cfg), "--timesteps", "64",
+                 "--n-worlds", "4", "--eval-episodes", "0"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code != 0 and "navgame_obstacle_slots = None, this run 4" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()

@@ -27,7 +27,7 @@ from navgame.game.scenarios import Scenario
 from navgame.policies import Adversary, Controller
 from navgame.policies.learned import PolicyAdversary
 
-__all__ = ["EvalResult", "game", "evaluate_adversary", "evaluate_robot", "evaluate_robots"]
+__all__ = ["EvalResult", "game", "evaluate_adversary", "evaluate_robot", "evaluate_robots", "write_rows"]
 
 
 @dataclass(frozen=True)
@@ -186,12 +186,11 @@ def evaluate_robots(
     episodes: int,
     seed: int,
     csv_path: str | Path | None = None,
-    rows: Sequence[dict[str, Any]] = (),
 ) -> list[dict[str, Any]]:
     """Each ``(label, controller)`` against each adversary at each ratio on ``scenario``, all on the same
-    starts (seeds ``seed, seed + 1, ...``); one row each (:meth:`EvalResult.row`), after ``rows`` (those of
-    other scenarios), all written to ``csv_path`` if given."""
-    rows = list(rows)
+    starts (seeds ``seed, seed + 1, ...``); one row each (:meth:`EvalResult.row`), written to ``csv_path`` if
+    given (:func:`write_rows`)."""
+    rows = []
     for adv in adversaries:
         for r in ratios:
             for label, ctrl in controllers:
@@ -207,9 +206,16 @@ def evaluate_robots(
                         **res.row(),
                     }
                 )
-    if csv_path is not None and rows:
-        with open(csv_path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+    if csv_path is not None:
+        write_rows(rows, csv_path)
     return rows
+
+
+def write_rows(rows: Sequence[dict[str, Any]], csv_path: str | Path) -> None:
+    """Evaluation rows (dicts with the same keys) as a CSV file with a header; nothing for no rows."""
+    if not rows:
+        return
+    with open(csv_path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)

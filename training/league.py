@@ -28,6 +28,7 @@ from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command
 from training.adversary import TrainConfig, train_seed
 from training.evaluate import EvalResult, evaluate_adversary
+from training.runs import command_line
 from training.seeds import parse_seeds, run_seeds
 
 __all__ = ["Member", "evaluate_pool", "payoff_lines", "PAYOFF_HEADER", "run_league", "EVAL_SEED", "COMMAND"]
@@ -148,24 +149,21 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
+_FLAGS = (
+    "scenario",
+    "robot",
+    "config",
+    "timesteps",
+    "pool",
+    "rounds",
+    "seeds",
+    "eval_ratios",
+    "eval_episodes",
+)
+
+
 def _command(args: argparse.Namespace) -> str:
-    parts = ["navgame league"]
-    for flag in (
-        "scenario",
-        "robot",
-        "config",
-        "timesteps",
-        "pool",
-        "rounds",
-        "seeds",
-        "eval_ratios",
-        "eval_episodes",
-    ):
-        v = getattr(args, flag, None)
-        if v is not None:
-            parts.append(f"--{flag.replace('_', '-')} {v}")
-    parts.append(f"--out {args.out}")
-    return " ".join(parts)
+    return command_line("league", args, _FLAGS)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -617,9 +617,9 @@ class ConcatVecEnv(VecEnv):
     """Several :class:`RobotVecEnv` as one, their slots concatenated in order: e.g. one per scenario (with a
     common ``obstacle_slots``), so one PPO policy trains on all of them in every rollout.
 
-    The envs must share their observation and action spaces. :meth:`seed` seeds every env with ``seed`` and
-    starts env ``i``'s episode counter at ``i * 2**28`` (:data:`EPISODE_BLOCK`): distinct episode seeds in
-    every env, within the seed's own range; ``skip_episodes``, ``sims`` and ``n`` reach through to the envs.
+    The envs must share their observation and action spaces. Env ``i``'s episode counter starts at
+    ``i * 2**28`` (:data:`EPISODE_BLOCK`; at construction and after :meth:`seed`, which seeds every env with
+    ``seed``): distinct episode seeds in every env, within the seed's own range (at most 16 envs); ``skip_episodes``, ``sims`` and ``n`` reach through to the envs.
     Attributes are read from the env that holds the slot.
     """
 
@@ -634,7 +634,14 @@ class ConcatVecEnv(VecEnv):
                     f"{e.action_space} beside {first.observation_space} / {first.action_space} (robots over "
                     "several scenarios need a common obstacle_slots)"
                 )
+        if len(envs) * EPISODE_BLOCK > _SEED_STRIDE:
+            raise ValueError(
+                f"ConcatVecEnv takes at most {_SEED_STRIDE // EPISODE_BLOCK} envs (their episode seeds would "
+                f"reach the next run seed's), got {len(envs)}"
+            )
         self.envs = list(envs)
+        for i, e in enumerate(self.envs):
+            e.skip_episodes(i * EPISODE_BLOCK)
         self._starts = np.cumsum([0] + [e.num_envs for e in self.envs])
         super().__init__(int(self._starts[-1]), first.observation_space, first.action_space)
         self.n = getattr(first, "n", None)
@@ -646,11 +653,16 @@ class ConcatVecEnv(VecEnv):
         )
         out: list[tuple[int, list[int]]] = []
         for g in slots:
-            i = int(np.searchsorted(self._starts, int(g), side="right")) - 1
+            if not -self.num_envs <= int(g) < self.num_envs:
+                raise IndexError(
+                    f"slot {g} out of range: this ConcatVecEnv has slots 0 to {self.num_envs - 1}"
+                )
+            k = int(g) % self.num_envs
+            i = int(np.searchsorted(self._starts, k, side="right")) - 1
             if out and out[-1][0] == i:
-                out[-1][1].append(int(g) - int(self._starts[i]))
+                out[-1][1].append(k - int(self._starts[i]))
             else:
-                out.append((i, [int(g) - int(self._starts[i])]))
+                out.append((i, [k - int(self._starts[i])]))
         return out
 
     def reset(self) -> NDArray[np.float32]:
