@@ -69,7 +69,7 @@ eval_episodes = 0
 """
 
 
-def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path: Path) -> None:
+def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     """One round: an adversary trained against the initial robot joins the pool, the robot's best response
     starts from the initial robot's weights and trains against the learned member too, and the payoff table
     has every member against both robots; rerunning reuses both training runs."""
@@ -107,3 +107,7 @@ def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path
     stamp = (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime
     assert main(argv) == 0
     assert (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime == stamp
+    capsys.readouterr()
+    assert main([*argv, "--adversary-timesteps", "4096"]) != 0  # a stale round is refused, not reused
+    err = capsys.readouterr().err
+    assert "trained with other settings: timesteps (2048 -> 4096)" in err and "Traceback" not in err
