@@ -191,3 +191,24 @@ def test_init_model_of_another_observation_is_refused(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert code != 0 and "navgame_obstacle_slots = None, this run 4" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("scenario", ["fig4", "random:m=2", "random:m=6"])
+def test_shipped_multi_scenario_robot_rarely_collides_with_static_and_random_obstacles(scenario: str) -> None:
+    """The safety bar on the scenarios beyond swarm4: the shipped multi-scenario robot collides in at most 5 %
+    of episodes against static and random obstacles at ratios 1-8, on starts it was not trained, warm-started
+    or picked on (and it beats standing still: it captures in most of them)."""
+    from navgame.game.rollout import rollout
+    from navgame.policies.learned import PACKAGE_ROOT
+
+    model = PACKAGE_ROOT / "baselines" / "models" / "ppo_robot_multi.zip"
+    collisions = captures = episodes = 0
+    for ratio in (1.0, 2.0, 4.0, 8.0):
+        sc = make(scenario, speed_ratio=ratio)
+        for adversary in ("static", "random"):
+            ep = rollout(sc, f"ppo:{model}", adversary, 920_000_000 + np.arange(16))
+            collisions += ep.collisions
+            captures += ep.captures
+            episodes += len(ep.seeds)
+    assert collisions <= 0.05 * episodes, (collisions, episodes)
+    assert captures >= 0.5 * episodes, (captures, episodes)
