@@ -371,3 +371,17 @@ def test_robust_plot_needs_rows(tmp_path: Path) -> None:
     assert (
         not (tmp_path / "robust_threshold.png").exists() and not (tmp_path / "robust_threshold.pdf").exists()
     )
+
+
+def test_plot_labels_tell_training_seeds_apart_and_keep_options() -> None:
+    """Five seeds of one run (``.../seed-N/model.zip``) get five labels; a filtered model keeps its options."""
+    from navgame.viz.bench_plots import label_of
+
+    labels = {label_of(f"ppo:runs/robot_multi/seed-{s}/model.zip") for s in range(5)}
+    assert labels == {f"ppo:seed-{s}/model" for s in range(5)}
+    assert (
+        label_of("nfsafe:ppo:baselines/models/ppo_robot_multi.zip,layer=0.1")
+        == "nfsafe:ppo:ppo_robot_multi,layer=0.1"
+    )
+    assert label_of("ppo:training/models/resid_k10.zip") == "ppo:resid_k10"
+    assert label_of("navfn:k=2") == "navfn:k=2"

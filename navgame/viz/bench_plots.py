@@ -74,13 +74,24 @@ def _num(text: str | None) -> float:
         return math.nan
 
 
+GENERIC_MODEL_NAMES = ("model", "best_model")
+"""Model file stems that say nothing alone: their label keeps the run directory (``seed-0/model``)."""
+
+
 def label_of(spec: str) -> str:
-    """A spec shortened for a label: model paths to their file's stem (``ppo:runs/a.zip`` -> ``ppo:a``)."""
+    """A spec shortened for a label: model paths to their file's stem (``ppo:runs/a.zip`` -> ``ppo:a``; a
+    generic stem keeps its directory, ``ppo:runs/r/seed-0/model.zip`` -> ``ppo:seed-0/model``), options after
+    the path kept (``nfsafe:ppo:models/a.zip,layer=0.1`` -> ``nfsafe:ppo:a,layer=0.1``)."""
     if "/" not in spec:
         return spec
-    head, _, rest = spec.partition(":")
-    stem = rest.rsplit("/", 1)[-1].removesuffix(".zip")
-    return f"{head}:{stem}" if rest else stem
+    head, slash, tail = spec.rpartition("/")
+    name, comma, opts = tail.partition(",")
+    stem = name.removesuffix(".zip")
+    parts = head.split("/")
+    if stem in GENERIC_MODEL_NAMES and len(parts) > 1:
+        stem = f"{parts[-1]}/{stem}"
+    prefix = parts[0].rpartition(":")[0]
+    return f"{prefix}:{stem}{comma}{opts}" if prefix else f"{stem}{comma}{opts}"
 
 
 def _flat_columns(n: int) -> int:
