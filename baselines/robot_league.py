@@ -34,7 +34,7 @@ from navgame.cli import Command
 from training.adversary import TrainConfig
 from training.adversary import train_seed as train_adversary_seed
 from training.config import ConfigError, config_diff
-from training.league import EVAL_SEED, PAYOFF_HEADER, Member, evaluate_pool, payoff_lines
+from training.league import EVAL_SEED, PAYOFF_HEADER, Member, add_pool_arguments, evaluate_pool, payoff_lines
 from training.runs import command_line
 
 __all__ = ["run_robot_league", "add_arguments", "run", "COMMAND"]
@@ -198,11 +198,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--adversary-timesteps", type=int, default=None, help="agent-steps of each adversary best response"
     )
-    p.add_argument("--pool", default="cupguard,widecup,cage", help="scripted adversaries to start from")
+    add_pool_arguments(p, "cupguard,widecup,cage", "2,3,4")
     p.add_argument("--rounds", type=int, default=1, help="rounds of adversary then robot (default 1)")
     p.add_argument("--seed", type=int, default=0, help="training seed of every best response (default 0)")
-    p.add_argument("--eval-ratios", default="2,3,4", help="evaluation speed ratios")
-    p.add_argument("--eval-episodes", type=int, default=100, help="held-out starts per ratio (default 100)")
 
 
 def run(args: argparse.Namespace) -> int:

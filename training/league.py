@@ -31,7 +31,16 @@ from training.evaluate import EvalResult, evaluate_adversary
 from training.runs import command_line
 from training.seeds import parse_seeds, run_seeds
 
-__all__ = ["Member", "evaluate_pool", "payoff_lines", "PAYOFF_HEADER", "run_league", "EVAL_SEED", "COMMAND"]
+__all__ = [
+    "Member",
+    "add_pool_arguments",
+    "evaluate_pool",
+    "payoff_lines",
+    "PAYOFF_HEADER",
+    "run_league",
+    "EVAL_SEED",
+    "COMMAND",
+]
 
 EVAL_SEED = 5_000_000
 """Held-out evaluation starts: seeds ``EVAL_SEED + e`` (training uses ``seed * 2**32 + e``)."""
@@ -166,6 +175,14 @@ def _command(args: argparse.Namespace) -> str:
     return command_line("league", args, _FLAGS)
 
 
+def add_pool_arguments(p: argparse.ArgumentParser, pool: str, ratios: str) -> None:
+    """``--pool`` (the scripted starters), ``--eval-ratios`` and ``--eval-episodes`` (the held-out payoff
+    evaluation) of a league command, with its defaults."""
+    p.add_argument("--pool", default=pool, help=f"scripted adversaries to start from (default {pool})")
+    p.add_argument("--eval-ratios", default=ratios, help=f"evaluation speed ratios (default {ratios})")
+    p.add_argument("--eval-episodes", type=int, default=100, help="held-out starts per ratio (default 100)")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``navgame league``."""
     p.add_argument("--out", required=True, help="league directory (runs, payoff.csv, league.json)")
@@ -175,13 +192,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default=None, help="scenario (default swarm4)")
     p.add_argument("--config", default=None, help="TOML of TrainConfig keys for every member's training")
     p.add_argument("--timesteps", type=int, default=None, help="timesteps of each best response")
-    p.add_argument(
-        "--pool", default="intercept,hugguard,cupguard,guard", help="scripted adversaries to start from"
-    )
+    add_pool_arguments(p, "intercept,hugguard,cupguard,guard", "1.5,2,3,4,6")
     p.add_argument("--rounds", type=int, default=1, help="best-response rounds (default 1)")
     p.add_argument("--seeds", default="0", help="training seeds per round, e.g. 0-2 (default 0)")
-    p.add_argument("--eval-ratios", default="1.5,2,3,4,6", help="evaluation speed ratios")
-    p.add_argument("--eval-episodes", type=int, default=100, help="held-out starts per ratio (default 100)")
     p.add_argument(
         "--backend", choices=["local", "ray"], default="local", help="a round's seeds here or on Ray"
     )
