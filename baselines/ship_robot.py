@@ -1,6 +1,7 @@
 """Ship the best seed of a ``navgame train-robot --seeds`` set as a baseline model, with its card.
 
     python -m baselines.ship_robot runs/robot_plain ppo_robot_swarm4
+    python -m baselines.ship_robot --league runs/robot_league_long ppo_robot_league
 
 copies ``runs/robot_plain/seed-S/model.zip`` to ``baselines/models/ppo_robot_swarm4.zip`` and writes
 ``ppo_robot_swarm4.json``: the seed's command, config, versions and final evaluation, every seed's pooled
@@ -8,18 +9,21 @@ evaluation and the rule that picked it. The pick uses each run's own final evalu
 ``EVAL_SEED_BASE + i``), never the benchmark's held-out starts, so a suite that reports the shipped model
 (``benchmarks/baselines.toml``, seed 777) does not select on its own test set.
 
-The rule: the fewest collisions at speed ratios >= 1, then the most captures, then the lowest seed.
+The rule: the fewest collisions at speed ratios >= 1, then the most captures, then the lowest seed. With
+``--league`` the final robot of a ``navgame robot-league`` run is shipped (no pick at all), its card holding
+the league's payoff rows.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["seed_scores", "pick_seed", "ship_robot", "main"]
+__all__ = ["seed_scores", "pick_seed", "ship_robot", "ship_league_robot", "main"]
 
 MODELS = Path(__file__).resolve().parent / "models"
 
@@ -81,19 +85,58 @@ def ship_robot(run_set: str | Path, name: str, dest: str | Path | None = None) -
     return runs.ship_model(run / "model.zip", target, card)
 
 
+def ship_league_robot(league: str | Path, name: str, dest: str | Path | None = None) -> dict[str, Any]:
+    """Copy the *final* robot of a ``navgame robot-league`` run (its last round's fine-tune: no pick on the
+    league's own evaluation starts) to ``dest/NAME.zip`` with ``NAME.json``: the league's command, the robot's
+    training run (command, config, versions), and its payoff rows and worst case from the league."""
+    from training import runs
+
+    summary = json.loads((Path(league) / "league.json").read_text())
+    final = summary["robots"][-1]
+    model = Path(final["robot"].removeprefix("ppo:"))
+    meta = json.loads((model.parent / "config.json").read_text())
+    with open(Path(league) / "payoff.csv", newline="") as fh:
+        payoff = [r for r in csv.DictReader(fh) if r["robot"] == final["robot"]]
+    target = (Path(dest) if dest is not None else MODELS) / f"{name}.zip"
+    rel = f"baselines/models/{target.name}" if dest is None else str(target)
+    card = {
+        "use": f"controller 'ppo:{rel}' (baselines.ppo_robot.PPORobotController); behind the safety filter: "
+        f"'nfsafe:ppo:{rel},layer=0.1'",
+        "command": summary["command"],
+        "command_note": "the league that trained it; this robot is its last round's fine-tune",
+        "ship_command": f"python -m baselines.ship_robot --league {league} {name}",
+        "picked": {
+            "round": final["origin"],
+            "rule": "the league's final robot (no selection on its evaluation)",
+        },
+        "robots": summary["robots"],
+        "round_command": meta.get("command"),
+        "final_timesteps": meta.get("final_timesteps"),
+        "train_wall_s": meta.get("train_wall_s"),
+        "config": meta.get("config"),
+        "evaluation": {"eval_seeds": summary["eval_seeds"], "payoff": payoff},
+        "versions": meta.get("versions"),
+    }
+    return runs.ship_model(model, target, card)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m baselines.ship_robot", description=__doc__.split("\n\n")[0])
-    p.add_argument("run_set", help="the --out DIR of `navgame train-robot --seeds ...`")
+    p.add_argument(
+        "run_set", help="the --out DIR of `navgame train-robot --seeds ...` (with --league: of robot-league)"
+    )
     p.add_argument("name", help="the model's name in baselines/models (NAME.zip, NAME.json)")
+    p.add_argument(
+        "--league", action="store_true", help="ship the final robot of a `navgame robot-league` DIR"
+    )
     args = p.parse_args(argv)
     try:
-        card = ship_robot(args.run_set, args.name)
+        card = (ship_league_robot if args.league else ship_robot)(args.run_set, args.name)
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(
-        f"shipped seed {card['picked']['seed']} -> baselines/models/{card['model']} ({card['size_bytes']} bytes)"
-    )
+    what = f"seed {card['picked']['seed']}" if "seed" in card["picked"] else card["picked"]["round"]
+    print(f"shipped {what} -> baselines/models/{card['model']} ({card['size_bytes']} bytes)")
     return 0
 
 

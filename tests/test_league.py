@@ -107,6 +107,11 @@ def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path
     stamp = (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime
     assert main(argv) == 0
     assert (tmp_path / "rl" / "round-0" / "robot" / "model.zip").stat().st_mtime == stamp
+    from baselines.ship_robot import ship_league_robot
+
+    card = ship_league_robot(tmp_path / "rl", "league_robot", dest=tmp_path / "models")
+    assert card["picked"]["round"] == "round 0" and len(card["evaluation"]["payoff"]) == 3
+    assert (tmp_path / "models" / "league_robot.zip").is_file()
     capsys.readouterr()
     assert main([*argv, "--adversary-timesteps", "4096"]) != 0  # a stale round is refused, not reused
     err = capsys.readouterr().err
