@@ -148,6 +148,7 @@ def run_robot_league(args: argparse.Namespace) -> dict[str, Any]:
         "scenario": scenario,
         "eval_ratios": ratios,
         "eval_seeds": f"{EVAL_SEED}..{EVAL_SEED + args.eval_episodes - 1}",
+        "horizon": horizon,
         "robots": robots,
         "pool": [m.spec for m in pool],
         "strongest_vs_final_robot": {

@@ -1,0 +1,42 @@
+"""Score any robot against the final pool of a ``navgame robot-league`` run, on the league's own evaluation
+starts and ratios, as the league scores its robots: each member's capture rate per ratio and the robot's
+worst case (its lowest mean capture rate over the members). Use it for controls, e.g. a robot fine-tuned as
+long without the league's learned adversaries:
+
+    python benchmarks/league_pool_score.py runs/robot_league_long ppo:runs/robot_league_control/model.zip
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from training.league import Member, evaluate_pool  # noqa: E402
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("league", help="the --out DIR of navgame robot-league (league.json)")
+    p.add_argument("robots", nargs="+", help="robot specs, e.g. ppo:PATH/model.zip navfn:k=10")
+    a = p.parse_args()
+    summary = json.loads((Path(a.league) / "league.json").read_text())
+    first, last = (int(x) for x in summary["eval_seeds"].split(".."))
+    for robot in a.robots:
+        pool = [Member(spec, "pool") for spec in summary["pool"]]
+        evaluate_pool(
+            pool, robot, summary["scenario"], summary["eval_ratios"], last - first + 1, summary.get("horizon")
+        )
+        print(robot)
+        for m in pool:
+            assert m.results is not None
+            rates = " ".join(f"{m.results[r].capture_rate:.2f}" for r in summary["eval_ratios"])
+            print(f"  {m.mean_capture:.3f}  ({rates} at {summary['eval_ratios']})  {m.spec}")
+        print(f"  worst case {min(m.mean_capture for m in pool):.3f}")
+
+
+if __name__ == "__main__":
+    main()
