@@ -218,20 +218,23 @@ class RobotTrainConfig(PPOConfig):
 
         return max(scenarios.make(name).params.m for name in self.scenarios)
 
+    def observed(self) -> tuple[int, int]:
+        """``(obstacles observed, n)``: the robot observation's obstacle count (:meth:`slots`, or the
+        scenario's ``m``) and dimension, for :func:`navgame.sim.observations.robot_obs_layout`."""
+        from navgame.game import scenarios
+
+        params = scenarios.make(self.scenario_list()[0]).params
+        return self.slots() or params.m, params.n
+
     def extra_policy_kwargs(self) -> dict[str, Any]:
         """With :attr:`geometry_features`: the :class:`~baselines.geometry.GeometryFeatures` extractor for the
         scenario's ``m`` and ``n``."""
         if not self.geometry_features:
             return {}
         from baselines.geometry import GeometryFeatures
-        from navgame.game import scenarios
 
-        params = scenarios.make(self.scenario_list()[0]).params
-        slots = self.slots()
-        return {
-            "features_extractor_class": GeometryFeatures,
-            "features_extractor_kwargs": {"m": params.m if slots is None else slots, "n": params.n},
-        }
+        m, n = self.observed()
+        return {"features_extractor_class": GeometryFeatures, "features_extractor_kwargs": {"m": m, "n": n}}
 
     def adversary_list(self) -> list[str]:
         """The adversary specs of :attr:`adversary`."""
@@ -382,11 +385,7 @@ def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
         )
         for i, name in enumerate(names)
     ]
-    if not cfg.scenarios:
-        return envs[0]
-    env = ConcatVecEnv(envs)
-    env.seed(seed)
-    return env
+    return ConcatVecEnv(envs) if cfg.scenarios else envs[0]
 
 
 def make_env(cfg: RobotTrainConfig) -> Any:
@@ -491,13 +490,11 @@ def start_from(model: Any, cfg: RobotTrainConfig) -> None:
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
     their own episode seeds)."""
-    from navgame.game import scenarios
     from navgame.sim.observations import robot_obs_layout
     from training.imitation import clone, collect_robot_demonstrations
 
     demo_env = robot_env(cfg, cfg.seed + 7_919)
-    params = scenarios.make(cfg.scenario_list()[0]).params
-    slot = robot_obs_layout(cfg.slots() or params.m, params.n)["clearance"].start
+    slot = robot_obs_layout(*cfg.observed())["clearance"].start
 
     def weights(o: np.ndarray) -> np.ndarray | None:
         if not cfg.imitate_near_weight:
