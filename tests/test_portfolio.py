@@ -197,3 +197,49 @@ def test_a_residual_on_the_portfolio_forecasts_what_it_plays():
     ep = rollout(sc, "navfn:k=10", adv, SEEDS)
     np.testing.assert_array_equal(pf.blocked, ep.outcome != CAPTURE)  # the forecast is the game
     np.testing.assert_array_equal(ep.outcome != CAPTURE, blocked_alone.any(axis=0))
+
+
+def test_a_gated_residual_plays_the_portfolio_alone_where_it_blocks():
+    """A gated residual on the portfolio: in every world some member blocks when played alone (independent
+    rollouts), the episode is that of the plain portfolio, bit for bit; in the worlds no member blocks, the
+    correction acts (the obstacles' velocities are the chosen member's plus the correction)."""
+    from navgame.policies.learned import PolicyAdversary, clip_norm
+
+    sc = _scenario()
+    members = ["cage", "intercept", "cupguard"]
+    alone = [rollout(sc, "navfn:k=10", m, SEEDS) for m in members]
+    some = np.array([ep.outcome != CAPTURE for ep in alone]).any(axis=0)
+    assert some.any() and not some.all()  # the case discriminates
+    spec = "portfolio:members=" + "+".join(members) + ",replan=0"
+    plain = rollout(sc, "navfn:k=10", spec, SEEDS)
+    pf = Portfolio(members="+".join(members), replan=0)
+    adv = PolicyAdversary(_nudge, base=pf, residual_scale=0.5, gate=True)
+    assert pf.play_as is None  # its forecasts play the members alone
+    first_v: list[np.ndarray] = []
+    ep = rollout(
+        sc, "navfn:k=10", adv, SEEDS, on_step=lambda sim: first_v.append(sim.state.obstacle_velocity.copy())
+    )
+    np.testing.assert_array_equal(pf.blocked, some)
+    for f in ("outcome", "t", "min_clearance"):
+        np.testing.assert_array_equal(getattr(ep, f)[some], getattr(plain, f)[some])
+    assert np.any(ep.t[~some] != plain.t[~some])  # the correction changed the failed worlds' games
+    # the first step, checked by hand: in a failed world the chosen member's velocity plus half the cap times
+    # the correction, norm capped; in a blocked world the member's own velocity
+    from navgame.policies.learned import residual_features
+    from navgame.sim.observations import obstacle_observations
+
+    sim = sc.make_sim()
+    sim.reset(SEEDS, *sc.sample_start(SEEDS))
+    cap = sim.v_obstacle_max[:, None, None]
+    for b in (int(np.flatnonzero(~some)[0]), int(np.flatnonzero(some)[0])):
+        member = make_adversary(members[int(pf.choice[b])])
+        member.reset(sim)
+        v = np.asarray(member.act(sim), np.float64)
+        obs = np.concatenate([obstacle_observations(sim), residual_features(v, sim)], axis=-1)
+        a = _nudge(obs[b])
+        want = (
+            clip_norm(clip_norm(v, cap) + 0.5 * a[None] * cap, cap)[b]
+            if not some[b]
+            else clip_norm(v, cap)[b]
+        )
+        np.testing.assert_allclose(first_v[1][b], want, rtol=1e-12, atol=1e-15)  # [0]: after the reset

@@ -320,3 +320,125 @@ def test_obs_dim_mismatch_and_malformed_attribute_read_well(tmp_path: Path) -> N
     Fake.navgame_residual = {"base": "nosuch", "scale": 0.5}
     with pytest.raises(ValueError, match="residual on base 'nosuch'.*unknown adversary"):
         PolicyAdversary(Fake())
+
+
+# --------------------------------------------------------------------------------- gated residuals
+
+CHEAP_PORTFOLIO = "portfolio:members=intercept+cage,replan=0"
+
+
+def test_tiny_gated_training_stores_the_gate_and_plays_the_base_where_it_blocks(tmp_path: Path) -> None:
+    """``--residual-gate`` on a portfolio base: the run's command and config say so, the model's zip stores
+    ``"gate": true``, ``ppo:PATH`` plays it gated, and in the training env the correction is zero exactly in the
+    worlds the portfolio forecasts a block (the obstacles move at the base's own velocity there)."""
+    from stable_baselines3 import PPO
+
+    from navgame.policies.learned import residual_gated
+    from training.adversary import run
+
+    out = tmp_path / "run"
+    argv = ["--config", str(TINY), "--base", CHEAP_PORTFOLIO, "--residual-gate", "--ratio-range", "2,4"]
+    assert run(_args(*argv, "--timesteps", "100", "--out", str(out), "--no-progress")) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["config"]["residual_gate"] is True and "--residual-gate" in meta["command"]
+    with zipfile.ZipFile(out / "model.zip") as z:
+        assert json.loads(z.read("data"))[RESIDUAL_ATTR] == {
+            "base": CHEAP_PORTFOLIO,
+            "scale": 0.5,
+            "gate": True,
+        }
+    model = PPO.load(str(out / "model.zip"), device="cpu")
+    assert residual_gated(model)
+    adv = make_adversary(f"ppo:{out / 'model.zip'}")
+    assert isinstance(adv, PolicyAdversary) and adv.gate and adv.base_spec == CHEAP_PORTFOLIO
+
+    env = ObstacleVecEnv(
+        "swarm4", n_worlds=6, ratios=[2.0, 4.0], seed=3, base=CHEAP_PORTFOLIO, residual_gate=True
+    )
+    env.reset()
+    pf = env.base
+    assert pf is not None
+    blocked = np.asarray(pf.blocked).copy()
+    assert blocked.shape == (6,) and blocked.any() and not blocked.all()  # the case discriminates
+    base_v = clip_norm(
+        np.asarray(pf.act(env.sim)), env.sim.v_obstacle_max[:, None, None]
+    )  # planned: no replan
+    env.step(np.ones((env.num_envs, 2), np.float32))
+    v = env.sim.state.obstacle_velocity
+    cap = env.sim.v_obstacle_max[:, None, None]
+    want = np.where(blocked[:, None, None], base_v, clip_norm(base_v + 0.5 * cap, cap))
+    np.testing.assert_allclose(v, want, rtol=1e-12, atol=1e-15)
+
+
+def test_a_residual_plays_on_another_base_with_its_own_scale_and_gate(tmp_path: Path) -> None:
+    """``ppo:PATH,base=SPEC`` replaces a residual model's base and keeps its scale; a plain model refuses it."""
+    path = _untrained_residual(tmp_path / "m.zip", "switch", scale=0.3)
+    adv = make_adversary(f"ppo:{path},base=cupguard")
+    assert isinstance(adv, PolicyAdversary) and adv.base_spec == "cupguard" and adv.residual_scale == 0.3
+    assert not adv.gate and adv.spec() == f"ppo:{path},base=cupguard"
+    sc = make("swarm4", horizon=80)
+    seeds = np.arange(5, dtype=np.int64)
+    e0, e1 = rollout(sc, "navfn:k=10", "cupguard", seeds), rollout(sc, "navfn:k=10", adv, seeds)
+    np.testing.assert_array_equal(e0.t, e1.t)  # untrained: the new base, bit for bit
+    with pytest.raises(ValueError, match="needs a residual model"):
+        make_adversary("ppo:training/models/ppo_swarm4_r3.zip,base=cupguard")
+    with pytest.raises(ValueError, match="gated residual needs a base that forecasts"):
+        PolicyAdversary(lambda o: o, base="cupguard", gate=True)
+    with pytest.raises(ValueError, match="a gated residual needs a base"):
+        PolicyAdversary(lambda o: o, gate=True)
+
+
+def test_bad_gate_inputs_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from navgame.cli import main
+
+    with pytest.raises(ConfigError, match="residual_gate needs a base"):
+        TrainConfig.from_dict({"residual_gate": True})
+    with pytest.raises(ConfigError, match="residual_gate: a gated residual needs a base that forecasts"):
+        TrainConfig.from_dict({"base": "switch", "residual_gate": True})
+    with pytest.raises(ValueError, match="residual_gate needs a base"):
+        ObstacleVecEnv("swarm4", n_worlds=1, residual_gate=True)
+    with pytest.raises(ValueError, match="forecasts blocks"):
+        ObstacleVecEnv("swarm4", n_worlds=1, base="cage", residual_gate=True)
+    out = tmp_path / "x"
+    assert main(["train-adversary", "--base", "cage", "--residual-gate", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "forecasts blocks" in err and "\n" not in err, err
+    assert not out.exists()
+
+
+def test_block_reward_ends_a_training_world_where_the_portfolio_finds_a_block() -> None:
+    """``block_reward``: a world whose re-plan finds a block ends there, paid; the worlds the portfolio blocks
+    from the start play to the horizon, unpaid; every other world plays on to its capture. Checked against the plain
+    portfolio played to the end from the same starts (independent rollouts): a paid world is indeed blocked, an
+    unpaid one is captured at the same time."""
+    from navgame.sim import CAPTURE
+
+    spec, B, horizon = "portfolio:members=cage+intercept,replan=20", 16, 300  # start 14: found on re-plan
+    env = ObstacleVecEnv(
+        "swarm4", n_worlds=B, speed_ratio=2.83, controller="navfn:k=2", overrides={"horizon": horizon},
+        base=spec, residual_gate=True, block_reward=2.0, seed=0,
+    )  # fmt: skip
+    env.reset()
+    assert env.base is not None
+    blocked0 = np.asarray(env.base.blocked).copy()
+    ended = np.full(B, -1)
+    paid = np.zeros(B)
+    for t in range(1, horizon + 1):
+        _, r, d, _ = env.step(np.zeros((env.num_envs, 2), np.float32))
+        r, d = r.reshape(B, 4), d.reshape(B, 4)
+        assert np.all(d == d[:, :1]) and np.all(r == r[:, :1])
+        new = d[:, 0] & (ended < 0)
+        ended[new], paid[new] = t, r[new, 0]
+        if np.all(ended >= 0):
+            break
+    assert np.all(ended >= 0)
+    np.testing.assert_array_equal(ended[blocked0], horizon)
+    np.testing.assert_array_equal(paid[blocked0], 0.0)
+    ref = rollout(make("swarm4", speed_ratio=2.83, horizon=horizon), "navfn:k=2", spec, np.arange(B))
+    flipped = ~blocked0 & (paid == 2.0)
+    assert flipped.any() and (~blocked0 & ~flipped).any()  # the case discriminates
+    assert np.all(ref.outcome[flipped | blocked0] != CAPTURE)
+    rest = ~blocked0 & ~flipped
+    np.testing.assert_array_equal(ref.outcome[rest], CAPTURE)
+    np.testing.assert_array_equal(paid[rest], -1.0)
+    np.testing.assert_array_equal(ref.steps[rest], ended[rest])

@@ -34,7 +34,9 @@ usual observation (:mod:`navgame.policies.learned`). The fresh policy's action-m
 ``log_std_init`` defaults to ``-1.5``: the untrained deterministic policy *is* the base. The model stores
 ``{"base": SPEC, "scale": S}`` (``model.navgame_residual``) in its zip (checkpoints, ``model.zip``,
 ``best_model.zip``), so ``ppo:DIR/model.zip`` plays base plus residual with nothing else given. ``base``
-excludes ``imitate`` (there is nothing to clone) and needs the native path.
+excludes ``imitate`` (there is nothing to clone) and needs the native path. ``--residual-gate`` (a portfolio
+base) makes the correction act only in the worlds where no member of the portfolio blocks the robot on its
+forecast (``"gate": true`` is stored too): where the portfolio has a block it plays alone, as forecast.
 
 Outputs in ``--out DIR`` (besides the run files of :mod:`training.runs`)
 ------------------------------------------------------------------------
@@ -113,6 +115,15 @@ class TrainConfig(PPOConfig):
     residual_scale: float = 0.5
     """With ``base``: the largest correction per axis as a fraction of the obstacle speed cap (> 0; 0.5: half
     the cap, 2: enough to override the base completely)."""
+    residual_gate: bool = False
+    """With a portfolio ``base``: the correction acts only in the worlds where the portfolio's forecast finds no
+    member that blocks the robot (a gated residual, :mod:`navgame.policies.learned`); elsewhere the portfolio
+    plays alone, exactly as forecast."""
+    block_reward: float | None = None
+    """With ``residual_gate``: a training world ends when the portfolio finds a block (certain from there: it
+    then plays alone, as forecast), the obstacles paid this much if the correction was acting until then (see
+    :class:`navgame.envs.vec.ObstacleVecEnv`); ``None``: worlds run to their end. Evaluations play whole
+    episodes either way."""
     imitate_samples: int = 200_000
     """Demonstration (observation, action) pairs for the warm start."""
     imitate_epochs: int = 10
@@ -144,6 +155,7 @@ class TrainConfig(PPOConfig):
             "ratio_range": self.ratio_range is None
             or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
             "residual_scale": self.residual_scale > 0 and math.isfinite(self.residual_scale),
+            "block_reward": self.block_reward is None or math.isfinite(self.block_reward),
             "imitate_samples": self.imitate_samples >= 1,
             "imitate_epochs": self.imitate_epochs >= 0,
             "eval_every": self.eval_every >= 0,
@@ -153,18 +165,25 @@ class TrainConfig(PPOConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.base is None:
+            if self.residual_gate:
+                raise ConfigError('residual_gate needs a base (a portfolio, e.g. base = "portfolio")')
             return
         if self.imitate is not None:
             raise ConfigError(
                 f"base={self.base!r} and imitate={self.imitate!r} exclude each other: a residual adversary "
                 "starts as its base already (drop imitate)"
             )
-        from navgame.policies.learned import build_base
+        from navgame.policies.learned import build_base, check_gate_base
 
         try:
-            build_base(self.base)
+            base = build_base(self.base)
         except ValueError as exc:
             raise ConfigError(f"base={self.base!r} is not an adversary spec: {exc}") from None
+        if self.residual_gate:
+            try:
+                check_gate_base(base)
+            except ValueError as exc:
+                raise ConfigError(f"residual_gate: {exc}") from None
 
     def initial_log_std(self) -> float:
         """``log_std_init``; unset: :data:`RESIDUAL_LOG_STD_INIT` with ``base``, else 0.0."""
@@ -208,6 +227,8 @@ def make_env(cfg: TrainConfig) -> Any:
             overrides=cfg.scenario_overrides(),
             base=cfg.base,
             residual_scale=cfg.residual_scale,
+            residual_gate=cfg.residual_gate,
+            block_reward=cfg.block_reward,
         )
         return VecMonitor(venv, info_keywords=("is_capture", "is_collision"))
     from navgame.envs.vec import supersuit_vec_env
@@ -250,7 +271,7 @@ def _parallel_env(cfg: TrainConfig) -> Any:
 def eval_policy(model: Any) -> Any:
     """The model as a deterministic adversary policy (a residual one on the model's base); with VecNormalize
     the observations are normalized first."""
-    from navgame.policies.learned import PolicyAdversary, residual_of
+    from navgame.policies.learned import PolicyAdversary, residual_gated, residual_of
 
     vn = model.get_vec_normalize_env()
     if vn is None:
@@ -261,6 +282,7 @@ def eval_policy(model: Any) -> Any:
         name="ppo+vecnormalize",
         base=None if res is None else res[0],
         residual_scale=None if res is None else res[1],
+        gate=residual_gated(model),
     )
 
 
@@ -272,7 +294,10 @@ def make_residual(model: Any, cfg: TrainConfig, fresh: bool) -> None:
     from navgame.policies.learned import RESIDUAL_ATTR
 
     assert cfg.base is not None
-    setattr(model, RESIDUAL_ATTR, {"base": cfg.base, "scale": float(cfg.residual_scale)})
+    info: dict[str, Any] = {"base": cfg.base, "scale": float(cfg.residual_scale)}
+    if cfg.residual_gate:
+        info["gate"] = True
+    setattr(model, RESIDUAL_ATTR, info)
     if fresh:
         with torch.no_grad():
             model.policy.action_net.weight.zero_()
@@ -466,6 +491,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="X",
         help="with --base: the largest correction per axis, a fraction of the obstacle speed cap (default 0.5)",
     )
+    p.add_argument(
+        "--residual-gate",
+        action="store_true",
+        default=None,
+        help="with a portfolio --base: correct it only in worlds where its forecast finds no block",
+    )
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
     add_run_arguments(p)
@@ -481,6 +512,7 @@ _FLAGS = (
     "imitate",
     "base",
     "residual_scale",
+    "residual_gate",
     "seed",
     "path",
 )

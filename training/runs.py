@@ -210,7 +210,9 @@ def command_line(prog: str, args: argparse.Namespace, flags: Sequence[str]) -> s
     parts = [f"navgame {prog}"]
     for flag in flags:
         v = getattr(args, flag, None)
-        if v is not None:
+        if v is True:  # a switch (store_true)
+            parts.append(f"--{flag.replace('_', '-')}")
+        elif v is not None and v is not False:
             parts.append(f"--{flag.replace('_', '-')} {shlex.quote(str(v))}")
     parts.append(f"--out {shlex.quote(str(args.out))}")
     parts += [f"--{f}" for f in ("resume", "override") if getattr(args, f, False)]

@@ -74,7 +74,14 @@ from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
-from navgame.policies.learned import base_velocity, build_base, compose_residual, residual_features
+from navgame.policies.learned import (
+    base_velocity,
+    build_base,
+    check_gate_base,
+    compose_residual,
+    residual_features,
+    residual_gate,
+)
 from navgame.sim import TIMEOUT, BatchSim
 from navgame.sim.observations import (
     obstacle_obs_dim,
@@ -409,6 +416,14 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         velocity the action corrects (see the table above); ``None``: the action is the velocity.
     residual_scale:
         With ``base``: the largest correction per axis, as a fraction of the obstacle speed cap (> 0).
+    residual_gate:
+        With a forecasting ``base`` (a portfolio): the action corrects it only in the worlds where its last
+        plan forecast no block (:func:`navgame.policies.learned.residual_gate`); elsewhere the base plays alone.
+    block_reward:
+        With ``residual_gate``: a world in which the correction was acting and whose base's re-plan now finds a
+        block (its forecast, exact, is then what is played) ends its training episode there, the obstacles paid
+        ``block_reward``: PPO is paid for steering a failed game to a state from which the base blocks. Worlds
+        blocked from their start play on as without it (the base alone); ``None``: worlds run to their end.
 
     =================  ========================================================================================
     option             with ``base``
@@ -436,11 +451,25 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         overrides: dict[str, Any] | None = None,
         base: str | Adversary | None = None,
         residual_scale: float = 0.5,
+        residual_gate: bool = False,
+        block_reward: float | None = None,
     ) -> None:
         if base is not None and not (float(residual_scale) > 0 and math.isfinite(float(residual_scale))):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
         self.base: Adversary | None = None if base is None else build_base(base)
         self.residual_scale = float(residual_scale)
+        if residual_gate:
+            if self.base is None:
+                raise ValueError("residual_gate needs a base (a portfolio): pass base=...")
+            check_gate_base(self.base)
+        self.residual_gate = bool(residual_gate)
+        self._gate: NDArray[np.bool_] | None = None
+        if block_reward is not None and not (residual_gate and math.isfinite(float(block_reward))):
+            raise ValueError(
+                f"block_reward must be a finite number with residual_gate=True, got {block_reward!r} with "
+                f"residual_gate={residual_gate!r}"
+            )
+        self.block_reward = None if block_reward is None else float(block_reward)
         scen = _resolve_scenario(scenario, speed_ratio, overrides)
         self._core = _Core(scen, n_worlds, ratios, seed, controller)
         p = scen.params
@@ -470,7 +499,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
             s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
         else:
             assert self._base_v is not None  # set by the observation the actions answer
-            s = c.sim.step(compose_residual(self._base_v, a, self.residual_scale, c.sim))
+            s = c.sim.step(compose_residual(self._base_v, a, self.residual_scale, c.sim, self._gate))
         c.steps_done += B
         r_world = self.rules.obstacle_reward(s.outcome, s.phi, c.phi_prev)
         c.phi_prev = s.phi.copy()
@@ -478,9 +507,16 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
             d = c.target_distance()
             r_world = r_world + self.distance_shaping * (d - c.dist_prev)
             c.dist_prev = d
-        obs = self._obs()
-        rewards = np.repeat(r_world, m).astype(np.float32)
+        gate_before = self._gate
+        obs = self._obs()  # a forecasting base re-plans here: the gate is where it still forecasts a capture
         done_w = self.rules.done(s.outcome)
+        if self.block_reward is not None:
+            assert gate_before is not None and self._gate is not None
+            # a re-plan found a member that blocks on the exact forecast; it now plays alone: a certain block
+            found = gate_before & ~self._gate & ~done_w
+            r_world = r_world + np.where(found, self.block_reward, 0.0)
+            done_w = done_w | found
+        rewards = np.repeat(r_world, m).astype(np.float32)
         dones = np.repeat(done_w, m)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done_w.any():
@@ -507,6 +543,8 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         obs = obstacle_observations(sim)
         if self.base is not None:
             v = self._base_v = base_velocity(self.base, sim)
+            if self.residual_gate:
+                self._gate = residual_gate(self.base, sim)
             obs = np.concatenate([obs, residual_features(v, sim)], axis=-1)
         return obs.reshape(self._core.B * self.m, self.obs_dim)
 

@@ -21,7 +21,15 @@ the base's own command to the simulator, so a zero residual plays the base bit f
 the usual obstacle observation with the base's velocity over the cap appended (:func:`residual_features`,
 ``n`` numbers in ``[-1, 1]``). The model is self-describing: its zip stores ``{"base": SPEC, "scale": s}`` as
 the model attribute ``navgame_residual`` (:data:`RESIDUAL_ATTR`; SB3 saves the attributes of a model and
-restores them on load), and ``ppo:PATH`` runs base plus residual from that alone.
+restores them on load), and ``ppo:PATH`` runs base plus residual from that alone (``ppo:PATH,base=SPEC`` plays
+the same correction on another base, e.g. a residual trained on ``portfolio`` on ``portfolio_snare``).
+
+A *gated* residual (``"gate": true`` in the attribute; ``navgame train-adversary --residual-gate``) corrects its
+base only in the worlds where the base does not forecast a block: its base must forecast (a portfolio, whose
+:attr:`~navgame.policies.portfolio.Portfolio.blocked` says where its last plan found a member that blocks the
+robot). Where the portfolio has found a block the portfolio plays alone, exactly as forecast (its forecasts
+play the members alone, which is then what is played); where every member fails, the learned correction acts
+on the member that delays capture most, and the world is re-planned from wherever the correction has taken it.
 """
 
 from __future__ import annotations
@@ -45,6 +53,9 @@ __all__ = [
     "PolicyAdversary",
     "RESIDUAL_ATTR",
     "residual_of",
+    "residual_gated",
+    "residual_gate",
+    "check_gate_base",
     "residual_features",
     "compose_residual",
     "clip_norm",
@@ -173,6 +184,34 @@ def residual_of(model: Any) -> tuple[str, float] | None:
     return info["base"], float(info["scale"])
 
 
+def residual_gated(model: Any) -> bool:
+    """Whether a residual model is gated (its :data:`RESIDUAL_ATTR` has ``"gate": true``; see the module
+    docstring); ``False`` for a plain model or an ungated residual."""
+    info = getattr(model, RESIDUAL_ATTR, None)
+    return isinstance(info, dict) and info.get("gate") is True
+
+
+def residual_gate(base: Adversary, sim: BatchSim) -> NDArray[np.bool_]:
+    """Per world (B,), where a gated residual may correct ``base``: where the base's last plan forecast no
+    block (``~base.blocked``; read after ``base.act(sim)``, which plans)."""
+    blocked: NDArray[np.bool_] = np.asarray(getattr(base, "blocked"), np.bool_)  # noqa: B009 (not on Adversary)
+    if blocked.shape != (sim.batch_size,):
+        raise ValueError(
+            f"gated residual: the base {base.spec()!r} forecast {blocked.shape} worlds, the simulator has "
+            f"{sim.batch_size}: call reset(sim) first"
+        )
+    return ~blocked
+
+
+def check_gate_base(base: Adversary) -> None:
+    """A gated residual's base must forecast (have a per-world ``blocked``): a one-line ValueError otherwise."""
+    if not hasattr(base, "blocked"):
+        raise ValueError(
+            f"a gated residual needs a base that forecasts blocks (portfolio, portfolio_snare), not "
+            f"{base.spec()!r}: drop the gate or use a portfolio base"
+        )
+
+
 def clip_norm(v: FloatArray, cap: FloatArray) -> FloatArray:
     """``v`` (B, m, n) with each row's norm capped at ``cap`` (broadcast to (B, m, 1)), with the simulator's
     arithmetic (:func:`navgame.sim.kernel.clip_rows`)."""
@@ -203,13 +242,20 @@ def residual_features(base_velocity: FloatArray, sim: BatchSim) -> NDArray[np.fl
 
 
 def compose_residual(
-    base_velocity: FloatArray, action: FloatArray, scale: float, sim: BatchSim
+    base_velocity: FloatArray,
+    action: FloatArray,
+    scale: float,
+    sim: BatchSim,
+    gate: NDArray[np.bool_] | None = None,
 ) -> FloatArray:
     """The obstacles' velocities (B, m, n) of a residual adversary: ``clip_norm(clip_norm(base) + scale *
     clip(a, -1, 1) * v, v)`` with ``v`` each world's obstacle speed cap; rows whose residual is exactly zero
-    get the base's own velocity (capped by the simulator exactly as for the base alone)."""
+    get the base's own velocity (capped by the simulator exactly as for the base alone), and so do the worlds
+    where ``gate`` ((B,) bool, a gated residual's :func:`residual_gate`) is False."""
     cap = _caps(sim)
     delta = float(scale) * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * cap
+    if gate is not None:
+        delta = np.where(np.asarray(gate, bool)[:, None, None], delta, 0.0)
     v = clip_norm(clip_norm(base_velocity, cap) + delta, cap)
     return np.where(np.any(delta != 0.0, axis=-1, keepdims=True), v, base_velocity)
 
@@ -238,7 +284,9 @@ class PolicyAdversary(Adversary):
 
     ``base`` (a spec or an :class:`Adversary`) makes it a residual adversary (see the module docstring): the
     policy observes the base's velocity as well and its action is a correction of ``residual_scale`` times
-    the cap to it. Default: what the model says (:func:`residual_of`), else a plain policy.
+    the cap to it. Default: what the model says (:func:`residual_of`), else a plain policy; a ``base`` given
+    with a residual model replaces its stored base (the stored scale stays). ``gate``: a gated residual
+    (default: what the model says, :func:`residual_gated`).
     """
 
     name = "policy"
@@ -250,15 +298,18 @@ class PolicyAdversary(Adversary):
         name: str = "policy",
         base: str | Adversary | None = None,
         residual_scale: float | None = None,
+        gate: bool | None = None,
     ) -> None:
         self.policy = policy
         self.deterministic = deterministic
         self.name = name
-        if base is None:
-            stored = residual_of(policy)
-            if stored is not None:
-                base, stored_scale = stored
-                residual_scale = stored_scale if residual_scale is None else residual_scale
+        stored = residual_of(policy)
+        if stored is not None:
+            base = stored[0] if base is None else base
+            residual_scale = stored[1] if residual_scale is None else residual_scale
+        self.gate = residual_gated(policy) if gate is None else bool(gate)
+        if self.gate and base is None:
+            raise ValueError(f"adversary {name!r}: a gated residual needs a base (a portfolio)")
         self.residual_scale = 0.5 if residual_scale is None else float(residual_scale)
         if base is not None and not (self.residual_scale > 0 and np.isfinite(self.residual_scale)):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
@@ -272,14 +323,16 @@ class PolicyAdversary(Adversary):
                 raise ValueError(
                     f"adversary {name!r} is a residual on base {self.base_spec!r}: {exc}"
                 ) from None
-            if isinstance(self.base, Portfolio):
+            if self.gate:
+                check_gate_base(self.base)  # its forecasts play the members alone: what blocked worlds play
+            elif isinstance(self.base, Portfolio):
                 # the portfolio's forecasts play each member with this residual on top: what is then played
                 self.base.play_as = self.on_base
 
     def on_base(self, base: Adversary) -> PolicyAdversary:
-        """The same policy as a residual on another base (a portfolio's member, for its forecasts)."""
+        """The same policy as an (ungated) residual on another base (a portfolio's member, for its forecasts)."""
         return PolicyAdversary(
-            self.policy, self.deterministic, f"{self.name} on {base.spec()}", base, self.residual_scale
+            self.policy, self.deterministic, f"{self.name} on {base.spec()}", base, self.residual_scale, False
         )
 
     def reset(self, sim: BatchSim) -> None:
@@ -322,15 +375,22 @@ class PolicyAdversary(Adversary):
         if not np.all(np.isfinite(act)):
             raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
         if base_v is not None:
-            return compose_residual(base_v, act, self.residual_scale, sim)
+            assert self.base is not None
+            gate = residual_gate(self.base, sim) if self.gate else None
+            return compose_residual(base_v, act, self.residual_scale, sim, gate)
         return np.clip(act, -1.0, 1.0) * sim.v_obstacle_max[:, None, None]
 
 
-def load_ppo_adversary(path: str, deterministic: bool = True) -> PolicyAdversary:
+def load_ppo_adversary(path: str, deterministic: bool = True, base: str | None = None) -> PolicyAdversary:
     """An SB3 PPO model saved as ``.zip`` (``ppo:PATH``) wrapped as an adversary shared by all obstacles; a
-    residual model (:data:`RESIDUAL_ATTR`) runs with its base."""
+    residual model (:data:`RESIDUAL_ATTR`) runs with its base, or with ``base`` (``ppo:PATH,base=SPEC``)."""
     model = load_sb3_model(path, _ADV_FIX)
-    return PolicyAdversary(model, deterministic=deterministic, name=f"ppo:{path}")
+    if base is not None and residual_of(model) is None:
+        raise ValueError(
+            f"ppo:{path}: base={base!r} needs a residual model; this one plays velocities itself"
+        )
+    name = f"ppo:{path}" if base is None else f"ppo:{path},base={base}"
+    return PolicyAdversary(model, deterministic=deterministic, name=name, base=base)
 
 
 registry.register("adversary", "ppo", load_ppo_adversary, source="navgame")
