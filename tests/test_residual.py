@@ -395,6 +395,8 @@ def test_bad_gate_inputs_are_one_line_errors(tmp_path: Path, capsys: pytest.Capt
         TrainConfig.from_dict({"residual_gate": True})
     with pytest.raises(ConfigError, match="residual_gate: a gated residual needs a base that forecasts"):
         TrainConfig.from_dict({"base": "switch", "residual_gate": True})
+    with pytest.raises(ConfigError, match="block_reward needs residual_gate"):
+        TrainConfig.from_dict({"base": "portfolio", "block_reward": 1.0})
     with pytest.raises(ValueError, match="residual_gate needs a base"):
         ObstacleVecEnv("swarm4", n_worlds=1, residual_gate=True)
     with pytest.raises(ValueError, match="forecasts blocks"):

@@ -164,6 +164,10 @@ class TrainConfig(PPOConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.block_reward is not None and not self.residual_gate:
+            raise ConfigError(
+                "block_reward needs residual_gate = true (and a portfolio base); drop block_reward"
+            )
         if self.base is None:
             if self.residual_gate:
                 raise ConfigError('residual_gate needs a base (a portfolio, e.g. base = "portfolio")')
