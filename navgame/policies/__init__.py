@@ -6,7 +6,7 @@ or :func:`make_target_motion` (``navgame list`` shows names and options).
 """
 
 from navgame import registry
-from navgame.policies import learned, portfolio, redteam  # noqa: F401 - importing them registers their adversaries
+from navgame.policies import falsify, learned, portfolio, redteam, union  # noqa: F401 - importing them registers their adversaries
 from navgame.policies.adversaries import Adversary
 from navgame.policies.controllers import Controller, make_controller
 from navgame.policies.motions import TargetMotion, make_target_motion

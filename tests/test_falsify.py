@@ -1,0 +1,148 @@
+"""The falsification search, the union of strategies (``redteam``) and exact replicas of the simulator.
+
+Checked against independent rollouts: a replicated world evolves exactly as its original; every certified
+block of ``falsify`` replays from its stored plan to the same outcome in a fresh rollout (``replay``); the
+union blocks exactly the starts some member blocks when played alone, and plays its first member exactly."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from navgame import registry
+from navgame.bench.blocks import block_rows
+from navgame.game import scenarios
+from navgame.game.rollout import rollout
+from navgame.policies import make_adversary, make_controller
+from navgame.sim import CAPTURE
+
+SEEDS = 777_000_000 + np.arange(6)
+
+
+def _scenario(ratio: float):
+    return scenarios.make("swarm4", speed_ratio=ratio, horizon=400)
+
+
+def test_replicate_is_exact():
+    sc = _scenario(4.0)
+    sim = sc.make_sim(make_controller("navfn:k=10"))
+    sim.reset(SEEDS, *sc.sample_start(SEEDS))
+    sim.set_speed_caps([1, 4], v_obstacle_max=[0.05, 0.02])
+    adv = make_adversary("intercept")
+    adv.reset(sim)
+    for _ in range(15):
+        sim.step(adv.act(sim))
+    idx = np.array([4, 1, 1, 0])
+    ctrl = make_controller("navfn:k=10")
+    rep = sim.replicate(idx, ctrl)
+    ctrl.reset(rep)
+    adv2 = make_adversary("intercept")
+    adv2.reset(rep)
+    for _ in range(60):
+        sim.step(adv.act(sim))
+        rep.step(adv2.act(rep))
+    a, b = sim.state, rep.state
+    for name in ("robot", "obstacles", "t", "steps", "outcome", "min_clearance", "phi"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name)[idx], err_msg=name)
+    np.testing.assert_array_equal(rep.v_obstacle_max, sim.v_obstacle_max[idx])
+
+
+def test_falsify_certified_blocks_replay(tmp_path):
+    store = tmp_path / "blocks.jsonl"
+    sc = _scenario(2.0)
+    spec = f"falsify:members=cage+intercept,times=2+6,iters=1,population=4,elite=2,lookahead=8,store={store}"
+    adv = make_adversary(spec)
+    ep = rollout(sc, "navfn:k=10", adv, SEEDS)
+    recs = [json.loads(line) for line in store.read_text().splitlines()]
+    assert recs == adv.records
+    assert len(recs) == int(adv.certified.sum()) >= 1
+    by_seed = {r["seed"]: r for r in recs}
+    for b, seed in enumerate(SEEDS):
+        if adv.certified[b]:  # a certified block is played, and is not captured
+            assert ep.outcome[b] != CAPTURE
+            assert (by_seed[int(seed)]["outcome"], by_seed[int(seed)]["steps"]) == (
+                ep.outcome[b],
+                ep.steps[b],
+            )
+    # replay the stored plans in a fresh rollout of only those starts
+    cert = SEEDS[adv.certified]
+    again = rollout(sc, "navfn:k=10", f"replay:file={store}", cert)
+    np.testing.assert_array_equal(again.outcome, ep.outcome[adv.certified])
+    np.testing.assert_array_equal(again.steps, ep.steps[adv.certified])
+    np.testing.assert_array_equal(again.min_clearance, ep.min_clearance[adv.certified])
+
+
+def test_falsify_is_deterministic_and_batch_independent():
+    sc = _scenario(4.0)
+    spec = "falsify:members=cage+cupguard,times=1+3,iters=1,population=4,elite=2,lookahead=6"
+    whole = rollout(sc, "navfn:k=10", spec, SEEDS)
+    part = rollout(sc, "navfn:k=10", spec, SEEDS[2:4])
+    np.testing.assert_array_equal(part.outcome, whole.outcome[2:4])
+    np.testing.assert_array_equal(part.t, whole.t[2:4])
+
+
+def test_union_blocks_what_some_member_blocks():
+    sc = _scenario(2.83)
+    members = ["intercept", "cage", "cupguard"]
+    alone = [rollout(sc, "navfn:k=10", m, SEEDS) for m in members]
+    adv = make_adversary("union:members=" + "|".join(members))
+    ep = rollout(sc, "navfn:k=10", adv, SEEDS)
+    blocked = [a.outcome != CAPTURE for a in alone]
+    np.testing.assert_array_equal(ep.outcome != CAPTURE, np.any(blocked, axis=0))
+    first = np.where(np.any(blocked, axis=0), np.argmax(blocked, axis=0), -1)
+    np.testing.assert_array_equal(adv.blocked_by, first)
+    # the first member is forecast on the whole batch: where it blocks, the union plays it exactly
+    sel = blocked[0]
+    np.testing.assert_array_equal(ep.steps[sel], alone[0].steps[sel])
+    np.testing.assert_array_equal(ep.min_clearance[sel], alone[0].min_clearance[sel])
+
+
+def test_redteam_is_registered_and_listed():
+    adv = make_adversary("redteam")
+    assert adv.specs == ["portfolio_snare", "falsify"]
+    assert "redteam" in registry.names("adversary")
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("falsify:iters=-1", "iters"),
+        ("falsify:population=1", "population"),
+        ("falsify:times=0+2", "times"),
+        ("falsify:members=nosuch", "member"),
+        ("falsify:lookahead=nan", "lookahead"),
+        ("union:members=", "members"),
+        ("union:members=nosuch", "member"),
+        ("replay", "file"),
+        ("replay:file=/nonexistent/blocks.jsonl", "cannot read"),
+    ],
+)
+def test_bad_specs_are_one_line_errors(spec, match):
+    with pytest.raises((ValueError, registry.RegistryError), match=match) as exc:
+        make_adversary(spec)
+    assert "\n" not in str(exc.value)
+
+
+def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"seed": 1}\n')
+    with pytest.raises((ValueError, registry.RegistryError), match="line 1 is not a stored block"):
+        make_adversary(f"replay:file={bad}")
+    good = tmp_path / "good.jsonl"
+    rec = {"seed": 5, "v_robot_max": 0.3, "v_obstacle_max": 0.1, "members": ["cage"] * 4, "until": [1.0] * 4}
+    good.write_text(json.dumps(rec) + "\n")
+    with pytest.raises(ValueError, match="no block for seed"):
+        rollout(_scenario(3.0), "navfn:k=10", f"replay:file={good}", [6])
+
+
+def test_block_rows_count_starts_per_adversary_and_union():
+    def row(adv, e, outcome):
+        return {"controller": "c", "scenario": "s", "speed_ratio": "2", "adversary": adv, "episode": str(e),
+                "outcome": outcome}  # fmt: skip
+
+    eps = [row("a", 0, "timeout"), row("a", 1, "capture"), row("a", 2, "collision"),
+           row("b", 0, "timeout"), row("b", 1, "timeout"), row("b", 2, "capture")]  # fmt: skip
+    got = {r[3]: r[4:] for r in block_rows(eps)}
+    assert got == {"a": ["3", "2", "1", "3"], "b": ["3", "2", "1", "3"]}
