@@ -51,8 +51,8 @@ def test_replicate_is_exact():
 
 def test_falsify_certified_blocks_replay(tmp_path):
     store = tmp_path / "blocks.jsonl"
-    sc = _scenario(2.0)
-    spec = f"falsify:members=cage+intercept,times=2+6,iters=1,population=4,elite=2,lookahead=8,store={store}"
+    sc = _scenario(4.0)
+    spec = f"falsify:samples=200,iters=1,population=50,elite=4,store={store}"
     adv = make_adversary(spec)
     ep = rollout(sc, "navfn:k=10", adv, SEEDS)
     recs = [json.loads(line) for line in store.read_text().splitlines()]
@@ -76,7 +76,7 @@ def test_falsify_certified_blocks_replay(tmp_path):
 
 def test_falsify_is_deterministic_and_batch_independent():
     sc = _scenario(4.0)
-    spec = "falsify:members=cage+cupguard,times=1+3,iters=1,population=4,elite=2,lookahead=6"
+    spec = "falsify:samples=100,iters=1,population=20,elite=4"
     whole = rollout(sc, "navfn:k=10", spec, SEEDS)
     part = rollout(sc, "navfn:k=10", spec, SEEDS[2:4])
     np.testing.assert_array_equal(part.outcome, whole.outcome[2:4])
@@ -109,10 +109,10 @@ def test_redteam_is_registered_and_listed():
     "spec, match",
     [
         ("falsify:iters=-1", "iters"),
-        ("falsify:population=1", "population"),
-        ("falsify:times=0+2", "times"),
-        ("falsify:members=nosuch", "member"),
-        ("falsify:lookahead=nan", "lookahead"),
+        ("falsify:population=0", "population"),
+        ("falsify:plan_time=0", "plan_time"),
+        ("falsify:k=0.5", "k must be"),
+        ("falsify:settle=nan", "settle"),
         ("union:members=", "members"),
         ("union:members=nosuch", "member"),
         ("replay", "file"),
@@ -131,7 +131,7 @@ def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
     with pytest.raises((ValueError, registry.RegistryError), match="line 1 is not a stored block"):
         make_adversary(f"replay:file={bad}")
     good = tmp_path / "good.jsonl"
-    rec = {"seed": 5, "v_robot_max": 0.3, "v_obstacle_max": 0.1, "members": ["cage"] * 4, "until": [1.0] * 4}
+    rec = {"seed": 5, "v_robot_max": 0.3, "v_obstacle_max": 0.1, "velocity": [[0.0, 0.1]] * 4, "stop": [1.0] * 4}
     good.write_text(json.dumps(rec) + "\n")
     with pytest.raises(ValueError, match="no block for seed"):
         rollout(_scenario(3.0), "navfn:k=10", f"replay:file={good}", [6])

@@ -60,6 +60,12 @@ class Adversary:
         """Obstacle velocities (B, m, n) in world units per time."""
         raise NotImplementedError
 
+    def act_in(self, sim: BatchSim, worlds: NDArray[np.bool_]) -> FloatArray:
+        """Obstacle velocities (B, m, n) of which only the rows ``worlds`` (B,) will be used (a portfolio
+        playing this strategy in some of its worlds): a strategy that plans per world may skip the others.
+        Default: :meth:`act`."""
+        return self.act(sim)
+
     def spec(self) -> str:
         """The string that rebuilds this adversary."""
         return self.name

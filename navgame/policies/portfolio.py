@@ -152,8 +152,8 @@ class Portfolio(Adversary):
         live = ~sim.done
         for j, a in enumerate(self._members):
             sel = live & (self._choice == j)
-            if sel.any():
-                out[sel] = np.asarray(a.act(sim), np.float64)[sel]
+            if sel.any():  # a member plans only where it plays (the trap's search is costly)
+                out[sel] = np.asarray(a.act_in(sim, sel), np.float64)[sel]
         return out
 
     def forecast(

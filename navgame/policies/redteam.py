@@ -49,14 +49,11 @@ import itertools
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from navgame import registry
-from navgame.core.navfn_kernels import eval_point
 from navgame.policies.adversaries import Adversary, track
-from navgame.sim import RobotLaw
-from navgame.sim.geometry import obstacle_ok, slide
+from navgame.policies.lookahead import lookahead_plan, model_k
 
 
 def _unit(v, eps=1e-12):
@@ -434,120 +431,6 @@ class RatioSwitch(Adversary):
         return np.where((r <= self.threshold * (1 + 1e-9))[:, None, None], vl, vh)
 
 
-@numba.njit(cache=True)
-def _trap_score(x0, ob0, vel, stop, tc, orad, r_t, k, vr, T, dt, sep, wd, ob, x, dirbuf, newpos):
-    """The robot's navfn law (full speed ``vr``) against obstacles at constant velocities ``vel`` (kept valid
-    as the simulator does), obstacle ``j`` moving for the first ``stop[j]`` s and standing still after, for
-    ``T`` s in all, in units of rho0 (workspace radius 1). Steps of ``dt``, shortened to half the robot's
-    clearance over its speed (at least ``dt / 10``). Returns the capture time if the robot reaches the target
-    sphere, else ``T + wd * (distance to the target surface)`` (``T + 2 wd`` if it is pinned against a
-    surface): larger is better for the obstacles."""
-    m, n = ob0.shape
-    for j in range(m):
-        for a in range(n):
-            ob[j, a] = ob0[j, a]
-    for a in range(n):
-        x[a] = x0[a]
-    t = 0.0
-    it = 0
-    while t < T and it < 50.0 * T / dt:
-        it += 1
-        xn = 0.0
-        for a in range(n):
-            xn += x[a] * x[a]
-        clear = 1.0 - math.sqrt(xn)
-        for j in range(m):
-            d2 = 0.0
-            for a in range(n):
-                d2 += (x[a] - ob[j, a]) ** 2
-            clear = min(clear, math.sqrt(d2) - orad[j])
-        if clear <= 1e-4:
-            return T + 2.0 * wd
-        h = min(dt, T - t, max(0.5 * clear / vr, 0.1 * dt))
-        _lp, lg = eval_point(x, ob, orad, tc, r_t, 1.0, k, dirbuf, 0)
-        for j in range(m):
-            hj = min(h, stop[j] - t)
-            if hj <= 0.0:
-                continue
-            for a in range(n):
-                newpos[a] = ob[j, a] + vel[j, a] * hj
-            if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
-                slide(j, newpos, ob, orad, tc, r_t, 1.0, sep)
-                if not obstacle_ok(j, newpos, ob, orad, tc, r_t, 1.0, sep):
-                    continue
-            for a in range(n):
-                ob[j, a] = newpos[a]
-        if lg == lg and lg > -math.inf:
-            for a in range(n):
-                x[a] -= vr * h * dirbuf[0, a]
-        t += h
-        d2 = 0.0
-        for a in range(n):
-            d2 += (x[a] - tc[a]) ** 2
-        if math.sqrt(d2) <= r_t + 1e-3:
-            return t
-    d2 = 0.0
-    for a in range(n):
-        d2 += (x[a] - tc[a]) ** 2
-    return T + wd * (math.sqrt(d2) - r_t)
-
-
-@numba.njit(cache=True)
-def _trap_plan(
-    robot, obst, target, active, orad, r_t, k, vr, vo, T, dt, sep, wd, priors, pstop, plan, stop, n_dirs, durs,
-    sweeps, score,
-):  # fmt: skip
-    """For every active world (units of rho0): the best of the held ``plan`` (obstacle ``j`` moving for
-    ``stop[b, j]`` s) and the ``priors`` (B, P, m, n) with their stop times ``pstop`` (B, P, m) by
-    :func:`_trap_score`, then ``sweeps`` rounds of coordinate ascent, each obstacle in turn trying ``n_dirs``
-    headings at full speed ``vo`` for each duration of ``durs`` (s) and standing still. Writes ``plan``,
-    ``stop`` and ``score`` in place."""
-    B, m, n = obst.shape
-    ob = np.empty((m, n))
-    x = np.empty(n)
-    dirbuf = np.empty((1, n))
-    newpos = np.empty(n)
-    trial = np.empty((m, n))
-    tstop = np.empty(m)
-    for b in range(B):
-        if not active[b]:
-            continue
-        best = plan[b]
-        bstop = stop[b]
-        sb = _trap_score(robot[b], obst[b], best, bstop, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
-        for p in range(priors.shape[1]):
-            s = _trap_score(robot[b], obst[b], priors[b, p], pstop[b, p], target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
-            if s > sb + 1e-9:
-                sb = s
-                best[:, :] = priors[b, p]
-                bstop[:] = pstop[b, p]
-        for _ in range(sweeps):
-            improved = False
-            for j in range(m):
-                trial[:, :] = best
-                tstop[:] = bstop
-                for c in range(n_dirs * durs.shape[0] + 1):
-                    if c == n_dirs * durs.shape[0]:
-                        trial[j, 0] = 0.0
-                        trial[j, 1] = 0.0
-                        tstop[j] = 0.0
-                    else:
-                        ang = 2.0 * math.pi * (c % n_dirs) / n_dirs
-                        trial[j, 0] = vo[b] * math.cos(ang)
-                        trial[j, 1] = vo[b] * math.sin(ang)
-                        tstop[j] = durs[c // n_dirs]
-                    s = _trap_score(robot[b], obst[b], trial, tstop, target[b], orad, r_t, k, vr[b], T, dt, sep, wd, ob, x, dirbuf, newpos)  # fmt: skip
-                    if s > sb + 1e-9:
-                        sb = s
-                        improved = True
-                        best[j, 0] = trial[j, 0]
-                        best[j, 1] = trial[j, 1]
-                        bstop[j] = tstop[j]
-            if not improved:
-                break
-        score[b] = sb
-
-
 @dataclass
 class Trap(Adversary):
     """White-box model-predictive blocking (receding horizon) against the navigation-function robot.
@@ -635,12 +518,7 @@ class Trap(Adversary):
 
     def robot_k(self, sim) -> float:
         """The k of the modelled robot."""
-        if self.k:
-            return float(self.k)
-        ctrl = sim.controller
-        if getattr(ctrl, "law", None) == RobotLaw.NAVFN and hasattr(ctrl, "k"):
-            return float(ctrl.k)
-        return 10.0
+        return model_k(sim, self.k)
 
     def reset(self, sim) -> None:
         """Per-world state (held plan, its stop times, its start, the step last planned) as batch-first arrays,
@@ -658,6 +536,10 @@ class Trap(Adversary):
         self._last = np.full(B, -1, np.int64)
 
     def act(self, sim):
+        return self.act_in(sim, np.ones(sim.batch_size, bool))
+
+    def act_in(self, sim, worlds):
+        """As :meth:`act`, planning only in ``worlds`` (the others keep their held plans)."""
         s, p = sim.state, sim.params
         B, m, n = s.obstacles.shape
         if n != 2:
@@ -667,7 +549,7 @@ class Trap(Adversary):
         if self._plan is None or self._plan.shape != (B, m, n):
             self._alloc(s)
         # a second call at the same step (a VecEnv's restart) plays the plan made at the first
-        active = ~sim.done & (s.steps % int(self.replan) == 0) & (self._last != s.steps)
+        active = worlds & ~sim.done & (s.steps % int(self.replan) == 0) & (self._last != s.steps)
         if active.any():
             cand = [np.asarray(a.act(sim), np.float64) for a in self._prior_advs] + [np.zeros((B, m, n))]
             pri = np.stack(cand, axis=1)
@@ -686,7 +568,7 @@ class Trap(Adversary):
             stop = np.ascontiguousarray(np.where(active[:, None], held, self._stop))
             inv = 1.0 / p.rho0
             plan = np.ascontiguousarray(self._plan * inv)
-            _trap_plan(
+            lookahead_plan(
                 np.ascontiguousarray(s.robot * inv),
                 np.ascontiguousarray(s.obstacles * inv),
                 np.ascontiguousarray(s.target * inv),

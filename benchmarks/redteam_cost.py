@@ -1,0 +1,57 @@
+"""Cost per episode of each red-team member against a scripted strategy's, in one run (CPU time, one core).
+
+Plays each adversary on the same held-out starts of one cell and prints CPU seconds per episode, the ratio to
+the scripted reference (``cage``) measured in the same process, and the starts each blocks:
+
+    python benchmarks/redteam_cost.py --controller navfn:k=10 --ratio 4 --starts 20
+    python benchmarks/redteam_cost.py --adversaries cage portfolio_snare falsify redteam
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+
+def main() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import numpy as np
+
+    from navgame.game.rollout import rollout
+    from navgame.game.scenarios import make
+    from navgame.sim import CAPTURE
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="swarm4")
+    p.add_argument("--controller", default="navfn:k=10")
+    p.add_argument("--ratio", type=float, default=4.0)
+    p.add_argument("--starts", type=int, default=20, help="episodes (held-out starts of seed 777)")
+    p.add_argument("--seed", type=int, default=777, help="base seed: episodes seed * 1e6 + e, as navgame bench")
+    p.add_argument("--horizon", type=int, default=1200)
+    p.add_argument(
+        "--adversaries",
+        nargs="+",
+        default=["cage", "portfolio", "portfolio_snare", "falsify", "redteam"],
+        help="adversary specs (the first is the reference)",
+    )
+    a = p.parse_args()
+    seeds = a.seed * 1_000_000 + np.arange(a.starts)
+    sc = make(a.scenario, speed_ratio=a.ratio, horizon=a.horizon)
+    rollout(sc, a.controller, "cage", seeds[:2])  # compile the kernels before timing
+    print(f"{a.controller} on {a.scenario} at ratio {a.ratio:g}, {a.starts} starts from seed {seeds[0]}:")
+    ref = None
+    for spec in a.adversaries:
+        t0 = time.process_time()
+        ep = rollout(sc, a.controller, spec, seeds)
+        cpu = (time.process_time() - t0) / a.starts
+        ref = cpu if ref is None else ref
+        blocked = np.flatnonzero(ep.outcome != CAPTURE)
+        print(
+            f"  {spec:18s} {cpu:8.3f} CPU s/episode  x{cpu / ref:8.1f} the reference   "
+            f"blocks {blocked.size:3d}: {blocked.tolist()}"
+        )
+
+
+if __name__ == "__main__":
+    main()
