@@ -211,3 +211,43 @@ def test_seed_rows_pool_each_seed_over_ratios_at_least_one():
     assert float(rows["collision_rate"]["max"]) == pytest.approx(1 / 20)
     assert rows["robust_threshold"]["per_seed"] == "1.5 2.5 inf"
     assert rows["robust_threshold"]["variant"] == "ppo:runs/r/seed-*/model.zip"
+
+
+# ------------------------------------------------------------------------- intervals contain their point
+
+GRID7 = [1.0, 1.41421356237, 2.0, 2.82842712475, 4.0, 5.65685424949, 8.0]
+"""redteam_fig4.toml's ratios as the config writes them (12 digits): exp(mean log) of them is not one of them."""
+
+
+def test_interval_contains_its_threshold_even_at_a_rounded_grid_ratio() -> None:
+    # two starts: captured at 2 and 2.83, half at 4, neither at 5.66, both at 8 (non-monotone). The fit crosses
+    # at sqrt(8) computed from the logs, 5e-12 below the config's 2.82842712475, while the sharp-transition rule
+    # puts the interval's lower end on that config ratio (the `navgame bench` crash of issue #24)
+    cap = np.array([[0, 0], [0, 0], [1, 1], [1, 1], [1, 0], [0, 0], [1, 1]], float)
+    fit = fit_threshold(GRID7, cap, n_boot=0)
+    assert fit.status == CROSSED and abs(fit.threshold - 2.82842712475) < 1e-9
+    assert fit.ci_low <= fit.threshold <= fit.ci_high
+    assert fit.ci_high == 4.0  # the step above is still in the interval
+
+
+def test_interval_contains_its_threshold_on_random_paired_outcomes() -> None:
+    rng = np.random.default_rng(0)
+    checked = 0
+    for t in range(300):
+        p = rng.choice([0.0, 0.1, 0.3, 0.5, 0.7, 1.0], size=len(GRID7))
+        cap = (rng.random((len(GRID7), int(rng.integers(2, 10)))) < p[:, None]).astype(float)
+        fit = fit_threshold(GRID7, cap, n_boot=0 if t % 2 else 40, seed=t)  # never an OverflowError either
+        if fit.status == CROSSED and not math.isnan(fit.ci_low):
+            checked += 1
+            assert fit.ci_low <= fit.threshold <= fit.ci_high, (t, fit)
+    assert checked > 100
+
+
+def test_enclose_widens_only_as_far_as_the_point() -> None:
+    from navgame.bench.stats import enclose
+
+    assert enclose(2.5, 2.0, 2.4) == (2.0, 2.5) and enclose(1.5, 2.0, 3.0) == (1.5, 3.0)
+    assert enclose(2.5, 2.0, 3.0) == (2.0, 3.0)
+    lo, hi = enclose(2.5, math.nan, math.nan)  # no interval stays no interval
+    assert math.isnan(lo) and math.isnan(hi)
+    assert enclose(math.nan, 1.0, 2.0) == (1.0, 2.0)

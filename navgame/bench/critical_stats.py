@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navgame.bench.critical import SNAP, CriticalRatios, Status
-from navgame.bench.stats import ALWAYS, CROSSED, NEVER
+from navgame.bench.stats import ALWAYS, CROSSED, NEVER, enclose
 
 __all__ = [
     "ThresholdEstimate",
@@ -249,6 +249,7 @@ def median_threshold(cr: CriticalRatios, alpha: float = 0.05) -> ThresholdEstima
             f"{n_nm} non-monotone start(s) taken at the ratio above which they always captured "
             f"(the median may move by up to {n_nm} rank(s) under another convention)"
         )
+    ci_low, ci_high = enclose(thr, ci_low, ci_high)  # holds by the order statistics; exact by construction
     return ThresholdEstimate(
         status, thr, ci_low, ci_high, b_lo, b_hi, cov, 1 - alpha, cr.lo, cr.hi,
         n, n_al, n_nv, n_nm, cr.episodes, "; ".join(notes),

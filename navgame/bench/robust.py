@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 
+from navgame.bench.stats import enclose
+
 __all__ = ["ROBUST_COLUMNS", "headline", "rank", "robust_rows"]
 
 ROBUST_COLUMNS = [
@@ -50,7 +52,8 @@ def _num(text: str | None) -> float:
 def headline(t: dict[str, str]) -> tuple[str, float, float, float, str]:
     """``(status, threshold, ci_low, ci_high, method)`` of a ``thresholds.csv`` row: the per-start median
     where the row has one (critical mode), else the grid fit; a missing interval of a not-reached threshold
-    is its open side beyond the range."""
+    is its open side beyond the range; the interval always contains the threshold
+    (:func:`navgame.bench.stats.enclose`)."""
     if t.get("critical_status"):
         st, thr, lo, hi = (t["critical_status"], _num(t["critical_median"]), _num(t["critical_lo"]),
                            _num(t["critical_hi"]))  # fmt: skip
@@ -62,6 +65,7 @@ def headline(t: dict[str, str]) -> tuple[str, float, float, float, str]:
         lo, hi = _num(t["ratio_max"]), math.inf
     elif st == "always captures" and math.isnan(lo + hi):
         lo, hi = 0.0, _num(t["ratio_min"])
+    lo, hi = enclose(thr, lo, hi)  # a table written before the interval was made to contain its point
     return st, thr, lo, hi, method
 
 

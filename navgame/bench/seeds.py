@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike
 from scipy.stats import trim_mean
 
 from navgame.bench.robust import headline
+from navgame.bench.stats import enclose
 
 __all__ = ["SEED_COLUMNS", "seed_variant", "iqm", "bootstrap_iqm", "seed_rows"]
 
@@ -81,14 +82,15 @@ def iqm(values: ArrayLike) -> float:
 
 
 def bootstrap_iqm(values: ArrayLike, reps: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """95 % percentile interval of the IQM over seeds resampled with replacement."""
+    """95 % percentile interval of the IQM over seeds resampled with replacement, widened to contain the IQM
+    of ``values`` itself (:func:`navgame.bench.stats.enclose`)."""
     x = np.asarray(values, np.float64)
     if len(x) < 2:
         return float("nan"), float("nan")
     gen = np.random.default_rng(seed)
     stats = np.array([iqm(x[gen.integers(0, len(x), len(x))]) for _ in range(reps)])
     lo, hi = np.quantile(stats, [0.025, 0.975], method="inverted_cdf")  # no interpolation: inf stays inf
-    return float(lo), float(hi)
+    return enclose(iqm(x), float(lo), float(hi))
 
 
 def _threshold_value(t: dict[str, str]) -> float:

@@ -33,6 +33,10 @@ Capture-failure threshold
     separated sweep), only the logistic shape would place the crossing inside that grid step, so the interval
     is widened to contain the step.
 
+    However the interval was found, it contains its point: ``ci_low <= threshold <= ci_high`` holds by
+    construction (:func:`enclose`), also where the point is a grid ratio computed from the config's rounded
+    ratios (``exp`` of a mean of their logs) and the interval's end the config's ratio itself.
+
     The threshold is *not reached* when every ratio's capture rate is above 50 % ("always captures": the
     threshold is below the smallest ratio) or every one is below ("never captures": above the largest).
 """
@@ -54,6 +58,7 @@ __all__ = [
     "fit_logistic_many",
     "fit_threshold",
     "crossing_status",
+    "enclose",
     "CROSSED",
     "ALWAYS",
     "NEVER",
@@ -89,6 +94,21 @@ def wilson_interval(k: ArrayLike, n: ArrayLike, z: float = Z95) -> tuple[FloatAr
     # exact ends: the interval of 0/n starts at 0 and of n/n ends at 1 (no rounding residue)
     lo = np.where(k == 0, np.where(n > 0, 0.0, np.nan), lo)
     hi = np.where((k == n) & (n > 0), 1.0, hi)
+    return lo, hi
+
+
+def enclose(point: float, lo: float, hi: float) -> tuple[float, float]:
+    """The interval ``(lo, hi)`` widened just enough to contain ``point``: ``lo <= point <= hi`` afterwards.
+
+    A NaN end (no interval) stays NaN; a NaN point leaves the interval as it is. Every interval navgame
+    reports with a point estimate goes through this, so rounding (a ratio from the config against one
+    computed from it) can never put the point outside its own interval."""
+    if math.isnan(point):
+        return lo, hi
+    if not math.isnan(lo):
+        lo = min(lo, point)
+    if not math.isnan(hi):
+        hi = max(hi, point)
     return lo, hi
 
 
@@ -283,7 +303,8 @@ def fit_threshold(
     c = float(x.mean())
     xc = x - c
     a, b = fit_logistic(xc, k, n)
-    thr = math.exp(c - a / b) if b != 0 else (math.inf if a < 0 else 0.0)
+    with np.errstate(over="ignore"):  # a nearly flat fit crosses far outside: 0 or inf, never an error
+        thr = float(np.exp(c - a / b)) if b != 0 else (math.inf if a < 0 else 0.0)
     notes = []
     if b < 0:
         notes.append("capture probability decreases with the speed ratio")
@@ -311,7 +332,8 @@ def fit_threshold(
         alpha = (1 - level) / 2
         qlo = float(np.quantile(logt, alpha, method="inverted_cdf"))
         qhi = float(np.quantile(logt, 1 - alpha, method="inverted_cdf"))
-        lo, hi = math.exp(qlo), math.exp(qhi)  # exp(-inf) = 0, exp(inf) = inf
+        with np.errstate(over="ignore"):  # exp(-inf) = 0, exp(inf) = inf; a huge finite bound is inf too
+            lo, hi = float(np.exp(qlo)), float(np.exp(qhi))
         if lo == 0.0 or hi == math.inf:
             notes.append("CI extends beyond the sweep")
     # a transition sharper than the grid: the crossing's bracketing ratios include a 0 % or 100 % cell, so
@@ -331,4 +353,5 @@ def fit_threshold(
             notes.append(
                 f"transition sharper than the grid step {r[i]:g}-{r[i + 1]:g}: CI includes that step"
             )
+    lo, hi = enclose(thr, lo, hi)
     return ThresholdFit(CROSSED, thr, lo, hi, b, rmin, rmax, total, "; ".join(notes))

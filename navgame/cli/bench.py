@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         address=args.address,
     )
-    render(out)
+    render(out, command="navgame bench")  # a figure that fails is a warning: the results are kept
     last = meta["invocations"][-1]
     eps = last["episodes_per_s"]
     speed = f", {eps:.0f} episodes/s" if eps else ""

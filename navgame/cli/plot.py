@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from navgame.bench.files import atomic_write, read_tables
@@ -25,18 +26,36 @@ from navgame.viz.bench_plots import draw_bench_plots
 __all__ = ["COMMAND", "add_arguments", "render", "run"]
 
 
-def render(out: str | os.PathLike[str]) -> list[Path]:
-    """Write ``robust.csv``, the plots and ``report.md`` into the output DIR ``out`` from its CSVs; returns the
-    paths."""
+def render(
+    out: str | os.PathLike[str], *, failed: list[str] | None = None, command: str = "navgame plot"
+) -> list[Path]:
+    """Write ``robust.csv``, ``report.md`` and the plots into the output DIR ``out`` from its CSVs; returns the
+    paths.
+
+    The tables and the report come first and never depend on a figure: a figure that fails is a one-line
+    warning on stderr (naming it and ``navgame plot DIR``, which redraws it), its stem is appended to
+    ``failed``, and the other figures are still drawn; ``report.md`` is then rewritten to link the figures
+    that exist."""
     outp = Path(out)
     summary, thresholds, meta = read_tables(outp)
     robust = robust_rows(thresholds)
     atomic_write(
         outp / "robust.csv", csv_text(ROBUST_COLUMNS, [[r[c] for c in ROBUST_COLUMNS] for r in robust])
     )
-    paths = [outp / "robust.csv", *draw_bench_plots(outp, summary, thresholds, robust)]
-    paths.append(write_report(outp, summary, thresholds, meta, robust))
-    return paths
+    write_report(outp, summary, thresholds, meta, robust)  # before any figure: a failing one cannot lose it
+
+    def warn(stem: str, exc: Exception) -> None:
+        if failed is not None:
+            failed.append(stem)
+        why = (str(exc).strip().splitlines() or [""])[0]
+        print(
+            f"{command}: warning: figure {stem} failed ({type(exc).__name__}: {why}); the tables and "
+            f"report.md are kept; redraw it with `navgame plot {outp}`",
+            file=sys.stderr,
+        )
+
+    figures = draw_bench_plots(outp, summary, thresholds, robust, on_error=warn)
+    return [outp / "robust.csv", *figures, write_report(outp, summary, thresholds, meta, robust)]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -45,12 +64,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``navgame plot DIR``."""
-    for p in render(args.dir):
+    """``navgame plot DIR``: exits 1 when a figure could not be drawn (the others, the tables and
+    ``report.md`` are written)."""
+    failed: list[str] = []
+    for p in render(args.dir, failed=failed):
         print(p)
     for line in robust_lines(Path(args.dir)):
         print(line)
-    return 0
+    return 1 if failed else 0
 
 
 COMMAND = Command(help="", add_arguments=add_arguments, run=run)

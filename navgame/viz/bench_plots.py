@@ -39,6 +39,7 @@ plot is drawn.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -461,8 +462,8 @@ def robust_plot(robust: list[dict[str, str]], ratio_range: tuple[float, float], 
                 st, thr = r["status"], _num(r["threshold"])
                 if st == "crossed" and math.isfinite(thr):
                     lo, hi = _num(r["ci_low"]), _num(r["ci_high"])
-                    lo = max(lo if math.isfinite(lo) and lo > 0 else thr, xlim[0])
-                    hi = min(hi if math.isfinite(hi) else thr, xlim[1])
+                    lo = min(max(lo if math.isfinite(lo) and lo > 0 else thr, xlim[0]), thr)
+                    hi = max(min(hi if math.isfinite(hi) else thr, xlim[1]), thr)
                     ax.errorbar([thr], [y], xerr=[[thr - lo], [hi - thr]], fmt="o", color=cc, ms=4.5, capsize=2.5,
                                 elinewidth=1.2, zorder=4)  # fmt: skip
                     _annotate(ax, thr, y, f"{thr:.2f} {label_of(adv)}", acol, xlim, 3)
@@ -566,8 +567,8 @@ def k_sweep_plot(
                 adv = r.get("adversary", "")
                 acol = style.color_of("adversary", adv) if adv else "0.3"
                 if st == "crossed" and math.isfinite(thr):
-                    lo = max(lo if math.isfinite(lo) and lo > 0 else thr, rmin / 1.8)
-                    hi = min(hi if math.isfinite(hi) else thr, rmax * 1.8)
+                    lo = min(max(lo if math.isfinite(lo) and lo > 0 else thr, rmin / 1.8), thr)
+                    hi = max(min(hi if math.isfinite(hi) else thr, rmax * 1.8), thr)
                     top.errorbar([k], [thr], yerr=[[thr - lo], [hi - thr]], fmt="o", color=kc, ms=4.5, capsize=2.5,
                                  mec="k", mew=0.4, zorder=4)  # fmt: skip
                     y, y_low = hi, lo
@@ -651,23 +652,39 @@ def draw_bench_plots(
     summary: list[dict[str, str]],
     thresholds: list[dict[str, str]],
     robust: list[dict[str, str]] | None = None,
+    *,
+    on_error: Callable[[str, Exception], None] | None = None,
 ) -> list[Path]:
     """Write ``capture_vs_ratio``, ``collision_vs_ratio``, ``failure_shares``, ``crossplay`` and, with the rows
     of ``robust.csv``, ``robust_threshold`` and (for a k sweep) ``threshold_vs_k`` into ``out``, each a PNG
     and a PDF; returns the paths written, PNG first (a stale robust or k-sweep figure is removed when the
-    tables no longer hold one)."""
+    tables no longer hold one).
+
+    With ``on_error``, a figure that fails does not stop the others: its stale files are removed and
+    ``on_error(stem, exception)`` is called (without it, the exception propagates)."""
     out = Path(out)
-    paths = grid_plot(summary, thresholds, "capture", "capture rate", out / "capture_vs_ratio.png")
-    paths += grid_plot(summary, None, "collision", "collision rate", out / "collision_vs_ratio.png")
-    paths += failure_plot(summary, out / "failure_shares.png")
-    paths += crossplay_plot(summary, out / "crossplay.png")
     ratios = [_num(r["speed_ratio"]) for r in summary]
     rng = (min(ratios), max(ratios))
-    for stem, got in (
-        ("robust_threshold", robust_plot(robust or [], rng, out / "robust_threshold.png")),
-        ("threshold_vs_k", k_sweep_plot(summary, robust or [], rng, out / "threshold_vs_k.png")),
-    ):
-        if not got:
+    figures: list[tuple[str, Callable[[], list[Path]]]] = [
+        ("capture_vs_ratio", lambda: grid_plot(summary, thresholds, "capture", "capture rate",
+                                               out / "capture_vs_ratio.png")),
+        ("collision_vs_ratio", lambda: grid_plot(summary, None, "collision", "collision rate",
+                                                 out / "collision_vs_ratio.png")),
+        ("failure_shares", lambda: failure_plot(summary, out / "failure_shares.png")),
+        ("crossplay", lambda: crossplay_plot(summary, out / "crossplay.png")),
+        ("robust_threshold", lambda: robust_plot(robust or [], rng, out / "robust_threshold.png")),
+        ("threshold_vs_k", lambda: k_sweep_plot(summary, robust or [], rng, out / "threshold_vs_k.png")),
+    ]  # fmt: skip
+    paths: list[Path] = []
+    for stem, draw in figures:
+        try:
+            got = draw()
+        except Exception as exc:
+            if on_error is None:
+                raise
+            got = []
+            on_error(stem, exc)
+        if not got:  # not drawn (no rows for it, or failed): no stale file of an earlier run stays
             for suffix in (".png", ".pdf"):
                 (out / f"{stem}{suffix}").unlink(missing_ok=True)
         paths += got
