@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -106,7 +109,9 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     colors_a = {a: style.color_of("adversary", a) for a in config_a}
     colors_b = {a: style.color_of("adversary", a) for a in config_b}
     assert colors_a == colors_b
-    assert style.color_of("adversary", "swarm:nu1=3") == style.color_of("adversary", "swarm:nu1=9")
+    # options make a variant of the family: another shade of the same hue (see test_every_distinct_spec_...)
+    variants = [style.color_of("adversary", s) for s in ("swarm", "swarm:nu1=3", "swarm:nu1=9")]
+    assert len(set(variants)) == 3 and len({round(_hue(c), 2) for c in variants}) == 1
     names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "intercept", "cage",
              "cupguard", "leadcup", "hugguard", "guard", "widecup", "switch", "pocket", "shieldcup", "trap", "snare",
              "portfolio", "portfolio_snare"]  # fmt: skip
@@ -124,9 +129,18 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     assert len({style.color_of("controller", c) for c in ctrl}) == len(ctrl)
     assert style.color_of("controller", "navfn") == style.color_of("controller", "navfn:k=10")
     unknown = style.color_of("adversary", "mystery")
-    assert unknown == style.color_of("adversary", "mystery:opt=1") and unknown.startswith("#")
+    assert unknown == style.color_of("adversary", "mystery") and unknown.startswith("#")
+    assert round(_hue(unknown), 2) == round(_hue(style.color_of("adversary", "mystery:opt=1")), 2)
     with pytest.raises(ValueError, match="kind"):
         style.color_of("robotish", "x")
+
+
+def _hue(color: str) -> float:
+    import colorsys
+
+    from matplotlib.colors import to_rgb
+
+    return colorsys.rgb_to_hls(*to_rgb(color))[0]
 
 
 def test_phi_label_tells_values_near_one_apart() -> None:
@@ -195,7 +209,7 @@ def test_obstacles_take_their_adversarys_colour(tmp_path: Path) -> None:
     ax = fig.add_subplot(1, 1, 1)
     draw_world(ax, traj.frame(0), traj.params, adversary="swarm:nu1=3")
     faces = {to_hex(p.get_facecolor(), keep_alpha=False) for p in ax.patches if isinstance(p, Circle)}
-    assert style.color_of("adversary", "swarm") in faces and style.TARGET_COLOR in faces
+    assert style.color_of("adversary", "swarm:nu1=3") in faces and style.TARGET_COLOR in faces
 
 
 # ------------------------------------------------------------------------------------------ navgame figures
@@ -385,3 +399,75 @@ def test_plot_labels_tell_training_seeds_apart_and_keep_options() -> None:
     )
     assert label_of("ppo:training/models/resid_k10.zip") == "ppo:resid_k10"
     assert label_of("navfn:k=2") == "navfn:k=2"
+
+
+# ------------------------------------------------------------------------------------- identity of specs
+
+MODELS = ["ppo:runs/a/seed-0/model.zip", "ppo:runs/b/seed-0/model.zip", "ppo:runs/a/seed-1/model.zip"]
+
+
+def test_every_distinct_spec_gets_its_own_colour_and_marker_pair() -> None:
+    specs = ["trap", "trap:k=2", "trap:k=3", "swarm", "swarm:nu1=3,nu2=5", *MODELS, "chaser:Chaser",
+             "chaser:Chaser:gain=0.5", *(f"mystery:x={i}" for i in range(150))]  # fmt: skip
+    ids = style.identities("adversary", specs)
+    assert set(ids) == set(specs) and len(set(ids.values())) == len(
+        specs
+    )  # 150 variants: collisions resolved
+    assert ids == style.identities("adversary", list(reversed(specs)))  # order does not matter
+    assert ids["trap"] != ids["trap:k=2"]
+    assert ids["trap"] == (style.ADVERSARY_COLORS["trap"], style.ADVERSARY_MARKERS["trap"])  # bare: the table
+    assert len({ids[m] for m in MODELS}) == 3
+    # stable: the same spec, the same pair, in another process (no hash() of str, which is salted)
+    code = f"from navgame.viz import style; print([style.identities(k, {specs[:8]!r}) for k in ('adversary', 'controller')])"
+    env = {**os.environ, "PYTHONHASHSEED": "123"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == repr([style.identities(k, specs[:8]) for k in ("adversary", "controller")])
+    ctrl = style.identities(
+        "controller", ["navfn:k=10", "navfn:k=10,c=2", "nfsafe:ppo:a.zip", "nfsafe:ppo:b.zip"]
+    )
+    assert len(set(ctrl.values())) == 4
+
+
+def test_labels_keep_options_and_tell_two_models_apart() -> None:
+    labels = style.labels_of(["trap", "trap:k=2", *MODELS, "nfsafe:ppo:models/x.zip,layer=0.1"])
+    assert labels["trap"] == "trap" and labels["trap:k=2"] == "trap:k=2"
+    assert labels["ppo:runs/a/seed-0/model.zip"] == "ppo:a/seed-0/model"
+    assert labels["ppo:runs/b/seed-0/model.zip"] == "ppo:b/seed-0/model"
+    assert labels["ppo:runs/a/seed-1/model.zip"] == "ppo:seed-1/model"  # unique already: short
+    assert labels["nfsafe:ppo:models/x.zip,layer=0.1"] == "nfsafe:ppo:x,layer=0.1"
+    assert len(set(labels.values())) == len(labels)
+    same_stem = style.labels_of(["ppo:one/a.zip", "ppo:two/a.zip"])
+    assert same_stem == {"ppo:one/a.zip": "ppo:one/a", "ppo:two/a.zip": "ppo:two/a"}
+
+
+def test_bench_figures_draw_variants_and_models_apart_and_alike_across_figures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from matplotlib.colors import to_hex
+
+    from navgame.viz import bench_plots
+
+    figs = _capture_figures(monkeypatch)
+    advs = ["trap", "trap:k=2", *MODELS[:2]]
+    summary, thresholds, robust = _bench_tables(["navfn:k=10", "greedy"], advs, ["fig4"])
+    bench_plots.draw_bench_plots(tmp_path, summary, thresholds, robust)
+    capture = figs[bench_plots.PLOTS.index("capture_vs_ratio")]
+    drawn = {ln.get_label(): (to_hex(ln.get_color()), ln.get_marker()) for ax in capture.axes
+             for ln in ax.get_lines() if ln.get_label() in advs}  # fmt: skip
+    assert set(drawn) == set(advs) and len(set(drawn.values())) == len(advs)
+    legend = {t.get_text() for leg in capture.legends for t in leg.get_texts()}
+    assert {"trap", "trap:k=2", "ppo:a/seed-0/model", "ppo:b/seed-0/model"} <= legend
+    # the robust figure names the worst adversary (a model) in the colour its line has in the capture figure
+    worst = MODELS[1]
+    named = [t for t in figs[bench_plots.PLOTS.index("robust_threshold")].findobj(Text)
+             if t.get_text().endswith("ppo:b/seed-0/model")]  # fmt: skip
+    assert named and all(to_hex(t.get_color()) == drawn[worst][0] for t in named)
+
+
+def test_help_imports_neither_the_figures_nor_matplotlib() -> None:
+    code = (
+        "import sys\nfrom navgame.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('navgame.viz', 'matplotlib'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"

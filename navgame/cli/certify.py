@@ -13,7 +13,6 @@ from navgame.certify import Certificate, certify
 from navgame.cli import Command, check_output_file
 from navgame.core.world import SphereWorld
 from navgame.game import scenarios
-from navgame.viz.certificate import plot_certificate
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -124,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "plot", None):
         title, cert = list(certs.items())[-1]
         k_plot = float(args.plot_k) if args.plot_k else float(cert.k_provable)
+        from navgame.viz.certificate import plot_certificate  # matplotlib only when a plot is asked for
+
         plot_certificate(cert, k_plot, args.plot, title=title)
         print(f"wrote {args.plot}")
     if args.json:

@@ -21,7 +21,6 @@ from navgame.bench.report import robust_lines, write_report
 from navgame.bench.robust import ROBUST_COLUMNS, robust_rows
 from navgame.bench.tables import csv_text
 from navgame.cli import Command
-from navgame.viz.bench_plots import draw_bench_plots
 
 __all__ = ["COMMAND", "add_arguments", "render", "run"]
 
@@ -36,6 +35,8 @@ def render(
     warning on stderr (naming it and ``navgame plot DIR``, which redraws it), its stem is appended to
     ``failed``, and the other figures are still drawn; ``report.md`` is then rewritten to link the figures
     that exist."""
+    from navgame.viz.bench_plots import draw_bench_plots  # matplotlib when drawing, not at `navgame --help`
+
     outp = Path(out)
     summary, thresholds, meta = read_tables(outp)
     robust = robust_rows(thresholds)

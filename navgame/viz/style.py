@@ -9,6 +9,8 @@ name                        what it gives
                             of a config (a fixed table; a stable hash of the name for unknown ones; a shade of
                             cyan per model file for learned ``ppo:PATH`` adversaries)
 :func:`marker_of`           one fixed line marker per adversary likewise
+:func:`identities`          a (colour, marker) pair per distinct spec of a figure, the same in every figure
+:func:`labels_of`           labels that keep a spec's options and enough of a model's path to tell two apart
 :func:`axis_labels`         ``x [cm]`` / ``y [cm]`` for the Sphero lab (``rho0 = 150`` cm), ``x / rho0`` else
 :func:`phi_label`           ``phi`` with enough digits near 1 (``phi = 1 - 2.3e-04``, never ``1.000``)
 :func:`save`                a PNG and a PDF beside it (or just the vector file asked for)
@@ -29,13 +31,18 @@ Other figure code (``navgame.viz.bench_plots``) uses it as::
 
 from __future__ import annotations
 
+import colorsys
 import contextlib
 import hashlib
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import matplotlib
+from matplotlib import colormaps
+from matplotlib.colors import to_hex, to_rgb
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -53,6 +60,10 @@ __all__ = [
     "color_of",
     "navfn_color",
     "marker_of",
+    "identities",
+    "label_of",
+    "labels_of",
+    "GENERIC_MODEL_NAMES",
     "ADVERSARY_COLORS",
     "ADVERSARY_MARKERS",
     "CONTROLLER_COLORS",
@@ -110,16 +121,12 @@ RC: dict[str, Any] = {
 
 def apply() -> None:
     """Set :data:`RC` in matplotlib's global rcParams (scripts; library code uses :func:`context`)."""
-    import matplotlib
-
     matplotlib.rcParams.update(RC)  # type: ignore[arg-type]
 
 
 @contextlib.contextmanager
 def context() -> Iterator[None]:
     """``with context():`` figures created inside use :data:`RC` (no global change)."""
-    import matplotlib
-
     with matplotlib.rc_context(RC):  # type: ignore[arg-type]
         yield
 
@@ -206,9 +213,6 @@ def _spec_name(spec: str) -> tuple[str, dict[str, str]]:
 
 def navfn_color(k: float) -> str:
     """The colour of a ``navfn`` controller at ``k``: a sequential colormap on ``log k``."""
-    from matplotlib import colormaps
-    from matplotlib.colors import to_hex
-
     lo, hi = (math.log(v) for v in NAVFN_K_RANGE)
     kk = float(k) if math.isfinite(float(k)) and k > 0 else 10.0
     u = min(1.0, max(0.0, (math.log(kk) - lo) / (hi - lo)))
@@ -217,8 +221,6 @@ def navfn_color(k: float) -> str:
 
 def _hashed_color(name: str) -> str:
     """A stable colour for an unknown name (md5 of the name: the same in every process), never a red."""
-    import colorsys
-
     h = hashlib.md5(name.encode()).digest()
     hue = 0.08 + 0.84 * (h[0] / 255.0)  # keep away from red (hue 0 / 1)
     sat = 0.55 + 0.35 * (h[1] / 255.0)
@@ -227,13 +229,43 @@ def _hashed_color(name: str) -> str:
     return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
 
 
+def _family(kind: str, spec: str) -> tuple[str, bool]:
+    """The colour of ``spec``'s family (its name; ``navfn`` by ``k``; a learned ``ppo:PATH`` by its model)
+    and whether ``spec`` says more than the family does (options, a wrapped model): then it is shaded."""
+    name, opts = _spec_name(spec)
+    if kind == "controller" and name == "navfn":
+        try:
+            k = float(opts.pop("k", 10.0))
+        except ValueError:
+            k = 10.0
+        return navfn_color(k), bool(opts)
+    table = ADVERSARY_COLORS if kind == "adversary" else CONTROLLER_COLORS
+    model = _model_of(spec) if name == "ppo" else ""
+    if model:
+        return _model_color(model), bool(opts)
+    return table.get(name) or _hashed_color(f"{kind}:{name}"), bool(opts) or _model_of(spec) != ""
+
+
+def _shade(color: str, key: str) -> str:
+    """``color`` lighter or darker by an amount fixed by ``key`` (md5), its hue kept: a variant of a family."""
+    h = hashlib.md5(f"shade:{key}".encode()).digest()
+    hue, light, sat = colorsys.rgb_to_hls(*to_rgb(color))
+    step = (0.10 + 0.14 * h[0] / 255.0) * (1 if h[1] % 2 else -1)
+    if not 0.18 <= light + step <= 0.82:
+        step = -step
+    r, g, b = colorsys.hls_to_rgb(hue, min(0.82, max(0.18, light + step)), sat)
+    return str(to_hex((r, g, b)))
+
+
 def color_of(kind: str, spec: str) -> str:
     """The colour of an adversary or controller spec, the same in every figure.
 
     :param kind: ``"adversary"`` or ``"controller"`` (also ``"robot"``, ``"target"``)
-    :param spec: a spec string (``"swarm:nu1=3"``, ``"navfn:k=10"``, ``"ppo:runs/a.zip"``); options do not
-        change the colour except ``navfn``'s ``k``
-    :returns: a hex colour; unknown names get a stable hash colour (independent of order and process)
+    :param spec: a spec string (``"swarm:nu1=3"``, ``"navfn:k=10"``, ``"ppo:runs/a.zip"``)
+    :returns: a hex colour. The family's colour (a fixed table by name; ``navfn`` by its ``k``; a learned
+        ``ppo:PATH`` a shade of cyan by its model; unknown names a stable hash) for the bare name; a spec with
+        options (``trap:k=2``) or a wrapped model gets a shade of its family's colour fixed by the full spec
+        string, so it differs from the bare name. :func:`identities` makes the pairs of a figure distinct.
     """
     if kind == "robot":
         return ROBOT_COLOR
@@ -241,32 +273,33 @@ def color_of(kind: str, spec: str) -> str:
         return TARGET_COLOR
     if kind not in ("adversary", "controller"):
         raise ValueError(f"kind must be 'adversary' or 'controller' (or 'robot', 'target'), got {kind!r}")
-    name, opts = _spec_name(spec)
-    if kind == "controller" and name == "navfn":
-        try:
-            k = float(opts.get("k", 10.0))
-        except ValueError:
-            k = 10.0
-        return navfn_color(k)
-    table = ADVERSARY_COLORS if kind == "adversary" else CONTROLLER_COLORS
-    if name == "ppo" and kind == "adversary":
-        model = _model_of(spec)
-        if model:
-            return _model_color(model)
-    return table.get(name) or _hashed_color(f"{kind}:{name}")
+    color, variant = _family(kind, spec)
+    return _shade(color, f"{kind}:{_canonical(spec)}") if variant else color
+
+
+def _canonical(spec: str) -> str:
+    """The spec as identity: stripped, ``./`` path prefixes dropped (``ppo:./a.zip`` is ``ppo:a.zip``)."""
+    return str(spec).strip().replace(":./", ":")
 
 
 def _model_of(spec: str) -> str:
-    """The model file's stem of a ``ppo:PATH`` spec (``""`` without a path)."""
-    rest = str(spec).strip().split(":", 1)[1:] or [""]
-    return Path(rest[0].split(",")[0]).stem.lower()
+    """The model of a spec naming a ``.zip`` file (``ppo:PATH``, also wrapped: ``nfsafe:ppo:PATH,...``): its
+    stem, or ``parent/stem`` for a generic stem (``seed-0/model``); ``""`` without a path."""
+    parts = [p for p in str(spec).strip().split(":")[1:] if p]
+    for part in parts:
+        path = part.split(",")[0]
+        if path.endswith(".zip") or "/" in path:
+            p = Path(path)
+            stem = p.stem.lower()
+            if stem in GENERIC_MODEL_NAMES and p.parent.name:
+                return f"{p.parent.name.lower()}/{stem}"
+            return stem
+    return ""
 
 
 def _model_color(model: str) -> str:
-    """A shade of cyan fixed by the model file's stem (md5: the same in every process): hue from cyan to sky
-    blue, value from medium to light (darker teal is ``leadcup``'s)."""
-    import colorsys
-
+    """A shade of cyan fixed by the model (md5: the same in every process): hue from cyan to sky blue, value
+    from medium to light (darker teal is ``leadcup``'s)."""
     h = hashlib.md5(f"cyan:{model}".encode()).digest()
     hue = 0.50 + 0.10 * (h[0] / 255.0)
     val = 0.55 + 0.40 * (h[1] / 255.0)
@@ -275,22 +308,85 @@ def _model_color(model: str) -> str:
 
 
 MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">", "h", "p", "*", "d", "8", "H")
-"""The markers :func:`marker_of` picks from for names not in :data:`ADVERSARY_MARKERS`."""
+"""The markers :func:`marker_of` picks from for specs not in :data:`ADVERSARY_MARKERS`."""
 
 
 def marker_of(kind: str, spec: str) -> str:
-    """The line marker of an adversary or controller spec, the same in every figure (a fixed table for the
-    packaged adversaries, ``o`` for controllers, a stable hash of the name otherwise)."""
-    name, _opts = _spec_name(spec)
+    """The line marker of an adversary or controller spec, the same in every figure: the fixed table for a
+    packaged adversary's bare name, ``o`` for a bare controller (``navfn`` at any ``k``), else a stable hash
+    of the full spec string (so ``trap`` and ``trap:k=2`` differ)."""
+    name, opts = _spec_name(spec)
     if kind == "controller":
-        return "o"
-    if name == "ppo" and _model_of(spec):
-        key = _model_of(spec)
-    elif name in ADVERSARY_MARKERS:
+        if name == "navfn":
+            opts.pop("k", None)
+        if not opts and not _model_of(spec):
+            return "o"
+    elif not opts and name in ADVERSARY_MARKERS and not _model_of(spec):
         return ADVERSARY_MARKERS[name]
-    else:
-        key = name
-    return MARKERS[hashlib.md5(f"cyan:{key}".encode()).digest()[2] % len(MARKERS)]
+    return MARKERS[hashlib.md5(f"marker:{kind}:{_canonical(spec)}".encode()).digest()[2] % len(MARKERS)]
+
+
+def identities(kind: str, specs: Iterable[str]) -> dict[str, tuple[str, str]]:
+    """``{spec: (colour, marker)}`` for the specs of one figure: :func:`color_of` and :func:`marker_of`, and
+    where two distinct specs would share both, the later in sorted order takes the next free marker (after
+    every marker, a further shade of its colour). Every distinct spec gets its own pair; the result depends
+    only on the *set* of specs (not their order), so figures drawing the same specs agree."""
+    out: dict[str, tuple[str, str]] = {}
+    taken: set[tuple[str, str]] = set()
+    for spec in sorted(set(specs)):
+        color, marker = color_of(kind, spec), marker_of(kind, spec)
+        start = MARKERS.index(marker) if marker in MARKERS else -1
+        tries = 0
+        while (color, marker) in taken:
+            tries += 1
+            if tries % len(MARKERS) == 0:
+                color = _shade(color, f"{spec}#{tries}")
+            marker = MARKERS[(start + tries) % len(MARKERS)]
+        taken.add((color, marker))
+        out[spec] = (color, marker)
+    return out
+
+
+GENERIC_MODEL_NAMES = ("model", "best_model")
+"""Model file stems that say nothing alone: their label keeps the run directory (``seed-0/model``)."""
+
+
+def label_of(spec: str, depth: int = 0) -> str:
+    """A spec shortened for a label: model paths to their file's stem (``ppo:runs/a.zip`` -> ``ppo:a``; a
+    generic stem keeps its directory, ``ppo:runs/r/seed-0/model.zip`` -> ``ppo:seed-0/model``), ``depth``
+    more directories kept, options kept (``nfsafe:ppo:models/a.zip,layer=0.1`` -> ``nfsafe:ppo:a,layer=0.1``;
+    ``trap:k=2`` stays ``trap:k=2``)."""
+    spec = _canonical(spec)
+    if "/" not in spec:
+        return spec
+    head, _slash, tail = spec.rpartition("/")
+    name, comma, opts = tail.partition(",")
+    stem = name.removesuffix(".zip")
+    prefix, _colon, path = head.rpartition(":")
+    parts = path.split("/") if path else []
+    keep = depth + (1 if stem in GENERIC_MODEL_NAMES else 0)
+    kept = parts[len(parts) - min(keep, len(parts)) :]
+    short = "/".join([*kept, stem])
+    return f"{prefix}:{short}{comma}{opts}" if prefix else f"{short}{comma}{opts}"
+
+
+def labels_of(specs: Iterable[str]) -> dict[str, str]:
+    """``{spec: label}`` for the specs of one figure: :func:`label_of`, with as many more directories of a
+    model's path as it takes to tell two specs apart (two ``DIR/model.zip`` of different runs)."""
+    uniq = list(dict.fromkeys(specs))
+    depth = dict.fromkeys(uniq, 0)
+    for _ in range(64):
+        labels = {s: label_of(s, depth[s]) for s in uniq}
+        seen: dict[str, list[str]] = {}
+        for s, lab in labels.items():
+            seen.setdefault(lab, []).append(s)
+        clash = [s for group in seen.values() if len(group) > 1 for s in group]
+        grown = [s for s in clash if label_of(s, depth[s] + 1) != labels[s]]
+        if not grown:
+            break
+        for s in grown:
+            depth[s] += 1
+    return {s: labels[s] if list(labels.values()).count(labels[s]) == 1 else _canonical(s) for s in uniq}
 
 
 # ---------------------------------------------------------------------------------------------- labels
