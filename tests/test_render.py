@@ -113,3 +113,71 @@ def test_cli_errors(
     err = capsys.readouterr().err
     assert "navgame render: error:" in err and message in err
     assert not list(tmp_path.iterdir())
+
+
+def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make any rollout of ``navgame render`` fail loudly: the errors below must come before it."""
+    import navgame.viz.render as viz_render
+
+    def simulated(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("navgame render simulated before checking its outputs")
+
+    monkeypatch.setattr(viz_render, "record", simulated)
+
+
+def test_cli_render_creates_missing_output_folders(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "new" / "deeper" / "fig4.png"
+    gif = tmp_path / "anim" / "fig4.gif"
+    assert main(["render", "fig4", "--out", str(out), "--gif", str(gif), "--steps", "3"]) == 0
+    text = capsys.readouterr().out
+    for f in (out, out.with_name("fig4_phi.png"), gif):
+        assert f.stat().st_size > 0 and f"wrote {f}" in text
+
+
+def test_cli_render_without_ffmpeg_fails_before_simulating(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _no_simulation(monkeypatch)
+    empty = tmp_path / "bin"
+    empty.mkdir()
+    monkeypatch.setenv("PATH", str(empty))  # no ffmpeg anywhere
+    out = tmp_path / "o"
+    assert main(["render", "fig4", "--out", str(out / "a.png"), "--gif", str(out / "a.mp4")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "navgame render: error:" in err[0]
+    assert "ffmpeg" in err[0] and ".gif" in err[0] and "a.mp4" in err[0]
+    assert not out.exists()  # nothing created
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ("--gif", "an animation is a .gif or an .mp4 file"),
+        ("--out", "cannot write there"),
+        ("--phi", "cannot write there"),
+    ],  # fmt: skip
+)
+def test_cli_render_bad_output_paths_fail_before_simulating(
+    option: str,
+    message: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    _no_simulation(monkeypatch)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    bad = {
+        "--gif": str(tmp_path / "anim.avi"),
+        "--out": str(blocker / "x.png"),
+        "--phi": str(blocker / "p.png"),
+    }
+    argv = ["render", "fig4", option, bad[option]]
+    if option != "--out":
+        argv += ["--out", str(tmp_path / "grid.png")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and option in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]

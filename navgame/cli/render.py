@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 from typing import Any
 
 from navgame.cli import Command, check_output_file
 from navgame.game.scenarios import make as make_scenario
-from navgame.viz.render import animate, plot_phi, record, snapshot_grid
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``navgame render``."""
     parser.add_argument("scenario", help="scenario name (`navgame scenarios` lists them)")
-    parser.add_argument("--out", default=None, help="snapshot grid PNG (default: SCENARIO.png)")
+    parser.add_argument(
+        "--out", default=None, help="snapshot grid PNG (default: SCENARIO.png; missing folders are created)"
+    )
     parser.add_argument("--gif", default=None, help="also write an animation (.gif, or .mp4 with ffmpeg)")
     parser.add_argument("--phi", default=None, help="phi(t) plot (default: <out stem>_phi.png)")
     parser.add_argument("--no-phi", action="store_true", help="do not write the phi(t) plot")
@@ -52,6 +54,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_animation(path: Path | None) -> None:
+    """A one-line ``ValueError`` now, before any simulation, if the animation ``path`` cannot be written:
+    not ``.gif`` / ``.mp4``, or ``.mp4`` without ``ffmpeg`` on the PATH (the fix: a ``.gif``, or install it)."""
+    if path is None:
+        return
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"--gif {str(path)!r}: an animation is a .gif or an .mp4 file; end the name in .gif")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ValueError(
+            f"--gif {str(path)!r}: writing an .mp4 needs ffmpeg, which is not on the PATH; write a .gif "
+            "instead, or install ffmpeg (e.g. apt install ffmpeg, conda install ffmpeg)"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     """``navgame render``: roll out, write the grid (and phi(t), the animation), print paths and outcome."""
 
@@ -69,19 +86,26 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(f"{sc.name}.png")
     if out.suffix.lower() != ".png":
         raise ValueError(f"--out must be a .png file, got {out}")
-    for option, path in (("--out", out), ("--phi", None if args.no_phi else args.phi), ("--gif", args.gif)):
-        check_output_file(path, option)  # before the rollout
+    phi_path = None if args.no_phi else Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")
+    gif = Path(args.gif) if args.gif else None
+    check_animation(gif)
+    outputs = [p for p in (out, phi_path, gif) if p is not None]
+    for option, path in (("--out", out), ("--phi", phi_path), ("--gif", gif)):
+        check_output_file(path, option)  # before the rollout: a bad path costs no simulation
     ck: float | None = None
     if args.contours is not None:
         ck = sc.params.report_k if args.contours == 0.0 else float(args.contours)
+    from navgame.viz.render import animate, plot_phi, record, snapshot_grid  # matplotlib only when drawing
+
     traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps, capture_ends=not track)
+    for path in outputs:  # missing folders are created, as `navgame bench --out` creates its DIR
+        path.parent.mkdir(parents=True, exist_ok=True)
     written = [snapshot_grid(traj, traj.params, out, n=args.panels, contours_k=ck)]
-    if not args.no_phi:
-        phi_path = Path(args.phi) if args.phi else out.with_name(f"{out.stem}_phi.png")
+    if phi_path is not None:
         written.append(plot_phi(traj, phi_path, noise=args.noise))
     written = [v for w in written for v in ((w, w.with_suffix(".pdf")) if w.suffix == ".png" else (w,))]
-    if args.gif:
-        written.append(animate(traj, traj.params, args.gif, contours_k=ck))
+    if gif is not None:
+        written.append(animate(traj, traj.params, gif, contours_k=ck))
     for w in written:
         print(f"wrote {w}")
     print(traj.describe())
