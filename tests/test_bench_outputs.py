@@ -4,6 +4,11 @@ cannot share one output DIR, and meta.json adds up every invocation of a resumed
 from __future__ import annotations
 
 import csv
+import json
+import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -121,3 +126,111 @@ bootstrap = 0
 [overrides]
 horizon = 60
 """
+
+
+# --------------------------------------------------------------------------- one sweep per output DIR
+
+HOLDER = """
+import sys
+from navgame.bench.config import load_config
+from navgame.bench.sweep import run_sweep
+
+
+def hold(n):  # after the first chunk: say so, then wait for the test (a sweep in progress, deterministic)
+    if n == 1:
+        print("READY", flush=True)
+        sys.stdin.readline()
+
+
+run_sweep(load_config(sys.argv[1]), sys.argv[2], jobs=1, progress=False, after_chunk=hold)
+print("DONE", flush=True)
+"""
+
+
+def _python(args: list[str], **kw: Any) -> subprocess.Popen[str]:
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+    }
+    return subprocess.Popen([sys.executable, *args], env=env, text=True, cwd=REPO, **kw)
+
+
+def _bench(cfg: Path, out: Path) -> subprocess.CompletedProcess[str]:
+    p = _python(["-m", "navgame.cli", "bench", "--config", str(cfg), "--out", str(out), "--jobs", "1",
+                 "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    stdout, stderr = p.communicate(timeout=600)
+    return subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+
+
+def test_a_second_bench_into_the_same_dir_fails_at_once_and_a_dead_holder_does_not_block(
+    tmp_path: Path,
+) -> None:
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML)
+    out = tmp_path / "out"
+    script = tmp_path / "holder.py"
+    script.write_text(HOLDER)
+    holder = _python([str(script), str(cfg), str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "READY"
+        second = _bench(cfg, out)
+        assert second.returncode == 2 and "Traceback" not in second.stderr
+        err = second.stderr.strip().splitlines()
+        assert len(err) == 1, err
+        assert str(out) in err[0] and f"pid {holder.pid}" in err[0] and "choose another --out" in err[0]
+        assert not (out / "summary.csv").exists()  # the second one did nothing
+        chunks = sorted(p.name for p in (out / "chunks").iterdir())
+        assert len(chunks) == 1  # only the holder's first chunk
+    finally:
+        holder.kill()  # dies holding the lock, as a crashed or SIGKILLed sweep would
+        holder.wait(timeout=60)
+    assert (out / ".navgame.lock").read_text().strip() == str(holder.pid)  # its file stays: stale
+    third = _bench(cfg, out)
+    assert third.returncode == 0, third.stderr
+    assert (
+        len(_rows(out / "episodes.csv")) == 2 * 2 * 8
+    )  # resumed and finished: 2 adversaries, 2 ratios, 8 starts
+
+
+# ------------------------------------------------------------------------- meta.json across invocations
+
+
+class Stop(Exception):
+    """An interrupted sweep."""
+
+
+def test_meta_json_adds_up_every_invocation_of_a_resumed_sweep(tmp_path: Path) -> None:
+    from navgame.bench.config import load_config
+    from navgame.bench.sweep import run_sweep
+
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(TINY_TOML)
+    cfg = load_config(cfg_file)
+    out = tmp_path / "out"
+
+    def stop_after_two(n: int) -> None:
+        if n == 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        run_sweep(cfg, out, jobs=1, progress=False, after_chunk=stop_after_two)
+    first = json.loads((out / "meta.json").read_text())  # written although interrupted
+    (inv,) = first["invocations"]
+    assert inv["interrupted"] is True and inv["episodes_run"] == 2 * 4  # two chunks of 4 episodes
+    assert first["totals"]["episodes_simulated"] == 8
+    run_sweep(cfg, out, jobs=1, progress=False)  # resume
+    run_sweep(cfg, out, jobs=1, progress=False)  # nothing left: everything reused
+    meta = json.loads((out / "meta.json").read_text())
+    invs = meta["invocations"]
+    assert [i["interrupted"] for i in invs] == [True, False, False]
+    assert [i["episodes_run"] for i in invs] == [8, 32 - 8, 0]  # 2 adversaries x 2 ratios x 8 starts = 32
+    assert [i["episodes_reused"] for i in invs] == [0, 8, 32]
+    tot = meta["totals"]
+    assert tot["invocations"] == 3 and tot["interrupted"] == 1 and tot["episodes_simulated"] == 32
+    assert meta["episodes_simulated"] == 32
+    assert math.isclose(tot["wall_s"], sum(i["wall_s"] for i in invs), abs_tol=1e-6)
+    assert meta["wall_s"] == tot["wall_s"] > invs[-1]["wall_s"]
+    for i in invs:
+        assert i["started"] <= i["finished"] and i["code"] and "commit" in i
+    assert invs[0]["commit"] == invs[1]["commit"]

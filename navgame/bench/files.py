@@ -1,14 +1,87 @@
-"""The files of a benchmark output DIR: atomic writes, and reading its CSVs and ``meta.json`` back."""
+"""The files of a benchmark output DIR: atomic writes, reading its CSVs and ``meta.json`` back, and the lock
+that keeps two sweeps out of one DIR."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["check_writable", "atomic_write", "read_csv", "read_meta", "read_tables"]
+try:
+    import fcntl
+except ImportError:  # not POSIX (Windows): no lock, as before
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = [
+    "LOCK_FILE",
+    "DirectoryInUseError",
+    "lock_dir",
+    "check_writable",
+    "atomic_write",
+    "read_csv",
+    "read_meta",
+    "read_tables",
+]
+
+LOCK_FILE = ".navgame.lock"
+"""The lock file of an output DIR (holds the pid of the process that has it)."""
+
+
+class DirectoryInUseError(ValueError):
+    """Another process holds an output DIR's lock (a ``ValueError``: the CLI says it in one line)."""
+
+
+_HELD: dict[str, tuple[IO[str], int]] = {}  # DIR -> (open lock file, depth): re-entrant in one process
+
+
+@contextlib.contextmanager
+def lock_dir(out: Path, what: str = "navgame bench") -> Iterator[None]:
+    """Hold an exclusive lock on the output DIR ``out`` (created if missing) for the ``with`` block.
+
+    ``fcntl.flock`` on ``out/.navgame.lock``: the kernel releases it when the holder exits, however it ends
+    (a killed process leaves no stale lock, only the file, which the next run takes over). A second process
+    gets a :class:`DirectoryInUseError` at once naming the DIR, the holder's pid and the fix; the same
+    process may nest ``lock_dir`` on one DIR (``navgame bench`` holds it over the sweep and the plots)."""
+    if fcntl is None:
+        yield
+        return
+    out = Path(out)
+    key = str(out.resolve())
+    if key in _HELD:
+        f, depth = _HELD[key]
+        _HELD[key] = (f, depth + 1)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        f = open(out / LOCK_FILE, "a+")  # noqa: SIM115 - held open for the lock's lifetime
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            pid = f.read().strip() or "unknown"
+            f.close()
+            raise DirectoryInUseError(
+                f"{str(out)!r} is in use by another {what} (pid {pid}); wait for it to finish (or stop it), "
+                "or choose another --out"
+            ) from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        _HELD[key] = (f, 1)
+    try:
+        yield
+    finally:
+        f, depth = _HELD[key]
+        if depth > 1:
+            _HELD[key] = (f, depth - 1)
+        else:
+            del _HELD[key]
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+            f.close()
 
 
 def atomic_write(path: Path, text: str) -> None:

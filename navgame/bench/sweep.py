@@ -143,13 +143,17 @@ fixed colour with its Wilson interval; thresholds as ticks on the 50 % line with
 rate, robots x adversaries, at ratios 2 and 4), ``robust_threshold`` (each robot's robust threshold and its
 adversary, a panel per scenario), ``threshold_vs_k`` (robust threshold and collision rate vs k, drawn when the
 sweep has >= 3 navfn controllers differing only in k); ``report.md``, ``meta.json``
-(versions, ``benchmark_version``, code digest, config, ``mode``, ``horizon_rule``, seeds, wall time,
-``episodes_simulated`` and episodes/s of each invocation; in critical mode ``episodes_run`` counts the
-bisection's episodes too), ``config.json`` (the config and its fingerprint), ``chunks/`` (one CSV per finished
+(versions, ``benchmark_version``, code digest, config, ``mode``, ``horizon_rule``, seeds; each invocation's
+commit, times, episodes simulated and episodes/s, interrupted ones included, and their ``totals``: keys in
+:mod:`navgame.bench.meta`; in critical mode ``episodes_run`` counts the bisection's episodes too), ``config.json`` (the config and its fingerprint), ``chunks/`` (one CSV per finished
 grid chunk; a ``.starts`` and a ``.csv`` file per critical chunk, the ``.csv`` written last).
 :func:`run_sweep` writes the CSVs and the JSON files; the command then draws the PNGs
 (:mod:`navgame.viz.bench_plots`) and writes ``report.md`` (:mod:`navgame.bench.report`), as ``navgame plot
 DIR`` does again from the CSVs.
+
+One sweep at a time: :func:`run_sweep` holds an exclusive lock on DIR (``DIR/.navgame.lock``,
+:func:`navgame.bench.files.lock_dir`); a second sweep into DIR fails at once naming the process that has it.
+The lock goes with its process, however it ends, so a killed sweep never blocks the next one.
 
 Resuming: work is split into chunks (cell x chunk index; critical mode: (controller, adversary, scenario) x
 range of starts), each written atomically when finished. Running the
@@ -176,9 +180,10 @@ from typing import Any
 from tqdm import tqdm
 
 from navgame.bench.chunks import Chunk, CritChunk, chunks_of, run_chunk, simulate_chunk
-from navgame.bench.config import SEED_STRIDE, BenchConfig, validate
-from navgame.bench.executors import make_executor
-from navgame.bench.files import atomic_write
+from navgame.bench.config import BenchConfig, validate
+from navgame.bench.executors import Executor, make_executor
+from navgame.bench.files import atomic_write, lock_dir
+from navgame.bench.meta import history, horizon_rule, meta
 from navgame.bench.robust import ROBUST_COLUMNS, robust_rows
 from navgame.bench.seeds import SEED_COLUMNS, seed_rows
 from navgame.bench.tables import (
@@ -190,8 +195,7 @@ from navgame.bench.tables import (
     csv_text,
     parse_rows,
 )
-from navgame.game import scenarios
-from navgame.provenance import BENCHMARK_VERSION, code_digest, versions
+from navgame.provenance import code_digest, git_commit
 
 __all__ = ["OUTPUT_FILES", "Chunk", "CritChunk", "chunks_of", "simulate_chunk", "horizon_rule", "run_sweep"]
 
@@ -293,72 +297,6 @@ def _assemble(cfg: BenchConfig, chunks: list[Chunk] | list[CritChunk], chunk_dir
     return "".join(episodes), "".join(starts)
 
 
-def horizon_rule(cfg: BenchConfig) -> dict[str, Any]:
-    """The speed and horizon rule of every scenario of ``cfg`` (``meta.json``'s ``horizon_rule``): the robot's
-    speed is fixed, the obstacles' cap is ``v_robot_max / r``, and the horizon in seconds and in multiples of
-    the longest unobstructed crossing ``2 rho0 / v_robot_max``."""
-    out: dict[str, Any] = {
-        "rule": "the robot's speed cap is fixed; the obstacles' cap is v_robot_max / speed_ratio; the horizon "
-        "is the same at every ratio, so a timeout means the robot was blocked"
-    }
-    for name in cfg.scenarios:
-        p = scenarios.make(name, **cfg.scenario_kwargs(name)).params
-        seconds = p.horizon * p.dt
-        crossing = 2 * p.rho0 / p.v_robot_max
-        out[name] = {
-            "v_robot_max": p.v_robot_max,
-            "v_obstacle_max": f"v_robot_max / speed_ratio = {p.v_robot_max:g} / r",
-            "dt": p.dt,
-            "horizon_steps": p.horizon,
-            "horizon_s": round(seconds, 6),
-            "crossing_s": round(crossing, 6),
-            "horizon_crossings": round(seconds / crossing, 3),
-        }
-    return out
-
-
-def _meta(cfg: BenchConfig, history: list[dict[str, Any]], this: dict[str, Any]) -> dict[str, Any]:
-    """``meta.json``: the run's provenance, seeds and speed over every invocation (``this`` the latest)."""
-    history = [*history, this]
-    ran = [h for h in history if h.get("episodes_run")]
-    tot_run = sum(h["episodes_run"] for h in ran)
-    tot_sim = sum(h["sim_wall_s"] for h in ran)
-    return {
-        "name": cfg.name,
-        "description": cfg.description,
-        "benchmark_version": BENCHMARK_VERSION,
-        "fingerprint": cfg.fingerprint(),
-        "code": code_digest(),
-        "versions": versions(),
-        "cpu_count": os.cpu_count(),
-        "config": cfg.to_dict(),
-        "seeds": {
-            "base_seed": cfg.seed,
-            "rule": f"episode e of every cell runs with seed base_seed * {SEED_STRIDE} + e",
-            "first": cfg.seed * SEED_STRIDE,
-            "last": cfg.seed * SEED_STRIDE + cfg.episodes - 1,
-        },
-        "mode": cfg.mode,
-        "horizon_rule": horizon_rule(cfg),
-        "episodes_total": cfg.total_episodes,
-        "episodes_simulated": sum(int(h.get("episodes_run") or 0) for h in history),
-        "cells": cfg.total_episodes // cfg.episodes,
-        "wall_s": this["wall_s"],
-        "episodes_per_s": round(tot_run / tot_sim, 2) if tot_run and tot_sim > 0 else None,
-        "invocations": history,
-    }
-
-
-def _history(meta_path: Path) -> list[dict[str, Any]]:
-    """The invocations recorded in an existing ``meta.json`` (none if it is missing or unreadable)."""
-    if not meta_path.exists():
-        return []
-    try:
-        return list(json.loads(meta_path.read_text()).get("invocations", []))
-    except (json.JSONDecodeError, AttributeError, TypeError):
-        return []
-
-
 def run_sweep(
     cfg: BenchConfig,
     out: str | os.PathLike[str],
@@ -383,6 +321,20 @@ def run_sweep(
     t_start = time.time()
     outp = Path(out)
     validate(cfg)
+    with lock_dir(outp):  # a second sweep into DIR fails here, at once (navgame.bench.files.lock_dir)
+        return _sweep(cfg, outp, executor, t_start, force, progress, after_chunk)
+
+
+def _sweep(
+    cfg: BenchConfig,
+    outp: Path,
+    executor: Executor,
+    t_start: float,
+    force: bool,
+    progress: bool,
+    after_chunk: Callable[[int], None] | None,
+) -> dict[str, Any]:
+    """:func:`run_sweep` once DIR's lock is held."""
     _prepare_dir(cfg, outp, force)
     chunk_dir = outp / "chunks"
     all_chunks = chunks_of(cfg)
@@ -418,13 +370,37 @@ def run_sweep(
         if after_chunk is not None:
             after_chunk(finished)
 
+    meta_path = outp / "meta.json"
+
+    def record(interrupted: bool) -> dict[str, Any]:
+        """This invocation's record in ``meta.json`` (:mod:`navgame.bench.meta`)."""
+        sim_wall = time.time() - t_sim
+        return {
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t_start)),
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "commit": git_commit(),
+            "code": code_digest(),
+            "wall_s": round(time.time() - t_start, 3),
+            "sim_wall_s": round(sim_wall, 3),
+            "jobs": max(1, min(executor.jobs, len(todo))),
+            "backend": executor.label,
+            "episodes_run": simulated,
+            "episodes_reused": cfg.total_episodes - ep_todo,
+            "episodes_per_s": round(simulated / sim_wall, 2) if simulated and sim_wall > 0 else None,
+            "command": " ".join(sys.argv),
+            "interrupted": interrupted,
+        }
+
     t_sim = time.time()
     try:
         if todo:
             executor.map(run_chunk, todo, on_result)
+    except BaseException:  # interrupted (Ctrl-C, a worker's error): its finished chunks count in meta.json
+        atomic_write(meta_path, json.dumps(meta(cfg, history(meta_path), record(True)), indent=2) + "\n")
+        raise
     finally:
         bar.close()
-    sim_wall = time.time() - t_sim
+    this = record(False)
     body, starts = _assemble(cfg, all_chunks, chunk_dir)
     atomic_write(outp / "episodes.csv", csv_text(EPISODE_COLUMNS, []) + body)
     crit_rows = None
@@ -444,18 +420,7 @@ def run_sweep(
         atomic_write(
             outp / "seeds.csv", csv_text(SEED_COLUMNS, [[r[c] for c in SEED_COLUMNS] for r in across])
         )
-    meta_path = outp / "meta.json"
-    this = {
-        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t_start)),
-        "wall_s": round(time.time() - t_start, 3),
-        "sim_wall_s": round(sim_wall, 3),
-        "jobs": max(1, min(executor.jobs, len(todo))),
-        "backend": executor.label,
-        "episodes_run": simulated,
-        "episodes_reused": cfg.total_episodes - ep_todo,
-        "episodes_per_s": round(simulated / sim_wall, 2) if simulated and sim_wall > 0 else None,
-        "command": " ".join(sys.argv),
-    }
-    meta = _meta(cfg, _history(meta_path), this)
-    atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
-    return meta
+    this["wall_s"] = round(time.time() - t_start, 3)  # the tables' time included
+    out = meta(cfg, history(meta_path), this)
+    atomic_write(meta_path, json.dumps(out, indent=2) + "\n")
+    return out

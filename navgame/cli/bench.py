@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from navgame.bench.config import BenchConfig, load_config, load_suite, parse_config, validate
-from navgame.bench.files import check_writable
+from navgame.bench.files import check_writable, lock_dir
 from navgame.bench.report import robust_lines, threshold_lines
 from navgame.bench.sweep import run_sweep
 from navgame.cli import Command
@@ -75,18 +75,19 @@ def run(args: argparse.Namespace) -> int:
     if cfg.mode == "critical":
         groups = len(list(cfg.groups()))
         what = f"critical ratios of {groups * cfg.episodes} starts ({groups} cells x {cfg.episodes}; {what} on the probe grid)"
-    print(f"navgame bench: {cfg.name}: {what} -> {out}", file=sys.stderr)
-    progress = not args.no_progress and sys.stderr.isatty()  # a bar for a terminal, not for a log file
-    meta = run_sweep(
-        cfg,
-        out,
-        jobs=args.jobs,
-        force=args.force,
-        progress=progress,
-        backend=args.backend,
-        address=args.address,
-    )
-    render(out, command="navgame bench")  # a figure that fails is a warning: the results are kept
+    with lock_dir(Path(out)):  # at once if another bench writes DIR; held over the sweep and the plots
+        print(f"navgame bench: {cfg.name}: {what} -> {out}", file=sys.stderr)
+        progress = not args.no_progress and sys.stderr.isatty()  # a bar for a terminal, not for a log file
+        meta = run_sweep(
+            cfg,
+            out,
+            jobs=args.jobs,
+            force=args.force,
+            progress=progress,
+            backend=args.backend,
+            address=args.address,
+        )
+        render(out, command="navgame bench")  # a figure that fails is a warning: the results are kept
     last = meta["invocations"][-1]
     eps = last["episodes_per_s"]
     speed = f", {eps:.0f} episodes/s" if eps else ""
