@@ -4,7 +4,8 @@ A *spec string* names a registered entry and its options: ``"swarm:nu1=3,nu2=5"`
 ``"ppo:training/models/ppo_swarm4_r3.zip"`` (an option without ``=`` is a positional argument, here a path).
 A spec of the form ``"package.module:Class"`` or ``"package.module:Class:key=value,..."`` names a class that is
 not registered at all: it is imported from ``package.module`` (anything on ``sys.path``; the ``navgame``
-command puts the current directory there, and its worker processes and Ray tasks inherit it). Such specs work
+command puts the current directory there, a bench config's own folder too (:func:`add_search_path`), and its
+worker processes and Ray tasks inherit both). Such specs work
 wherever a spec works: TOML configs, the command line, environment keyword arguments, ``--jobs N`` and
 ``--backend ray`` (every worker rebuilds objects from the spec string itself).
 
@@ -34,12 +35,16 @@ import dataclasses
 import importlib
 import importlib.metadata
 import inspect
+import os
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "add_search_path",
     "KINDS",
     "Entry",
     "RegistryError",
@@ -134,6 +139,19 @@ def _load_entry_points(kind: str) -> None:
         if ep.name not in _REG[kind]:  # code registration wins over metadata
             dist = ep.dist.name if ep.dist is not None else "entry point"
             _REG[kind][ep.name] = Entry(kind, ep.name, ep.value, "", dist)
+
+
+def add_search_path(folder: str | os.PathLike[str]) -> None:
+    """Make ``package.module:Class`` specs find modules in ``folder`` (e.g. a ``chaser.py`` beside a bench
+    config, whatever the current directory): its absolute path goes on ``sys.path`` of this process and on
+    ``PYTHONPATH``, which worker processes and Ray tasks started afterwards inherit. Idempotent."""
+    path = str(Path(folder).resolve())
+    if path not in sys.path:
+        sys.path.insert(0, path)
+        importlib.invalidate_caches()
+    parts = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if path not in parts:
+        os.environ["PYTHONPATH"] = os.pathsep.join([path, *parts])  # first, as on sys.path
 
 
 def _import_target(target: str) -> Any:

@@ -18,7 +18,8 @@ from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
 from navgame.policies import make_adversary
 
-EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "plugins"
+REPO = Path(__file__).resolve().parent.parent
+EXAMPLE = REPO / "examples" / "plugins"
 
 
 def _navgame(
@@ -47,19 +48,23 @@ def test_module_class_spec_in_python(monkeypatch: pytest.MonkeyPatch) -> None:
     assert np.all(np.isfinite(seen[0]))
 
 
-def test_plugin_config_runs_with_worker_processes(tmp_path: Path) -> None:
+def test_plugin_config_runs_with_worker_processes_from_any_folder(tmp_path: Path) -> None:
+    """``chaser:Chaser`` is found beside the config: from the repository root (a relative --config, two
+    worker processes) and from an unrelated folder (an absolute one), not only from examples/plugins/."""
     out = tmp_path / "out"
-    r = _navgame(
-        ["bench", "--config", "chaser.toml", "--jobs", "2", "--out", str(out), "--no-progress"], EXAMPLE
-    )
+    rel = EXAMPLE.relative_to(REPO) / "chaser.toml"
+    r = _navgame(["bench", "--config", str(rel), "--jobs", "2", "--out", str(out), "--no-progress"], REPO)
     assert r.returncode == 0, r.stderr
     rows = _rows(out / "episodes.csv")
     advs = {row["adversary"] for row in rows}
     assert advs == {"chaser:Chaser", "chaser:Chaser:gain=0.5", "static"} and len(rows) == 3 * 2 * 8
-    # the same episodes in one process (a worker rebuilds the plug-in from its spec, nothing else)
+    # the same episodes in one process, from elsewhere (a worker rebuilds the plug-in from its spec, nothing else)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
     one = tmp_path / "one"
-    assert _navgame(["bench", "--config", "chaser.toml", "--jobs", "1", "--out", str(one), "--no-progress"],
-                    EXAMPLE).returncode == 0  # fmt: skip
+    r = _navgame(["bench", "--config", str(EXAMPLE / "chaser.toml"), "--jobs", "1", "--out", str(one),
+                  "--no-progress"], elsewhere)  # fmt: skip
+    assert r.returncode == 0, r.stderr
     assert (one / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
 
 

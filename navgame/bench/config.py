@@ -1,7 +1,8 @@
 """The benchmark's configuration: :class:`BenchConfig`, TOML parsing and validation, the packaged suites.
 
 A sweep is a grid written as TOML. The suites shipped with navgame live once, as package data, in
-``navgame/bench/suites/`` (``benchmarks/X.toml`` in a checkout links to them):
+``navgame/bench/suites/`` (``benchmarks/X.toml`` in a checkout links to them); ``--config NAME`` (a bare name:
+no ``/``, no ``.toml``) runs one, ``--config FILE`` a file:
 
 ==================  =======================================================================================
 suite               what it runs
@@ -14,8 +15,6 @@ suite               what it runs
                     ``[placeholders]`` value), swarm4 and fig4: draws ``threshold_vs_k.png``
 ``baselines``       the navigation function against the robot baselines (ORCA, the shipped PPO robot ...)
 ==================  =======================================================================================
-
-``--config NAME`` (a bare name: no ``/``, no ``.toml``) runs a packaged suite, ``--config FILE`` a file.
 
 Config keys (TOML; unknown keys are an error)
 ---------------------------------------------
@@ -47,11 +46,10 @@ key                 meaning
 ==================  =======================================================================================
 
 Adding an adversary (or controller) to a suite is one line: append its spec to ``adversaries``. A spec is a
-registered name with options (``navgame list``), or ``package.module:Class`` (see docs/ARCHITECTURE.md).
-
-A ``ppo:PATH`` spec names a checkpoint relative to the working directory or to the package root
-(:func:`navgame.policies.learned.resolve_model_path`); the config's fingerprint includes the file's digest.
-The output files and their columns are documented in :mod:`navgame.bench.sweep`.
+registered name with options (``navgame list``), or ``module:Class`` from a file beside the config, in the
+current directory or on the path (docs/ARCHITECTURE.md). A ``ppo:PATH`` spec names a checkpoint relative to the
+working directory or to the package root (:func:`navgame.policies.learned.resolve_model_path`); the config's
+fingerprint includes the file's digest. The output files and their columns: :mod:`navgame.bench.sweep`.
 """
 
 from __future__ import annotations
@@ -68,7 +66,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from navgame import __version__
+from navgame import __version__, registry
 from navgame.bench.critical import log_grid
 from navgame.game import scenarios
 from navgame.game.rollout import rollout
@@ -238,13 +236,8 @@ class BenchConfig:
     def total_episodes(self) -> int:
         """Episodes of ``episodes.csv``: every start at every ratio (in critical mode: at every probe ratio;
         the bisection rounds run more, counted in ``meta.json``)."""
-        return (
-            len(self.controllers)
-            * len(self.adversaries)
-            * len(self.scenarios)
-            * len(self.speed_ratios)
-            * (self.episodes)
-        )
+        cells = len(self.controllers) * len(self.adversaries) * len(self.scenarios) * len(self.speed_ratios)
+        return cells * self.episodes
 
 
 _MODEL_IN_SPEC = re.compile(r"(?:^|:)ppo:([^,]+)")
@@ -446,7 +439,8 @@ def load_suite(name: str) -> BenchConfig:
 
 
 def load_config(path: str | os.PathLike[str]) -> BenchConfig:
-    """Read and shape-check a TOML config file; a bare name (no ``/``, no ``.toml``) is a packaged suite."""
+    """Read and shape-check a TOML config file; a bare name (no ``/``, no ``.toml``) is a packaged suite. The
+    file's folder is searched for plug-in modules (:func:`navgame.registry.add_search_path`)."""
     text = os.fspath(path)
     if isinstance(path, str) and "/" not in text and os.sep not in text and not text.endswith(".toml"):
         return load_suite(text)
@@ -456,6 +450,7 @@ def load_config(path: str | os.PathLike[str]) -> BenchConfig:
             f"bench config {str(p)!r} not found; see benchmarks/default.toml for an example, "
             f"or name a packaged suite ({', '.join(suite_names())})"
         )
+    registry.add_search_path(p.parent)  # `chaser:Chaser` finds chaser.py beside the config, from any folder
     return _parse_toml(p.read_text(), str(p), p.stem)
 
 
