@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -227,3 +229,47 @@ def test_fast_navfn_robot_is_never_caught_at_large_k(adversary: str) -> None:
     _run(sim, make_adversary(adversary))
     assert not np.any(sim.state.outcome == COLLISION), np.where(sim.state.outcome == COLLISION)
     assert np.all(sim.state.outcome == CAPTURE)
+
+
+def test_first_simulator_with_a_cold_numba_cache_says_it_compiles_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The Python API's first simulator tells a library user (the ``navgame`` logger, WARNING) that numba is
+    compiling when the cache holds no kernel; once per process, and never with a warm cache."""
+    import logging
+
+    from navgame.game.scenarios import make
+    from navgame.sim import jit
+
+    monkeypatch.setattr(jit, "_CHECKED", [False])  # a fresh process
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cold"))
+    caplog.set_level(logging.WARNING, logger="navgame")
+    sc = make("fig4")
+    sc.make_sim()
+    sc.make_sim()
+    said = [r for r in caplog.records if r.name == "navgame" and "compiling numba kernels" in r.getMessage()]
+    assert len(said) == 1 and said[0].levelno == logging.WARNING
+    # a warm cache (a kernel index in it): nothing, even in a fresh process
+    caplog.clear()
+    warm = tmp_path / "warm" / "navgame" / "sim"
+    warm.mkdir(parents=True)
+    (warm / "kernel.step_serial-1.py311.nbi").write_bytes(b"")
+    monkeypatch.setattr(jit, "_CHECKED", [False])
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "warm"))
+    sc.make_sim()
+    assert not [r for r in caplog.records if "compiling numba kernels" in r.getMessage()]
+
+
+def test_python_api_notice_reaches_stderr_without_logging_set_up(tmp_path: Path) -> None:
+    """A script that only builds simulators (no compile needed) sees the notice once on stderr, nothing else."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from navgame.game.scenarios import make\nmake('fig4').make_sim()\nmake('swarm4').make_sim()\n"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cold")}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "compiling numba kernels (first run after an install or an edit, about a minute)..."
+    ]

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from navgame import provenance, registry
+from navgame import registry
 from navgame.bench.files import check_writable
+from navgame.sim.jit import NUMBA_NOTICE as NUMBA_NOTICE  # re-exported: the notice the command prints
+from navgame.sim.jit import compile_notice
 
 __all__ = [
     "Command",
@@ -88,20 +90,12 @@ def prepare_process() -> None:
 SIMULATING = frozenset({"bench", "render", "certify", "train-adversary", "train-robot"})
 """The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
 
-NUMBA_NOTICE = "compiling numba kernels (first run after an install or an edit, about a minute)..."
-
 
 def numba_compile_notice(command: str, file: Any = None) -> bool:
     """Print :data:`NUMBA_NOTICE` on stderr when ``command`` simulates and numba's cache directory (navgame's
-    :func:`~navgame.provenance.numba_cache_dir`, or the user's ``NUMBA_CACHE_DIR``) holds no compiled kernel
-    index (``*.nbi``) yet; returns whether it did."""
-    if command not in SIMULATING:
-        return False
-    cache = Path(os.environ.get("NUMBA_CACHE_DIR") or provenance.numba_cache_dir())
-    if cache.is_dir() and next(cache.rglob("*.nbi"), None) is not None:
-        return False
-    print(NUMBA_NOTICE, file=file or sys.stderr, flush=True)
-    return True
+    :func:`~navgame.provenance.numba_cache_dir`, or the user's ``NUMBA_CACHE_DIR``) holds no compiled step
+    kernel yet (:func:`navgame.sim.jit.kernels_cached`); returns whether it did."""
+    return command in SIMULATING and compile_notice(file or sys.stderr, once=False)  # navgame.sim.jit
 
 
 def show_progress(args: argparse.Namespace) -> bool:

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from navgame.core.navfn import evaluate
 from navgame.core.world import InvalidWorldError, SphereWorld
-from navgame.sim import kernel
+from navgame.sim import jit, kernel
 from navgame.sim.params import KINEMATIC_NAMES, RUNNING, RobotLaw, SimParams, TargetLaw
 
 __all__ = ["BatchSim", "SimState", "KernelController", "KernelTargetMotion"]
@@ -126,6 +126,7 @@ class BatchSim:
         self.target_motion = target_motion
         self._orad = np.asarray(params.obstacle_radii, dtype=np.float64)
         self._state: SimState | None = None
+        jit.compile_notice()  # the first simulator of a process with a cold numba cache says so, once
 
     @property
     def state(self) -> SimState:
