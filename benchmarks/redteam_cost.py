@@ -27,7 +27,9 @@ def main() -> None:
     p.add_argument("--controller", default="navfn:k=10")
     p.add_argument("--ratio", type=float, default=4.0)
     p.add_argument("--starts", type=int, default=20, help="episodes (held-out starts of seed 777)")
-    p.add_argument("--seed", type=int, default=777, help="base seed: episodes seed * 1e6 + e, as navgame bench")
+    p.add_argument(
+        "--seed", type=int, default=777, help="base seed: episodes seed * 1e6 + e, as navgame bench"
+    )
     p.add_argument("--horizon", type=int, default=1200)
     p.add_argument(
         "--adversaries",

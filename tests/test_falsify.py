@@ -131,7 +131,13 @@ def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
     with pytest.raises((ValueError, registry.RegistryError), match="line 1 is not a stored block"):
         make_adversary(f"replay:file={bad}")
     good = tmp_path / "good.jsonl"
-    rec = {"seed": 5, "v_robot_max": 0.3, "v_obstacle_max": 0.1, "velocity": [[0.0, 0.1]] * 4, "stop": [1.0] * 4}
+    rec = {
+        "seed": 5,
+        "v_robot_max": 0.3,
+        "v_obstacle_max": 0.1,
+        "velocity": [[0.0, 0.1]] * 4,
+        "stop": [1.0] * 4,
+    }
     good.write_text(json.dumps(rec) + "\n")
     with pytest.raises(ValueError, match="no block for seed"):
         rollout(_scenario(3.0), "navfn:k=10", f"replay:file={good}", [6])
