@@ -27,6 +27,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from baselines import commands
 from baselines.train_robot import RobotTrainConfig, check_init_model, split_specs
 from baselines.train_robot import train_seed as train_robot_seed
 from navgame.bench.files import atomic_write, check_writable
@@ -217,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 COMMAND = Command(
-    help="alternate adversary and robot best responses (a league where both sides learn)",
+    help=commands.ROBOT_LEAGUE.help,
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; finished runs are kept: run the same command again to resume",

@@ -55,6 +55,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is faste
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
+from baselines import commands  # noqa: E402
 from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR  # noqa: E402
 from navgame.policies import Adversary, make_adversary  # noqa: E402
 from navgame.sim import BatchSim  # noqa: E402
@@ -749,7 +750,7 @@ def _train_and_evaluate(
 
 
 COMMAND = Command(
-    help="train the PPO robot baseline against scripted or learned obstacles",
+    help=commands.TRAIN_ROBOT.help,
     add_arguments=add_arguments,
     run=run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,

@@ -68,6 +68,7 @@ from pathlib import Path
 from typing import Any
 
 from navgame.cli import Command
+from training import commands
 from training.config import ConfigError, PPOConfig
 from training.runs import INTERRUPTED_OUTSIDE_LEARN, latest_checkpoint
 from training.seeds import add_run_arguments
@@ -581,7 +582,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 COMMAND = Command(
-    help="train PPO obstacles against a robot controller",
+    help=commands.TRAIN_ADVERSARY.help,
     add_arguments=add_arguments,
     run=run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,

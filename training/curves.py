@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame.cli import Command
+from training import commands
 
 __all__ = ["read_scalars", "seed_runs", "plot_curves", "COMMAND"]
 
@@ -123,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 COMMAND = Command(
-    help="learning curves of training runs across seeds (TensorBoard logs)",
+    help=commands.CURVES.help,
     add_arguments=add_arguments,
     run=run,
 )

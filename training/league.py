@@ -26,6 +26,7 @@ import numpy as np
 
 from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command
+from training import commands
 from training.adversary import TrainConfig, train_seed
 from training.evaluate import EvalResult, evaluate_adversary
 from training.runs import command_line
@@ -217,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 COMMAND = Command(
-    help="grow a pool of adversaries by best responses against a robot (double-oracle style league)",
+    help=commands.LEAGUE.help,
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; finished members are kept: run the same command again to resume",

@@ -2,7 +2,11 @@
 
 Each subcommand is a :class:`Command` (its help line, ``add_arguments(parser)`` and ``run(args) -> int``).
 The built-in ones live in this package (``navgame.cli.bench`` ...); installed packages add theirs through the
-``navgame.commands`` entry-point group (``training`` adds ``train-adversary``, ``baselines`` ``train-robot``).
+``navgame.commands`` entry-point group (``training`` adds ``train-adversary``, ``baselines`` ``train-robot``),
+naming a :class:`LazyCommand`: the help line and where the :class:`Command` is, in a module that imports
+nothing heavy (``training/commands.py``). So ``navgame --help`` imports no command module at all, and
+``navgame COMMAND ...`` imports that command's module only, when its arguments are parsed (a trainer's module
+imports torch and Stable-Baselines3 at its top; the benchmark's does not).
 
 Every user mistake or fault ends in one line on stderr naming the problem and the fix, never a traceback:
 ``ValueError`` / ``TypeError`` (bad input), ``FileNotFoundError`` and other ``OSError`` (paths), and Ctrl-C
@@ -19,11 +23,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import navgame
 from navgame import provenance, registry
 from navgame.bench.files import check_writable
 
 __all__ = [
     "Command",
+    "LazyCommand",
+    "VERSION",
     "main",
     "build_parser",
     "prepare_process",
@@ -44,6 +51,33 @@ class Command:
     """What to say on Ctrl-C (a command that resumes says how; a ``KeyboardInterrupt`` raised with a message,
     e.g. the checkpoint a trainer kept and the command that resumes it, is printed instead)."""
 
+
+@dataclass(frozen=True)
+class LazyCommand:
+    """A command known by its help line and where its :class:`Command` is, imported only when it is parsed.
+
+    What a package's ``navgame.commands`` entry point should name: ``train-robot =
+    "baselines.commands:TRAIN_ROBOT"``, a module that defines ``TRAIN_ROBOT = LazyCommand("train the PPO
+    robot ...", "baselines.train_robot:COMMAND")`` and imports nothing else, so that ``navgame --help`` lists
+    the command without importing the trainer (an entry point naming a :class:`Command` itself still works;
+    its module is then imported to list it).
+    """
+
+    help: str
+    target: str
+    """``"package.module:ATTR"``, the :class:`Command`."""
+
+    def load(self) -> Command:
+        """The :class:`Command` (imports its module)."""
+        cmd = registry.resolve("command", self.target)
+        if not isinstance(cmd, Command):
+            raise registry.RegistryError(f"{self.target!r} is not a navgame.cli.Command")
+        return cmd
+
+
+VERSION = f"navgame {navgame.__version__} (benchmark {provenance.BENCHMARK_VERSION})"
+"""What ``navgame --version`` prints: the package version and the benchmark definition's
+(:data:`navgame.provenance.BENCHMARK_VERSION`; results of different ones are not comparable)."""
 
 _BUILTIN = {
     "bench": (
@@ -125,36 +159,72 @@ def check_output_file(path: str | Path | None, option: str) -> None:
 
 def _load(name: str) -> Command:
     cmd = registry.resolve("command", name)
+    if isinstance(cmd, LazyCommand):
+        return cmd.load()
     if not isinstance(cmd, Command):
         raise registry.RegistryError(f"command {name!r} is not a navgame.cli.Command")
     return cmd
 
 
+def _help_of(entry: registry.Entry) -> str:
+    """A command's help line without importing the command (a :class:`LazyCommand`'s, or its registered
+    doc); only an entry point that names a :class:`Command` itself is imported for it."""
+    if entry.doc:
+        return entry.doc
+    try:
+        cmd = entry.load()
+        if isinstance(cmd, LazyCommand | Command):
+            return cmd.help
+        raise registry.RegistryError(f"command {entry.name!r} is not a navgame.cli.Command")
+    except Exception as exc:  # noqa: BLE001 - a broken optional command must not take the others down
+        return f"(unavailable: {exc})"
+
+
+class _CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: the command's arguments are added (its module imported) when it parses."""
+
+    def __init__(self, *args: Any, command: str = "", **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._navgame_command = command
+        self._loaded = not command
+
+    def load(self) -> None:
+        """Import the command and add its arguments (once); a command that fails to import records why."""
+        if self._loaded:
+            return
+        self._loaded = True
+        try:
+            cmd = _load(self._navgame_command)
+        except Exception as exc:  # noqa: BLE001 - a broken optional command says why, in one line
+            self.set_defaults(_import_error=str(exc))
+            return
+        cmd.add_arguments(self)
+        self.set_defaults(_command=cmd)
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        self.load()
+        return super().parse_known_args(args, namespace)
+
+    def format_help(self) -> str:
+        self.load()
+        return super().format_help()
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The argument parser; with ``only``, just that subcommand's arguments are built (imports one module)."""
+    """The argument parser. Every command is listed by its help line alone; a command's module is imported,
+    and its arguments are added, when its command line is parsed (or, with ``only``, now)."""
     parser = argparse.ArgumentParser(
         prog="navgame",
         description="navgame: red-team the provably safe navigation-function robot with adversarial "
         "obstacles. Start with `navgame bench --quick`; `navgame COMMAND --help` explains each command.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.add_argument("--version", action="version", version=VERSION)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_CommandParser)
     for entry in registry.entries("command"):
-        cmd: Command | None = None
-        error = ""
-        if only is None or entry.name == only or not entry.doc:
-            try:
-                cmd = _load(entry.name)
-            except Exception as exc:  # noqa: BLE001 - a broken optional command must not take the others down
-                error = str(exc)
-        help_ = entry.doc or (cmd.help if cmd is not None else f"(unavailable: {error})")
-        sp = sub.add_parser(entry.name, help=help_, description=help_)
-        if only is not None and entry.name != only:
-            continue
-        if cmd is None:
-            sp.set_defaults(_import_error=error)
-            continue
-        cmd.add_arguments(sp)
-        sp.set_defaults(_command=cmd)
+        help_ = _help_of(entry)
+        sp = sub.add_parser(entry.name, help=help_, description=help_, command=entry.name)
+        if entry.name == only:
+            sp.load()
     return parser
 
 
@@ -169,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # noqa: BLE001 - a broken optional command says why, in one line
             print(f"navgame {only}: unavailable ({exc})", file=sys.stderr)
             return 2
-    parser = build_parser(only)
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
