@@ -53,7 +53,7 @@ FloatArray = NDArray[np.float64]
 
 def _import_pyrvo() -> Any:
     try:
-        import pyrvo
+        import pyrvo  # an optional dependency (the orca extra): imported when ORCA is built
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
             "the ORCA baseline needs the pyrvo wheel (RVO2 bindings): `pip install pyrvo`"

@@ -23,6 +23,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from training import runs
+
 __all__ = ["seed_scores", "pick_seed", "ship_robot", "ship_league_robot", "main"]
 
 MODELS = Path(__file__).resolve().parent / "models"
@@ -59,7 +61,6 @@ def pick_seed(scores: dict[int, dict[str, int]]) -> int:
 
 def ship_robot(run_set: str | Path, name: str, dest: str | Path | None = None) -> dict[str, Any]:
     """Copy the picked seed's model to ``dest/NAME.zip`` (default ``baselines/models``) with ``NAME.json``."""
-    from training import runs
 
     scores = seed_scores(run_set)
     seed = pick_seed(scores)
@@ -89,7 +90,6 @@ def ship_league_robot(league: str | Path, name: str, dest: str | Path | None = N
     """Copy the *final* robot of a ``navgame robot-league`` run (its last round's fine-tune: no pick on the
     league's own evaluation starts) to ``dest/NAME.zip`` with ``NAME.json``: the league's command, the robot's
     training run (command, config, versions), and its payoff rows and worst case from the league."""
-    from training import runs
 
     summary = json.loads((Path(league) / "league.json").read_text())
     final = summary["robots"][-1]

@@ -48,26 +48,40 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navgame.cli import Command
+import numpy as np
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
-
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
-
-from baselines import commands  # noqa: E402
-from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR  # noqa: E402
-from navgame.policies import Adversary, make_adversary  # noqa: E402
-from navgame.sim import BatchSim  # noqa: E402
-from training.config import ConfigError, PPOConfig  # noqa: E402
-from training.runs import INTERRUPTED_OUTSIDE_LEARN  # noqa: E402
-from training.seeds import add_run_arguments  # noqa: E402
+from baselines import commands
+from baselines.geometry import GeometryFeatures
+from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR, PPORobotController, load_robot_model
+from navgame.cli import Command, show_progress
+from navgame.envs.vec import ConcatVecEnv, LogUniform, RobotVecEnv
+from navgame.game import scenarios
+from navgame.policies import Adversary, make_adversary
+from navgame.policies.controllers import SafetyFilter
+from navgame.sim import BatchSim
+from navgame.sim.observations import robot_obs_dim, robot_obs_layout
+from training import ppo, runs
+from training.config import ConfigError, PPOConfig
+from training.evaluate import evaluate_robots, write_rows
+from training.imitation import clone, collect_robot_demonstrations
+from training.runs import (
+    INTERRUPTED_OUTSIDE_LEARN,
+    RunFile,
+    latest_checkpoint,
+    resume_command,
+    says_how_to_resume,
+    start_or_resume,
+)
+from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed_table
 
 __all__ = [
     "RobotTrainConfig",
     "MixedAdversary",
     "split_specs",
     "resolve_adversary",
+    "ProgressShaping",
     "progress_shaping",
     "robot_env",
     "make_env",
@@ -195,7 +209,6 @@ class RobotTrainConfig(PPOConfig):
 
     def check_scenarios(self) -> None:
         """The scenarios exist, share their dimension ``n`` and each gets a world; else a one-line error."""
-        from navgame.game import scenarios
 
         names = self.scenario_list()
         dims = {name: scenarios.make(name).params.n for name in names}
@@ -215,14 +228,12 @@ class RobotTrainConfig(PPOConfig):
             return self.obstacle_slots
         if not self.scenarios:
             return None
-        from navgame.game import scenarios
 
         return max(scenarios.make(name).params.m for name in self.scenarios)
 
     def observed(self) -> tuple[int, int]:
         """``(obstacles observed, n)``: the robot observation's obstacle count (:meth:`slots`, or the
         scenario's ``m``) and dimension, for :func:`navgame.sim.observations.robot_obs_layout`."""
-        from navgame.game import scenarios
 
         params = scenarios.make(self.scenario_list()[0]).params
         return self.slots() or params.m, params.n
@@ -232,7 +243,6 @@ class RobotTrainConfig(PPOConfig):
         scenario's ``m`` and ``n``."""
         if not self.geometry_features:
             return {}
-        from baselines.geometry import GeometryFeatures
 
         m, n = self.observed()
         return {"features_extractor_class": GeometryFeatures, "features_extractor_kwargs": {"m": m, "n": n}}
@@ -272,7 +282,6 @@ def resolve_adversary(spec: str, scenario: str) -> str:
     ``swarm4``'s swarm is ``swarm:nu1=3,nu2=5`` (the potential's minimum at 0.4 rho0); plain ``swarm`` there
     means that one, not the class defaults. Specs with options are used as given.
     """
-    from navgame.game import scenarios
 
     own = scenarios.make(scenario).adversary
     if ":" not in spec and own.partition(":")[0] == spec:
@@ -321,6 +330,35 @@ class MixedAdversary(Adversary):
         return ",".join(self.specs)
 
 
+class ProgressShaping(VecEnvWrapper):
+    """``venv`` with ``weight * (d_{t-1} - d_t)`` added to the reward, ``d`` the robot-target distance over rho0
+    (:func:`progress_shaping`)."""
+
+    def __init__(self, venv: Any, n: int, weight: float = 1.0) -> None:
+        super().__init__(venv)
+        self._n = n
+        self._weight = weight
+        self._d = np.zeros(self.num_envs)
+
+    def _dist(self, obs: Any) -> NDArray[np.float64]:
+        return np.linalg.norm(np.asarray(obs, np.float64)[..., self._n : 2 * self._n], axis=-1)
+
+    def reset(self) -> Any:
+        obs = self.venv.reset()
+        self._d = self._dist(obs)
+        return obs
+
+    def step_wait(self) -> Any:
+        obs, rew, dones, infos = self.venv.step_wait()
+        d_new = self._dist(obs)
+        d_end = d_new.copy()
+        for b in np.flatnonzero(dones):
+            d_end[b] = self._dist(infos[b]["terminal_observation"])
+        rew = rew + (self._weight * (self._d - d_end)).astype(np.float32)
+        self._d = d_new
+        return obs, rew, dones, infos
+
+
 def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
     """Wrap ``venv`` so that ``weight * (d_{t-1} - d_t)`` is added to the reward, ``d`` the robot-target
     distance over rho0.
@@ -329,42 +367,13 @@ def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
     ``d_t`` comes from ``terminal_observation``. The term telescopes to ``weight * (d_0 - d_T)`` per episode:
     potential-based shaping (Ng et al. 1999) that only densifies the sparse capture / collision signal.
     """
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    class ProgressShaping(
-        VecEnvWrapper
-    ):  # built here: importing SB3 is slow, `navgame --help` should not pay it
-        def __init__(self) -> None:
-            super().__init__(venv)
-            self._d = np.zeros(self.num_envs)
-
-        @staticmethod
-        def _dist(obs: Any) -> NDArray[np.float64]:
-            return np.linalg.norm(np.asarray(obs, np.float64)[..., n : 2 * n], axis=-1)
-
-        def reset(self) -> Any:
-            obs = self.venv.reset()
-            self._d = self._dist(obs)
-            return obs
-
-        def step_wait(self) -> Any:
-            obs, rew, dones, infos = self.venv.step_wait()
-            d_new = self._dist(obs)
-            d_end = d_new.copy()
-            for b in np.flatnonzero(dones):
-                d_end[b] = self._dist(infos[b]["terminal_observation"])
-            rew = rew + (weight * (self._d - d_end)).astype(np.float32)
-            self._d = d_new
-            return obs, rew, dones, infos
-
-    return ProgressShaping()
+    return ProgressShaping(venv, n, weight)
 
 
 def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
     """The game of the run: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, episode seeds from
     ``seed``; over several :attr:`~RobotTrainConfig.scenarios`, one such env per scenario (the worlds split
     evenly, the first ones taking the remainder) in a :class:`~navgame.envs.vec.ConcatVecEnv`."""
-    from navgame.envs.vec import ConcatVecEnv, LogUniform, RobotVecEnv
 
     cfg.check_scenarios()
     names = cfg.scenario_list()
@@ -392,7 +401,6 @@ def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
 def make_env(cfg: RobotTrainConfig) -> Any:
     """The training VecEnv: :func:`robot_env`, ``VecMonitor`` (episode statistics with ``is_capture`` /
     ``is_collision``) and the progress shaping."""
-    from stable_baselines3.common.vec_env import VecMonitor
 
     env = robot_env(cfg, cfg.seed)
     venv: Any = VecMonitor(env, info_keywords=("is_capture", "is_collision"))
@@ -418,8 +426,6 @@ def train(
     :mod:`training.runs`), as for ``navgame train-adversary``: checkpoints at rollout boundaries every
     ``checkpoint_every`` timesteps, ``--resume`` continues from the latest one up to the same total.
     """
-    from training import ppo
-    from training.runs import RunFile, start_or_resume
 
     out = Path(out)
 
@@ -449,10 +455,6 @@ def check_init_model(cfg: RobotTrainConfig) -> Any:
     """The robot of ``cfg.init_model``, loaded; a missing or corrupt file, or a robot of another observation
     (navigation-function features, obstacle slots, size), feature layer or network than ``cfg`` trains, is an
     error naming the fix (checked before any work: ``run`` and the robot league call it first)."""
-    from baselines.geometry import GeometryFeatures
-    from baselines.ppo_robot import load_robot_model
-    from navgame.game import scenarios
-    from navgame.sim.observations import robot_obs_dim
 
     other = load_robot_model(cfg.init_model)
     params = scenarios.make(cfg.scenario_list()[0]).params
@@ -491,8 +493,6 @@ def start_from(model: Any, cfg: RobotTrainConfig) -> None:
 def warm_start(model: Any, cfg: RobotTrainConfig) -> None:
     """Behaviour-clone the navigation function at ``cfg.imitate_k`` into the fresh policy (demonstrations on
     their own episode seeds)."""
-    from navgame.sim.observations import robot_obs_layout
-    from training.imitation import clone, collect_robot_demonstrations
 
     demo_env = robot_env(cfg, cfg.seed + 7_919)
     slot = robot_obs_layout(*cfg.observed())["clearance"].start
@@ -535,10 +535,6 @@ def evaluate(
     ``baselines`` (``"navfn"``: the scenario's own controller) against each adversary at each ratio, on the same
     starts (seeds ``EVAL_SEED_BASE + i``), on ``scenario`` or each of several, through
     :func:`training.evaluate.evaluate_robots`; rows written to ``csv_path`` if given."""
-    from baselines.ppo_robot import PPORobotController
-    from navgame.game import scenarios
-    from navgame.policies.controllers import SafetyFilter
-    from training.evaluate import evaluate_robots, write_rows
 
     rows: list[dict[str, Any]] = []
     names = [scenario] if isinstance(scenario, str) else list(scenario)
@@ -662,16 +658,13 @@ _FLAGS = (
 
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    from training.runs import command_line as run_command
-
-    return run_command("train-robot", args, _FLAGS)
+    return runs.command_line("train-robot", args, _FLAGS)
 
 
 def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
     """One seed's run (a Ray task or a local call): trains or resumes ``out`` and evaluates its model, unless
     that is done; returns the model path."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from training.runs import latest_checkpoint
 
     outp = Path(out)
     cfg = RobotTrainConfig.from_dict(cfg_dict)
@@ -684,9 +677,6 @@ def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """``navgame train-robot``: everything is checked (config, resume, scenario, adversaries, ``--out``) before
     any work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume."""
-    from navgame.cli import show_progress
-    from training.runs import resume_command, says_how_to_resume
-    from training.seeds import check_run_args, run_seed_set, seed_table
 
     try:
         cfg = config_from_args(args)
@@ -723,7 +713,6 @@ def _train_and_evaluate(
     cfg: RobotTrainConfig, out: Path, resume: bool, progress: bool, command: str, verbose: int
 ) -> Path:
     """:func:`train`, then the final evaluation (``eval.csv``, the run's ``config.json``), printed."""
-    from training.runs import RunFile
 
     model = train(cfg, out, resume=resume, progress=progress, command=command, verbose=verbose)
     meta = json.loads((out / "config.json").read_text())

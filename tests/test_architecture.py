@@ -5,7 +5,11 @@
 * ``navgame`` never imports ``baselines`` or ``training`` (not even by an import string): they plug in
   through entry points;
 * no private name (``_x``) of one module is imported or used as ``module._x`` by another;
-* the layers inside ``navgame`` point down: a module imports nothing from a layer above its own.
+* the layers inside ``navgame`` point down: a module imports nothing from a layer above its own;
+* at most :data:`MAX_FUNCTION_LOCAL_IMPORTS` function-local imports in all (optional dependencies and the few
+  a module must not pay on import, each with its reason);
+* no module writes ``os.environ`` when it is imported (entry functions do), but the exceptions of
+  :data:`ENVIRON_AT_IMPORT`, each with its reason.
 """
 
 from __future__ import annotations
@@ -203,3 +207,96 @@ def test_layers_point_down(mod: str) -> None:
     assert mine is not None, f"{mod} belongs to no layer of docs/ARCHITECTURE.md"
     up = sorted(t for t in _graph()[mod] if (lt := _layer(t)) is not None and lt > mine)
     assert not up, f"{mod} (layer {mine}) imports from layers above it: {up}"
+
+
+def _function_local_imports(source: str) -> list[tuple[int, str]]:
+    """(line, statement) of every ``import`` / ``from`` statement inside a function or method body."""
+    out: list[tuple[int, str]] = []
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if in_function and isinstance(child, ast.Import | ast.ImportFrom):
+                out.append((child.lineno, ast.unparse(child)))
+            visit(
+                child, in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda)
+            )
+
+    visit(ast.parse(source), False)
+    return out
+
+
+MAX_FUNCTION_LOCAL_IMPORTS = 30
+"""Function-local imports are for optional dependencies (ray, supersuit, pyrvo, ...) and the few imports a
+module must not pay on import (pyplot's global backend, the PettingZoo env's renderer, SB3 in the registry's
+``ppo`` adversary), each with a comment saying why; everything else is imported at the top of its module (the
+``navgame`` command imports a command's module only when it runs it, so the top is cheap where it matters)."""
+
+
+def test_function_local_imports_are_few() -> None:
+    probe = "import a\n\ndef f():\n    import b\n    def g():\n        from c import d\n\nclass K:\n    import e\n"
+    assert [s for _, s in _function_local_imports(probe)] == ["import b", "from c import d"]
+    found = [
+        (mod, line, stmt)
+        for mod, path in sorted(MODULES.items())
+        for line, stmt in _function_local_imports(path.read_text())
+    ]
+    assert len(found) <= MAX_FUNCTION_LOCAL_IMPORTS, (
+        f"{len(found)} function-local imports (at most {MAX_FUNCTION_LOCAL_IMPORTS}): move them to the top of "
+        "their module, unless an optional dependency needs them (then say so in a comment): "
+        + "; ".join(f"{mod}:{line} {stmt}" for mod, line, stmt in found)
+    )
+
+
+# Module-level writes to the environment that are allowed, with why: (module, the variable it sets).
+ENVIRON_AT_IMPORT = {
+    # numba reads NUMBA_CACHE_DIR when it is imported, and navgame's kernels are cached per source digest (a
+    # stale kernel otherwise survives an edit of an inlined module): it must be set before any navgame module
+    # imports numba, for library users too (not only the CLI), and inherited by worker processes and Ray tasks;
+    # a user's own NUMBA_CACHE_DIR wins.
+    ("navgame", "NUMBA_CACHE_DIR"),
+}
+
+
+def _environ_writes_at_import(source: str) -> list[tuple[int, str]]:
+    """(line, source) of each statement outside any function that writes ``os.environ`` (item assignment or
+    deletion, ``setdefault`` / ``update`` / ``pop`` / ``clear``, ``os.putenv``)."""
+
+    def is_environ(node: ast.AST) -> bool:
+        return (isinstance(node, ast.Attribute) and node.attr == "environ") or (
+            isinstance(node, ast.Name) and node.id == "environ"
+        )
+
+    out: list[tuple[int, str]] = []
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+                continue
+            hit = False
+            if isinstance(child, ast.Assign | ast.AugAssign | ast.AnnAssign | ast.Delete):
+                targets = child.targets if isinstance(child, ast.Assign | ast.Delete) else [child.target]
+                hit = any(isinstance(t, ast.Subscript) and is_environ(t.value) for t in targets)
+            elif isinstance(child, ast.Call) and isinstance(child.func, ast.Attribute):
+                f = child.func
+                writes = f.attr in ("setdefault", "update", "pop", "clear", "__setitem__")
+                hit = (writes and is_environ(f.value)) or f.attr in ("putenv", "unsetenv")
+            if hit:
+                out.append((child.lineno, ast.unparse(child)))
+            visit(child)
+
+    visit(ast.parse(source))
+    return out
+
+
+def test_no_environment_variable_is_set_at_import() -> None:
+    probe = "import os\nos.environ.setdefault('X', '1')\nif True:\n    os.environ['Y'] = '2'\ndef f():\n    os.environ['Z'] = '3'\n"
+    assert [line for line, _ in _environ_writes_at_import(probe)] == [2, 4]
+    bad = []
+    for mod, path in sorted(MODULES.items()):
+        for line, src in _environ_writes_at_import(path.read_text()):
+            if not any(mod == m and var in src for m, var in ENVIRON_AT_IMPORT):
+                bad.append(f"{mod}:{line} {src}")
+    assert not bad, (
+        "os.environ is written when the module is imported; set it in an entry function (the CLI's "
+        "prepare_process, a trainer's run, a script's main) instead: " + "; ".join(bad)
+    )

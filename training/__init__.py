@@ -15,10 +15,13 @@ module                      its one job
                             :func:`navgame.game.rollout.rollout`, with Wilson intervals
 :mod:`training.seeds`       one run per seed, here or as Ray tasks
 :mod:`training.adversary`   ``navgame train-adversary``: its config, environment, ``train()`` and command
+:mod:`training.commands`    the commands' help lines and targets, which the ``navgame.commands`` entry points
+                            name (:class:`navgame.cli.LazyCommand`): ``navgame --help`` imports only this
 ==========================  =================================================================================
 
 The robot trainer (``navgame train-robot``) is :mod:`baselines.train_robot`, on the same core. Imports point
 one way: ``baselines`` may import ``training``, ``training`` never imports ``baselines``, and ``navgame``
-imports neither. The modules that import Stable-Baselines3 (``ppo``, ``callbacks``) are imported when a
-trainer trains, so ``navgame --help`` does not pay for them.
+imports neither. Modules import what they use at their top (torch and Stable-Baselines3 included): the
+``navgame`` command imports a trainer's module only when that command is parsed, so ``navgame --help`` and
+``navgame bench`` do not pay for them.
 """

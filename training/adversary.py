@@ -67,13 +67,35 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from navgame.cli import Command
-from training import commands
-from training.config import ConfigError, PPOConfig
-from training.runs import INTERRUPTED_OUTSIDE_LEARN, latest_checkpoint
-from training.seeds import add_run_arguments
+import torch
+from stable_baselines3.common.vec_env import VecMonitor
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # small MLPs: one thread is fastest (and the machine is shared)
+from navgame.cli import Command, show_progress
+from navgame.envs import pettingzoo as pz
+from navgame.envs.vec import LogUniform, ObstacleVecEnv, supersuit_vec_env
+from navgame.game import scenarios
+from navgame.policies.learned import (
+    RESIDUAL_ATTR,
+    PolicyAdversary,
+    build_base,
+    check_gate_base,
+    residual_gated,
+    residual_of,
+)
+from training import commands, ppo, runs
+from training.callbacks import PeriodicEval
+from training.config import ConfigError, PPOConfig
+from training.evaluate import evaluate_adversary
+from training.imitation import clone, collect_demonstrations
+from training.runs import (
+    INTERRUPTED_OUTSIDE_LEARN,
+    RunFile,
+    latest_checkpoint,
+    resume_command,
+    says_how_to_resume,
+    start_or_resume,
+)
+from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed_table
 
 __all__ = [
     "TrainConfig",
@@ -178,7 +200,6 @@ class TrainConfig(PPOConfig):
                 f"base={self.base!r} and imitate={self.imitate!r} exclude each other: a residual adversary "
                 "starts as its base already (drop imitate)"
             )
-        from navgame.policies.learned import build_base, check_gate_base
 
         try:
             base = build_base(self.base)
@@ -214,11 +235,8 @@ def make_env(cfg: TrainConfig) -> Any:
     ``n_worlds`` copies, seeded through the env's ``reset(seed=...)`` (SuperSuit's ConcatVecEnv has no
     ``seed()``, so ``PPO(seed=...)`` would raise AttributeError there).
     """
-    from stable_baselines3.common.vec_env import VecMonitor
 
     if cfg.path == "native":
-        from navgame.envs.vec import ObstacleVecEnv
-
         venv: Any = ObstacleVecEnv(
             cfg.scenario,
             n_worlds=cfg.n_worlds,
@@ -236,14 +254,12 @@ def make_env(cfg: TrainConfig) -> Any:
             block_reward=cfg.block_reward,
         )
         return VecMonitor(venv, info_keywords=("is_capture", "is_collision"))
-    from navgame.envs.vec import supersuit_vec_env
 
     return VecMonitor(supersuit_vec_env(_parallel_env(cfg), n_copies=cfg.n_worlds, seed=cfg.seed))
 
 
 def ratio_spec(cfg: TrainConfig) -> Any:
     """The VecEnv's ratio spec: the log-uniform range, the curriculum list, or None."""
-    from navgame.envs.vec import LogUniform
 
     if cfg.ratio_range is not None:
         if cfg.ratios is not None:
@@ -254,12 +270,6 @@ def ratio_spec(cfg: TrainConfig) -> Any:
 
 def _parallel_env(cfg: TrainConfig) -> Any:
     """``navgame.envs.pettingzoo.parallel_env`` with the obstacles as agents and the config's game settings."""
-    try:
-        from navgame.envs import pettingzoo as pz
-    except ImportError as exc:
-        raise ValueError(
-            f"--path supersuit needs navgame.envs.pettingzoo (the PettingZoo env), which failed to import: {exc}"
-        ) from exc
     if (cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None
             or cfg.distance_shaping):  # fmt: skip
         raise ValueError("--ratios, --ratio-range, --robot, --base and distance_shaping need --path native")
@@ -276,7 +286,6 @@ def _parallel_env(cfg: TrainConfig) -> Any:
 def eval_policy(model: Any) -> Any:
     """The model as a deterministic adversary policy (a residual one on the model's base); with VecNormalize
     the observations are normalized first."""
-    from navgame.policies.learned import PolicyAdversary, residual_gated, residual_of
 
     vn = model.get_vec_normalize_env()
     if vn is None:
@@ -294,9 +303,6 @@ def eval_policy(model: Any) -> Any:
 def make_residual(model: Any, cfg: TrainConfig, fresh: bool) -> None:
     """Mark ``model`` as a residual on ``cfg.base`` (``model.navgame_residual``, saved in its zip); a ``fresh``
     model's action-mean layer is zeroed, so its deterministic action is 0 and it plays the base exactly."""
-    import torch
-
-    from navgame.policies.learned import RESIDUAL_ATTR
 
     assert cfg.base is not None
     info: dict[str, Any] = {"base": cfg.base, "scale": float(cfg.residual_scale)}
@@ -321,10 +327,6 @@ def train(
     verbose: int = 0,
 ) -> Any:
     """Train (or resume) a PPO adversary as ``cfg`` says; writes the run files into ``out``; returns the model."""
-    from training import ppo
-    from training.callbacks import PeriodicEval
-    from training.evaluate import evaluate_adversary
-    from training.runs import RunFile, start_or_resume
 
     out = Path(out)
 
@@ -374,8 +376,6 @@ def train(
 
 def warm_start(model: Any, cfg: TrainConfig) -> None:
     """Behaviour-clone ``cfg.imitate`` into the fresh policy (demonstrations on their own episode seeds)."""
-    from navgame.envs.vec import ObstacleVecEnv
-    from training.imitation import clone, collect_demonstrations
 
     if cfg.normalize:
         raise ValueError("imitate needs normalize = false (the demonstrations are raw observations)")
@@ -410,9 +410,6 @@ def ship_model(
     capture rate with a 95 % Wilson interval over ``episodes`` fresh seeds (``seed, seed + 1, ...``, disjoint
     from training and from the evaluation that picked ``best_model.zip``) and the same for ``baseline`` (default:
     the scenario's own adversary) on the same seeds."""
-    from navgame.game import scenarios
-    from training import runs
-    from training.evaluate import evaluate_adversary
 
     run = Path(run_dir)
     meta = json.loads((run / "config.json").read_text())
@@ -531,9 +528,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    from training.runs import command_line as run_command
-
-    return run_command("train-adversary", args, ("config", *_FLAGS))
+    return runs.command_line("train-adversary", args, ("config", *_FLAGS))
 
 
 def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
@@ -549,10 +544,6 @@ def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """``navgame train-adversary``: everything is checked (config, resume, scenario, ``--out``) before any
     work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume (:class:`training.ppo.TrainingInterrupted`)."""
-    from navgame.cli import show_progress
-    from navgame.game import scenarios
-    from training.runs import resume_command, says_how_to_resume
-    from training.seeds import check_run_args, run_seed_set, seed_table
 
     try:
         cfg = config_from_args(args)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from tqdm.auto import tqdm
 
 from training.evaluate import EvalResult
 from training.runs import CHECKPOINT_PREFIX
@@ -198,7 +199,6 @@ class TqdmProgress(BaseCallback):
         self.bar: Any = None
 
     def _on_training_start(self) -> None:
-        from tqdm.auto import tqdm
 
         self.bar = tqdm(
             total=self.total,

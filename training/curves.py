@@ -17,10 +17,16 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from numpy.typing import NDArray
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from navgame.bench.files import check_writable
+from navgame.bench.seeds import iqm
 from navgame.cli import Command
+from navgame.viz import style
+from navgame.viz.world import agg_figure
 from training import commands
 
 __all__ = ["read_scalars", "seed_runs", "plot_curves", "COMMAND"]
@@ -42,8 +48,6 @@ def seed_runs(run: str | Path) -> dict[str, Path]:
 
 def read_scalars(run_dir: Path, tag: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(steps, values) of ``tag`` over every event file of ``run_dir/tb`` (resumed runs continue a log)."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
     pts: dict[int, float] = {}
     for f in sorted((run_dir / "tb").rglob("events.out.tfevents.*")):
         acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
@@ -59,19 +63,11 @@ def plot_curves(
     runs: Sequence[str | Path], out: str | Path, tags: Sequence[str] = DEFAULT_TAGS
 ) -> list[Path]:
     """Draw the learning curves of ``runs`` (module docstring) into ``out``; returns the files written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from navgame.bench.seeds import iqm
-    from navgame.viz import style
-
-    with style.context():
-        fig, axes = plt.subplots(
-            1, len(tags), figsize=(style.FULL_WIDTH, 2.6), squeeze=False, layout="constrained"
-        )
-        colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    with style.context():  # an Agg figure: no pyplot, no global backend change
+        fig = agg_figure((style.FULL_WIDTH, 2.6), matplotlib.rcParams["figure.dpi"])
+        fig.set_layout_engine("constrained")
+        axes = fig.subplots(1, len(tags), squeeze=False)
+        colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
         for i, run in enumerate(runs):
             color = colors[i % len(colors)]
             seeds = seed_runs(run)
@@ -96,7 +92,6 @@ def plot_curves(
         if handles:
             fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 3), frameon=False)
         paths = style.save(fig, out)
-        plt.close(fig)
     return paths
 
 
@@ -113,8 +108,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from navgame.bench.files import check_writable
-
     for r in args.runs:
         seed_runs(r)  # every run has logs, before any drawing
     check_writable(Path(args.out).parent)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import torch
 
 from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv, reset_rows
 from navgame.policies import make_adversary
@@ -109,7 +110,6 @@ def clone(
 ) -> tuple[float, float]:
     """Fit the policy's mean action to ``actions`` (mean squared error, each pair weighted by ``weights`` if
     given, normalised to mean 1); returns the (unweighted) loss before and after."""
-    import torch
 
     policy = model.policy
     device = policy.device

@@ -30,6 +30,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3 import PPO
+
 from navgame import provenance
 from training.config import PPOConfig
 
@@ -175,7 +177,6 @@ def compact_model(src: Path, dest: Path) -> None:
     """Write the SB3 PPO model ``src`` to ``dest`` with a fresh optimizer state instead of Adam's moments: the
     policy, its spaces and the attributes navgame stores in the zip are unchanged (the same actions), the file
     is about a third of the size. Resuming training from a shipped model restarts Adam's moments."""
-    from stable_baselines3 import PPO
 
     model = PPO.load(src, device="cpu")
     pol = model.policy

@@ -14,6 +14,9 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from navgame.bench import ray_backend
+from navgame.bench.files import check_writable
+from navgame.bench.stats import wilson_interval
 from training.config import PPOConfig
 from training.runs import says_how_to_resume
 
@@ -41,7 +44,6 @@ def parse_seeds(spec: str) -> list[int]:
 def check_run_args(args: argparse.Namespace) -> list[int] | None:
     """A trainer's ``--seeds`` (``None``: one run), after checking it against ``--resume`` and ``--backend``
     and that ``--out`` is writable (nothing is created): all before any work."""
-    from navgame.bench.files import check_writable
 
     seeds = parse_seeds(args.seeds) if getattr(args, "seeds", None) else None
     if seeds and args.resume:
@@ -65,8 +67,6 @@ def run_seeds(
     Returns seed -> model path."""
     done: dict[int, str] = {}
     if backend == "ray":
-        from navgame.bench import ray_backend
-
         ray_backend.map_unordered(
             train_one,
             list(tasks),
@@ -103,7 +103,6 @@ def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate"
     """Lines of a table across seeds from seed -> (captures, episodes) of each run's final evaluation: per
     seed the rate with its 95 % Wilson interval, then the mean, the standard deviation and the min-max of the
     rates across seeds (seeds without episodes are listed as such and left out of the summary)."""
-    from navgame.bench.stats import wilson_interval
 
     lines = [f"{'seed':>6}  {what:>12}  {'95% interval':>16}  episodes"]
     rates = []

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.stats import binom
 
 from navgame.bench.critical import SNAP, CriticalRatios, Status
 from navgame.bench.stats import ALWAYS, CROSSED, NEVER
@@ -178,7 +179,6 @@ def order_statistic_ranks(n: int, alpha: float = 0.05) -> tuple[int, int, float]
     ``k = n + 1 - j``; then ``P(X_(j) <= m <= X_(k)) >= 1 - 2 P(B <= j - 1) >= 1 - alpha`` for the median
     ``m`` of any distribution. ``j = 0`` (``n`` too small) means the interval is unbounded (coverage 1).
     """
-    from scipy.stats import binom
 
     if n < 1:
         raise ValueError("need at least one value")

@@ -30,7 +30,7 @@ _KILL_ONCE_ENV = "NAVGAME_TEST_KILL_WORKER_ONCE"
 def require_ray() -> Any:
     """Import ray or fail with the install command."""
     try:
-        import ray
+        import ray  # an optional dependency (the ray extra): imported when the ray backend is used
     except ImportError as exc:
         raise ImportError(
             "the ray backend needs Ray: pip install -c constraints.txt -e '.[ray]' (or pip install 'ray[default]')"

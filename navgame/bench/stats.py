@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
 
 __all__ = [
     "Z95",
@@ -125,7 +126,6 @@ def fit_logistic(log_ratio: ArrayLike, captures: ArrayLike, episodes: ArrayLike)
     ``log_ratio`` (R,) are the *centred* log ratios ``x``, ``captures`` and ``episodes`` (R,) the counts.
     Uses :func:`scipy.optimize.minimize` (Newton-CG, exact gradient and Hessian).
     """
-    from scipy.optimize import minimize
 
     x = np.asarray(log_ratio, np.float64)
     k = np.asarray(captures, np.float64)

@@ -28,7 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from navgame.bench.files import read_tables
+from navgame.bench.robust import robust_rows
+from navgame.certify import certify
 from navgame.cli import Command
+from navgame.core.world import SphereWorld
+from navgame.game.scenarios import make
+from navgame.viz import bench_plots
+from navgame.viz.certificate import plot_certificate
+from navgame.viz.render import animate, plot_phi, record, snapshot_grid
 
 PAPER: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("fig3", "fig3", {}),
@@ -64,8 +72,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _paper_figures(out: Path, noise: float, seed: int, gif: bool) -> list[Path]:
-    from navgame.game.scenarios import make
-    from navgame.viz.render import animate, plot_phi, record, snapshot_grid
 
     written: list[Path] = []
     for stem, name, overrides in PAPER:
@@ -83,10 +89,6 @@ def _paper_figures(out: Path, noise: float, seed: int, gif: bool) -> list[Path]:
 
 
 def _contours(out: Path) -> list[Path]:
-    from navgame.certify import certify
-    from navgame.core.world import SphereWorld
-    from navgame.game.scenarios import make
-    from navgame.viz.certificate import plot_certificate
 
     sc = make("fig4")
     p = sc.params
@@ -107,9 +109,6 @@ def _bench_figures(dirs: list[str], out: Path) -> list[Path]:
     """Each benchmark directory's headline figures (capture vs ratio, cross-play, failures, robust threshold,
     threshold vs k), redrawn from its CSVs into ``out/bench_NAME``: NAME is the suite's name from its
     ``meta.json`` (``bench_default``, ``bench_redteam``), else the directory's name."""
-    from navgame.bench.files import read_tables
-    from navgame.bench.robust import robust_rows
-    from navgame.viz import bench_plots
 
     written: list[Path] = []
     used: set[str] = set()

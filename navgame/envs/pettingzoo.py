@@ -60,6 +60,15 @@ def _zero_velocity(sim: _sim.BatchSim) -> NDArray[np.float64]:
 # ------------------------------------------------------------------------------------------ the env
 
 
+def _drawing() -> Any:
+    """:mod:`navgame.viz.world`, imported when an env first renders: it imports matplotlib, which would add
+    about 0.6 s (nearly double) to importing this module for every env that never renders (training workers,
+    SuperSuit copies)."""
+    from navgame.viz import world  # local on purpose: see the docstring
+
+    return world
+
+
 class NavGameParallelEnv(ParallelEnv):
     """Obstacles (and optionally the robot) as PettingZoo agents in a navgame scenario.
 
@@ -514,8 +523,7 @@ class NavGameParallelEnv(ParallelEnv):
             return None
         if self.sim.batch_size == 0:
             raise RuntimeError("call reset() before render()")
-        from navgame.viz import world as drawing
-
+        drawing = _drawing()
         if self._fig is None:
             self._fig, self._ax, self._human = drawing.new_figure(human=self.render_mode == "human")
         if self.render_mode == "human" and not self._human:
@@ -554,9 +562,7 @@ class NavGameParallelEnv(ParallelEnv):
     def close(self) -> None:
         """Close the render figure (if any)."""
         if self._fig is not None:
-            from navgame.viz import world as drawing
-
-            drawing.close_figure(self._fig, self._human)
+            _drawing().close_figure(self._fig, self._human)
             self._fig = None
             self._ax = None
 

@@ -788,7 +788,7 @@ def supersuit_vec_env(par_env: Any, n_copies: int = 1, seed: int | None = None) 
     AttributeError on it. Seed with ``stable_baselines3.common.utils.set_random_seed(s)`` and pass ``seed`` here:
     the copies are reset with ``seed + i`` once, and later (unseeded) resets continue their generators.
     """
-    import supersuit as ss
+    import supersuit as ss  # an optional dependency (the supersuit extra): imported when this recipe is used
 
     v = ss.pettingzoo_env_to_vec_env_v1(par_env)
     venv = ss.concat_vec_envs_v1(v, int(n_copies), num_cpus=0, base_class="stable_baselines3")

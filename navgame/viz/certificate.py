@@ -17,6 +17,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from navgame.certify import Certificate, critical_points
 from navgame.core.navfn import phi
@@ -49,9 +52,6 @@ def plot_certificate(
     :returns: the files written (the image, and the PDF beside a raster image)
     :raises ValueError: for a world that is not 2-D
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
 
     world = cert.world
     if world.n != 2:

@@ -25,6 +25,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from navgame.core.navfn import evaluate
@@ -260,8 +263,6 @@ def snapshot_grid(
     plus 0.62 inches for the title and legend; fonts are at least 8 pt at that size. ``params`` defaults to
     ``traj.params``. Writes the PNG ``path`` and a PDF beside it; returns the PNG's path.
     """
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
 
     p = params if params is not None else traj.params
     if n < 1:
@@ -352,9 +353,6 @@ def animate(
     ``size * dpi`` pixels square (640 x 640 by default; at least :data:`navgame.viz.style.MIN_ANIMATION_PX`).
     Returns the path written.
     """
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
 
     p = params if params is not None else traj.params
     out = Path(path)

@@ -14,7 +14,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import matplotlib
 import numpy as np
+from matplotlib.backends import BackendFilter, backend_registry
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
 from navgame.core.navfn import evaluate
@@ -24,7 +29,6 @@ from navgame.viz import style
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
 
 __all__ = [
     "Frame",
@@ -153,8 +157,6 @@ def draw_world(
         Whether to write the x and the y axis label (``x [cm]`` in the lab, ``x / rho0`` otherwise) and tick
         labels; grids label only their outer panels.
     """
-    from matplotlib.patches import Circle
-
     f = frame_of(state, b)
     r0 = params.rho0
     if contours_k is not None:
@@ -262,15 +264,23 @@ def draw_world(
 
 
 def agg_figure(figsize: tuple[float, float], dpi: float) -> Figure:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
 
 _NOTICE_GIVEN: list[bool] = []
+
+
+def _pyplot() -> Any:
+    """``matplotlib.pyplot``, for the ``"human"`` render mode's window only.
+
+    Imported here, not at the top: importing pyplot picks a global backend (and may start a GUI toolkit),
+    which a library must not do on import; every other figure of navgame is an Agg figure without pyplot.
+    """
+    import matplotlib.pyplot as plt  # local on purpose: see the docstring
+
+    return plt
 
 
 def display_available() -> tuple[bool, str]:
@@ -280,10 +290,7 @@ def display_available() -> tuple[bool, str]:
     automatic choice falls back to the non-interactive ``"agg"``; a backend set explicitly (``MPLBACKEND=agg``)
     counts the same, third-party ``module://`` backends (Jupyter's inline) as able to show.
     """
-    import matplotlib
-    import matplotlib.pyplot  # noqa: F401 - resolves the automatic backend choice
-    from matplotlib.backends import BackendFilter, backend_registry
-
+    _pyplot()  # resolves the automatic backend choice
     backend = str(matplotlib.get_backend())
     interactive = set(backend_registry.list_builtin(BackendFilter.INTERACTIVE))
     name = backend.lower()
@@ -309,8 +316,7 @@ def new_figure(human: bool = False, size: float = 5.0, dpi: float = 80) -> tuple
                 )
             human = False
     if human:
-        import matplotlib.pyplot as plt
-
+        plt = _pyplot()
         plt.ion()
         fig, ax = plt.subplots(figsize=(size, size), dpi=dpi)
         return fig, ax, True
@@ -326,15 +332,11 @@ def figure_to_rgb(fig: Figure) -> NDArray[np.uint8]:
 
 def show_human(fig: Any, pause: float) -> None:
     """Show/refresh a pyplot window and process its events for ``pause`` seconds."""
-    import matplotlib.pyplot as plt
-
     fig.canvas.draw_idle()
-    plt.pause(pause)
+    _pyplot().pause(pause)
 
 
 def close_figure(fig: Any, human: bool) -> None:
     """Close a figure made by :func:`new_figure`."""
     if human:
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
+        _pyplot().close(fig)
