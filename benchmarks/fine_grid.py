@@ -14,13 +14,11 @@ from __future__ import annotations
 import argparse
 import os
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from navgame.bench.config import SEED_STRIDE  # noqa: E402
-from navgame.game.rollout import rollout  # noqa: E402
-from navgame.game.scenarios import make  # noqa: E402
+from navgame.bench.config import SEED_STRIDE
+from navgame.game.rollout import rollout
+from navgame.game.scenarios import make
 
 
 def add_start_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +48,7 @@ def crossing(ratios: list[float], rates: list[float]) -> str:
 
 
 def main() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # one thread (the machine is shared); a setting wins
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="swarm4")
     p.add_argument("--controllers", nargs="+", required=True)

@@ -13,12 +13,14 @@ import json
 import os
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import torch
 
-from training.league import Member, evaluate_pool  # noqa: E402
+from training.league import Member, evaluate_pool
 
 
 def main() -> None:
+    # one thread for the small MLPs (torch is imported already: set_num_threads); a user setting wins
+    torch.set_num_threads(int(os.environ.setdefault("OMP_NUM_THREADS", "1")))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("league", help="the --out DIR of navgame robot-league (league.json)")
     p.add_argument("robots", nargs="+", help="robot specs, e.g. ppo:PATH/model.zip navfn:k=10")

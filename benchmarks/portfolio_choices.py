@@ -11,18 +11,17 @@ import argparse
 import os
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
+from fine_grid import add_start_arguments, start_seeds  # the script beside this one
 
-import numpy as np  # noqa: E402
-from fine_grid import add_start_arguments, start_seeds  # noqa: E402 - the script beside this one
-
-from navgame.game.rollout import rollout  # noqa: E402
-from navgame.game.scenarios import make  # noqa: E402
-from navgame.policies.portfolio import Portfolio  # noqa: E402
-from navgame.sim import CAPTURE  # noqa: E402
+from navgame.game.rollout import rollout
+from navgame.game.scenarios import make
+from navgame.policies.portfolio import Portfolio
+from navgame.sim import CAPTURE
 
 
 def main() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # one thread (the machine is shared); a setting wins
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="swarm4")
     p.add_argument("--controller", required=True)

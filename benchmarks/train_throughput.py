@@ -31,9 +31,7 @@ import sys
 import time
 from typing import Any
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 
 def _timing_callback() -> Any:
@@ -134,6 +132,7 @@ def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs:
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # before torch is imported (below): a user setting wins
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--slots", type=int, default=64, help="agent slots (num_envs) on each side")
     ap.add_argument("--n-steps", type=int, default=64)
