@@ -19,8 +19,9 @@ from training.league import Member, evaluate_pool
 
 
 def main() -> None:
-    # one thread for the small MLPs (torch is imported already: set_num_threads); a user setting wins
-    torch.set_num_threads(int(os.environ.setdefault("OMP_NUM_THREADS", "1")))
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # one thread for the small MLPs; a user setting wins
+    if os.environ["OMP_NUM_THREADS"] == "1":
+        torch.set_num_threads(1)  # torch was imported (with training.league) before this was set
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("league", help="the --out DIR of navgame robot-league (league.json)")
     p.add_argument("robots", nargs="+", help="robot specs, e.g. ppo:PATH/model.zip navfn:k=10")
