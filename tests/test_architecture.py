@@ -24,7 +24,7 @@ PACKAGES = ("navgame", "baselines", "training")
 
 # navgame's layers, bottom first; a module may import its own layer and the ones below
 LAYERS = [
-    {"navgame.provenance", "navgame.registry", "navgame.core"},
+    {"navgame.provenance", "navgame.registry", "navgame.jit", "navgame.core"},
     {"navgame.sim"},
     {"navgame.policies"},
     {"navgame.game"},

@@ -238,8 +238,8 @@ def test_first_simulator_with_a_cold_numba_cache_says_it_compiles_once(
     compiling when the cache holds no kernel; once per process, and never with a warm cache."""
     import logging
 
+    from navgame import jit
     from navgame.game.scenarios import make
-    from navgame.sim import jit
 
     monkeypatch.setattr(jit, "_CHECKED", [False])  # a fresh process
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cold"))

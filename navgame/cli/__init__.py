@@ -26,8 +26,8 @@ from typing import Any
 import navgame
 from navgame import provenance, registry
 from navgame.bench.files import check_writable
-from navgame.sim.jit import NUMBA_NOTICE as NUMBA_NOTICE  # re-exported: the notice the command prints
-from navgame.sim.jit import compile_notice
+from navgame.jit import NUMBA_NOTICE as NUMBA_NOTICE  # re-exported: the notice the command prints
+from navgame.jit import compile_notice
 
 __all__ = [
     "Command",
@@ -128,8 +128,8 @@ SIMULATING = frozenset({"bench", "render", "certify", "train-adversary", "train-
 def numba_compile_notice(command: str, file: Any = None) -> bool:
     """Print :data:`NUMBA_NOTICE` on stderr when ``command`` simulates and numba's cache directory (navgame's
     :func:`~navgame.provenance.numba_cache_dir`, or the user's ``NUMBA_CACHE_DIR``) holds no compiled step
-    kernel yet (:func:`navgame.sim.jit.kernels_cached`); returns whether it did."""
-    return command in SIMULATING and compile_notice(file or sys.stderr, once=False)  # navgame.sim.jit
+    kernel yet (:func:`navgame.jit.kernels_cached`); returns whether it did."""
+    return command in SIMULATING and compile_notice(file or sys.stderr, once=False)  # navgame.jit
 
 
 def show_progress(args: argparse.Namespace) -> bool:

@@ -36,9 +36,10 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from navgame import jit
 from navgame.core.navfn import evaluate
 from navgame.core.world import InvalidWorldError, SphereWorld
-from navgame.sim import jit, kernel
+from navgame.sim import kernel
 from navgame.sim.params import KINEMATIC_NAMES, RUNNING, RobotLaw, SimParams, TargetLaw
 
 __all__ = ["BatchSim", "SimState", "KernelController", "KernelTargetMotion"]
