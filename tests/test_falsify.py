@@ -152,3 +152,14 @@ def test_block_rows_count_starts_per_adversary_and_union():
            row("b", 0, "timeout"), row("b", 1, "timeout"), row("b", 2, "capture")]  # fmt: skip
     got = {r[3]: r[4:] for r in block_rows(eps)}
     assert got == {"a": ["3", "2", "1", "3"], "b": ["3", "2", "1", "3"]}
+
+
+def test_portfolio_snare_is_batch_independent():
+    """Each world's episode depends only on its seed: the members plan only where they play (``act_in``), so
+    the union may forecast the portfolio on any subset of worlds and get what it plays alone."""
+    sc = _scenario(4.0)
+    whole = rollout(sc, "navfn:k=10", "portfolio:members=cage+trap,replan=50", SEEDS)
+    part = rollout(sc, "navfn:k=10", "portfolio:members=cage+trap,replan=50", SEEDS[[1, 4]])
+    np.testing.assert_array_equal(part.outcome, whole.outcome[[1, 4]])
+    np.testing.assert_array_equal(part.t, whole.t[[1, 4]])
+    np.testing.assert_array_equal(part.min_clearance, whole.min_clearance[[1, 4]])

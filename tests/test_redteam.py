@@ -11,6 +11,7 @@ import pytest
 from navgame.game.scenarios import make  # noqa: E402
 from navgame.policies import make_controller  # noqa: E402
 from navgame.policies import redteam as RT
+from navgame.policies.lookahead import lookahead_score
 from navgame.sim import CAPTURE
 
 
@@ -305,7 +306,7 @@ def test_trap_model_matches_the_simulator_unobstructed():
     s.robot[0], s.target[0] = [0.0, -0.7], [0.0, 0.6]
     args = (np.empty((4, 2)), np.empty(2), np.empty((1, 2)), np.empty(2))
     orad = np.asarray(p.obstacle_radii, float)
-    t_model = RT._trap_score(
+    t_model = lookahead_score(
         s.robot[0], s.obstacles[0], np.zeros((4, 2)), np.full(4, 10.0), s.target[0], orad, p.target_radius,
         10.0, 0.3, 10.0, p.dt, p.separation, 1.0, *args,
     )  # fmt: skip
@@ -404,7 +405,7 @@ def test_trap_score_stop_times_park_the_obstacles():
 
     def score(v, stop, T=4.0):
         args = (np.empty((4, 2)), np.empty(2), np.empty((1, 2)), np.empty(2))
-        return RT._trap_score(
+        return lookahead_score(
             s.robot[0], s.obstacles[0], v, stop, s.target[0], orad, p.target_radius, 10.0, 0.3, T, p.dt,
             p.separation, 1.0, *args,
         )  # fmt: skip

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from navgame.bench.blocks import blocks_markdown
 from navgame.bench.files import atomic_write, read_csv
 from navgame.bench.robust import headline, rank, robust_rows
 
@@ -366,6 +367,8 @@ def report_markdown(
     if (out / "seeds.csv").is_file():
         lines += _seeds_section(read_csv(out / "seeds.csv"))
     lines += _learned_section(th)
+    if (out / "blocks.csv").is_file():
+        lines += blocks_markdown(read_csv(out / "blocks.csv"))
     lines += _rule_section(meta)
     ratios = sorted({_f(r["speed_ratio"]) for r in summary})
     n_eps = _unique([r["episodes"] for r in summary])

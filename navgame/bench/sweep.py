@@ -98,6 +98,9 @@ timeout_rate, timeout_lo, timeout_hi        timeout fraction and its Wilson 95 %
 median_time_to_capture                      median simulated time over captured episodes; NaN if none
 ==========================================  ===============================================================
 
+``blocks.csv`` (grid mode) — per (controller, scenario, speed_ratio, adversary) the starts it blocks, those only
+it blocks, and the union over the suite (:mod:`navgame.bench.blocks`).
+
 ``thresholds.csv`` — one row per (controller, adversary, scenario); method in :mod:`navgame.bench.stats`:
 
 ==================  =======================================================================================
@@ -179,6 +182,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from navgame.bench.blocks import BLOCK_COLUMNS, block_rows
 from navgame.bench.chunks import Chunk, CritChunk, chunks_of, run_chunk, simulate_chunk
 from navgame.bench.config import BenchConfig, validate
 from navgame.bench.executors import Executor, make_executor
@@ -206,6 +210,7 @@ OUTPUT_FILES = (
     "thresholds.csv",
     "robust.csv",
     "seeds.csv",
+    "blocks.csv",
     "meta.json",
     "report.md",
     "capture_vs_ratio.png",
@@ -407,8 +412,12 @@ def _sweep(
     if cfg.mode == "critical":
         atomic_write(outp / "critical.csv", csv_text(CRITICAL_COLUMNS, []) + starts)
         crit_rows = parse_rows(starts)
-    summary, thresholds = compute_tables(cfg, parse_rows(body), crit_rows)
+    episodes = parse_rows(body)
+    summary, thresholds = compute_tables(cfg, episodes, crit_rows)
     atomic_write(outp / "summary.csv", csv_text(SUMMARY_COLUMNS, summary))
+    if cfg.mode == "grid":  # the starts each adversary blocks, and the union (every adversary plays them all)
+        ep_dicts = [dict(zip(EPISODE_COLUMNS, r)) for r in episodes]
+        atomic_write(outp / "blocks.csv", csv_text(BLOCK_COLUMNS, block_rows(ep_dicts)))
     atomic_write(outp / "thresholds.csv", csv_text(THRESHOLD_COLUMNS, thresholds))
     th_dicts = [dict(zip(THRESHOLD_COLUMNS, t)) for t in thresholds]
     robust = robust_rows(th_dicts)

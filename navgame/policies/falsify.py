@@ -36,11 +36,11 @@ Deterministic: the search's random numbers are keyed by the world's seed (:mod:`
 ==================  =======  ==================================================================================
 parameter           default  meaning
 ==================  =======  ==================================================================================
-samples             2000     random plans per world (>= 1)
-iters               2        evolution-strategy generations (>= 0)
-population          400      plans per generation (>= 1)
+samples             6000     random plans per world (>= 1)
+iters               3        evolution-strategy generations (>= 0)
+population          800      plans per generation (>= 1)
 elite               16       plans kept (>= 1)
-plan_time           15.0     the longest an obstacle moves before it parks (s)
+plan_time           20.0     the longest an obstacle moves before it parks (s)
 settle              8.0      the model's robot runs on this long after the last obstacle stops (s)
 k                   0        the robot's k in the model; 0: the simulator's navfn controller's (10 for others)
 dt_look             0.05     the model's step (s)
@@ -49,8 +49,9 @@ certify             4        plans forecast exactly per world, best first (>= 1)
 store               ""       append certified blocks to this JSON-lines file
 ==================  =======  ==================================================================================
 
-Cost per planned world: ``samples + iters * population`` model plans (well under a second), then up to
-``certify`` exact forecasts to the horizon in the worlds still unblocked. Any controller (the model is a
+Cost per planned world: ``samples + iters * population`` model plans (about 0.1 ms each), then up to
+``certify`` exact forecasts to the horizon in the worlds still unblocked: about 0.3 s per episode at the
+defaults against navfn k = 10 (``python benchmarks/redteam_cost.py``). Any controller (the model is a
 proposal; only the exact forecast decides). Planar or not.
 """
 
@@ -98,11 +99,11 @@ class Falsify(Adversary):
     """Per start, a plan (constant headings, then parked) that an evolution strategy on the look-ahead model
     proposes and an exact forecast to the horizon certifies as a block (module docstring)."""
 
-    samples: int = 2000
-    iters: int = 2
-    population: int = 400
+    samples: int = 6000
+    iters: int = 3
+    population: int = 800
     elite: int = 16
-    plan_time: float = 15.0
+    plan_time: float = 20.0
     settle: float = 8.0
     k: float = 0.0
     dt_look: float = 0.05
