@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame.policies.controllers import Controller
+from navgame.policies.inference import mean_actions
 from navgame.policies.learned import check_obs_dim, load_sb3_model, obstacles_from_size
 from navgame.sim import BatchSim, RobotLaw
 from navgame.sim.observations import robot_obs_dim, robot_observations
@@ -104,6 +105,7 @@ class PPORobotController(Controller):
         slots = getattr(self.model, OBSTACLE_SLOTS_ATTR, None)
         self.slots: int | None = None if slots is None else int(slots)
         self._prev_ov: FloatArray | None = None
+        self._actions = mean_actions(self.model, deterministic)  # bit for bit model.predict, fast
 
     def reset(self, sim: BatchSim) -> None:
         """Check that the model's observation and action sizes fit the scenario."""
@@ -130,24 +132,22 @@ class PPORobotController(Controller):
     def velocity(self, sim: BatchSim) -> FloatArray:
         """The policy's velocity for every world, (B, n)."""
         s = sim.state
-        cur = s.obstacle_velocity.copy()
+        cur = s.obstacle_velocity
         prev = self._prev_ov
         if prev is None or prev.shape != cur.shape:
             prev = np.zeros_like(cur)
         prev[s.steps == 0] = 0.0  # a (re)started world: RobotVecEnv observes zero velocities after reset
-        s.obstacle_velocity[:] = prev
-        try:
-            obs = robot_observations(sim, self.nf_k, self.slots)
-        finally:
-            s.obstacle_velocity[:] = cur
-        self._prev_ov = cur
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        obs = robot_observations(sim, self.nf_k, self.slots, obstacle_velocity=prev)
+        prev[:] = cur  # the buffer now holds this step's velocities, shown at the next step
+        self._prev_ov = prev
+        done = sim.done
+        action = self._actions(obs, ~done)  # finished worlds' rows are skipped (and set to 0 below)
         caps = getattr(sim, "v_robot_max", None)  # per-world caps where the simulator has them
         v = robot_action_to_velocity(
             np.asarray(action).reshape(obs.shape[0], sim.params.n),
             sim.params.v_robot_max if caps is None else np.asarray(caps, np.float64),
         )
-        v[sim.done] = 0.0
+        v[done] = 0.0
         return v
 
     def spec(self) -> str:

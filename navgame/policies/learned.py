@@ -35,16 +35,19 @@ on the member that delays capture most, and the world is re-planned from whereve
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
 from navgame.policies.adversaries import Adversary
+from navgame.policies.inference import mean_actions
 from navgame.policies.portfolio import Portfolio
 from navgame.sim import BatchSim
 from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
@@ -236,9 +239,10 @@ def base_velocity(base: Adversary, sim: BatchSim) -> FloatArray:
 def residual_features(base_velocity: FloatArray, sim: BatchSim) -> NDArray[np.float32]:
     """What a residual policy observes of its base: the base's velocity capped at and divided by each world's
     obstacle speed cap, (B, m, n) float32 in ``[-1, 1]``."""
-    cap = _caps(sim)
-    u = clip_norm(base_velocity, cap) / np.maximum(cap, 1e-300)
-    return np.clip(u, -1.0, 1.0).astype(np.float32)
+    base = np.ascontiguousarray(base_velocity, dtype=np.float64)
+    out = np.empty(base.shape, np.float32)
+    _features_into(base, np.ascontiguousarray(sim.v_obstacle_max, dtype=np.float64), out)
+    return out
 
 
 def compose_residual(
@@ -252,12 +256,68 @@ def compose_residual(
     clip(a, -1, 1) * v, v)`` with ``v`` each world's obstacle speed cap; rows whose residual is exactly zero
     get the base's own velocity (capped by the simulator exactly as for the base alone), and so do the worlds
     where ``gate`` ((B,) bool, a gated residual's :func:`residual_gate`) is False."""
-    cap = _caps(sim)
-    delta = float(scale) * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * cap
-    if gate is not None:
-        delta = np.where(np.asarray(gate, bool)[:, None, None], delta, 0.0)
-    v = clip_norm(clip_norm(base_velocity, cap) + delta, cap)
-    return np.where(np.any(delta != 0.0, axis=-1, keepdims=True), v, base_velocity)
+    base = np.ascontiguousarray(base_velocity, dtype=np.float64)
+    act = np.ascontiguousarray(np.broadcast_to(np.asarray(action, dtype=np.float64), base.shape))
+    B = base.shape[0]
+    on = np.ones(B, np.bool_) if gate is None else np.ascontiguousarray(np.broadcast_to(gate, (B,)), np.bool_)
+    out = np.empty_like(base)
+    _compose_into(base, act, float(scale), np.ascontiguousarray(sim.v_obstacle_max, np.float64), on, out)
+    return out
+
+
+# The two kernels do numpy's arithmetic of clip_norm, np.clip and np.where element by element, in the same
+# order (a row's squared norm summed left to right, as numpy sums fewer than 8 numbers), so they give the bits
+# the array expressions in their docstrings give (tests/test_inference.py compares them).
+
+
+@numba.njit(cache=True)
+def _norm_factor(v: FloatArray, cap: float) -> float:
+    """The factor clip_norm scales the row ``v`` by: ``cap / |v|`` above the cap, else 1."""
+    s = 0.0
+    for a in range(v.shape[0]):
+        s += v[a] * v[a]
+    sp = math.sqrt(s)
+    return cap / sp if sp > cap else 1.0
+
+
+@numba.njit(cache=True)
+def _features_into(base: FloatArray, cap: FloatArray, out: NDArray[np.float32]) -> None:
+    B, m, n = base.shape
+    for b in range(B):
+        den = max(cap[b], 1e-300)
+        for i in range(m):
+            f = _norm_factor(base[b, i], cap[b])
+            for a in range(n):
+                u = (base[b, i, a] * f) / den
+                out[b, i, a] = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)
+
+
+@numba.njit(cache=True)
+def _compose_into(
+    base: FloatArray, act: FloatArray, scale: float, cap: FloatArray, gate: NDArray[np.bool_], out: FloatArray
+) -> None:
+    B, m, n = base.shape
+    tmp = np.empty(n)
+    for b in range(B):
+        c = cap[b]
+        for i in range(m):
+            moved = False
+            for a in range(n):
+                x = act[b, i, a]
+                x = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+                d = (scale * x) * c if gate[b] else 0.0
+                tmp[a] = d
+                moved = moved or d != 0.0
+            if not moved:
+                for a in range(n):
+                    out[b, i, a] = base[b, i, a]
+                continue
+            f = _norm_factor(base[b, i], c)
+            for a in range(n):
+                tmp[a] = base[b, i, a] * f + tmp[a]
+            f = _norm_factor(tmp, c)
+            for a in range(n):
+                out[b, i, a] = tmp[a] * f
 
 
 def build_base(spec: str | Adversary) -> Adversary:
@@ -302,6 +362,8 @@ class PolicyAdversary(Adversary):
     ) -> None:
         self.policy = policy
         self.deterministic = deterministic
+        # an SB3 model runs straight through its network (bit for bit its predict), a callable as it is
+        self._actions = mean_actions(policy, deterministic) if hasattr(policy, "predict") else None
         self.name = name
         stored = residual_of(policy)
         if stored is not None:
@@ -367,8 +429,8 @@ class PolicyAdversary(Adversary):
         B, m, d = obs.shape
         flat = obs.reshape(B * m, d)
         self._check(sim)
-        if hasattr(self.policy, "predict"):
-            act, _ = self.policy.predict(flat, deterministic=self.deterministic)
+        if self._actions is not None:  # finished worlds' rows are skipped (their commands are discarded)
+            act = self._actions(flat, np.repeat(~sim.done, m))
         else:
             act = self.policy(flat)
         act = np.asarray(act, dtype=np.float64).reshape(B, m, p.n)

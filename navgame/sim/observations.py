@@ -231,9 +231,14 @@ def _observe(x_, obst_, target_, rvel_, ovel_, t_, orad, c, vo_, vr_, out_o, out
 
 
 def observations_into(
-    sim: BatchSim, out_obstacles: FloatArray | None = None, out_robot: FloatArray | None = None
+    sim: BatchSim,
+    out_obstacles: FloatArray | None = None,
+    out_robot: FloatArray | None = None,
+    obstacle_velocity: NDArray[np.float64] | None = None,
 ) -> None:
-    """Write the obstacles' (B, m, d_o) and/or the robot's (B, d_r) observations into the given float32 arrays."""
+    """Write the obstacles' (B, m, d_o) and/or the robot's (B, d_r) observations into the given float32 arrays;
+    ``obstacle_velocity`` (B, m, n): what the robot observes of the obstacles' velocities instead of
+    ``sim.state.obstacle_velocity``."""
     p = sim.params
     s = sim.state
     c = np.array([p.rho0, p.target_radius, p.horizon * p.dt])
@@ -246,7 +251,7 @@ def observations_into(
         s.obstacles,
         s.target,
         s.robot_velocity,
-        s.obstacle_velocity,
+        s.obstacle_velocity if obstacle_velocity is None else obstacle_velocity,
         s.t,
         sim.obstacle_radii,
         c,
@@ -267,13 +272,19 @@ def obstacle_observations(sim: BatchSim) -> FloatArray:
     return out
 
 
-def robot_observations(sim: BatchSim, nf_k: float | None = None, slots: int | None = None) -> FloatArray:
+def robot_observations(
+    sim: BatchSim,
+    nf_k: float | None = None,
+    slots: int | None = None,
+    obstacle_velocity: NDArray[np.float64] | None = None,
+) -> FloatArray:
     """The robot's observation in every world, shape (B, obs_dim), float32; with ``nf_k`` followed by
     :func:`navfn_features` at that k (learned robots trained with them); with ``slots`` recast for that many
-    obstacle slots, nearest first (:func:`pad_robot_observations`: one robot for every obstacle count)."""
+    obstacle slots, nearest first (:func:`pad_robot_observations`: one robot for every obstacle count).
+    ``obstacle_velocity``: the obstacles' velocities to observe (default ``sim.state.obstacle_velocity``)."""
     s = sim.state
     out = np.empty((s.robot.shape[0], robot_obs_dim(sim.params)), np.float32)
-    observations_into(sim, out_robot=out)
+    observations_into(sim, out_robot=out, obstacle_velocity=obstacle_velocity)
     if nf_k is not None:
         out = np.concatenate([out, navfn_features(sim, nf_k)], axis=1)
     if slots is None:
