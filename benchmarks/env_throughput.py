@@ -1,7 +1,9 @@
 """Throughput of navgame against its peers, measured in the same run on the same machine.
 
 (a) PettingZoo parallel env, one world: navgame's ``parallel_env("fig4", nominal=True)`` (the obstacles as agents, the
-    robot on the navigation function) against mpe2's ``simple_tag_v3.parallel_env(continuous_actions=True)``.
+    robot on the navigation function; the paper's start, jittered) and ``parallel_env("fig4")`` (its default
+    starts, sampled from the benchmark's start distribution at every reset) against mpe2's
+    ``simple_tag_v3.parallel_env(continuous_actions=True)``.
     Both get pre-drawn random actions from their own action spaces (so the sampler is not timed) and are
     reset when their episode ends (resets are timed). Unit: env steps per second.
 (b) Batched simulator: :class:`navgame.sim.batch.BatchSim` stepped with a scripted adversary (``static``: zero
@@ -174,6 +176,7 @@ def bench_pettingzoo(seconds: float, repeats: int = 2, threads: Sequence[int] = 
     simple_tag_v3 = require_mpe2_simple_tag()
     loops = [
         ("navgame fig4 parallel_env", pz_loop(parallel_env("fig4", nominal=True))),
+        ("navgame fig4 parallel_env sampled", pz_loop(parallel_env("fig4"))),
         ("mpe2 simple_tag_v3 parallel_env", pz_loop(simple_tag_v3.parallel_env(continuous_actions=True))),
     ]
     for _, fn in loops:  # warm-up (numba's cache, first resets)
@@ -266,10 +269,12 @@ def print_table(rows: Sequence[Row], file: Any = sys.stdout) -> None:
 def check_goals(rows: Sequence[Row]) -> list[str]:
     """Goal lines: PettingZoo >= 5x mpe2, batch >= 10x VMAS (each navgame row against the faster VMAS)."""
     out = []
-    pz = {r[1].split()[0]: r[2] for r in rows if r[0].startswith("pettingzoo")}
-    if "mpe2" in pz:
-        q = pz["navgame"] / pz["mpe2"]
-        out.append(f"pettingzoo: {q:.1f}x mpe2 (goal 5x): {'met' if q >= 5 else 'NOT met'}")
+    pz = [r for r in rows if r[0].startswith("pettingzoo")]
+    peer = [r[2] for r in pz if r[1].startswith("mpe2")]
+    for _, what, rate in pz:
+        if peer and what.startswith("navgame"):
+            q = rate / peer[0]
+            out.append(f"pettingzoo {what}: {q:.1f}x mpe2 (goal 5x): {'met' if q >= 5 else 'NOT met'}")
     for section in dict.fromkeys(r[0] for r in rows if r[0].startswith("batch")):
         sec = [r for r in rows if r[0] == section]
         peers = [r[2] for r in sec if r[1].startswith("vmas")]

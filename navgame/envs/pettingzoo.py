@@ -260,6 +260,8 @@ class NavGameParallelEnv(ParallelEnv):
         self._np_random_seed: int | None = None
         self._episode_seed = -1
         self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
+        self._seeded: dict[int, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = {}
+        self._last_seed = -2
         self._phi_prev = 0.0
         self._state: SimState = None  # type: ignore[assignment]  # set by reset()
         self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
@@ -285,8 +287,8 @@ class NavGameParallelEnv(ParallelEnv):
     @property
     def np_random(self) -> np.random.Generator:
         """The env's generator (episode seeds for ``reset()`` without a seed); seeded by ``reset(seed=...)``."""
-        if self._np_random is None:
-            self._np_random, self._np_random_seed = seeding.np_random(None)
+        if self._np_random is None:  # made when first needed (a seeded reset only records its seed)
+            self._np_random, self._np_random_seed = seeding.np_random(self._np_random_seed)
         return self._np_random
 
     @property
@@ -303,14 +305,14 @@ class NavGameParallelEnv(ParallelEnv):
             seed = int(seed)
             if seed < 0:
                 raise ValueError(f"seed must be a non-negative integer, got {seed}")
-            self._np_random, self._np_random_seed = seeding.np_random(seed)
+            self._np_random, self._np_random_seed = None, seed  # seeding.np_random(seed), when first used
             for i, a in enumerate(self.possible_agents):
                 self.action_spaces[a].seed(seed + i)
                 self.observation_spaces[a].seed(seed + 1000 + i)
             self._starts.clear()
             ep_seed = seed
             seeds = np.array([ep_seed], np.int64)
-            robot, obstacles, target = self.scenario.sample_start(seeds)
+            robot, obstacles, target = self._seeded_start(seed)
         else:
             if not self._starts:
                 # episode seeds are drawn in blocks and their starts sampled in one vectorized call (the
@@ -355,6 +357,26 @@ class NavGameParallelEnv(ParallelEnv):
         obs = self._observations()
         info = self.rules.info(s, 0)
         return obs, {a: dict(info) for a in self.agents}
+
+    def _seeded_start(
+        self, seed: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """``scenario.sample_start([seed])``. Seeds that follow each other (``reset(seed=episode)`` loops)
+        are sampled a block at a time in one vectorized call: a world's start depends only on its seed, so a
+        block gives each seed the start it gets alone."""
+        start = self._seeded.get(seed)
+        if start is None:
+            if seed == self._last_seed + 1 and seed < 2**62:
+                block = np.arange(seed, seed + _SEED_BLOCK, dtype=np.int64)
+                r, o, t = self.scenario.sample_start(block)
+                self._seeded = {
+                    seed + i: (r[i : i + 1], o[i : i + 1], t[i : i + 1]) for i in range(_SEED_BLOCK)
+                }
+                start = self._seeded[seed]
+            else:
+                start = self.scenario.sample_start(np.array([seed], np.int64))
+        self._last_seed = seed
+        return start
 
     # ------------------------------------------------------------------- step
     def step(

@@ -1,0 +1,64 @@
+"""Resets of the PettingZoo env with its default (sampled) starts: the same seed gives the same start as the
+scenario's own ``sample_start([seed])`` (what reset computed before starts were sampled a block at a time),
+whatever order the seeds come in, and ``reset()`` without a seed keeps drawing the same episode seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.utils import seeding
+
+from navgame.envs.pettingzoo import parallel_env
+
+
+def _reference(env, seed: int):  # type: ignore[no-untyped-def]
+    return env.unwrapped.scenario.sample_start(np.array([seed], np.int64))
+
+
+def _state(env):  # type: ignore[no-untyped-def]
+    s = env.unwrapped.sim.state
+    return s.robot.copy(), s.obstacles.copy(), s.target.copy()
+
+
+@pytest.mark.parametrize("scenario", ["fig4", "swarm4"])
+def test_seeded_resets_give_each_seed_its_own_start(scenario: str) -> None:
+    env = parallel_env(scenario)
+    rng = np.random.default_rng(0)
+    order = list(range(0, 100)) + list(rng.integers(0, 10**6, 20)) + [5, 6, 7, 99, 100, 101, 3, 2, 1]
+    order += list(range(10**9, 10**9 + 40))
+    for seed in order:
+        env.reset(seed=int(seed))
+        for got, want in zip(_state(env), _reference(env, int(seed))):
+            np.testing.assert_array_equal(got, want)
+        assert env.unwrapped.episode_seed == seed
+
+
+def test_unseeded_resets_after_a_seeded_one_draw_the_same_episode_seeds() -> None:
+    env = parallel_env("fig4")
+    env.reset(seed=11)
+    env.reset(seed=12)
+    want = seeding.np_random(12)[0].integers(0, 2**31 - 1, size=32)
+    for w in want[:10]:
+        env.reset()
+        assert env.unwrapped.episode_seed == int(w)
+        for got, ref in zip(_state(env), _reference(env, int(w))):
+            np.testing.assert_array_equal(got, ref)
+
+
+def test_a_block_sampled_start_plays_as_a_lone_one() -> None:
+    """reset(seed=40) right after reset(seed=39) (a block of starts) and on a fresh env (one start): the same
+    observations step after step."""
+
+    def run(warm: bool) -> list[np.ndarray]:
+        env = parallel_env("fig4")
+        if warm:
+            env.reset(seed=39)
+        obs, _ = env.reset(seed=40)
+        out = [np.concatenate([obs[a] for a in env.agents])]
+        for _ in range(5):
+            obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
+            out.append(np.concatenate([obs[a] for a in env.agents]))
+        return out
+
+    for a, b in zip(run(True), run(False)):
+        np.testing.assert_array_equal(a, b)
