@@ -28,12 +28,14 @@ from numpy.typing import NDArray
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from navgame.envs.rendering import EnvRenderer
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
 from navgame.game.scenarios import make as make_scenario
+from navgame.game.starts import SeedBlocks
 from navgame.policies import Adversary, make_adversary
 from navgame.policies.controllers import ExternalController
-from navgame.sim import OUTCOME_NAMES, RUNNING, RobotLaw, SimState
+from navgame.sim import RUNNING, RobotLaw, SimState
 from navgame.sim import batch as _sim
 from navgame.sim.observations import (
     observations_into,
@@ -260,14 +262,14 @@ class NavGameParallelEnv(ParallelEnv):
         self._np_random_seed: int | None = None
         self._episode_seed = -1
         self._starts: list[tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
-        self._seeded: dict[int, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = {}
-        self._last_seed = -2
+        self._seeded = SeedBlocks(self.scenario.sample_start, _SEED_BLOCK)  # reset(seed=...)'s starts
         self._phi_prev = 0.0
         self._state: SimState = None  # type: ignore[assignment]  # set by reset()
-        self._history: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
-        self._fig: Any = None
-        self._ax: Any = None
-        self._human = False
+        self._renderer = (
+            None
+            if render_mode is None
+            else EnvRenderer(render_mode, render_contours, self.metadata["render_fps"])
+        )
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
@@ -312,7 +314,7 @@ class NavGameParallelEnv(ParallelEnv):
             self._starts.clear()
             ep_seed = seed
             seeds = np.array([ep_seed], np.int64)
-            robot, obstacles, target = self._seeded_start(seed)
+            robot, obstacles, target = self._seeded(seed)
         else:
             if not self._starts:
                 # episode seeds are drawn in blocks and their starts sampled in one vectorized call (the
@@ -352,31 +354,11 @@ class NavGameParallelEnv(ParallelEnv):
         self._state = s
         self._phi_prev = float(s.phi[0])
         self.agents = self.possible_agents[:]
-        if self.render_mode is not None:
-            self._history = [(s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy())]
+        if self._renderer is not None:
+            self._renderer.start(s)
         obs = self._observations()
         info = self.rules.info(s, 0)
         return obs, {a: dict(info) for a in self.agents}
-
-    def _seeded_start(
-        self, seed: int
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """``scenario.sample_start([seed])``. Seeds that follow each other (``reset(seed=episode)`` loops)
-        are sampled a block at a time in one vectorized call: a world's start depends only on its seed, so a
-        block gives each seed the start it gets alone."""
-        start = self._seeded.get(seed)
-        if start is None:
-            if seed == self._last_seed + 1 and seed < 2**62:
-                block = np.arange(seed, seed + _SEED_BLOCK, dtype=np.int64)
-                r, o, t = self.scenario.sample_start(block)
-                self._seeded = {
-                    seed + i: (r[i : i + 1], o[i : i + 1], t[i : i + 1]) for i in range(_SEED_BLOCK)
-                }
-                start = self._seeded[seed]
-            else:
-                start = self.scenario.sample_start(np.array([seed], np.int64))
-        self._last_seed = seed
-        return start
 
     # ------------------------------------------------------------------- step
     def step(
@@ -445,8 +427,8 @@ class NavGameParallelEnv(ParallelEnv):
         truncations = dict.fromkeys(agents, bool(rules.truncated(outcome)))
         info = rules.info(s, 0)
         infos = {a: dict(info) for a in agents}
-        if self.render_mode is not None:
-            self._history.append((s.robot[0].copy(), s.obstacles[0].copy(), s.target[0].copy()))
+        if self._renderer is not None:
+            self._renderer.record(s)
             if self.render_mode == "human":
                 self.render()
         if outcome != RUNNING:
@@ -529,58 +511,19 @@ class NavGameParallelEnv(ParallelEnv):
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the world (workspace, obstacles, target, robot, trails; phi contours with
         ``render_contours``): an (H, W, 3) uint8 array for ``"rgb_array"``, a window for ``"human"``."""
-        if self.render_mode is None:
+        if self._renderer is None:
             gymnasium.logger.warn(
                 "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to the env"
             )
             return None
         if self.sim.batch_size == 0:
             raise RuntimeError("call reset() before render()")
-        from navgame.viz import world as drawing
-
-        if self._fig is None:
-            self._fig, self._ax, self._human = drawing.new_figure(human=self.render_mode == "human")
-        if self.render_mode == "human" and not self._human:
-            return None  # no display (new_figure said so once): frames nobody sees would only cost time
-        ax = self._ax
-        ax.clear()
-        s = self.sim.state
-        hist = self._history
-        trails = {
-            "robot": np.array([h[0] for h in hist]),
-            "obstacles": np.array([h[1] for h in hist]),
-            "target": np.array([h[2] for h in hist]),
-        }
-        ck: float | None = None
-        if self.render_contours is True:
-            ck = self.params.report_k
-        elif self.render_contours not in (False, None):
-            ck = float(self.render_contours)
-        frame = drawing.Frame(
-            robot=s.robot[0].copy(),
-            obstacles=s.obstacles[0].copy(),
-            target=s.target[0].copy(),
-            t=float(s.t[0]),
-            phi=float(s.phi[0]),
-            heading=float(s.heading[0]),
-        )
-        drawing.draw_world(ax, frame, self.params, trails=trails, contours_k=ck)
-        ax.set_title(
-            f"{self.scenario.name}  t = {frame.t:.2f}  phi = {frame.phi:.3f}  [{OUTCOME_NAMES[int(s.outcome[0])]}]"
-        )
-        if self.render_mode == "human":
-            drawing.show_human(self._fig, 1.0 / self.metadata["render_fps"])
-            return None
-        return drawing.figure_to_rgb(self._fig)
+        return self._renderer.draw(self.sim.state, self.params, self.scenario.name)
 
     def close(self) -> None:
         """Close the render figure (if any)."""
-        if self._fig is not None:
-            from navgame.viz import world as drawing
-
-            drawing.close_figure(self._fig, self._human)
-            self._fig = None
-            self._ax = None
+        if self._renderer is not None:
+            self._renderer.close()
 
 
 raw_env = NavGameParallelEnv

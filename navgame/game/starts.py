@@ -26,7 +26,7 @@ from navgame.core import rng
 from navgame.core.world import InvalidWorldError, pairwise_gaps
 from navgame.sim.params import SimParams
 
-__all__ = ["Region", "CorridorStarts", "random_valid_start"]
+__all__ = ["Region", "CorridorStarts", "random_valid_start", "SeedBlocks"]
 
 FloatArray = NDArray[np.float64]
 _K = 32  # candidates per sphere per round
@@ -252,3 +252,32 @@ def random_valid_start(
     g, _ = pairwise_gaps(p.rho0, centers[:, 1:], orad, centers[:, 0], p.target_radius)
     assert np.all(g >= p.separation - 1e-12)
     return robot, centers[:, 1:], centers[:, 0]
+
+
+Start = tuple[FloatArray, FloatArray, FloatArray]
+
+
+class SeedBlocks:
+    """``sample([seed])`` (robot, obstacles, target of one world) for one seed at a time; seeds that follow
+    each other (a ``reset(seed=episode)`` loop) are sampled ``block`` at a time in one vectorized call. A
+    world's start depends only on its seed, so a block gives each seed the start it gets alone."""
+
+    def __init__(self, sample: Callable[[NDArray[np.int64]], Start], block: int = 32) -> None:
+        self.sample = sample
+        self.block = int(block)
+        self._cache: dict[int, Start] = {}
+        self._last = -2
+
+    def __call__(self, seed: int) -> Start:
+        start = self._cache.get(seed)
+        if start is None:
+            if seed == self._last + 1 and seed < 2**62:
+                r, o, t = self.sample(np.arange(seed, seed + self.block, dtype=np.int64))
+                self._cache = {
+                    seed + i: (r[i : i + 1], o[i : i + 1], t[i : i + 1]) for i in range(self.block)
+                }
+                start = self._cache[seed]
+            else:
+                start = self.sample(np.array([seed], np.int64))
+        self._last = seed
+        return start
