@@ -104,6 +104,10 @@ _BUILTIN = {
         "list scenarios, adversaries, controllers or target motions with their options",
     ),
     "scenarios": ("navgame.cli.listing:SCENARIOS", "list the scenarios with what each shows"),
+    "evaluate": (
+        "navgame.cli.evaluate:COMMAND",
+        "one robot or adversary against a suite's opponents (default: the red team), beside its references",
+    ),
 }
 for _name, (_target, _help) in _BUILTIN.items():
     registry.register("command", _name, _target, doc=_help, source="navgame")
@@ -121,7 +125,7 @@ def prepare_process() -> None:
         os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
 
 
-SIMULATING = frozenset({"bench", "render", "certify", "train-adversary", "train-robot"})
+SIMULATING = frozenset({"bench", "evaluate", "render", "certify", "train-adversary", "train-robot"})
 """The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
 
 
