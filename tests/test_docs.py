@@ -1,0 +1,109 @@
+"""The README stays a short front page: at most 200 lines, its test command the one CI runs, its relative links
+and images pointing at files that exist, and the headline's red-team table markers in place (the rest of the
+documentation is the site built from docs/ by mkdocs.yml, checked by ``mkdocs build --strict`` in .ci/run)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from urllib.parse import unquote
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+CI = ROOT / ".ci" / "run"
+
+START = "<!-- redteam-table:start -->"
+END = "<!-- redteam-table:end -->"
+
+# [text](target) and ![alt](target), the target up to whitespace or ")" (an optional "title" after it)
+LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
+FENCE = re.compile(r"^```.*?^```", re.DOTALL | re.MULTILINE)
+
+
+def readme() -> str:
+    return README.read_text(encoding="utf-8")
+
+
+def section(text: str, heading: str) -> str:
+    """The body of the ``## heading...`` section, up to the next ``## `` heading."""
+    match = re.search(rf"^## {re.escape(heading)}.*?$(.*?)(?=^## |\Z)", text, re.DOTALL | re.MULTILINE)
+    assert match, f"README has no '## {heading}' section"
+    return match.group(1)
+
+
+def readme_test_command() -> str:
+    """The README's test command: the bash block after "Run the tests" in the set-up section."""
+    setup = section(readme(), "Set-up: two commands")
+    match = re.search(r"Run the tests.*?```bash\n(.*?)\n```", setup, re.DOTALL)
+    assert match, "the set-up section has no 'Run the tests' bash block"
+    lines = [line for line in match.group(1).splitlines() if line.strip()]
+    assert len(lines) == 1, f"the test command is one line, got {lines}"
+    return lines[0].strip()
+
+
+def ci_lines() -> list[str]:
+    return [line.strip() for line in CI.read_text(encoding="utf-8").splitlines()]
+
+
+def ci_test_command() -> str:
+    """The line of .ci/run under its "# The README's test command:" comment."""
+    lines = ci_lines()
+    marker = "# The README's test command:"
+    assert marker in lines, f".ci/run has no {marker!r} line"
+    return lines[lines.index(marker) + 1]
+
+
+def test_readme_is_at_most_200_lines() -> None:
+    n = len(readme().splitlines())
+    assert n <= 200, f"README.md has {n} lines; move the rest to docs/"
+
+
+def test_readme_test_command_is_what_ci_runs() -> None:
+    readme_cmd = readme_test_command()
+    ci_cmd = ci_test_command()
+    # The README's command is self-contained for a fresh machine: it makes and activates the venv first,
+    # which .ci/run does on lines of its own before running the rest verbatim.
+    prefix = "python3 -m venv .venv && . .venv/bin/activate && "
+    assert readme_cmd.startswith(prefix), readme_cmd
+    assert readme_cmd[len(prefix) :] == ci_cmd
+    lines = ci_lines()
+    assert "python3 -m venv .venv" in lines
+    assert ". .venv/bin/activate" in lines
+    assert lines.index(". .venv/bin/activate") < lines.index(ci_cmd)
+
+
+def test_ci_builds_the_docs_after_the_tests() -> None:
+    lines = ci_lines()
+    docs = [line for line in lines if "mkdocs build --strict" in line]
+    assert len(docs) == 1, docs
+    assert lines.index(docs[0]) > lines.index(ci_test_command())
+    assert (ROOT / "mkdocs.yml").is_file()
+
+
+def test_readme_relative_links_and_images_exist() -> None:
+    text = FENCE.sub("", readme())
+    targets = LINK.findall(text)
+    assert targets, "README.md has no links"
+    missing = []
+    for target in targets:
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
+            continue  # a URL (https:, mailto:) or an anchor in the README itself
+        path = unquote(target.split("#", 1)[0])
+        if not (README.parent / path).exists():
+            missing.append(target)
+    assert not missing, f"README.md links to files that do not exist: {missing}"
+
+
+def test_readme_links_the_docs_pages() -> None:
+    targets = set(LINK.findall(readme()))
+    for page in ("docs/benchmark.md", "docs/red-team.md", "docs/robots.md", "docs/environments.md"):
+        assert page in targets, f"README.md does not link {page}"
+
+
+def test_redteam_table_markers_in_order() -> None:
+    lines = [line.strip() for line in readme().splitlines()]
+    assert lines.count(START) == 1 and lines.count(END) == 1, "one start and one end marker each"
+    start, end = lines.index(START), lines.index(END)
+    assert start < end
+    headline = section(readme(), "Headline: the red team")
+    assert START in headline and END in headline, "the markers are in the '## Headline: the red team' section"
