@@ -107,3 +107,27 @@ def test_redteam_table_markers_in_order() -> None:
     assert start < end
     headline = section(readme(), "Headline: the red team")
     assert START in headline and END in headline, "the markers are in the '## Headline: the red team' section"
+
+
+def test_readme_headline_table_is_the_committed_red_team_results():
+    """The README's red-team table is exactly what ``results/redteam`` gives (``python -m navgame.bench.headline
+    results/redteam README.md`` writes it): no number in the headline without the run behind it."""
+    from navgame.bench.headline import headline_table, replace_block
+
+    results = ROOT / "results" / "redteam"
+    assert (results / "robust.csv").is_file(), "results/redteam is the committed red-team run"
+    assert replace_block(readme(), headline_table(results)) == readme(), (
+        "README's red-team table differs from results/redteam: run python -m navgame.bench.headline "
+        "results/redteam README.md"
+    )
+
+
+def test_replace_block_keeps_the_markers_and_needs_them():
+    import pytest
+
+    from navgame.bench.headline import replace_block
+
+    text = f"a\n{START}\nold\n{END}\nb\n"
+    assert replace_block(text, "new") == f"a\n{START}\nnew\n{END}\nb\n"
+    with pytest.raises(ValueError, match="markers"):
+        replace_block("no markers", "new")

@@ -1,0 +1,93 @@
+"""The README's headline table, made from a finished red-team run (``results/redteam``) and nothing else.
+
+``python -m navgame.bench.headline results/redteam README.md`` rewrites the block between the README's
+``<!-- redteam-table:start -->`` and ``<!-- redteam-table:end -->`` markers; ``--check`` exits 1 (naming the
+difference) when the README's block is not what the results give, which is how CI keeps the two equal.
+
+Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
+attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
+contested ratios with the episodes and collisions behind them (from ``summary.csv``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from navgame.bench.files import atomic_write, read_csv
+from navgame.bench.report import threshold_text
+
+__all__ = ["START", "END", "headline_table", "replace_block", "main"]
+
+START = "<!-- redteam-table:start -->"
+END = "<!-- redteam-table:end -->"
+_RATIOS = (2.82842712475, 4.0, 5.65685424949, 8.0)
+
+
+def headline_table(results: Path, adversary: str = "redteam") -> str:
+    """The markdown table of ``results`` (a bench output folder: robust.csv, thresholds.csv, summary.csv)."""
+    robust = read_csv(results / "robust.csv")
+    th = read_csv(results / "thresholds.csv")
+    summary = read_csv(results / "summary.csv")
+    bounds = {t["controller"]: t for t in th}
+    head = ["robot", "robust threshold [95 % CI]", "attained by"] + [
+        f"`{adversary}` capture at {r:.3g}" for r in _RATIOS
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in robust:
+        b = bounds.get(r["controller"], {})
+        txt = threshold_text(
+            {"ratio_min": b.get("ratio_min", "nan"), "ratio_max": b.get("ratio_max", "nan"), **r}
+        )
+        cells = [f"`{r['controller']}`", f"**{txt}**", f"`{r['adversary']}`"]
+        for ratio in _RATIOS:
+            row = next(
+                (s for s in summary if s["controller"] == r["controller"] and s["adversary"] == adversary
+                 and s["scenario"] == r["scenario"] and abs(float(s["speed_ratio"]) - ratio) < 1e-6),
+                None,
+            )  # fmt: skip
+            cells.append(
+                "-"
+                if row is None
+                else f"{float(row['capture_rate']):.2f} ({row['captures']}/{row['episodes']})"
+            )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def replace_block(text: str, block: str) -> str:
+    """``text`` with the lines between the markers replaced by ``block`` (ValueError if the markers are
+    missing or out of order)."""
+    a, b = text.find(START), text.find(END)
+    if a < 0 or b < a:
+        raise ValueError(f"the README needs the markers {START} and {END}, in this order")
+    return text[: a + len(START)] + "\n" + block + "\n" + text[b:]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("results", type=Path, help="a finished red-team run, e.g. results/redteam")
+    p.add_argument("readme", type=Path, help="the README to rewrite (or check)")
+    p.add_argument(
+        "--check", action="store_true", help="exit 1 if the README's table differs from the results"
+    )
+    a = p.parse_args(argv)
+    try:
+        text = a.readme.read_text()
+        new = replace_block(text, headline_table(a.results))
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"headline: error: {exc}", file=sys.stderr)
+        return 2
+    if a.check:
+        if new != text:
+            print(f"headline: {a.readme}'s red-team table differs from {a.results}; run python -m "
+                  f"navgame.bench.headline {a.results} {a.readme}", file=sys.stderr)  # fmt: skip
+            return 1
+        return 0
+    atomic_write(a.readme, new)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
