@@ -13,7 +13,7 @@ from baselines.ppo_robot import PPORobotController, robot_action_to_velocity
 from navgame.bench.tables import csv_text, episode_rows
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
-from navgame.policies import make_adversary
+from navgame.policies import make_adversary, make_controller
 from navgame.policies.inference import MeanActions, PredictActions, mean_actions
 from navgame.policies.learned import PolicyAdversary, load_sb3_model, residual_gated, residual_of
 from navgame.sim import BatchSim
@@ -210,3 +210,22 @@ def test_residual_kernels_are_the_numpy_expressions(n: int) -> None:
     f32 = act.astype(np.float32)
     got = compose_residual(base, f32, 0.3, sim)  # type: ignore[arg-type]
     np.testing.assert_array_equal(got, _compose_numpy(base, f32, 0.3, vmax, None))
+
+
+def test_a_played_ppo_robot_can_be_forecast():
+    """The portfolio and the union forecast on deep copies of the game, the robot's controller included: a PPO
+    robot that has run (and so holds its fast inference path) copies, and the copy acts as the original."""
+    import copy
+
+    sc = make("swarm4", speed_ratio=4.0, horizon=150)
+    seeds = 777_000_000 + np.arange(3)
+    alone = rollout(sc, "ppo:baselines/models/ppo_robot_swarm4.zip", "cage", seeds)
+    union = rollout(sc, "ppo:baselines/models/ppo_robot_swarm4.zip", "union:members=cage", seeds)
+    np.testing.assert_array_equal(union.outcome, alone.outcome)
+    np.testing.assert_array_equal(union.min_clearance, alone.min_clearance)
+    ctrl = make_controller("ppo:baselines/models/ppo_robot_swarm4.zip")
+    sim = sc.make_sim(ctrl)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    first = ctrl.velocity(sim)
+    twin = copy.deepcopy(sim)
+    np.testing.assert_array_equal(twin.controller.velocity(twin), first)

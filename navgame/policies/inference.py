@@ -66,7 +66,6 @@ class MeanActions:
     """
 
     def __init__(self, model: Any) -> None:
-        import torch
         from stable_baselines3.common.torch_layers import FlattenExtractor
         from torch import nn
 
@@ -76,7 +75,6 @@ class MeanActions:
             )
         pol = model.policy
         pol.set_training_mode(False)  # what predict does first (no dropout or batch norm in these layers)
-        self._torch = torch
         ext = pol.pi_features_extractor
         # FlattenExtractor of (N, d) is the tensor itself (nn.Flatten(start_dim=1) returns a view)
         self._extractor = None if type(ext) is FlattenExtractor else ext
@@ -115,14 +113,14 @@ class MeanActions:
 
     def forward(self, x: F32) -> F32:
         """The mean action (before clipping) of float32 observations (N, d), C-contiguous."""
-        torch = self._torch
+        torch = _torch()
         if self._grad_free:
             return self._chain(torch.from_numpy(x))
         with torch.inference_mode():
             return self._chain(torch.from_numpy(x))
 
     def _chain(self, t: Any) -> F32:
-        linear = self._torch.nn.functional.linear
+        linear = _torch().nn.functional.linear
         fresh = False  # whether t is this call's own tensor (not the observations' memory)
         if self._extractor is not None:
             t = self._extractor(t)
@@ -151,7 +149,7 @@ class MeanActions:
     def compacts(self, rows: int, subset: int) -> bool:
         """Whether ``subset`` rows taken out of a batch of ``rows`` get the bits they get in the whole batch
         (checked once per size and torch thread count: the module docstring)."""
-        key = (rows, subset, self._torch.get_num_threads())
+        key = (rows, subset, _torch().get_num_threads())
         ok = self._compacts.get(key)
         if ok is None:
             ok = self._check(rows, subset)
@@ -196,3 +194,12 @@ def mean_actions(model: Any, deterministic: bool = True) -> MeanActions | Predic
     if deterministic and _supported(model):
         return MeanActions(model)
     return PredictActions(model, deterministic)
+
+
+def _torch() -> Any:
+    """torch, imported when a model is first run (``navgame list`` and the scripted benchmark never load it);
+    not kept on the instances, so a controller or adversary that holds one can be deep-copied (the portfolio's
+    and the union's forecasts copy the robot)."""
+    import torch  # local on purpose: see the docstring
+
+    return torch
