@@ -1,8 +1,8 @@
-"""The falsification search, the union of strategies (``redteam``) and exact replicas of the simulator.
+"""The falsification search and the union of strategies (``redteam``).
 
-Checked against independent rollouts: a replicated world evolves exactly as its original; every certified
-block of ``falsify`` replays from its stored plan to the same outcome in a fresh rollout (``replay``); the
-union blocks exactly the starts some member blocks when played alone, and plays its first member exactly."""
+Checked against independent rollouts: every certified block of ``falsify`` replays from its stored plan to the
+same outcome in a fresh rollout (``replay``); the union blocks exactly the starts some member blocks when
+played alone, and plays its first member exactly; per-world VecEnv resets keep the other worlds' plans."""
 
 from __future__ import annotations
 
@@ -23,30 +23,6 @@ SEEDS = 777_000_000 + np.arange(6)
 
 def _scenario(ratio: float):
     return scenarios.make("swarm4", speed_ratio=ratio, horizon=400)
-
-
-def test_replicate_is_exact():
-    sc = _scenario(4.0)
-    sim = sc.make_sim(make_controller("navfn:k=10"))
-    sim.reset(SEEDS, *sc.sample_start(SEEDS))
-    sim.set_speed_caps([1, 4], v_obstacle_max=[0.05, 0.02])
-    adv = make_adversary("intercept")
-    adv.reset(sim)
-    for _ in range(15):
-        sim.step(adv.act(sim))
-    idx = np.array([4, 1, 1, 0])
-    ctrl = make_controller("navfn:k=10")
-    rep = sim.replicate(idx, ctrl)
-    ctrl.reset(rep)
-    adv2 = make_adversary("intercept")
-    adv2.reset(rep)
-    for _ in range(60):
-        sim.step(adv.act(sim))
-        rep.step(adv2.act(rep))
-    a, b = sim.state, rep.state
-    for name in ("robot", "obstacles", "t", "steps", "outcome", "min_clearance", "phi"):
-        np.testing.assert_array_equal(getattr(b, name), getattr(a, name)[idx], err_msg=name)
-    np.testing.assert_array_equal(rep.v_obstacle_max, sim.v_obstacle_max[idx])
 
 
 def test_falsify_certified_blocks_replay(tmp_path):
@@ -132,6 +108,7 @@ def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
         make_adversary(f"replay:file={bad}")
     good = tmp_path / "good.jsonl"
     rec = {
+        "controller": "navfn:k=10,gain=inf",
         "seed": 5,
         "v_robot_max": 0.3,
         "v_obstacle_max": 0.1,
@@ -139,8 +116,42 @@ def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
         "stop": [1.0] * 4,
     }
     good.write_text(json.dumps(rec) + "\n")
-    with pytest.raises(ValueError, match="no block for seed"):
+    with pytest.raises(ValueError, match="no block for seed 6"):
         rollout(_scenario(3.0), "navfn:k=10", f"replay:file={good}", [6])
+    with pytest.raises(ValueError, match="it holds ratio [0-9.]+ against navfn:k=10,gain=inf"):
+        rollout(_scenario(3.0), "navfn:k=2", f"replay:file={good}", [5])
+
+
+def test_per_world_resets_keep_the_running_worlds_plans():
+    """A VecEnv's per-world reset (navgame.envs.vec.reset_rows) re-plans only the worlds it resets."""
+    from navgame.envs.vec import reset_rows
+
+    sc = _scenario(4.0)
+    sim = sc.make_sim(make_controller("navfn:k=10"))
+    sim.reset(SEEDS[:3], *sc.sample_start(SEEDS[:3]))
+    for spec in ("falsify:samples=200,iters=1,population=50,elite=4", "union:members=cage|intercept"):
+        adv = make_adversary(spec)
+        adv.reset(sim)
+        before = np.asarray(adv.act(sim)).copy()
+        reset_rows(adv, sim, np.array([True, False, False]))
+        after = np.asarray(adv.act(sim))  # the same step: worlds 1, 2 keep their plans
+        np.testing.assert_array_equal(after[1:], before[1:])
+        assert np.abs(before[1:]).sum() > 0
+
+
+def test_samples_below_elite_and_an_uncopyable_robot_are_handled():
+    adv = make_adversary("falsify:samples=2,iters=1,population=5,elite=16")
+    rollout(_scenario(4.0), "navfn:k=10", adv, SEEDS[:2])  # no IndexError: the elite is what there is
+    for spec in ("falsify:samples=50,iters=0", "union:members=cage"):
+        with pytest.raises(ValueError, match="cannot be copied") as exc:
+            rollout(_scenario(1.0), "orca", spec, SEEDS[:2])
+        assert "\n" not in str(exc.value)
+
+
+def test_falsify_spec_rebuilds_an_equal_adversary():
+    adv = make_adversary("falsify:plan_time=20.123456789,dt_look=0.0123456789,samples=10")
+    again = make_adversary(adv.spec())
+    assert again.spec() == adv.spec() and again.plan_time == adv.plan_time and again.dt_look == adv.dt_look
 
 
 def test_block_rows_count_starts_per_adversary_and_union():

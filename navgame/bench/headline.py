@@ -6,7 +6,7 @@ difference) when the README's block is not what the results give, which is how C
 
 Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
 attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
-contested ratios with the episodes and collisions behind them (from ``summary.csv``).
+contested ratios 2.83-8 with the captures and episodes behind it (from ``summary.csv``).
 """
 
 from __future__ import annotations
@@ -30,13 +30,13 @@ def headline_table(results: Path, adversary: str = "redteam") -> str:
     robust = read_csv(results / "robust.csv")
     th = read_csv(results / "thresholds.csv")
     summary = read_csv(results / "summary.csv")
-    bounds = {t["controller"]: t for t in th}
+    bounds = {(t["controller"], t["scenario"]): t for t in th}
     head = ["robot", "robust threshold [95 % CI]", "attained by"] + [
         f"`{adversary}` capture at {r:.3g}" for r in _RATIOS
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in robust:
-        b = bounds.get(r["controller"], {})
+        b = bounds.get((r["controller"], r["scenario"]), {})
         txt = threshold_text(
             {"ratio_min": b.get("ratio_min", "nan"), "ratio_max": b.get("ratio_max", "nan"), **r}
         )

@@ -27,11 +27,12 @@ forecast in turn from the start to the episode's horizon on an exact copy of the
 of the simulator, as the portfolio does): a plan is a **certified block** when that forecast does not end in a
 capture, and it is then what the world plays, so the episode is, bit for bit, the forecast. A world without
 one stands still. :attr:`Falsify.records` lists the certified blocks (seed, speed caps, controller, plan) and
-``store=PATH`` appends them to a JSON-lines file that ``replay:file=PATH`` plays back (``navgame render swarm4
---seed SEED --speed-ratio R --adversary replay:file=PATH``).
+``store=PATH`` appends them to a JSON-lines file that ``replay:file=PATH`` plays back against the same robot
+(``navgame render swarm4 --seed SEED --speed-ratio R --k K --adversary replay:file=PATH`` for navfn at k K).
 
-Planning happens once per episode, at its first step (a VecEnv's per-world reset re-plans that world).
-Deterministic: the search's random numbers are keyed by the world's seed (:mod:`navgame.core.rng`).
+Planning happens once per episode, at its first step (a VecEnv's per-world reset re-plans that world; a world
+first seen later plans from where it is, and its block is certified but not stored: a stored plan replays from
+the start). Deterministic: the search's random numbers are keyed by the world's seed (:mod:`navgame.core.rng`).
 
 ==================  =======  ==================================================================================
 parameter           default  meaning
@@ -49,10 +50,11 @@ certify             4        plans forecast exactly per world, best first (>= 1)
 store               ""       append certified blocks to this JSON-lines file
 ==================  =======  ==================================================================================
 
-Cost per planned world: ``samples + iters * population`` model plans (about 0.1 ms each), then up to
-``certify`` exact forecasts to the horizon in the worlds still unblocked: about 0.3 s per episode at the
-defaults against navfn k = 10 (``python benchmarks/redteam_cost.py``). Any controller (the model is a
-proposal; only the exact forecast decides). Planar or not.
+Cost per planned world: ``samples + iters * population`` model plans (70-100 microseconds each here), then
+up to ``certify`` exact forecasts to the horizon: about 0.65 CPU s per episode at the defaults against navfn
+k = 10 at ratio 8 (``python benchmarks/redteam_cost.py --ratio 8``). Any controller that
+:func:`copy.deepcopy` can copy (not ORCA's RVO2 simulators: a one-line error); the model is a proposal, only
+the exact forecast decides. Planar or not.
 """
 
 from __future__ import annotations
@@ -128,7 +130,7 @@ class Falsify(Adversary):
             (_pos(self.wd) or self.wd == 0, "wd must be a finite number >= 0"),
             (_whole(self.certify) and self.certify >= 1, "certify must be an integer >= 1"),
         )
-        for ok, msg in checks:
+        for ok, msg in (*checks, (isinstance(self.store, str), "store must be a path (a string)")):
             if not ok:
                 raise ValueError(f"{self.name}: {msg}")
         for key in ("samples", "iters", "population", "elite", "certify"):
@@ -136,14 +138,20 @@ class Falsify(Adversary):
         self.records: list[dict[str, Any]] = []
         """The certified blocks found so far: ``seed``, ``v_robot_max``, ``v_obstacle_max``, ``controller``,
         ``velocity`` (m x n, world units), ``stop`` (m, s), and ``outcome`` and ``steps`` of the forecast."""
-        self._play: HeadingPlans | None = None
+        # per-world state, batch-first arrays (a VecEnv's per-world reset keeps the running worlds' rows):
+        # the played plan (velocities, absolute stop times), planned since the world's start, certified
+        self._vel = np.zeros((0, 0, 0))
+        self._stop = np.zeros((0, 0))
+        self._planned = np.zeros(0, bool)
         self._fresh = np.zeros(0, bool)
         self._certified = np.zeros(0, bool)
 
     def reset(self, sim: BatchSim) -> None:
         """Every world plans afresh at its first step."""
         s = sim.state
-        self._play = HeadingPlans(np.zeros(s.obstacles.shape), np.zeros(s.obstacles.shape[:2]))
+        self._vel = np.zeros(s.obstacles.shape)
+        self._stop = np.zeros(s.obstacles.shape[:2])
+        self._planned = np.zeros(sim.batch_size, bool)
         self._fresh = np.zeros(sim.batch_size, bool)
         self._certified = np.zeros(sim.batch_size, bool)
 
@@ -154,18 +162,22 @@ class Falsify(Adversary):
 
     def act(self, sim: BatchSim) -> FloatArray:
         s = sim.state
-        if self._play is None or self._play.vel.shape != s.obstacles.shape:
+        if self._vel.shape != s.obstacles.shape:
             raise ValueError(
                 f"{self.name}: call reset(sim) before act (the batch has {sim.batch_size} worlds)"
             )
-        need = ~sim.done & (s.steps == 0) & ~self._fresh
-        self._fresh = s.steps == 0  # a second call at the first step plays the plan made at the first
+        # a world plans at its first step (once: a second call at that step plays the plan made at the
+        # first), or when it is first seen later (it then plans from where it is)
+        start = (s.steps == 0) & ~self._fresh
+        need = ~sim.done & (start | ~self._planned)
+        self._fresh = s.steps == 0
         if need.any():
             self._plan(sim, np.flatnonzero(need))
-        return self._play.velocity(sim)
+        return HeadingPlans(self._vel, self._stop).velocity(sim)
 
     # ----------------------------------------------------------------- search
     def _plan(self, sim: BatchSim, worlds: NDArray[np.int64]) -> None:
+        _copy_game(self.name, sim.controller)  # fail at once, not only where a proposal needs certifying
         s, p = sim.state, sim.params
         m, n = p.m, p.n
         inv = 1.0 / p.rho0
@@ -173,12 +185,11 @@ class Falsify(Adversary):
         k = model_k(sim, self.k)
         orad = np.asarray(p.obstacle_radii, np.float64) * inv
         seeds = s.seeds[worlds]
-        heads = _unit(rng.normal(seeds, _STREAM, (self.samples, m, n)))
-        stops = self.plan_time * rng.uniform(seeds, _STREAM + 1, (self.samples, m))
-        E, K = self.elite, self.population
+        K = self.population
         cand_h, cand_s, cand_sc = [], [], []
-        for i, b in enumerate(worlds):
+        for i, b in enumerate(worlds):  # one world at a time: its draws are its own streams (per seed)
             vo = float(sim.v_obstacle_max[b]) * inv
+            one = seeds[i : i + 1]
 
             def score(h: FloatArray, st: FloatArray, b: int = int(b), vo: float = vo) -> FloatArray:
                 return score_plans(
@@ -187,13 +198,15 @@ class Falsify(Adversary):
                     float(self.dt_look), p.separation * inv, float(self.wd),
                 )  # fmt: skip
 
-            h, st = heads[i], stops[i]
+            h = _unit(rng.normal(one, _STREAM, (self.samples, m, n))[0])
+            st = self.plan_time * rng.uniform(one, _STREAM + 1, (self.samples, m))[0]
             sc = score(h, st)
             for it in range(self.iters):
+                E = min(self.elite, sc.size)
                 top = np.argsort(-sc, kind="stable")[:E]
                 h, st, sc = h[top], st[top], sc[top]
-                u = rng.uniform(seeds[i : i + 1], _STREAM + 10 + 3 * it, (4, K, m))[0]
-                z = rng.normal(seeds[i : i + 1], _STREAM + 11 + 3 * it, (2, K, m, n))[0]
+                u = rng.uniform(one, _STREAM + 10 + 3 * it, (4, K, m))[0]
+                z = rng.normal(one, _STREAM + 11 + 3 * it, (2, K, m, n))[0]
                 parent = np.minimum((u[0, :, 0] * E).astype(np.int64), E - 1)
                 other = np.minimum((u[1, :, 0] * E).astype(np.int64), E - 1)
                 swap = u[2] < 0.25
@@ -221,20 +234,22 @@ class Falsify(Adversary):
     ) -> None:
         """Forecast each world's proposals (C, W, m, ...) to the horizon on a copy of the game, best first; the
         first that is not captured is a certified block and is played (else the world stands still)."""
-        assert self._play is not None
         p = sim.params
         W = worlds.size
+        t0 = sim.state.t[worlds][:, None]
+        stop = stop + t0  # absolute times: a world planned after its start moves from now
         certified = np.zeros(W, bool)
-        self._play.vel[worlds], self._play.stop[worlds] = 0.0, 0.0
+        self._vel[worlds], self._stop[worlds] = 0.0, 0.0
+        self._planned[worlds] = True
         for r in range(vel.shape[0]):
             live = ~certified & (score[r] >= T)  # the model's robot is not captured
             if not live.any():
                 break
-            f_sim = copy.deepcopy(sim)
+            f_sim = _copy_game(self.name, sim)
             mask = np.zeros(sim.batch_size, bool)
             mask[worlds[live]] = True
             f_sim.state.outcome[~mask] = TIMEOUT  # frozen: only the worlds being certified run
-            f_play = HeadingPlans(self._play.vel.copy(), self._play.stop.copy())
+            f_play = HeadingPlans(self._vel.copy(), self._stop.copy())
             f_play.vel[worlds], f_play.stop[worlds] = vel[r], stop[r]
             for _ in range(p.horizon):
                 if f_sim.done.all():
@@ -244,21 +259,21 @@ class Falsify(Adversary):
             ok = live & (fs.outcome[worlds] != CAPTURE) & ~np.isfinite(fs.capture_time[worlds])
             for i in np.flatnonzero(ok):
                 b = int(worlds[i])
-                self._play.vel[b], self._play.stop[b] = vel[r, i], stop[r, i]
-                self._record(sim, b, int(fs.outcome[b]), int(fs.steps[b]))
+                self._vel[b], self._stop[b] = vel[r, i], stop[r, i]
+                if sim.state.steps[b] == 0:  # a plan from the start replays from the start
+                    self._record(sim, b, int(fs.outcome[b]), int(fs.steps[b]))
             certified |= ok
         self._certified[worlds] = certified
 
     def _record(self, sim: BatchSim, b: int, outcome: int, steps: int) -> None:
-        assert self._play is not None
         ctrl = sim.controller
         rec = {
             "seed": int(sim.state.seeds[b]),
             "v_robot_max": float(sim.v_robot_max[b]),
             "v_obstacle_max": float(sim.v_obstacle_max[b]),
             "controller": spec() if callable(spec := getattr(ctrl, "spec", None)) else ctrl.name,
-            "velocity": self._play.vel[b].tolist(),
-            "stop": self._play.stop[b].tolist(),
+            "velocity": self._vel[b].tolist(),
+            "stop": self._stop[b].tolist(),
             "outcome": outcome,
             "steps": steps,
         }
@@ -281,8 +296,8 @@ class Falsify(Adversary):
         """The options as ``key=value`` pairs."""
         return (
             f"samples={self.samples},iters={self.iters},population={self.population},elite={self.elite},"
-            f"plan_time={self.plan_time:g},settle={self.settle:g},k={self.k:g},dt_look={self.dt_look:g},"
-            f"wd={self.wd:g},certify={self.certify}" + (f",store={self.store}" if self.store else "")
+            f"plan_time={self.plan_time!r},settle={self.settle!r},k={self.k!r},dt_look={self.dt_look!r},"
+            f"wd={self.wd!r},certify={self.certify}" + (f",store={self.store}" if self.store else "")
         )
 
     def spec(self) -> str:
@@ -292,13 +307,14 @@ class Falsify(Adversary):
 @dataclass
 class ReplayPlans(Adversary):
     """Plays the certified blocks that ``falsify:store=PATH`` stored (a JSON-lines file): in every world, the
-    plan recorded for its seed and speed caps. A world without one is an error that names the file."""
+    plan recorded for its seed, speed caps and robot (the controller's spec). A world without one is an error
+    that names the file and what it holds for that seed."""
 
     file: str = ""
     name = "replay"
 
     def __post_init__(self) -> None:
-        if not self.file:
+        if not self.file or not isinstance(self.file, str):
             raise ValueError(
                 f"{self.name}: name the file of stored blocks, e.g. replay:file=runs/blocks.jsonl"
             )
@@ -307,13 +323,18 @@ class ReplayPlans(Adversary):
             lines = path.read_text().splitlines()
         except OSError as exc:
             raise ValueError(f"{self.name}: cannot read {path} ({exc.strerror or exc})") from None
-        self._by_key: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
+        self._by_key: dict[tuple[int, float, float, str], tuple[FloatArray, FloatArray]] = {}
         for i, line in enumerate(lines, 1):
             if not line.strip():
                 continue
             try:
                 r = json.loads(line)
-                key = (int(r["seed"]), float(r["v_robot_max"]), float(r["v_obstacle_max"]))
+                key = (
+                    int(r["seed"]),
+                    float(r["v_robot_max"]),
+                    float(r["v_obstacle_max"]),
+                    str(r["controller"]),
+                )
                 vel = np.asarray(r["velocity"], np.float64)
                 stop = np.asarray(r["stop"], np.float64)
                 if vel.ndim != 2 or stop.shape != vel.shape[:1]:
@@ -324,18 +345,23 @@ class ReplayPlans(Adversary):
                     "falsify:store=PATH"
                 ) from None
             self._by_key[key] = (vel, stop)
-        self._play: HeadingPlans | None = None
+        self._vel: FloatArray = np.zeros((0, 0, 0))
+        self._stop: FloatArray = np.zeros((0, 0))
 
     def reset(self, sim: BatchSim) -> None:
         s = sim.state
         vel = np.zeros(s.obstacles.shape)
         stop = np.zeros(s.obstacles.shape[:2])
+        ctrl = sim.controller
+        robot = spec() if callable(spec := getattr(ctrl, "spec", None)) else ctrl.name
         for b in range(sim.batch_size):  # once per episode: a table look-up per world
-            key = (int(s.seeds[b]), float(sim.v_robot_max[b]), float(sim.v_obstacle_max[b]))
+            key = (int(s.seeds[b]), float(sim.v_robot_max[b]), float(sim.v_obstacle_max[b]), robot)
             if key not in self._by_key:
+                held = sorted({(k[1] / k[2], k[3]) for k in self._by_key if k[0] == key[0]})
+                what = "; it holds " + ", ".join(f"ratio {r!r} against {c}" for r, c in held) if held else ""
                 raise ValueError(
-                    f"{self.name}: {self.file} holds no block for seed {key[0]} at v_robot_max {key[1]:g}, "
-                    f"v_obstacle_max {key[2]:g}; replay a seed and speed ratio that it lists"
+                    f"{self.name}: {self.file} holds no block for seed {key[0]} at ratio {key[1] / key[2]!r} "
+                    f"against {robot}{what}; replay a seed, ratio and robot that it lists"
                 )
             v, st = self._by_key[key]
             if v.shape != vel.shape[1:]:
@@ -344,15 +370,27 @@ class ReplayPlans(Adversary):
                     f"scenario has {vel.shape[1:]}"
                 )
             vel[b], stop[b] = v, st
-        self._play = HeadingPlans(vel, stop)
+        self._vel, self._stop = vel, stop
 
     def act(self, sim: BatchSim) -> FloatArray:
-        if self._play is None:
+        if self._vel.shape != sim.state.obstacles.shape:
             raise ValueError(f"{self.name}: call reset(sim) before act")
-        return self._play.velocity(sim)
+        return HeadingPlans(self._vel, self._stop).velocity(sim)
 
     def spec(self) -> str:
         return f"{self.name}:file={self.file}"
+
+
+def _copy_game(name: str, game: Any) -> Any:
+    """A deep copy of the simulator (or of its controller) for an exact forecast, or a one-line ValueError."""
+    try:
+        return copy.deepcopy(game)
+    except TypeError as exc:
+        ctrl = getattr(game, "controller", game)
+        raise ValueError(
+            f"{name}: the robot's controller {ctrl.name!r} cannot be copied for the exact forecasts "
+            f"({exc}); play a strategy that needs no forecast against it"
+        ) from None
 
 
 def _unit(v: FloatArray) -> FloatArray:

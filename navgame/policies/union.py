@@ -17,12 +17,15 @@ block. :attr:`Union.blocked_by` says, per world, which member's forecast blocked
 ==================  ================================  ===========================================================
 parameter           default                           meaning
 ==================  ================================  ===========================================================
-members             "portfolio_snare+falsify"         '|'-separated member specs (``|`` because members may
-                    (``redteam``)                     carry '+' and ',' in their options), forecast in order
+members             "portfolio_snare|falsify"         '|'-separated member specs, forecast in order (``|``
+                    (``redteam``)                     because members may carry '+'; one option each, as a
+                                                      spec's options are ','-separated)
 ==================  ================================  ===========================================================
 
-Memory: the recorded commands, (worlds, horizon, m, n) floats per member forecast (4 MB for 50 worlds of
-swarm4 over 1,200 steps). Needs a controller :func:`copy.deepcopy` can copy (not ORCA's RVO2 simulators).
+Memory: the recorded commands, (B, horizon + 1, m, n) floats (4 MB for 50 worlds of swarm4 over 1,200 steps),
+and as much again for the worlds a forecast plans: a benchmark's chunk, not a training VecEnv of thousands of
+worlds. Needs a controller :func:`copy.deepcopy` can copy (not ORCA's RVO2 simulators: a one-line error). A
+world first seen after its first step is planned from where it is.
 """
 
 from __future__ import annotations
@@ -94,8 +97,10 @@ class Union(Adversary):
             raise ValueError(
                 f"{self.name}: call reset(sim) before act (the batch has {sim.batch_size} worlds)"
             )
-        need = ~sim.done & (s.steps == 0) & ~self._fresh
-        self._fresh = s.steps == 0  # a second call at the first step replays the plan made at the first
+        # a world plans at its first step (once: a second call at that step replays the plan made at the
+        # first), or when it is first seen later (from where it is)
+        need = ~sim.done & (((s.steps == 0) & ~self._fresh) | (self._choice < 0))
+        self._fresh = s.steps == 0
         if need.any():
             self._plan(sim, need)
         step = np.minimum(s.steps, self._record.shape[1] - 1)
@@ -106,20 +111,27 @@ class Union(Adversary):
     ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
         """Member ``j`` on a copy of the game in ``worlds`` (B,) from their current state. Per world (B,):
         blocked (the forecast ended without a capture) and the score (the capture time, or the horizon plus
-        the final distance to the target: larger is better for the obstacles); and the commands it gave,
-        (B, horizon + 1, m, n) by world and step."""
-        f_sim, f_adv = copy.deepcopy((sim, self._members[j]))
+        the final distance to the target: larger is better for the obstacles); and the commands it gave in the
+        planned worlds, (planned worlds, horizon + 1, m, n) by step, in the order of ``worlds``' rows."""
+        try:
+            f_sim, f_adv = copy.deepcopy((sim, self._members[j]))
+        except TypeError as exc:
+            raise ValueError(
+                f"{self.name}: the robot's controller {sim.controller.name!r} cannot be copied for the forecasts "
+                f"({exc}); play a member alone against it"
+            ) from None
         f_adv.reset(f_sim)
         fs = f_sim.state
         fs.outcome[~worlds] = TIMEOUT  # frozen: the kernel and the members skip finished worlds
-        rec = np.zeros_like(self._record)
         rows = np.flatnonzero(worlds)
+        rec = np.zeros((rows.size,) + self._record.shape[1:])  # the planned worlds' commands, by step
+        at = np.arange(rows.size)
         for _ in range(sim.params.horizon):
             if f_sim.done.all():
                 break
             v = np.asarray(f_adv.act(f_sim), np.float64)
-            live = rows[~f_sim.done[rows]]
-            rec[live, fs.steps[live]] = v[live]
+            live = ~f_sim.done[rows]
+            rec[at[live], fs.steps[rows[live]]] = v[rows[live]]
             f_sim.step(v)
         p = sim.params
         captured = (fs.outcome == CAPTURE) | np.isfinite(fs.capture_time)
@@ -139,7 +151,7 @@ class Union(Adversary):
             blocked, score, rec = self._forecast(sim, j, open_)
             better = open_ & (score > best)
             best = np.where(better, score, best)
-            self._record[better] = rec[better]
+            self._record[better] = rec[better[open_]]
             self._choice = np.where(better, j, self._choice)
             self._blocked_by = np.where(blocked, j, self._blocked_by)
             open_ &= ~blocked

@@ -196,27 +196,6 @@ class BatchSim:
         self._update_phi()
         return self._state
 
-    def replicate(self, idx: ArrayLike, controller: KernelController) -> BatchSim:
-        """A new simulator whose world ``i`` is an exact copy of this one's world ``idx[i]`` (state, speed caps,
-        target motion and its progress), driven by ``controller`` (e.g. a deep copy of :attr:`controller`,
-        reset for the new batch): K candidate futures of the same worlds in one batch, as a forecasting search
-        needs. Exact for controllers whose per-world state is their reset state (every kernel law, and any
-        memoryless external controller); the copy's worlds run, and end, exactly as the originals would."""
-        s = self.state
-        ii = np.atleast_1d(np.asarray(idx, dtype=np.int64))
-        out = BatchSim(self.params, controller, self.target_motion)
-        out.reset(s.seeds[ii], s.robot[ii], s.obstacles[ii], s.target[ii], s.heading[ii])
-        c = out.state
-        for name in ("t", "steps", "outcome", "collided_with", "min_clearance", "robot_velocity",
-                     "obstacle_velocity", "phi", "capture_time"):  # fmt: skip
-            getattr(c, name)[...] = getattr(s, name)[ii]
-        out._tparams[...] = self._tparams[ii]
-        out._waypoints[...] = self._waypoints[ii]
-        out._wp_idx[...] = self._wp_idx[ii]
-        out._v_robot[...] = self._v_robot[ii]
-        out._v_obst[...] = self._v_obst[ii]
-        return out
-
     def _target_setup(
         self, target: FloatArray, seeds: NDArray[np.int64]
     ) -> tuple[TargetLaw, FloatArray, FloatArray]:
