@@ -23,8 +23,10 @@ Learned adversaries (``ppo:PATH``) live in :mod:`navgame.policies.learned`.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numba
 import numpy as np
@@ -43,6 +45,7 @@ __all__ = [
     "SwarmAdversary",
     "BlockerAdversary",
     "track",
+    "forecast_copy",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -69,6 +72,24 @@ class Adversary:
     def spec(self) -> str:
         """The string that rebuilds this adversary."""
         return self.name
+
+
+_T = TypeVar("_T")
+
+
+def forecast_copy(name: str, sim: BatchSim, game: _T) -> _T:
+    """``copy.deepcopy(game)`` (the simulator ``sim``, or a tuple holding it and a strategy) for an exact
+    forecast of the game; a one-line ValueError from adversary ``name`` when the robot's controller cannot be
+    copied (ORCA's RVO2 simulators)."""
+    try:
+        return copy.deepcopy(game)
+    except TypeError as exc:
+        ctrl = sim.controller
+        who = spec() if callable(spec := getattr(ctrl, "spec", None)) else ctrl.name
+        raise ValueError(
+            f"{name}: the robot's controller {who!r} cannot be copied for the forecasts ({exc}); play a "
+            "strategy that needs no forecast against it"
+        ) from None
 
 
 def track(sim: BatchSim, ref: FloatArray) -> FloatArray:

@@ -59,7 +59,6 @@ the exact forecast decides. Planar or not.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -72,7 +71,7 @@ from numpy.typing import NDArray
 
 from navgame import registry
 from navgame.core import rng
-from navgame.policies.adversaries import Adversary
+from navgame.policies.adversaries import Adversary, forecast_copy
 from navgame.policies.lookahead import model_k, score_plans
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
@@ -177,7 +176,9 @@ class Falsify(Adversary):
 
     # ----------------------------------------------------------------- search
     def _plan(self, sim: BatchSim, worlds: NDArray[np.int64]) -> None:
-        _copy_game(self.name, sim.controller)  # fail at once, not only where a proposal needs certifying
+        forecast_copy(
+            self.name, sim, sim.controller
+        )  # fail at once, not only where a proposal needs certifying
         s, p = sim.state, sim.params
         m, n = p.m, p.n
         inv = 1.0 / p.rho0
@@ -245,7 +246,7 @@ class Falsify(Adversary):
             live = ~certified & (score[r] >= T)  # the model's robot is not captured
             if not live.any():
                 break
-            f_sim = _copy_game(self.name, sim)
+            f_sim = forecast_copy(self.name, sim, sim)
             mask = np.zeros(sim.batch_size, bool)
             mask[worlds[live]] = True
             f_sim.state.outcome[~mask] = TIMEOUT  # frozen: only the worlds being certified run
@@ -379,18 +380,6 @@ class ReplayPlans(Adversary):
 
     def spec(self) -> str:
         return f"{self.name}:file={self.file}"
-
-
-def _copy_game(name: str, game: Any) -> Any:
-    """A deep copy of the simulator (or of its controller) for an exact forecast, or a one-line ValueError."""
-    try:
-        return copy.deepcopy(game)
-    except TypeError as exc:
-        ctrl = getattr(game, "controller", game)
-        raise ValueError(
-            f"{name}: the robot's controller {ctrl.name!r} cannot be copied for the exact forecasts "
-            f"({exc}); play a strategy that needs no forecast against it"
-        ) from None
 
 
 def _unit(v: FloatArray) -> FloatArray:

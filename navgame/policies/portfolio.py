@@ -42,7 +42,6 @@ whose velocity comes from the agent). Planar or not: as its members.
 
 from __future__ import annotations
 
-import copy
 import math
 import numbers
 from collections.abc import Callable
@@ -52,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from navgame import registry
-from navgame.policies.adversaries import Adversary
+from navgame.policies.adversaries import Adversary, forecast_copy
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
 __all__ = ["Portfolio", "SnarePortfolio"]
@@ -174,13 +173,7 @@ class Portfolio(Adversary):
             raise ValueError(
                 f"{self.name}: member must be an index in [0, {len(self._members)}), got {member!r}"
             )
-        try:
-            f_sim, f_adv = copy.deepcopy((sim, self._members[member]))
-        except TypeError as exc:
-            raise ValueError(
-                f"{self.name}: the robot's controller {sim.controller.spec()!r} cannot be copied for the forecasts "
-                f"({exc}); play a member alone against it"
-            ) from None
+        f_sim, f_adv = forecast_copy(self.name, sim, (sim, self._members[member]))
         if self.play_as is not None:
             f_adv = self.play_as(f_adv)
         f_sim.state.outcome[~worlds] = TIMEOUT  # frozen: the kernel and the members skip finished worlds

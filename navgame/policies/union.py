@@ -30,14 +30,13 @@ world first seen after its first step is planned from where it is.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
-from navgame.policies.adversaries import Adversary
+from navgame.policies.adversaries import Adversary, forecast_copy
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
 __all__ = ["Union", "REDTEAM_MEMBERS"]
@@ -113,13 +112,7 @@ class Union(Adversary):
         blocked (the forecast ended without a capture) and the score (the capture time, or the horizon plus
         the final distance to the target: larger is better for the obstacles); and the commands it gave in the
         planned worlds, (planned worlds, horizon + 1, m, n) by step, in the order of ``worlds``' rows."""
-        try:
-            f_sim, f_adv = copy.deepcopy((sim, self._members[j]))
-        except TypeError as exc:
-            raise ValueError(
-                f"{self.name}: the robot's controller {sim.controller.name!r} cannot be copied for the forecasts "
-                f"({exc}); play a member alone against it"
-            ) from None
+        f_sim, f_adv = forecast_copy(self.name, sim, (sim, self._members[j]))
         f_adv.reset(f_sim)
         fs = f_sim.state
         fs.outcome[~worlds] = TIMEOUT  # frozen: the kernel and the members skip finished worlds
