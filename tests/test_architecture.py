@@ -300,3 +300,22 @@ def test_no_environment_variable_is_set_at_import() -> None:
         "os.environ is written when the module is imported; set it in an entry function (the CLI's "
         "prepare_process, a trainer's run, a script's main) instead: " + "; ".join(bad)
     )
+
+
+def test_the_default_k_is_written_once():
+    """navgame.sim.DEFAULT_K is the one default k: no option named ``k`` or ``*_k`` defaults to a literal."""
+    found = []
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            pairs: list[tuple[str, ast.expr | None]] = []
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                pairs.append((node.target.id, node.value))
+            elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                args = node.args.args[len(node.args.args) - len(node.args.defaults) :]
+                pairs += [(a.arg, d) for a, d in zip(args, node.args.defaults)]
+                pairs += [(a.arg, d) for a, d in zip(node.args.kwonlyargs, node.args.kw_defaults)]
+            for arg, value in pairs:
+                literal = isinstance(value, ast.Constant) and isinstance(value.value, int | float)
+                if (arg == "k" or arg.endswith("_k")) and literal and value.value not in (0, 0.0):  # type: ignore[union-attr]
+                    found.append(f"{name}:{node.lineno} {arg} = {value.value}")  # type: ignore[union-attr]
+    assert found == [], f"write navgame.sim.DEFAULT_K instead of a literal default k: {found}"

@@ -124,7 +124,9 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     assert style.color_of("adversary", models[0]) == style.color_of(
         "adversary", "ppo:elsewhere/redteam_k2.zip"
     )
-    assert style.marker_of("adversary", "swarm") == "o"  # a packaged name's fixed marker (its variants: hashed)
+    assert (
+        style.marker_of("adversary", "swarm") == "o"
+    )  # a packaged name's fixed marker (its variants: hashed)
     ctrl = ["potential_field", "greedy", "orca", "ppo:runs/a.zip", "navfn:k=2", "navfn:k=10", "navfn:k=100"]
     assert len({style.color_of("controller", c) for c in ctrl}) == len(ctrl)
     assert style.color_of("controller", "navfn") == style.color_of("controller", "navfn:k=10")

@@ -82,7 +82,7 @@ from navgame.policies.learned import (
     residual_features,
     residual_gate,
 )
-from navgame.sim import TIMEOUT, BatchSim
+from navgame.sim import DEFAULT_K, TIMEOUT, BatchSim
 from navgame.sim.observations import (
     obstacle_obs_dim,
     obstacle_observations,
@@ -588,7 +588,7 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         collision_penalty: float = 1.0,
         nf_features: float | None = None,
         safety_layer: float = 0.0,
-        safety_k: float = 10.0,
+        safety_k: float = DEFAULT_K,
         obstacle_slots: int | None = None,
     ) -> None:
         if obstacle_slots is not None and int(obstacle_slots) < 1:

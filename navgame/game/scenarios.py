@@ -51,7 +51,7 @@ from navgame.core import rng
 from navgame.core.world import SphereWorld
 from navgame.game.starts import CorridorStarts, Region, random_valid_start
 from navgame.policies import make_controller, make_target_motion
-from navgame.sim import BatchSim, SimParams
+from navgame.sim import DEFAULT_K, BatchSim, SimParams
 
 __all__ = ["Scenario", "make", "names"]
 
@@ -70,7 +70,7 @@ class Scenario:
     params: SimParams
     adversary: str = "static"
     target_motion: str = "static"
-    controller: str = "navfn:k=10"
+    controller: str = f"navfn:k={DEFAULT_K:g}"
     robot: tuple[float, ...] | None = None
     obstacles: tuple[tuple[float, ...], ...] | None = None
     target: tuple[float, ...] | None = None
@@ -94,7 +94,7 @@ class Scenario:
     def k(self) -> float:
         """The navigation function's k in the default controller (``nan`` if it is not ``navfn``)."""
         name, _args, opts = registry.parse_spec(self.controller)
-        return float(opts.get("k", 10.0)) if name == "navfn" else math.nan
+        return float(opts.get("k", DEFAULT_K)) if name == "navfn" else math.nan
 
     def sample_start(self, seeds: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Robot (B, n), obstacles (B, m, n), target (B, n) for each seed; valid, batch-independent."""
@@ -227,7 +227,7 @@ def _swarm_pair(name: str, ratio: float) -> Scenario:
         params=_benchmark_params((0.15, 0.15), ratio),
         adversary="swarm:nu1=3,nu2=5",
         target_motion="static",
-        controller="navfn:k=10",
+        controller=f"navfn:k={DEFAULT_K:g}",
         robot=(0.0, -0.75),
         obstacles=((-0.2, -0.1), (0.2, -0.1)),
         target=(0.0, 0.6),
@@ -300,7 +300,7 @@ def _random(m: int = 4, n: int = 2) -> Scenario:
         name="random",
         params=_benchmark_params((r,) * m, 3.0, n=n),
         adversary="random",
-        controller="navfn:k=10",
+        controller=f"navfn:k={DEFAULT_K:g}",
         description=f"{m} obstacles of radius {r} rho0 in {n} dimensions; starts: every sphere and the robot "
         "uniform in the workspace (valid by construction).",
         shows="generalization over starts",

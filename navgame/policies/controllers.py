@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
-from navgame.sim import BatchSim, RobotLaw
+from navgame.sim import DEFAULT_K, BatchSim, RobotLaw
 
 __all__ = [
     "Controller",
@@ -69,7 +69,7 @@ class Controller:
 class NavFnController(Controller):
     """The navigation-function law (eq. 3) with speed cap. ``k``: the tuning parameter; ``gain``: ``c``."""
 
-    k: float = 10.0
+    k: float = DEFAULT_K
     gain: float = math.inf
     law = RobotLaw.NAVFN
     name = "navfn"
@@ -176,7 +176,7 @@ class SafetyFilter(Controller):
     law = RobotLaw.FILTERED
     name = "nfsafe"
 
-    def __init__(self, inner: str | Controller = "", layer: float = 0.1, k: float = 10.0) -> None:
+    def __init__(self, inner: str | Controller = "", layer: float = 0.1, k: float = DEFAULT_K) -> None:
         if isinstance(inner, str) and not inner.strip():
             raise ValueError("nfsafe needs the controller to filter: 'nfsafe:ppo:PATH' or 'nfsafe:orca'")
         self.inner = make_controller(inner)

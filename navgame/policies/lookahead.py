@@ -17,20 +17,21 @@ import numba
 import numpy as np
 
 from navgame.core.navfn_kernels import eval_point
-from navgame.sim import BatchSim, RobotLaw
+from navgame.sim import DEFAULT_K, BatchSim, RobotLaw
 from navgame.sim.geometry import obstacle_ok, slide
 
 __all__ = ["lookahead_score", "lookahead_plan", "score_plans", "model_k"]
 
 
 def model_k(sim: BatchSim, k: float = 0.0) -> float:
-    """The k of the modelled robot: ``k`` if given, else the simulator's navfn controller's, else 10."""
+    """The k of the modelled robot: ``k`` if given, else the simulator's navfn controller's, else
+    :data:`navgame.sim.DEFAULT_K`."""
     if k:
         return float(k)
     ctrl = sim.controller
     if getattr(ctrl, "law", None) == RobotLaw.NAVFN and hasattr(ctrl, "k"):
         return float(ctrl.k)
-    return 10.0
+    return DEFAULT_K
 
 
 @numba.njit(cache=True)

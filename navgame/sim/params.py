@@ -26,7 +26,12 @@ __all__ = [
     "CONTACT",
     "STALL",
     "KINEMATIC_NAMES",
+    "DEFAULT_K",
 ]
+
+DEFAULT_K: float = 10.0
+"""The navigation function's default k: the navfn controller's, the reported phi's, the safety filter's and
+the look-ahead models' when nothing says otherwise (written once, here)."""
 
 
 class Outcome(IntEnum):
@@ -121,7 +126,7 @@ class SimParams:
     """``False``: tracking mode, a capture is recorded (``SimState.capture_time``) and the robot goes on
     tracking the moving target until the horizon (the outcome is then ``CAPTURE`` if it ever captured) or a
     collision. The benchmark and the envs keep capture as the terminal event by default."""
-    report_k: float = 10.0
+    report_k: float = DEFAULT_K
     """k used to report phi (state ``phi``) whatever the controller is.
 
     The navigation function is always evaluated on the world scaled to ``rho0 = 1`` (phi is not

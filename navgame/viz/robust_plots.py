@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from navgame import registry
+from navgame.sim import DEFAULT_K
 from navgame.viz import panels, style
 
 __all__ = ["robust_plot", "k_sweeps", "k_sweep_plot"]
@@ -122,7 +123,7 @@ def _k_of(spec: str) -> tuple[tuple[str, ...], float] | None:
         return None
     if name != "navfn":
         return None
-    k = float(opts.pop("k", 10.0))
+    k = float(opts.pop("k", DEFAULT_K))
     return (name, *map(str, args), *(f"{a}={b}" for a, b in sorted(opts.items()))), k
 
 

@@ -44,6 +44,8 @@ import matplotlib
 from matplotlib import colormaps
 from matplotlib.colors import to_hex, to_rgb
 
+from navgame.sim import DEFAULT_K
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -214,7 +216,7 @@ def _spec_name(spec: str) -> tuple[str, dict[str, str]]:
 def navfn_color(k: float) -> str:
     """The colour of a ``navfn`` controller at ``k``: a sequential colormap on ``log k``."""
     lo, hi = (math.log(v) for v in NAVFN_K_RANGE)
-    kk = float(k) if math.isfinite(float(k)) and k > 0 else 10.0
+    kk = float(k) if math.isfinite(float(k)) and k > 0 else DEFAULT_K
     u = min(1.0, max(0.0, (math.log(kk) - lo) / (hi - lo)))
     return str(to_hex(colormaps[NAVFN_CMAP](0.45 + 0.55 * u)))
 
@@ -235,9 +237,9 @@ def _family(kind: str, spec: str) -> tuple[str, bool]:
     name, opts = _spec_name(spec)
     if kind == "controller" and name == "navfn":
         try:
-            k = float(opts.pop("k", 10.0))
+            k = float(opts.pop("k", DEFAULT_K))
         except ValueError:
-            k = 10.0
+            k = DEFAULT_K
         return navfn_color(k), bool(opts)
     table = ADVERSARY_COLORS if kind == "adversary" else CONTROLLER_COLORS
     model = _model_of(spec) if name == "ppo" else ""
