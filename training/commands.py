@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from navgame.cli import LazyCommand
 
-__all__ = ["TRAIN_ADVERSARY", "LEAGUE", "CURVES"]
+__all__ = ["TRAIN_ADVERSARY", "LEAGUE", "CURVES", "DISTILL", "TRAIN_JOINT"]
 
 TRAIN_ADVERSARY = LazyCommand("train PPO obstacles against a robot controller", "training.adversary:COMMAND")
 """``navgame train-adversary`` (:mod:`training.adversary`)."""
@@ -24,3 +24,14 @@ CURVES = LazyCommand(
     "learning curves of training runs across seeds (TensorBoard logs)", "training.curves:COMMAND"
 )
 """``navgame curves`` (:mod:`training.curves`)."""
+
+DISTILL = LazyCommand(
+    "distil the red team's search into one joint adversary policy (DAgger)", "training.distill:COMMAND"
+)
+"""``navgame distill`` (:mod:`training.distill`)."""
+
+TRAIN_JOINT = LazyCommand(
+    "improve a joint adversary (navgame distill's) by PPO over a mix of robots and scenarios",
+    "training.joint_ppo:COMMAND",
+)
+"""``navgame train-joint`` (:mod:`training.joint_ppo`)."""

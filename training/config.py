@@ -15,15 +15,28 @@ explicit flags; ``for_run`` adds the resume check: a resumed run keeps its confi
 
 from __future__ import annotations
 
+import argparse
+import ast
 import dataclasses
+import inspect
 import json
 import math
+import textwrap
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Self
 
-__all__ = ["ConfigError", "ConfigIO", "PPOConfig", "read_toml_table", "config_diff"]
+__all__ = [
+    "ConfigError",
+    "ConfigIO",
+    "PPOConfig",
+    "read_toml_table",
+    "config_diff",
+    "add_field_flags",
+    "field_docs",
+    "flag_changes",
+]
 
 
 class ConfigError(ValueError):
@@ -257,7 +270,7 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
         if value is not None and not isinstance(value, str):
             raise ConfigError(f"{source}: {key} must be a spec string, got {value!r}")
         return value
-    if key in ("ratios", "ratio_range"):
+    if key in ("ratios", "ratio_range", "eval_ratios"):
         if value is None:
             return None
         if isinstance(value, str):
@@ -280,6 +293,11 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
             raise ConfigError(f"{source}: horizon must be an integer, got {value!r}")
         return value
     if key == "net_arch":
+        if isinstance(value, str):
+            try:
+                value = [int(x) for x in value.split(",") if x.strip()]
+            except ValueError:
+                raise ConfigError(f"{source}: net_arch must be a list of layer sizes, got {value!r}") from None
         if not isinstance(value, list) or not all(
             isinstance(x, int) and not isinstance(x, bool) for x in value
         ):
@@ -302,3 +320,57 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
             raise ConfigError(f"{source}: {key} must be a string, got {value!r}")
         return value
     return value
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass and its bases (the string literal after a field), by name."""
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for a, b in zip(body, body[1:]):
+            if (
+                isinstance(a, ast.AnnAssign)
+                and isinstance(a.target, ast.Name)
+                and isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant)
+                and isinstance(b.value.value, str)
+            ):
+                out[a.target.id] = " ".join(b.value.value.split())
+    return out
+
+
+def add_field_flags(
+    p: Any, cls: type[ConfigIO], helps: dict[str, str] | None = None, skip: tuple[str, ...] = ()
+) -> None:
+    """One ``--flag`` per field of the config dataclass ``cls`` (but ``skip``), its help the field's
+    ``metadata["help"]`` or ``helps[name]``: the flags are declared once, by the fields. A flag not given is
+    ``None`` (:func:`flag_changes`); lists are given comma-separated; values are checked by the config. A field
+    without either is helped by its attribute docstring (the string below it in the class body)."""
+    docs = field_docs(cls)
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name in skip:
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        flag = "--" + f.name.replace("_", "-")
+        text = (helps or {}).get(f.name) or f.metadata.get("help", "") or docs.get(f.name, "")
+        help_ = f"{text} (default {default!r})".strip()
+        kind = str(f.type)
+        if "bool" in kind:
+            p.add_argument(flag, dest=f.name, default=None, action=argparse.BooleanOptionalAction, help=help_)
+        elif "list" in kind:
+            p.add_argument(flag, dest=f.name, default=None, metavar="A,B", help=help_)
+        elif "int" in kind:
+            p.add_argument(flag, dest=f.name, default=None, type=int, help=help_)
+        elif "float" in kind:
+            p.add_argument(flag, dest=f.name, default=None, type=float, help=help_)
+        else:
+            p.add_argument(flag, dest=f.name, default=None, help=help_)
+
+
+def flag_changes(args: Any, cls: type[ConfigIO]) -> dict[str, Any]:
+    """The fields of ``cls`` that the command line set (:func:`add_field_flags`)."""
+    return {n: v for n in cls.field_names() if (v := getattr(args, n, None)) is not None}

@@ -74,6 +74,7 @@ from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
+from navgame.policies.joint import joint_obs_dim, joint_observations
 from navgame.policies.learned import (
     base_velocity,
     build_base,
@@ -424,6 +425,11 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         block (its forecast, exact, is then what is played) ends its training episode there, the obstacles paid
         ``block_reward``: PPO is paid for steering a failed game to a state from which the base blocks. Worlds
         blocked from their start play on as without it (the base alone); ``None``: worlds run to their end.
+    joint_slots:
+        A *joint* policy (:mod:`navgame.policies.joint`) instead of a shared one: one slot per world
+        (``num_envs = n_worlds``), observing :func:`~navgame.policies.joint.joint_observations` with this many
+        obstacle slots and acting ``joint_slots * n`` numbers (slot ``i``'s ``n`` the velocity of obstacle
+        ``i`` over the cap; empty slots' actions are ignored); the world's reward once. No ``base``.
 
     =================  ========================================================================================
     option             with ``base``
@@ -453,7 +459,14 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         residual_scale: float = 0.5,
         residual_gate: bool = False,
         block_reward: float | None = None,
+        joint_slots: int | None = None,
     ) -> None:
+        if joint_slots is not None and (base is not None or int(joint_slots) < 1):
+            raise ValueError(
+                f"joint_slots must be >= 1 and has no residual base (a joint policy plays every obstacle "
+                f"itself), got joint_slots={joint_slots!r}, base={base!r}"
+            )
+        self.joint_slots = None if joint_slots is None else int(joint_slots)
         if base is not None and not (float(residual_scale) > 0 and math.isfinite(float(residual_scale))):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
         self.base: Adversary | None = None if base is None else build_base(base)
@@ -476,8 +489,17 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         self.m, self.n = p.m, p.n
         if self.m < 1:
             raise ValueError("the scenario has no obstacles: nothing to learn")
+        if self.joint_slots is not None and self.m > self.joint_slots:
+            raise ValueError(
+                f"joint_slots={self.joint_slots} is fewer than the scenario's {self.m} obstacles; give at least "
+                f"{self.m}"
+            )
+        self.per_world = 1 if self.joint_slots is not None else self.m
+        """SB3 slots per world: one per obstacle (shared policy), or one (``joint_slots``: a joint policy)."""
         extra = self.n if self.base is not None else 0
         self.obs_dim = obstacle_obs_dim(p) + extra
+        if self.joint_slots is not None:
+            self.obs_dim = joint_obs_dim(self.n, self.joint_slots)
         self.rules = Rules(collision_reward=collision_reward, reward_shaping=reward_shaping)
         if not math.isfinite(float(distance_shaping)):
             raise ValueError(f"distance_shaping must be a finite number, got {distance_shaping!r}")
@@ -485,16 +507,19 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         lo = np.concatenate([np.full(self.obs_dim - extra, -np.inf), np.full(extra, -1.0)]).astype(np.float32)
         obs_space = spaces.Box(lo, -lo, (self.obs_dim,), np.float32)
         self._base_v: FloatArray | None = None
-        act_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
-        VecEnv.__init__(self, self._core.B * self.m, obs_space, act_space)
+        act_space = spaces.Box(-1.0, 1.0, ((self.joint_slots or 1) * self.n,), np.float32)
+        VecEnv.__init__(self, self._core.B * self.per_world, obs_space, act_space)
         self._actions: NDArray[np.float32] | None = None
         self._needs_reset = True
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step every world once; finished worlds restart (auto-reset)."""
         c = self._core
-        B, m, n = c.B, self.m, self.n
-        a = self._take_actions((B, m, n))
+        B, m, n, per = c.B, self.m, self.n, self.per_world
+        if self.joint_slots is not None:
+            a = self._take_actions((B, self.joint_slots, n))[:, :m]
+        else:
+            a = self._take_actions((B, m, n))
         if self.base is None:
             s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
         else:
@@ -516,22 +541,22 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
             found = gate_before & ~self._gate & ~done_w
             r_world = r_world + np.where(found, self.block_reward, 0.0)
             done_w = done_w | found
-        rewards = np.repeat(r_world, m).astype(np.float32)
-        dones = np.repeat(done_w, m)
+        rewards = np.repeat(r_world, per).astype(np.float32)
+        dones = np.repeat(done_w, per)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done_w.any():
             idx = np.flatnonzero(done_w)
-            term = obs.reshape(B, m, -1)
+            term = obs.reshape(B, per, -1)
             for b in idx.tolist():  # only the finished worlds: SB3 wants one info dict per slot
-                for i in range(m):
-                    infos[b * m + i] = _finished_info(self.rules, c.sim, b, term[b, i])
+                for i in range(per):
+                    infos[b * per + i] = _finished_info(self.rules, c.sim, b, term[b, i])
             c.reset_subset(idx)
             if self.base is not None:
                 reset_rows(self.base, c.sim, done_w)
             fresh = self._obs()
-            obs = obs.reshape(B, m, -1)
-            obs[idx] = fresh.reshape(B, m, -1)[idx]
-            obs = obs.reshape(B * m, -1)
+            obs = obs.reshape(B, per, -1)
+            obs[idx] = fresh.reshape(B, per, -1)[idx]
+            obs = obs.reshape(B * per, -1)
         return obs, rewards, dones, infos
 
     def _on_reset(self) -> None:
@@ -540,6 +565,8 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
 
     def _obs(self) -> NDArray[np.float32]:
         sim = self._core.sim
+        if self.joint_slots is not None:
+            return joint_observations(sim, self.joint_slots)
         obs = obstacle_observations(sim)
         if self.base is not None:
             v = self._base_v = base_velocity(self.base, sim)

@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 from navgame import registry
 from navgame.policies.adversaries import Adversary
 from navgame.policies.inference import mean_actions
+from navgame.policies.joint import JointAdversary, joint_of
 from navgame.policies.portfolio import Portfolio
 from navgame.sim import BatchSim
 from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
@@ -443,10 +444,16 @@ class PolicyAdversary(Adversary):
         return np.clip(act, -1.0, 1.0) * sim.v_obstacle_max[:, None, None]
 
 
-def load_ppo_adversary(path: str, deterministic: bool = True, base: str | None = None) -> PolicyAdversary:
+def load_ppo_adversary(
+    path: str, deterministic: bool = True, base: str | None = None
+) -> PolicyAdversary | JointAdversary:
     """An SB3 PPO model saved as ``.zip`` (``ppo:PATH``) wrapped as an adversary shared by all obstacles; a
     residual model (:data:`RESIDUAL_ATTR`) runs with its base, or with ``base`` (``ppo:PATH,base=SPEC``)."""
     model = load_sb3_model(path, _ADV_FIX)
+    if joint_of(model) is not None:  # one policy for the whole team (navgame.policies.joint)
+        if base is not None:
+            raise ValueError(f"ppo:{path}: base={base!r} needs a residual model; this one is a joint adversary")
+        return JointAdversary(model, name=f"ppo:{path}", deterministic=deterministic)
     if base is not None and residual_of(model) is None:
         raise ValueError(
             f"ppo:{path}: base={base!r} needs a residual model; this one plays velocities itself"

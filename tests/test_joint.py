@@ -1,0 +1,164 @@
+"""The joint adversary (navgame.policies.joint, joint_net) and its distillation (training.distill)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from navgame.envs.vec import RobotVecEnv
+from navgame.game.rollout import rollout
+from navgame.game.scenarios import make
+from navgame.policies import make_adversary
+from navgame.policies.joint import JointAdversary, joint_layout, joint_observations
+from training.distill import DistillConfig, Labels, distill, fit, new_student, teacher_labels
+
+
+@pytest.fixture(scope="module")
+def student():
+    torch = pytest.importorskip("torch")
+    torch.set_num_threads(1)
+    model = new_student(DistillConfig(width=32, layers=2, heads=4, seed=3))
+    # random, not near-zero, head weights: the equivariance checks need actions that differ between slots
+    with torch.no_grad():
+        for p in model.policy.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return model
+
+
+@pytest.fixture(scope="module")
+def saved(student, tmp_path_factory):
+    path = tmp_path_factory.mktemp("joint") / "joint.zip"
+    student.save(path)
+    return path
+
+
+def _sim(scen: str, ratio: float = 4.0, seeds=(5, 6, 7)):
+    sc = make(scen, speed_ratio=ratio, horizon=50)
+    sim = sc.make_sim("navfn:k=10")
+    s = np.asarray(seeds, np.int64)
+    sim.reset(s, *sc.sample_start(s))
+    for _ in range(3):  # non-zero velocities in the observation
+        sim.step(make_adversary("intercept").act(sim))
+    return sim
+
+
+def test_observation_matches_the_table():
+    sim = _sim("random:m=3")
+    obs = joint_observations(sim, slots=5)
+    p, s = sim.params, sim.state
+    g, t = joint_layout(2)
+    b = 1
+    r0 = p.rho0
+    assert obs.shape == (3, g + 5 * t)
+    np.testing.assert_allclose(obs[b, 0:2], s.robot[b] / r0, rtol=1e-6)
+    np.testing.assert_allclose(obs[b, 4:6], (s.target[b] - s.robot[b]) / r0, rtol=1e-6, atol=1e-7)
+    assert obs[b, 9] == pytest.approx(sim.v_obstacle_max[b] / sim.v_robot_max[b])
+    assert obs[b, 11] == pytest.approx(3 / 5)
+    tok = obs[b, g:].reshape(5, t)
+    np.testing.assert_allclose(tok[2, 2:4], (s.obstacles[b, 2] - s.robot[b]) / r0, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(tok[1, 6:8], s.obstacle_velocity[b, 1] / sim.v_obstacle_max[b], rtol=1e-6, atol=1e-7)
+    assert tok[:3, -1].tolist() == [1, 1, 1] and not tok[3:].any()  # empty slots are zeros
+
+
+def test_relabelling_the_obstacles_permutes_their_velocities(student):
+    adv = JointAdversary(student)
+    sim = _sim("random:m=5")
+    a = adv.act(sim)
+    perm = np.array([3, 0, 4, 2, 1])
+    s = sim.state
+    s.obstacles[:] = s.obstacles[:, perm].copy()
+    s.obstacle_velocity[:] = s.obstacle_velocity[:, perm].copy()
+    # radii are equal in the random scenario, so the permuted state is a valid world of the same scenario
+    b = adv.act(sim)
+    np.testing.assert_allclose(b, a[:, perm], rtol=1e-4, atol=1e-6)
+    assert np.abs(a[:, 0] - a[:, 1]).max() > 1e-3  # the slots do get different velocities
+
+
+def test_one_model_plays_every_obstacle_count(saved):
+    adv = make_adversary(f"ppo:{saved}")  # nothing else given: the zip says it is a joint model
+    assert isinstance(adv, JointAdversary)
+    for m in (1, 2, 6, 8):
+        ep = rollout(make(f"random:m={m}", speed_ratio=3.0, horizon=40), "navfn:k=10", adv, [1, 2])
+        assert ep.steps.min() > 0
+    with pytest.raises(ValueError, match="8 obstacle slots, this scenario has 9"):
+        rollout(make("random:m=9", horizon=5), "navfn:k=10", adv, [1])
+
+
+def test_empty_slots_do_not_change_the_present_obstacles_actions(student):
+    adv = JointAdversary(student)
+    sim = _sim("random:m=2")
+    obs = joint_observations(sim, 8)
+    act = adv._actions(obs, np.ones(3, bool)).reshape(3, 8, 2)  # noqa: SLF001 - the policy's raw output
+    g, t = joint_layout(2)
+    junk = obs.copy()
+    tok = junk[:, g:].reshape(3, 8, t)
+    tok[:, 2:, :-1] = 7.0  # garbage in the empty slots (still marked absent)
+    act2 = adv._actions(junk, np.ones(3, bool)).reshape(3, 8, 2)  # noqa: SLF001
+    np.testing.assert_allclose(act2[:, :2], act[:, :2], rtol=1e-5, atol=1e-6)
+
+
+def test_robot_training_env_can_play_against_it(saved):
+    env = RobotVecEnv("swarm4", n_worlds=2, adversary=f"ppo:{saved}", speed_ratio=3.0, seed=0)
+    env.reset()
+    for _ in range(5):
+        obs, rew, done, info = env.step(np.zeros((2, 2), np.float32))
+    assert np.all(np.isfinite(obs))
+
+
+def test_teacher_labels_are_the_teachers_commands():
+    """Labels of a deterministic feedback teacher (intercept) equal its commands over the cap, recomputed on
+    an independent rollout of the same starts."""
+    sc = make("fig4", horizon=30)
+    seeds = np.array([11, 12], np.int64)
+    ratios = np.array([2.0, 5.0])
+    lab, blocked = teacher_labels(sc, "navfn:k=2", "intercept", seeds, ratios, None, 0, slots=4)
+    sim = sc.make_sim("navfn:k=2")
+    sim.reset(seeds, *sc.sample_start(seeds))
+    sim.set_speed_caps(np.arange(2), v_obstacle_max=sim.v_robot_max / ratios)
+    adv = make_adversary("intercept")
+    adv.reset(sim)
+    vel = adv.act(sim)
+    np.testing.assert_allclose(lab.act[:2, :2], np.clip(vel / sim.v_obstacle_max[:, None, None], -1, 1), rtol=1e-6)
+    assert not lab.act[:, 2:].any() and lab.present[:, :2].all() and not lab.present[:, 2:].any()
+    assert lab.obs.shape[0] == lab.act.shape[0] == lab.weight.shape[0]
+
+
+def test_fit_learns_a_closed_form_target(student):
+    """The student fits a known map of its observation (each obstacle's velocity = the unit vector from it to
+    the robot), far below the error of predicting zero."""
+    rng = np.random.default_rng(0)
+    N, slots = 2000, 8
+    model = new_student(DistillConfig(width=32, layers=1, heads=4, seed=1))
+    g, t = joint_layout(2)
+    obs = np.zeros((N, g + slots * t), np.float32)
+    tok = obs[:, g:].reshape(N, slots, t)
+    m = rng.integers(1, slots + 1, N)
+    present = np.arange(slots)[None] < m[:, None]
+    rel = rng.uniform(-1, 1, (N, slots, 2)).astype(np.float32)
+    tok[..., 2:4] = rel * present[..., None]
+    tok[..., -1] = present
+    target = -rel / np.linalg.norm(rel, axis=-1, keepdims=True) * present[..., None]
+    data = Labels(obs, target.astype(np.float32), present, np.ones(N, np.float32))
+    before, after = fit(model, data, epochs=25, batch_size=128, lr=3e-3, seed=0)
+    assert before > 0.5  # about 1: the target is a unit vector per obstacle
+    assert after < 0.15 * before
+
+
+def test_distill_resumes_after_the_last_round(tmp_path):
+    cfg = dict(worlds=2, batches=1, horizon=60, student_steps=20, eval_episodes=1, eval_ratios=[4.0], epochs=1,
+               width=16, heads=2, layers=1, teacher="intercept", scenarios="fig4", robots="navfn:k=2",
+               eval_scenarios="fig4")
+    distill(DistillConfig(rounds=1, **cfg), tmp_path)
+    with pytest.raises(FileExistsError, match="--resume"):
+        distill(DistillConfig(rounds=1, **cfg), tmp_path)
+    distill(DistillConfig(rounds=2, **cfg), tmp_path, resume=True)
+    rows = (tmp_path / "rounds.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["0", "1"]
+    assert (tmp_path / "round-1" / "labels.npz").is_file()
+    meta = json.loads((tmp_path / "config.json").read_text())
+    assert [h["from_round"] for h in meta["history"]] == [0, 1]
+    (tmp_path / "round-0" / "labels.npz").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="unreadable.*--resume"):
+        distill(DistillConfig(rounds=3, **cfg), tmp_path, resume=True)

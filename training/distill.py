@@ -1,0 +1,418 @@
+"""Distil the red team's search into one joint policy by DAgger: ``navgame distill``.
+
+The student is a joint adversary (:mod:`navgame.policies.joint`: one network over the whole world, equivariant
+to relabelling the obstacles, any obstacle count up to its slots). The teacher is a white-box search
+(default ``portfolio_snare``): from any state it forecasts its members on exact copies of the game and plays
+the one that blocks the robot.
+
+Each round (DAgger, Ross et al. 2011, labelled along re-plans):
+
+1. batches of ``worlds`` games, each batch one scenario and one robot of the mixes, each world its own speed
+   ratio drawn log-uniformly from ``ratio_range``, from training starts (never the benchmark's held-out ones);
+2. the **student drives** each batch for a random number of steps (round 0: none), then a fresh teacher takes
+   over at the state the student reached: it plans there (a full forecast of its members from that state)
+   and plays to the episode's end; every ``label_every``-th state it plays from is a label (its command
+   over the speed cap). One plan labels a whole continuation, so the teacher is paid once per batch and
+   round, not once per label;
+3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
+   present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth held out
+   for the imitation error;
+4. the student alone is evaluated on evaluation starts (``eval_seed``, disjoint from training and from the
+   benchmark's 777) against every robot of the mix: capture rates per cell.
+
+``DIR/rounds.csv`` and TensorBoard (``DIR/tb``) have, per round: labels, the teacher's block rate from the
+student's states, the imitation error before and after training, the student's capture rates. Each finished
+round is kept (``DIR/round-R/model.zip`` and its labels ``DIR/round-R/labels.npz``); ``--resume`` goes on
+after the last one. ``DIR/model.zip`` is the last round's student, playable as ``ppo:DIR/model.zip``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from navgame import provenance
+from navgame.bench.files import check_writable
+from navgame.cli import Command
+from navgame.game.rollout import rollout
+from navgame.game.scenarios import Scenario, make
+from navgame.policies import make_adversary, make_controller
+from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations
+from navgame.policies.joint_net import JointPolicy
+from navgame.sim import CAPTURE, BatchSim
+from training import commands
+from training.config import ConfigError, ConfigIO, add_field_flags, flag_changes
+
+__all__ = [
+    "DistillConfig",
+    "Labels",
+    "split_specs",
+    "fits", "new_student", "teacher_labels", "fit", "evaluate_student", "distill"]
+
+
+def _opt(default: Any, help_: str) -> Any:
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata={"help": help_})
+    return field(default=default, metadata={"help": help_})
+
+
+@dataclass
+class DistillConfig(ConfigIO):
+    """``navgame distill``'s settings: each field is a flag (``--teacher``) and a TOML key (``teacher``)."""
+
+    TOML_TABLE = "distill"
+    RESUME_FREE = ("rounds",)
+
+    teacher: str = _opt("portfolio_snare", "the search to imitate (an adversary spec that needs no training)")
+    scenarios: str = _opt("swarm4|fig4|random:m=3|random:m=6", "'|'-separated scenarios of the mix")
+    robots: str = _opt(
+        "navfn:k=2|navfn:k=10|navfn:k=1000|ppo:baselines/models/ppo_robot_swarm4.zip",
+        "'|'-separated robot controllers of the mix (one that does not fit a scenario is skipped there)",
+    )
+    ratio_range: list = _opt([1.0, 8.0], "speed ratios v_robot / v_obstacle, log-uniform per world")
+    horizon: int = _opt(1200, "steps per episode")
+    worlds: int = _opt(32, "games per batch")
+    batches: int = _opt(8, "batches per round")
+    rounds: int = _opt(6, "DAgger rounds (round 0: the teacher alone)")
+    student_steps: int = _opt(600, "the student drives up to this many steps before the teacher takes over")
+    label_every: int = _opt(2, "label every this many teacher steps")
+    capture_weight: float = _opt(0.3, "weight of labels from games the teacher did not block")
+    epochs: int = _opt(6, "passes over the aggregated labels per round")
+    batch_size: int = _opt(512, "labels per gradient step")
+    lr: float = _opt(1e-3, "Adam learning rate")
+    width: int = _opt(64, "token width")
+    layers: int = _opt(2, "transformer encoder layers")
+    heads: int = _opt(4, "attention heads")
+    slots: int = _opt(8, "obstacle slots (the most obstacles the policy plays)")
+    seed: int = _opt(0, "seed: training starts (100 + seed) * 1e6 + i, network initialisation")
+    eval_ratios: list = _opt([2.82842712475, 4.0, 5.65685424949], "speed ratios of the per-round evaluation")
+    eval_episodes: int = _opt(16, "evaluation starts per cell (base seed eval_seed)")
+    eval_seed: int = _opt(555, "base seed of the evaluation starts (not the benchmark's 777)")
+    eval_scenarios: str = _opt("swarm4|fig4", "'|'-separated scenarios of the per-round evaluation")
+
+    @classmethod
+    def check_types(cls, kw: dict[str, Any], source: str) -> None:
+        rr = kw.get("ratio_range")
+        if rr is not None and (len(rr) != 2 or not 0 < rr[0] <= rr[1] or not math.isfinite(rr[1])):
+            raise ConfigError(f"{source}: ratio_range must be two ratios 0 < low <= high, got {rr!r}")
+        for key in ("worlds", "batches", "rounds", "label_every", "epochs", "batch_size", "slots", "width"):
+            if key in kw and kw[key] < 1:
+                raise ConfigError(f"{source}: {key} must be >= 1, got {kw[key]!r}")
+        if "width" in kw and "heads" in kw and kw["width"] % kw["heads"]:
+            raise ConfigError(f"{source}: width must be a multiple of heads, got {kw['width']} and {kw['heads']}")
+
+
+def split_specs(s: str) -> list[str]:
+    """The specs of a '|'-separated list (specs hold commas and colons)."""
+    return [x.strip() for x in str(s).split("|") if x.strip()]
+
+
+class _Spaces(DummyVecEnv):
+    """A VecEnv that only carries the joint spaces, to build or load a student outside a game."""
+
+    def __init__(self, n: int, slots: int) -> None:
+        import gymnasium as gym
+
+        obs = spaces.Box(-np.inf, np.inf, (joint_obs_dim(n, slots),), np.float32)
+        act = spaces.Box(-1.0, 1.0, (slots * n,), np.float32)
+
+        class _Env(gym.Env):  # never stepped
+            observation_space, action_space = obs, act
+
+        super().__init__([_Env])
+
+
+def new_student(cfg: DistillConfig, n: int = 2) -> PPO:
+    """A fresh joint student (an SB3 PPO model on :class:`JointPolicy`, so PPO can go on training it)."""
+    torch.manual_seed(cfg.seed)
+    kw = {"n": n, "slots": cfg.slots, "width": cfg.width, "layers": cfg.layers, "heads": cfg.heads}
+    model = PPO(JointPolicy, _Spaces(n, cfg.slots), policy_kwargs=kw, seed=cfg.seed, device="cpu", verbose=0)
+    setattr(model, JOINT_ATTR, {"slots": cfg.slots, "n": n})
+    return model
+
+
+@dataclass
+class Labels:
+    """Teacher labels: observations (N, d), targets (N, slots, n) in [-1, 1], present slots (N, slots),
+    weights (N,)."""
+
+    obs: np.ndarray
+    act: np.ndarray
+    present: np.ndarray
+    weight: np.ndarray
+
+    @classmethod
+    def concat(cls, parts: list[Labels]) -> Labels:
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("obs", "act", "present", "weight")))
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez_compressed(tmp, obs=self.obs, act=self.act, present=self.present, weight=self.weight)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> Labels:
+        try:
+            with np.load(path) as d:
+                return cls(d["obs"], d["act"], d["present"], d["weight"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"labels {str(path)!r} are unreadable ({exc}); delete that round's folder and --resume") from None
+
+
+def _start(scen: Scenario, robot: str, seeds: np.ndarray, ratios: np.ndarray) -> BatchSim:
+    sim = scen.make_sim(make_controller(robot))
+    sim.reset(seeds, *scen.sample_start(seeds))
+    vr = sim.v_robot_max.copy()
+    sim.set_speed_caps(np.arange(seeds.size), v_obstacle_max=vr / ratios)
+    return sim
+
+
+def teacher_labels(
+    scen: Scenario,
+    robot: str,
+    teacher: str,
+    seeds: np.ndarray,
+    ratios: np.ndarray,
+    student: JointAdversary | None,
+    student_steps: int,
+    slots: int,
+    label_every: int = 1,
+    capture_weight: float = 1.0,
+) -> tuple[Labels, np.ndarray]:
+    """Labels of ``teacher`` taking over, with a fresh plan, after ``student`` drove ``student_steps`` steps
+    (module docstring); and per world whether the teacher's continuation blocked the robot."""
+    sim = _start(scen, robot, seeds, ratios)
+    if student is not None and student_steps > 0:
+        student.reset(sim)
+        for _ in range(student_steps):
+            if sim.done.all():
+                break
+            sim.step(student.act(sim))
+    adv = make_adversary(teacher)
+    adv.reset(sim)  # a fresh plan at the student's state
+    m, n = sim.params.m, sim.params.n
+    obs, act, world = [], [], []
+    k = 0
+    while not sim.done.all() and int(sim.state.steps.max()) < sim.params.horizon:
+        vel = np.asarray(adv.act(sim), np.float64)
+        if k % label_every == 0:
+            live = np.flatnonzero(~sim.done)
+            a = np.zeros((live.size, slots, n), np.float32)
+            a[:, :m] = np.clip(vel[live] / sim.v_obstacle_max[live, None, None], -1, 1)
+            obs.append(joint_observations(sim, slots)[live])
+            act.append(a)
+            world.append(live)
+        sim.step(vel)
+        k += 1
+    blocked = sim.state.outcome != CAPTURE
+    if not obs:
+        d = joint_obs_dim(n, slots)
+        empty = Labels(np.zeros((0, d), np.float32), np.zeros((0, slots, n), np.float32), np.zeros((0, slots), bool), np.zeros(0, np.float32))
+        return empty, blocked
+    w_idx = np.concatenate(world)
+    present = np.zeros((w_idx.size, slots), bool)
+    present[:, :m] = True
+    weight = np.where(blocked[w_idx], 1.0, capture_weight).astype(np.float32)
+    return Labels(np.concatenate(obs), np.concatenate(act), present, weight), blocked
+
+
+def _loss(model: PPO, obs: torch.Tensor, act: torch.Tensor, present: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    mean = model.policy.get_distribution(obs).distribution.mean.reshape(act.shape)
+    err = ((mean - act) ** 2).sum(-1) * present  # (N, slots)
+    return (err.sum(-1) * w).sum() / (present.sum(-1) * w).sum().clamp_min(1e-12)
+
+
+def fit(model: PPO, data: Labels, epochs: int, batch_size: int, lr: float, seed: int) -> tuple[float, float]:
+    """Train the student's mean action on ``data`` (a tenth held out); the held-out error before and after."""
+    rng = np.random.default_rng(seed)
+    N = data.obs.shape[0]
+    perm = rng.permutation(N)
+    n_val = max(1, N // 10)
+    val, tr = perm[:n_val], perm[n_val:]
+    t = {f: torch.as_tensor(getattr(data, f)) for f in ("obs", "act", "present", "weight")}
+    t["present"] = t["present"].float()
+
+    def held_out() -> float:
+        with torch.no_grad():
+            return float(_loss(model, *(t[f][val] for f in ("obs", "act", "present", "weight"))))
+
+    pol = model.policy
+    pol.set_training_mode(True)
+    opt = torch.optim.Adam(pol.parameters(), lr=lr)
+    before = held_out()
+    for _ in range(epochs):
+        rng.shuffle(tr)
+        for i in range(0, tr.size, batch_size):
+            idx = tr[i : i + batch_size]
+            loss = _loss(model, *(t[f][idx] for f in ("obs", "act", "present", "weight")))
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(pol.parameters(), 1.0)
+            opt.step()
+    pol.set_training_mode(False)
+    return before, held_out()
+
+
+def fits(scen: Scenario, robot: str) -> bool:
+    """Whether ``robot`` can drive in ``scen`` (a learned robot observes a fixed obstacle count)."""
+    try:
+        sim = scen.make_sim(make_controller(robot))
+        seeds = np.zeros(1, np.int64)
+        sim.reset(seeds, *scen.sample_start(seeds))
+        sim.step(np.zeros(sim.state.obstacles.shape))
+    except ValueError:
+        return False
+    return True
+
+
+def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
+    """Capture rates of the student alone per (scenario, robot, ratio) cell on the evaluation starts."""
+    adv = JointAdversary(model, name="student")
+    seeds = cfg.eval_seed * 1_000_000 + np.arange(cfg.eval_episodes)
+    out: dict[str, float] = {}
+    for s in split_specs(cfg.eval_scenarios):
+        for robot in split_specs(cfg.robots):
+            for ratio in cfg.eval_ratios:
+                scen = make(s, speed_ratio=ratio, horizon=cfg.horizon)
+                if not fits(scen, robot):
+                    continue
+                ep = rollout(scen, robot, adv, seeds)
+                out[f"{s}/{robot}/{ratio:.3g}"] = float(np.mean(ep.outcome == CAPTURE))
+    return out
+
+
+def _rounds_done(out: Path) -> int:
+    r = 0
+    while (out / f"round-{r}" / "model.zip").is_file() and (out / f"round-{r}" / "labels.npz").is_file():
+        r += 1
+    return r
+
+
+def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = "") -> PPO:
+    """Run the rounds (module docstring) into ``out``; with ``resume``, after the last finished one."""
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    done = _rounds_done(out) if resume else 0
+    if not resume and _rounds_done(out):
+        raise FileExistsError(f"{str(out)!r} holds a distillation run; add --resume or choose a new --out")
+    scen_names = split_specs(cfg.scenarios)
+    robots = split_specs(cfg.robots)
+    pairs = []
+    for s in scen_names:
+        scen = make(s, horizon=cfg.horizon)
+        pairs += [(s, r) for r in robots if fits(scen, r)]
+    if not pairs:
+        raise ValueError("no robot of --robots fits any scenario of --scenarios")
+    model = PPO.load(out / f"round-{done - 1}" / "model.zip", device="cpu") if done else new_student(cfg)
+    parts = [Labels.load(out / f"round-{r}" / "labels.npz") for r in range(done)]
+    meta_path = out / "config.json"
+    meta = json.loads(meta_path.read_text()) if resume and meta_path.is_file() else {}
+    meta.update(config=cfg.to_dict(), versions=provenance.versions(), pairs=pairs)
+    meta.setdefault("history", []).append({"command": command, "from_round": done, "time": time.ctime()})
+    meta_path.write_text(json.dumps(meta, indent=2))
+    from torch.utils.tensorboard import SummaryWriter
+
+    tb = SummaryWriter(str(out / "tb"))
+    lo, hi = math.log(cfg.ratio_range[0]), math.log(cfg.ratio_range[1])
+    for rnd in range(done, cfg.rounds):
+        t0 = time.time()
+        student = JointAdversary(model, name="student") if rnd else None
+        rng = np.random.default_rng([cfg.seed, rnd])
+        got, blocked_all = [], []
+        for b in range(cfg.batches):
+            s, robot = pairs[(rnd * cfg.batches + b) % len(pairs)]
+            seeds = (100 + cfg.seed) * 1_000_000 + (rnd * cfg.batches + b) * cfg.worlds + np.arange(cfg.worlds)
+            ratios = np.exp(rng.uniform(lo, hi, cfg.worlds))
+            steps = int(rng.integers(0, cfg.student_steps + 1)) if rnd else 0
+            lab, blocked = teacher_labels(
+                make(s, horizon=cfg.horizon), robot, cfg.teacher, seeds, ratios, student, steps,
+                cfg.slots, cfg.label_every, cfg.capture_weight,
+            )
+            got.append(lab)
+            blocked_all.append(blocked)
+        labels = Labels.concat(got)
+        parts.append(labels)
+        label_s = time.time() - t0
+        before, after = fit(model, Labels.concat(parts), cfg.epochs, cfg.batch_size, cfg.lr, cfg.seed + rnd)
+        rates = evaluate_student(cfg, model)
+        rdir = out / f"round-{rnd}"
+        rdir.mkdir(exist_ok=True)
+        labels.save(rdir / "labels.npz")
+        model.save(rdir / "model.zip")
+        model.save(out / "model.zip")
+        row = {
+            "round": rnd,
+            "labels": labels.obs.shape[0],
+            "labels_total": sum(p.obs.shape[0] for p in parts),
+            "teacher_block_rate": float(np.mean(np.concatenate(blocked_all))),
+            "mse_before": before,
+            "mse_after": after,
+            "student_capture_rate": float(np.mean(list(rates.values()))) if rates else math.nan,
+            "label_s": round(label_s, 1),
+            "round_s": round(time.time() - t0, 1),
+        }
+        for key, v in row.items():
+            if key != "round":
+                tb.add_scalar(f"distill/{key}", v, rnd)
+        for key, v in rates.items():
+            tb.add_scalar(f"capture/{key}", v, rnd)
+        tb.flush()
+        new = not (out / "rounds.csv").is_file()
+        with open(out / "rounds.csv", "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=[*row, *sorted(rates)])
+            if new:
+                w.writeheader()
+            w.writerow({**row, **rates})
+        print(
+            f"round {rnd}: {row['labels']} labels ({row['labels_total']} in all), teacher blocks "
+            f"{row['teacher_block_rate']:.2f}, imitation error {before:.4f} -> {after:.4f}, student capture "
+            f"rate {row['student_capture_rate']:.3f} ({row['round_s']:.0f} s)",
+            flush=True,
+        )
+    tb.close()
+    return model
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="a TOML file of the settings below (flags override it)")
+    p.add_argument("--out", required=True, help="the run directory")
+    p.add_argument("--resume", action="store_true", help="go on after the last finished round in --out")
+    add_field_flags(p, DistillConfig)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    check_writable(out)
+    cfg = DistillConfig.for_run(out, args.resume, args.config, flag_changes(args, DistillConfig))
+    distill(cfg, out, args.resume, command="navgame distill " + " ".join(_argv_of(args)))
+    print(f"student: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")
+    return 0
+
+
+def _argv_of(args: argparse.Namespace) -> list[str]:
+    parts = [f"--out {args.out}"] + (["--resume"] if args.resume else [])
+    if args.config:
+        parts.append(f"--config {args.config}")
+    for k, v in flag_changes(args, DistillConfig).items():
+        parts.append(f"--{k.replace('_', '-')} {','.join(map(str, v)) if isinstance(v, list) else v}")
+    return parts
+
+
+COMMAND = Command(
+    help=commands.DISTILL.help,
+    add_arguments=add_arguments,
+    run=run,
+    interrupted="interrupted; the finished rounds are kept: rerun the command with --resume",
+)

@@ -1,0 +1,260 @@
+"""PPO on a joint adversary (after its distillation): ``navgame train-joint``.
+
+The policy is a joint model (:mod:`navgame.policies.joint_net`: the obstacles as a set of tokens, a
+centralised value on the whole world), usually the student of ``navgame distill``; PPO improves it against a
+mix of robots and scenarios at once: one :class:`~navgame.envs.vec.ObstacleVecEnv` per (scenario, robot) pair
+in its joint mode (one SB3 slot per world, ``joint_slots``), all in one
+:class:`~navgame.envs.vec.ConcatVecEnv`, every world at its own speed ratio drawn log-uniformly from
+``ratio_range`` per episode. The reward is the obstacles' (``-1`` at capture, ``+collision_reward`` at a
+collision), with the potential-based distance shaping of :class:`~navgame.envs.vec.ObstacleVecEnv`.
+
+A distilled actor meets an untrained critic: for the first ``critic_warmup`` timesteps only the value head
+learns (the shared encoder, the action head and the log standard deviations are frozen), so the first policy
+updates follow a critic that knows the distilled policy's returns. Checkpoints, Ctrl-C, ``--resume`` and
+TensorBoard are :func:`training.ppo.learn`'s; the run's evaluation is the student evaluation of
+:func:`training.distill.evaluate_student` (held-out ``eval_seed`` starts), before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import set_random_seed
+
+from navgame.bench.files import check_writable
+from navgame.cli import Command
+from navgame.envs.vec import ConcatVecEnv, LogUniform, ObstacleVecEnv
+from navgame.game.scenarios import make
+from navgame.policies.joint import joint_of
+from navgame.policies.learned import load_sb3_model
+from training import commands
+from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
+from training.distill import DistillConfig, evaluate_student, fits, split_specs
+from training.ppo import learn
+from training.runs import RunFile, latest_checkpoint, resume_command, says_how_to_resume
+
+__all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "train"]
+
+_UNUSED = ("scenario", "speed_ratio", "ratios", "net_arch", "activation")
+"""PPOConfig fields this trainer does not use (the policy is the init model's; the mix has its own names)."""
+
+
+@dataclass
+class JointPPOConfig(PPOConfig):
+    """``navgame train-joint``'s settings (PPO's, with their SB3 names, and the game's)."""
+
+    TOML_TABLE = "joint"
+
+    init: str = ""
+    """The joint model to improve (navgame distill's ``DIR/model.zip``); required."""
+    scenarios: str = DistillConfig.scenarios
+    """'|'-separated scenarios of the mix."""
+    robots: str = DistillConfig.robots
+    """'|'-separated robots of the mix (one that does not fit a scenario is skipped there)."""
+    ratio_range: list[float] | None = None
+    """Speed ratios ``low,high``, log-uniform per world and episode (``None``: 1,8)."""
+    horizon: int | None = 1200
+    """Episode length in steps."""
+    n_worlds: int = 4
+    """Worlds per (scenario, robot) pair."""
+    n_steps: int = 256
+    """Steps per world in one rollout."""
+    batch_size: int = 2048
+    """Minibatch size."""
+    n_epochs: int = 4
+    """Passes over each rollout."""
+    learning_rate: float = 5e-5
+    """Adam step size (small: the policy starts distilled)."""
+    gamma: float = 0.995
+    """Discount factor."""
+    clip_range: float = 0.1
+    """PPO's clipping of the probability ratio."""
+    log_std_init: float | None = -2.0
+    """Log standard deviation the run starts with (``None``: the init model's)."""
+    distance_shaping: float = 1.0
+    """Weight of the potential-based distance shaping (:class:`navgame.envs.vec.ObstacleVecEnv`)."""
+    collision_reward: float = 1.0
+    """The obstacles' reward when the robot collides."""
+    critic_warmup: int = 100_000
+    """Timesteps at the start in which only the value head learns."""
+    timesteps: int = 1_000_000
+    """Total timesteps (world-steps)."""
+    checkpoint_every: int = 50_000
+    """Save a checkpoint every this many timesteps."""
+    eval_ratios: list[float] | None = None
+    """Speed ratios of the evaluation before and after (``None``: navgame distill's)."""
+    eval_episodes: int = 16
+    """Evaluation starts per cell."""
+    eval_seed: int = 555
+    """Base seed of the evaluation starts (not the benchmark's 777)."""
+    eval_scenarios: str = "swarm4|fig4"
+    """'|'-separated scenarios of the evaluation."""
+
+    def checks(self) -> dict[str, bool]:
+        rr = self.ratio_range
+        return {
+            **super().checks(),
+            "ratio_range": rr is None or (len(rr) == 2 and 0 < rr[0] <= rr[1] and math.isfinite(rr[1])),
+            "critic_warmup": self.critic_warmup >= 0,
+        }
+
+    def ratios_range(self) -> tuple[float, float]:
+        rr = self.ratio_range or [1.0, 8.0]
+        return float(rr[0]), float(rr[1])
+
+    def as_distill(self) -> DistillConfig:
+        """The evaluation settings, for :func:`training.distill.evaluate_student`."""
+        d = DistillConfig(
+            robots=self.robots,
+            horizon=self.horizon or 1200,
+            eval_episodes=self.eval_episodes,
+            eval_seed=self.eval_seed,
+            eval_scenarios=self.eval_scenarios,
+        )
+        if self.eval_ratios:
+            d.eval_ratios = list(self.eval_ratios)
+        return d
+
+
+
+
+def make_env(cfg: JointPPOConfig, slots: int) -> ConcatVecEnv:
+    """The mix (module docstring) as one VecEnv of joint slots."""
+    lo, hi = cfg.ratios_range()
+    envs = []
+    for s in split_specs(cfg.scenarios):
+        scen = make(s, horizon=cfg.horizon) if cfg.horizon else make(s)
+        for robot in split_specs(cfg.robots):
+            if not fits(scen, robot):
+                continue
+            envs.append(
+                ObstacleVecEnv(
+                    scen,
+                    n_worlds=cfg.n_worlds,
+                    ratios=LogUniform(lo, hi),
+                    controller=robot,
+                    distance_shaping=cfg.distance_shaping,
+                    collision_reward=cfg.collision_reward,
+                    seed=cfg.seed,
+                    joint_slots=slots,
+                )
+            )
+    if not envs:
+        raise ConfigError("no robot of robots fits any scenario of scenarios")
+    return ConcatVecEnv(envs)
+
+
+class CriticWarmup(BaseCallback):
+    """Freeze everything but the value head until ``timesteps`` (module docstring)."""
+
+    def __init__(self, timesteps: int) -> None:
+        super().__init__()
+        self.until = int(timesteps)
+        self._frozen: list[torch.nn.Parameter] = []
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps < self.until:
+            pol = self.model.policy
+            self._frozen = [
+                p
+                for name, p in pol.named_parameters()
+                if not name.startswith("value_net") and p.requires_grad
+            ]
+            for p in self._frozen:
+                p.requires_grad_(False)
+
+    def _on_rollout_end(self) -> None:
+        if self._frozen and self.model.num_timesteps >= self.until:
+            for p in self._frozen:
+                p.requires_grad_(True)
+            self._frozen = []
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def _open(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
+    ckpt = latest_checkpoint(out) if resume else None
+    fix = "give --init a joint model (navgame distill's DIR/model.zip)"
+    if ckpt is None and not cfg.init:
+        raise ConfigError(f"no model to start from: {fix}")
+    src = ckpt if ckpt is not None else cfg.init
+    probe = load_sb3_model(src, fix)
+    meta = joint_of(probe)
+    if meta is None:
+        raise ValueError(f"{src}: not a joint adversary model; {fix}")
+    env = make_env(cfg, meta["slots"])
+    custom: dict[str, Any] = {
+        "n_steps": cfg.n_steps,
+        "batch_size": min(cfg.batch_size, cfg.n_steps * env.num_envs),
+        "n_epochs": cfg.n_epochs,
+        "learning_rate": cfg.learning_rate,
+        "gamma": cfg.gamma,
+        "gae_lambda": cfg.gae_lambda,
+        "clip_range": cfg.clip_range,
+        "ent_coef": cfg.ent_coef,
+        "vf_coef": cfg.vf_coef,
+        "max_grad_norm": cfg.max_grad_norm,
+        "tensorboard_log": str(out / "tb"),
+    }
+    torch.set_num_threads(1)
+    model = PPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
+    if ckpt is None:
+        set_random_seed(cfg.seed)
+        env.seed(cfg.seed)
+        if cfg.log_std_init is not None:
+            with torch.no_grad():
+                model.policy.log_std.fill_(float(cfg.log_std_init))
+        model.num_timesteps = 0
+    else:
+        set_random_seed(cfg.seed + model.num_timesteps)
+        env.seed(cfg.seed)
+        env.skip_episodes(model.num_timesteps + cfg.n_worlds)
+    return model, ckpt is not None
+
+
+def train(cfg: JointPPOConfig, out: Path, resume: bool = False, command: str = "") -> PPO:
+    """Improve ``cfg.init`` by PPO into ``out`` (module docstring); returns the model."""
+    out.mkdir(parents=True, exist_ok=True)
+    model, resumed = _open(cfg, out, resume)
+    run = RunFile(out, cfg)
+    if not resumed:
+        before = evaluate_student(cfg.as_distill(), model)
+        run.write(eval_before=before)
+    run.start(command, model.num_timesteps, model.get_env().num_envs)
+    t0 = time.perf_counter()
+    wall = learn(model, cfg, out, callbacks=[CriticWarmup(cfg.critic_warmup)], tb_log_name="joint")
+    after = evaluate_student(cfg.as_distill(), model)
+    run.finish(model.num_timesteps, wall, eval_after=after, total_wall_s=round(time.perf_counter() - t0, 1))
+    return model
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="a TOML file of the settings (flags override it)")
+    p.add_argument("--out", required=True, help="the run directory")
+    p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    add_field_flags(p, JointPPOConfig, skip=_UNUSED)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    check_writable(out)
+    cfg = JointPPOConfig.for_run(out, args.resume, args.config, flag_changes(args, JointPPOConfig))
+    cmd = "navgame train-joint " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in flag_changes(args, JointPPOConfig).items())
+    with says_how_to_resume(f"resume with: {resume_command('train-joint', out)}"):
+        train(cfg, out, args.resume, command=f"{cmd} --out {out}")
+    print(f"model: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")
+    print(json.dumps(RunFile(out, cfg).read().get("eval_after", {}), indent=1))
+    return 0
+
+
+COMMAND = Command(help=commands.TRAIN_JOINT.help, add_arguments=add_arguments, run=run)
