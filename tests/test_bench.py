@@ -205,14 +205,31 @@ def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
     assert not list(out.glob("chunks/.*.tmp"))  # a temp file left by the killed writer is cleaned up
 
 
-def test_changed_config_in_same_dir_is_an_error(reference: Path, tmp_path: Path) -> None:
+def test_chunks_are_named_by_what_decides_them(reference: Path, tmp_path: Path, monkeypatch: Any) -> None:
+    """Content-addressed chunks: a reordered config in the same DIR reuses every chunk (and gives the same
+    rows, in its own order); more episodes reuse the chunks they share; a change of the code that decides
+    episodes recomputes them all; --force discards them."""
+    import navgame.bench.chunks as chunks_mod
+
     d = tmp_path / "d"
     run_sweep(_cfg(), d, jobs=1, progress=False)
-    with pytest.raises(ValueError, match="--force"):
-        run_sweep(_cfg(episodes=6), d, jobs=1, progress=False)
-    run_sweep(_cfg(episodes=6), d, jobs=1, progress=False, force=True)
+    swapped = _cfg(adversaries=["blocker", "swarm:nu1=3,nu2=5"])
+    meta = run_sweep(swapped, d, jobs=1, progress=False)
+    assert meta["invocations"][-1]["episodes_run"] == 0
+    fresh = tmp_path / "fresh"
+    run_sweep(swapped, fresh, jobs=1, progress=False)
+    assert _tables(d) == _tables(fresh)
+    meta = run_sweep(_cfg(episodes=12), d, jobs=1, progress=False)  # chunks [0, 4), [4, 8) kept, [8, 12) new
+    assert meta["invocations"][-1]["episodes_run"] == 4 * 4
     with open(d / "episodes.csv") as f:
-        assert sum(1 for _ in f) == 1 + 4 * 6
+        assert sum(1 for _ in f) == 1 + 4 * 12
+    monkeypatch.setattr(chunks_mod, "code_digest", lambda: "other-code")
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False)
+    assert meta["invocations"][-1]["episodes_run"] == 32
+    monkeypatch.undo()
+    meta = run_sweep(_cfg(), d, jobs=1, progress=False, force=True)
+    assert meta["invocations"][-1]["episodes_run"] == 32 and len(meta["invocations"]) == 1
+    assert _tables(d) == _tables(reference)
 
 
 @pytest.mark.parametrize(
@@ -301,15 +318,31 @@ def test_each_suite_exists_once_as_package_data() -> None:
         load_config("no_such_suite")
 
 
-def test_changed_simulator_code_warns_and_reuses_chunks(
-    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    d = tmp_path / "code"
+def test_a_rerun_says_what_it_reused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    d = tmp_path / "again"
     run_sweep(_cfg(), d, jobs=1, progress=False)
-    monkeypatch.setattr(bench, "code_digest", lambda: "0123456789abcdef")  # the name run_sweep calls
-    meta = run_sweep(_cfg(), d, jobs=1, progress=False)
-    assert "code changed" in capsys.readouterr().err
-    assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)
+    capsys.readouterr()
+    run_sweep(_cfg(adversaries=["blocker"]), d, jobs=1, progress=False)
+    err = capsys.readouterr().err
+    assert "4 of 4 chunks already in" in err and "4 other chunk files there" in err
+
+
+def test_chunk_key_follows_the_model_file_not_its_name(tmp_path: Path) -> None:
+    from navgame.bench.chunks import chunk_key
+
+    model = tmp_path / "m.zip"
+    model.write_bytes(b"weights 1")
+    cell = ("navfn:k=10", f"ppo:{model}", "fig4", {"horizon": 60}, 3, 0, 4, 3.0, "code")
+    k1 = chunk_key(*cell)
+    assert chunk_key(*cell) == k1  # deterministic
+    model.write_bytes(b"weights 2")
+    assert chunk_key(*cell) != k1  # retrained model: its chunks are recomputed
+    model.write_bytes(b"weights 1")
+    assert chunk_key(*cell) == k1
+    assert chunk_key(*cell[:7], 2.0, "code") != k1 and chunk_key(*cell[:8], "other") != k1
+    assert chunk_key("navfn:k=10", f"union:members=cage|ppo:{model}", *cell[2:]) != chunk_key(
+        "navfn:k=10", "union:members=cage|ppo:other.zip", *cell[2:]
+    )
 
 
 # ------------------------------------------------------------------------------------------ critical mode
@@ -410,7 +443,7 @@ def test_critical_mode_same_for_jobs_chunking_and_after_kill(crit_ref: Path, tmp
     done = sorted((d / "chunks").glob("*.csv"))
     assert len(done) == 2 and len(list((d / "chunks").glob("*.starts"))) == 2
     done[0].unlink()  # killed between its two writes: the .starts file is there, the chunk is not finished
-    (d / "chunks" / ".c00-a00-s00-00002.csv.123.tmp").write_text("half a chunk")  # killed mid-write
+    (d / "chunks" / ".k-0123.csv.123.tmp").write_text("half a chunk")  # killed mid-write
     meta = run_sweep(_crit(), d, jobs=1, progress=False)
     assert (
         meta["invocations"][-1]["episodes_reused"] == 1 * 2 * 4

@@ -113,14 +113,17 @@ def test_teacher_labels_are_the_teachers_commands():
     sc = make("fig4", horizon=30)
     seeds = np.array([11, 12], np.int64)
     ratios = np.array([2.0, 5.0])
-    lab, blocked = teacher_labels(sc, "navfn:k=2", "intercept", seeds, ratios, None, 0, slots=4)
+    lab, blocked = teacher_labels(sc, "navfn:k=2", "intercept", seeds, ratios, None, 1.0, slots=4)
     sim = sc.make_sim("navfn:k=2")
     sim.reset(seeds, *sc.sample_start(seeds))
     sim.set_speed_caps(np.arange(2), v_obstacle_max=sim.v_robot_max / ratios)
     adv = make_adversary("intercept")
     adv.reset(sim)
     vel = adv.act(sim)
-    np.testing.assert_allclose(lab.act[:2, :2], np.clip(vel / sim.v_obstacle_max[:, None, None], -1, 1), rtol=1e-6)
+    sp = np.linalg.norm(vel, axis=-1, keepdims=True)  # the simulator caps each command's norm
+    executed = vel * np.minimum(1.0, sim.v_obstacle_max[:, None, None] / sp) / sim.v_obstacle_max[:, None, None]
+    np.testing.assert_allclose(lab.act[:2, :2], executed, rtol=1e-6)
+    assert np.all(np.linalg.norm(lab.act, axis=-1) <= 1 + 1e-6)
     assert not lab.act[:, 2:].any() and lab.present[:, :2].all() and not lab.present[:, 2:].any()
     assert lab.obs.shape[0] == lab.act.shape[0] == lab.weight.shape[0]
 
@@ -147,7 +150,7 @@ def test_fit_learns_a_closed_form_target(student):
 
 
 def test_distill_resumes_after_the_last_round(tmp_path):
-    cfg = dict(worlds=2, batches=1, horizon=60, student_steps=20, eval_episodes=1, eval_ratios=[4.0], epochs=1,
+    cfg = dict(worlds=2, batches=1, horizon=60, beta_decay=0.5, eval_episodes=1, eval_ratios=[4.0], epochs=1,
                width=16, heads=2, layers=1, teacher="intercept", scenarios="fig4", robots="navfn:k=2",
                eval_scenarios="fig4")
     distill(DistillConfig(rounds=1, **cfg), tmp_path)
@@ -162,3 +165,33 @@ def test_distill_resumes_after_the_last_round(tmp_path):
     (tmp_path / "round-0" / "labels.npz").write_bytes(b"junk")
     with pytest.raises(ValueError, match="unreadable.*--resume"):
         distill(DistillConfig(rounds=3, **cfg), tmp_path, resume=True)
+
+
+def test_joint_env_is_the_shared_env_with_one_slot_per_world():
+    """The same worlds, seeds and velocities give the same rewards, ends and states in the joint mode (one
+    slot per world, slots * n actions) as in the shared mode (one slot per obstacle)."""
+    from navgame.envs.vec import ObstacleVecEnv
+
+    kw = dict(n_worlds=3, speed_ratio=3.0, seed=4, distance_shaping=1.0, overrides={"horizon": 40})
+    shared = ObstacleVecEnv("fig4", **kw)
+    joint = ObstacleVecEnv("fig4", joint_slots=5, **kw)
+    assert joint.num_envs == 3 and joint.action_space.shape == (10,)
+    shared.reset()
+    obs = joint.reset()
+    assert obs.shape == (3, joint.obs_dim)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(60):
+        a = rng.uniform(-1, 1, (3, 2, 2)).astype(np.float32)
+        _, r_s, d_s, _ = shared.step(a.reshape(6, 2))
+        ja = np.concatenate([a.reshape(3, 4), rng.uniform(-1, 1, (3, 6))], axis=1).astype(np.float32)
+        _, r_j, d_j, info = joint.step(ja)  # the empty slots' actions are ignored
+        np.testing.assert_array_equal(r_j, r_s[::2])
+        np.testing.assert_array_equal(d_j, d_s[::2])
+        np.testing.assert_array_equal(joint.sim.state.obstacles, shared.sim.state.obstacles)
+        ends += int(d_j.sum())
+        for b in np.flatnonzero(d_j):
+            assert info[b]["terminal_observation"].shape == (joint.obs_dim,)
+    assert ends > 0
+    with pytest.raises(ValueError, match="joint_slots=1 is fewer than the scenario's 2 obstacles"):
+        ObstacleVecEnv("fig4", joint_slots=1)

@@ -11,8 +11,8 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
    ratio drawn log-uniformly from ``ratio_range``, from training starts (never the benchmark's held-out ones);
 2. the **student drives** each batch for a random number of steps (round 0: none), then a fresh teacher takes
    over at the state the student reached: it plans there (a full forecast of its members from that state)
-   and plays to the episode's end; every ``label_every``-th state it plays from is a label (its command
-   over the speed cap). One plan labels a whole continuation, so the teacher is paid once per batch and
+   and plays to the episode's end; every ``label_every``-th state it plays from is a label (its command as
+   the simulator executes it, norm-clipped to the cap, over the cap: :func:`navgame.policies.learned.command_over_cap`). One plan labels a whole continuation, so the teacher is paid once per batch and
    round, not once per label;
 3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
    present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth held out
@@ -20,8 +20,7 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
 4. the student alone is evaluated on evaluation starts (``eval_seed``, disjoint from training and from the
    benchmark's 777) against every robot of the mix: capture rates per cell.
 
-``DIR/rounds.csv`` and TensorBoard (``DIR/tb``) have, per round: labels, the teacher's block rate from the
-student's states, the imitation error before and after training, the student's capture rates. Each finished
+``DIR/rounds.csv`` and TensorBoard (``DIR/tb``) have, per round: labels, the block rate of the mixed rollouts, the imitation error before and after training, the student's capture rates. Each finished
 round is kept (``DIR/round-R/model.zip`` and its labels ``DIR/round-R/labels.npz``); ``--resume`` goes on
 after the last one. ``DIR/model.zip`` is the last round's student, playable as ``ppo:DIR/model.zip``.
 """
@@ -37,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
@@ -51,6 +51,7 @@ from navgame.game.scenarios import Scenario, make
 from navgame.policies import make_adversary, make_controller
 from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations
 from navgame.policies.joint_net import JointPolicy
+from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
 from training import commands
 from training.config import ConfigError, ConfigIO, add_field_flags, flag_changes
@@ -86,7 +87,7 @@ class DistillConfig(ConfigIO):
     worlds: int = _opt(32, "games per batch")
     batches: int = _opt(8, "batches per round")
     rounds: int = _opt(6, "DAgger rounds (round 0: the teacher alone)")
-    student_steps: int = _opt(600, "the student drives up to this many steps before the teacher takes over")
+    beta_decay: float = _opt(0.5, "round r executes the teacher's command with probability beta_decay ** r")
     label_every: int = _opt(2, "label every this many teacher steps")
     capture_weight: float = _opt(0.3, "weight of labels from games the teacher did not block")
     epochs: int = _opt(6, "passes over the aggregated labels per round")
@@ -123,13 +124,11 @@ class _Spaces(DummyVecEnv):
     """A VecEnv that only carries the joint spaces, to build or load a student outside a game."""
 
     def __init__(self, n: int, slots: int) -> None:
-        import gymnasium as gym
-
         obs = spaces.Box(-np.inf, np.inf, (joint_obs_dim(n, slots),), np.float32)
         act = spaces.Box(-1.0, 1.0, (slots * n,), np.float32)
 
         class _Env(gym.Env):  # never stepped
-            observation_space, action_space = obs, act
+            observation_space, action_space, render_mode = obs, act, None
 
         super().__init__([_Env])
 
@@ -186,22 +185,24 @@ def teacher_labels(
     seeds: np.ndarray,
     ratios: np.ndarray,
     student: JointAdversary | None,
-    student_steps: int,
+    beta: float,
     slots: int,
     label_every: int = 1,
     capture_weight: float = 1.0,
+    rng: np.random.Generator | None = None,
 ) -> tuple[Labels, np.ndarray]:
-    """Labels of ``teacher`` taking over, with a fresh plan, after ``student`` drove ``student_steps`` steps
-    (module docstring); and per world whether the teacher's continuation blocked the robot."""
+    """DAgger's rollouts with mixing (module docstring): the teacher plays every step of every world, and each
+    world executes the student's command instead with probability ``1 - beta`` per step (``student`` None or
+    ``beta`` 1: the teacher alone); every ``label_every``-th state is labelled with the teacher's command.
+    Returns the labels and per world whether the robot was blocked."""
     sim = _start(scen, robot, seeds, ratios)
-    if student is not None and student_steps > 0:
-        student.reset(sim)
-        for _ in range(student_steps):
-            if sim.done.all():
-                break
-            sim.step(student.act(sim))
     adv = make_adversary(teacher)
-    adv.reset(sim)  # a fresh plan at the student's state
+    adv.reset(sim)
+    mix = student is not None and beta < 1
+    if mix:
+        assert student is not None
+        student.reset(sim)
+    rng = rng if rng is not None else np.random.default_rng(0)
     m, n = sim.params.m, sim.params.n
     obs, act, world = [], [], []
     k = 0
@@ -210,16 +211,25 @@ def teacher_labels(
         if k % label_every == 0:
             live = np.flatnonzero(~sim.done)
             a = np.zeros((live.size, slots, n), np.float32)
-            a[:, :m] = np.clip(vel[live] / sim.v_obstacle_max[live, None, None], -1, 1)
+            a[:, :m] = command_over_cap(sim, vel)[live]
             obs.append(joint_observations(sim, slots)[live])
             act.append(a)
             world.append(live)
+        if mix:
+            assert student is not None
+            own = rng.random(sim.batch_size) >= beta
+            vel = np.where(own[:, None, None], np.asarray(student.act(sim), np.float64), vel)
         sim.step(vel)
         k += 1
     blocked = sim.state.outcome != CAPTURE
     if not obs:
         d = joint_obs_dim(n, slots)
-        empty = Labels(np.zeros((0, d), np.float32), np.zeros((0, slots, n), np.float32), np.zeros((0, slots), bool), np.zeros(0, np.float32))
+        empty = Labels(
+            np.zeros((0, d), np.float32),
+            np.zeros((0, slots, n), np.float32),
+            np.zeros((0, slots), bool),
+            np.zeros(0, np.float32),
+        )
         return empty, blocked
     w_idx = np.concatenate(world)
     present = np.zeros((w_idx.size, slots), bool)
@@ -335,10 +345,18 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
             s, robot = pairs[(rnd * cfg.batches + b) % len(pairs)]
             seeds = (100 + cfg.seed) * 1_000_000 + (rnd * cfg.batches + b) * cfg.worlds + np.arange(cfg.worlds)
             ratios = np.exp(rng.uniform(lo, hi, cfg.worlds))
-            steps = int(rng.integers(0, cfg.student_steps + 1)) if rnd else 0
             lab, blocked = teacher_labels(
-                make(s, horizon=cfg.horizon), robot, cfg.teacher, seeds, ratios, student, steps,
-                cfg.slots, cfg.label_every, cfg.capture_weight,
+                make(s, horizon=cfg.horizon),
+                robot,
+                cfg.teacher,
+                seeds,
+                ratios,
+                student,
+                cfg.beta_decay**rnd,
+                cfg.slots,
+                cfg.label_every,
+                cfg.capture_weight,
+                rng,
             )
             got.append(lab)
             blocked_all.append(blocked)
@@ -356,7 +374,7 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
             "round": rnd,
             "labels": labels.obs.shape[0],
             "labels_total": sum(p.obs.shape[0] for p in parts),
-            "teacher_block_rate": float(np.mean(np.concatenate(blocked_all))),
+            "rollout_block_rate": float(np.mean(np.concatenate(blocked_all))),
             "mse_before": before,
             "mse_after": after,
             "student_capture_rate": float(np.mean(list(rates.values()))) if rates else math.nan,
@@ -376,8 +394,8 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
                 w.writeheader()
             w.writerow({**row, **rates})
         print(
-            f"round {rnd}: {row['labels']} labels ({row['labels_total']} in all), teacher blocks "
-            f"{row['teacher_block_rate']:.2f}, imitation error {before:.4f} -> {after:.4f}, student capture "
+            f"round {rnd}: {row['labels']} labels ({row['labels_total']} in all), mixed rollouts block "
+            f"{row['rollout_block_rate']:.2f}, imitation error {before:.4f} -> {after:.4f}, student capture "
             f"rate {row['student_capture_rate']:.3f} ({row['round_s']:.0f} s)",
             flush=True,
         )

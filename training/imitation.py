@@ -7,7 +7,8 @@ Cloning the strongest scripted strategy first gives PPO a policy that already bl
 a best response: the learned adversary starts where the scripted one ends.
 
 The teacher acts in a batch of worlds of the training game (its own episode seeds, disjoint from training's);
-its velocities, divided by each world's speed cap, are the targets of the policy's mean action (mean squared
+its velocities as the simulator executes them (norm-clipped to each world's speed cap), over the cap, are
+the targets of the policy's mean action (mean squared
 error, Adam). The value network is left to PPO.
 
 A robot's teacher is the navigation function's saturated law held over each step, ``u = -v grad phi / |grad
@@ -27,6 +28,7 @@ import torch
 
 from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv, reset_rows
 from navgame.policies import make_adversary
+from navgame.policies.learned import command_over_cap
 from navgame.sim.observations import navfn_features
 
 __all__ = ["CloneResult", "collect_demonstrations", "collect_robot_demonstrations", "clone"]
@@ -65,8 +67,7 @@ def collect_demonstrations(
     got = 0
     while got < samples:
         vel = np.asarray(teacher.act(env.sim), dtype=np.float64)
-        act = np.clip(vel / np.maximum(env.sim.v_obstacle_max, 1e-300)[:, None, None], -1.0, 1.0)
-        act = act.reshape(-1, n).astype(np.float32)
+        act = command_over_cap(env.sim, vel).reshape(-1, n).astype(np.float32)
         xs.append(obs)
         ys.append(act)
         got += obs.shape[0]

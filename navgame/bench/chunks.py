@@ -4,14 +4,15 @@
 chunk               what it runs, what it returns
 ==================  ====================================================================================
 :class:`Chunk`      grid mode: episodes ``[start, stop)`` of one cell (controller, adversary, scenario,
-                    ratio) in one batch; its ``episodes.csv`` rows (file ``c..-a..-s..-r..-NNNNN.csv``)
+                    ratio) in one batch; its ``episodes.csv`` rows (file ``g-<key>.csv``)
 :class:`CritChunk`  critical mode: starts ``[start, stop)`` of one (controller, adversary, scenario), their
                     whole bisection (:func:`navgame.bench.critical.bisect_critical_ratios`, one batch per
                     round, every world at its own ratio); its ``critical.csv`` rows (file
-                    ``c..-a..-s..-NNNNN.starts``, written first) and its probe-grid ``episodes.csv`` rows
-                    (``c..-a..-s..-NNNNN.csv``, written last: the chunk is finished when it exists)
+                    ``k-<key>.starts``, written first) and its probe-grid ``episodes.csv`` rows
+                    (``k-<key>.csv``, written last: the chunk is finished when it exists)
 ==================  ====================================================================================
 
+Files are named by :func:`chunk_key`, a digest of what decides their episodes (content addressing).
 Starts are independent (each world depends only on its seed and its speed cap), so the rows do not depend on
 the chunking or on which worker runs a chunk. :func:`run_chunk` runs either kind and returns its files'
 texts in writing order.
@@ -19,26 +20,30 @@ texts in writing order.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import hashlib
+import json
+from dataclasses import asdict, dataclass, fields
 from functools import cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.bench.config import SEED_STRIDE, BenchConfig, CriticalSettings
+from navgame.bench.config import FORMAT_VERSION, SEED_STRIDE, BenchConfig, CriticalSettings, spec_digests
 from navgame.bench.critical import CriticalRatios, Status, bisect_critical_ratios
 from navgame.bench.tables import csv_text, episode_rows, fmt_float
 from navgame.game import scenarios
 from navgame.game.rollout import Episodes, rollout
 from navgame.game.scenarios import Scenario
 from navgame.policies import Adversary, Controller, make_adversary, make_controller
+from navgame.provenance import BENCHMARK_VERSION, code_digest
 from navgame.sim import CAPTURE
 
 __all__ = [
     "Chunk",
     "CritChunk",
     "chunks_of",
+    "chunk_key",
     "simulate_chunk",
     "critical_ratios",
     "simulate_critical_chunk",
@@ -98,8 +103,47 @@ class CritChunk(_Work):
         return (n, n * self.settings.probes)
 
 
+def chunk_key(
+    controller: str,
+    adversary: str,
+    scenario: str,
+    overrides: dict[str, Any],
+    seed: int,
+    start: int,
+    stop: int,
+    at: float | CriticalSettings,
+    code: str,
+) -> str:
+    """The name of a chunk's files: a digest of its cell (specs, scenario and overrides, seed, episode range,
+    ratio or critical settings), the benchmark's and chunk format's versions, ``code`` (the source that decides
+    an episode, :func:`navgame.provenance.code_digest`) and the files its specs name (models, plug-in
+    modules: :func:`navgame.bench.config.spec_digests`). Equal keys mean equal episodes; so a reordered config
+    reuses every chunk, and a changed policy, model or simulator recomputes the chunks it decides."""
+    blob = {
+        "format": FORMAT_VERSION,
+        "benchmark": BENCHMARK_VERSION,
+        "code": code,
+        "controller": controller,
+        "adversary": adversary,
+        "scenario": scenario,
+        "overrides": overrides,
+        "seed": int(seed),
+        "episodes": [int(start), int(stop)],
+        "at": repr(float(at)) if isinstance(at, int | float) else asdict(at),
+        "files": {**spec_digests(controller), **spec_digests(adversary)},
+    }
+    digest = hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:20]
+    return f"{'g' if isinstance(at, int | float) else 'k'}-{digest}"
+
+
 def chunks_of(cfg: BenchConfig) -> list[Chunk] | list[CritChunk]:
-    """Every chunk of the sweep, in canonical order (grid or critical chunks, by ``cfg.mode``)."""
+    """Every chunk of the sweep, in canonical order (grid or critical chunks, by ``cfg.mode``); each named by
+    :func:`chunk_key`."""
+    code = code_digest()
+
+    def key(*cell: Any) -> str:
+        return chunk_key(*cell, code)
+
     spans = [
         (j, j * cfg.chunk_size, min(cfg.episodes, (j + 1) * cfg.chunk_size)) for j in range(cfg.n_chunks)
     ]
@@ -110,8 +154,8 @@ def chunks_of(cfg: BenchConfig) -> list[Chunk] | list[CritChunk]:
             scen = cfg.scenarios[si]
             ctrl, adv = cfg.spec("controller", ci, scen), cfg.spec("adversary", ai, scen)
             for j, start, stop in spans:
-                name = f"c{ci:02d}-a{ai:02d}-s{si:02d}-{j:05d}.csv"
                 kw = cfg.scenario_kwargs(scen)
+                name = key(ctrl, adv, scen, kw, cfg.seed, start, stop, cfg.critical) + ".csv"
                 crit.append(
                     CritChunk(j, start, stop, name, ctrl, adv, scen, kw, cfg.seed, (ci, ai, si), cfg.critical)
                 )
@@ -122,8 +166,8 @@ def chunks_of(cfg: BenchConfig) -> list[Chunk] | list[CritChunk]:
         scen = cfg.scenarios[si]
         ctrl, adv = cfg.spec("controller", ci, scen), cfg.spec("adversary", ai, scen)
         for j, start, stop in spans:
-            name = f"c{ci:02d}-a{ai:02d}-s{si:02d}-r{ri:02d}-{j:05d}.csv"
             ratio = cfg.speed_ratios[ri]
+            name = key(ctrl, adv, scen, cfg.scenario_kwargs(scen), cfg.seed, start, stop, ratio) + ".csv"
             out.append(
                 Chunk(j, start, stop, name, ctrl, adv, scen, cfg.scenario_kwargs(scen), cfg.seed, cell, ratio)
             )

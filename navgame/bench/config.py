@@ -55,6 +55,7 @@ fingerprint includes the file's digest. The output files and their columns: :mod
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import math
 import os
@@ -74,6 +75,7 @@ from navgame.policies import make_adversary, make_controller
 from navgame.policies.learned import resolve_model_path
 
 __all__ = [
+    "spec_digests",
     "FORMAT_VERSION",
     "MODES",
     "CriticalSettings",
@@ -86,8 +88,9 @@ __all__ = [
     "validate",
 ]
 
-FORMAT_VERSION = 1
-"""Version of the chunk-file layout; part of the fingerprint."""
+FORMAT_VERSION = 2
+"""Version of the chunk-file layout (2: content-addressed chunk names); part of the fingerprint and of every
+chunk's key."""
 
 SEED_STRIDE = 1_000_000
 """Episode ``e`` runs with seed ``seed * SEED_STRIDE + e``; hence at most this many episodes per cell."""
@@ -242,6 +245,28 @@ class BenchConfig:
 
 _MODEL_IN_SPEC = re.compile(r"(?:^|:)ppo:([^,]+)")
 """The model path of a ``ppo:PATH`` spec, also inside a wrapper such as ``nfsafe:ppo:PATH,layer=0.1``."""
+
+
+def spec_digests(spec: str) -> dict[str, str | None]:
+    """What decides a spec's episodes besides the package's own code: the SHA-256 of every model file it names
+    (``ppo:PATH``, also inside a wrapper or a union's members) and of the source of a plug-in module it names
+    (``package.module:Class``), by path or module name (None: not found)."""
+    out: dict[str, str | None] = {}
+    for path in _MODEL_IN_SPEC_ALL.findall(spec):
+        out[path] = _file_digest(path)
+    for part in re.split(r"[|+]", spec):
+        head = part.split(":", 1)[0]
+        if "." in head and ":" in part and not head.endswith((".zip", ".json")):
+            try:
+                found = importlib.util.find_spec(head)
+            except (ImportError, ValueError):
+                found = None
+            origin = getattr(found, "origin", None)
+            out[head] = hashlib.sha256(Path(origin).read_bytes()).hexdigest() if origin and Path(origin).is_file() else None
+    return out
+
+
+_MODEL_IN_SPEC_ALL = re.compile(r"(?:^|[:|+=])ppo:([^,|+]+)")
 
 
 def _file_digest(path: str) -> str | None:

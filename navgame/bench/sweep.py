@@ -31,7 +31,7 @@ command                     what it does
 ``--out DIR``               output directory
 ``--jobs N``                worker processes (default: all cores)
 ``--seed S``                base seed (overrides the config's ``seed``)
-``--force``                 discard DIR's chunks when its config differs
+``--force``                 discard DIR's chunks and results first
 ==========================  ===============================================================================
 
 The config keys and the packaged suites: :mod:`navgame.bench.config`.
@@ -158,15 +158,15 @@ One sweep at a time: :func:`run_sweep` holds an exclusive lock on DIR (``DIR/.na
 :func:`navgame.bench.files.lock_dir`); a second sweep into DIR fails at once naming the process that has it.
 The lock goes with its process, however it ends, so a killed sweep never blocks the next one.
 
-Resuming: work is split into chunks (cell x chunk index; critical mode: (controller, adversary, scenario) x
-range of starts), each written atomically when finished. Running the
-same command again skips finished chunks and produces the same tables; ``episodes.csv`` is byte-identical
-whatever ``--jobs`` is or how often the sweep was interrupted (even by SIGKILL); in critical mode so is
-``critical.csv``, whatever the chunking too. ``config.json`` holds the
-config's fingerprint: running a different config (or ``--seed``) into the same DIR is an error (use a new
-``--out`` or ``--force``). A change of the simulator's *code* only warns (finished chunks are reused), since
-the fingerprint cannot tell a bug fix from a refactoring; recompute with ``--force`` after a fix that
-changes outcomes.
+Resuming: work is split into chunks (cell x range of episodes; critical mode: (controller, adversary,
+scenario) x range of starts), each written atomically when finished and named by a digest of what decides
+its episodes (:func:`navgame.bench.chunks.chunk_key`: the cell, the seeds, the source of the simulator and
+policies, the model and plug-in files its specs name). Running the same command again skips finished
+chunks and produces the same tables; ``episodes.csv`` is byte-identical whatever ``--jobs`` is or how often
+the sweep was interrupted (even by SIGKILL); in critical mode so is ``critical.csv``, whatever the chunking
+too. A reordered or extended config in the same DIR reuses every chunk it shares; a change of the code that
+decides episodes, or of a model file, recomputes the chunks it decides (the sweep says how many it reused).
+``--force`` discards every chunk.
 """
 
 from __future__ import annotations
@@ -223,46 +223,39 @@ OUTPUT_FILES = (
 
 
 def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
-    """Create DIR, or check that it belongs to the same config (``force``: start it afresh).
+    """Create DIR (``force``: discard its chunks and results first) and record the config in ``config.json``.
 
-    ``config.json`` also records :func:`code_digest` from when DIR was started; resuming after the
-    simulator's code changed is allowed (the fingerprint cannot tell a bug fix from a refactoring) but warned
-    about, since finished chunks are reused as they are.
+    Chunks are content-addressed (:func:`navgame.bench.chunks.chunk_key`), so a DIR that held another config
+    keeps its chunks: those of cells this config shares are reused, the others are left unused. Its old
+    results and ``meta.json`` (whose totals are per config) are removed then, with a note.
     """
     out.mkdir(parents=True, exist_ok=True)
     cfile = out / "config.json"
     fp = cfg.fingerprint()
-    code = code_digest()
+    if force:
+        shutil.rmtree(out / "chunks", ignore_errors=True)
+    old_fp = None
     if cfile.exists():
         try:
-            old = json.loads(cfile.read_text())
-            old_fp = old.get("fingerprint")
-            old_code = old.get("code", code)
+            old_fp = json.loads(cfile.read_text()).get("fingerprint")
         except (json.JSONDecodeError, AttributeError):
-            old_fp, old_code = None, code
-        if old_fp == fp and old_code != code and any((out / "chunks").glob("*.csv")):
+            old_fp = None
+    if force or (old_fp is not None and old_fp != fp):
+        if old_fp is not None and old_fp != fp and not force:
             print(
-                f"navgame bench: warning: the simulator's code changed since {str(out)!r} was started "
-                f"(code {old_code} -> {code}); its finished chunks are reused as they are. Use --force "
-                "(or a new --out) to recompute everything with the current code.",
+                f"navgame bench: {str(out)!r} held another config (fingerprint {old_fp} -> {fp}): its finished "
+                "chunks of the cells both share are reused (chunks are named by what decides their episodes); "
+                "its results and meta.json are replaced",
                 file=sys.stderr,
             )
-            code = old_code
-        if old_fp != fp:
-            if not force:
-                raise ValueError(
-                    f"{str(out)!r} holds a sweep with a different config (fingerprint {old_fp} != {fp}); "
-                    "use a new --out DIR, or --force to discard its results"
-                )
-            shutil.rmtree(out / "chunks", ignore_errors=True)
-            for name in OUTPUT_FILES:
-                (out / name).unlink(missing_ok=True)
+        for name in OUTPUT_FILES:
+            (out / name).unlink(missing_ok=True)
     (out / "chunks").mkdir(exist_ok=True)
     for tmp in (out / "chunks").glob(".*.tmp"):  # left by a writer killed mid-write; never a finished chunk
         tmp.unlink(missing_ok=True)
     atomic_write(
         cfile,
-        json.dumps({"fingerprint": fp, "code": code, "config": cfg.to_dict()}, indent=2, sort_keys=True),
+        json.dumps({"fingerprint": fp, "code": code_digest(), "config": cfg.to_dict()}, indent=2, sort_keys=True),
     )
 
 
@@ -345,6 +338,16 @@ def _sweep(
     all_chunks = chunks_of(cfg)
     done = {p.name for p in chunk_dir.glob("*") if p.is_file()}
     todo = [c for c in all_chunks if not set(c.files) <= done]
+    reused = len(all_chunks) - len(todo)
+    mine = {f for c in all_chunks for f in c.files}
+    unused = len({f for f in done if not f.startswith(".")} - mine)
+    if reused or unused:
+        print(
+            f"navgame bench: {reused} of {len(all_chunks)} chunks already in {str(chunk_dir)!r} (same cell, "
+            f"seeds, code and models): reused; {len(todo)} to run"
+            + (f"; {unused} other chunk files there (another config, or older code) are not used" if unused else ""),
+            file=sys.stderr,
+        )
     size = {id(c): c.rows[-1] for c in all_chunks}  # episodes.csv rows of a chunk (the progress unit)
     ep_todo = sum(size[id(c)] for c in todo)
     bar = tqdm(
