@@ -11,7 +11,7 @@ from navgame.envs.vec import RobotVecEnv
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
 from navgame.policies import make_adversary
-from navgame.policies.joint import JointAdversary, joint_layout, joint_observations
+from navgame.policies.joint import JointAdversary, joint_layout, joint_observations, joint_targets
 from training.distill import DistillConfig, Labels, distill, fit, new_student, teacher_labels
 
 
@@ -44,6 +44,12 @@ def _sim(scen: str, ratio: float = 4.0, seeds=(5, 6, 7)):
     return sim
 
 
+def _frame(robot, target):
+    """The rotation turning target -> robot into +x, computed from the angle (independently of joint_frame)."""
+    ang = np.arctan2(robot[1] - target[1], robot[0] - target[0])
+    return np.array([[np.cos(ang), np.sin(ang)], [-np.sin(ang), np.cos(ang)]])
+
+
 def test_observation_matches_the_table():
     sim = _sim("random:m=3")
     obs = joint_observations(sim, slots=5)
@@ -51,15 +57,37 @@ def test_observation_matches_the_table():
     g, t = joint_layout(2)
     b = 1
     r0 = p.rho0
+    R = _frame(s.robot[b], s.target[b])
     assert obs.shape == (3, g + 5 * t)
-    np.testing.assert_allclose(obs[b, 0:2], s.robot[b] / r0, rtol=1e-6)
-    np.testing.assert_allclose(obs[b, 4:6], (s.target[b] - s.robot[b]) / r0, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(obs[b, 0:2], R @ s.robot[b] / r0, rtol=1e-5, atol=1e-6)
+    rel = obs[b, 4:6]  # target - robot, in the frame: along -x
+    assert rel[0] == pytest.approx(-np.linalg.norm(s.target[b] - s.robot[b]) / r0, rel=1e-5)
+    assert abs(rel[1]) < 1e-6
+    np.testing.assert_allclose(obs[b, 6:8], R @ s.robot_velocity[b] / sim.v_robot_max[b], rtol=1e-5, atol=1e-6)
     assert obs[b, 9] == pytest.approx(sim.v_obstacle_max[b] / sim.v_robot_max[b])
     assert obs[b, 11] == pytest.approx(3 / 5)
     tok = obs[b, g:].reshape(5, t)
-    np.testing.assert_allclose(tok[2, 2:4], (s.obstacles[b, 2] - s.robot[b]) / r0, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(tok[1, 6:8], s.obstacle_velocity[b, 1] / sim.v_obstacle_max[b], rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(tok[2, 2:4], R @ (s.obstacles[b, 2] - s.robot[b]) / r0, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(tok[1, 4:6], R @ (s.obstacles[b, 1] - s.target[b]) / r0, rtol=1e-5, atol=1e-6)
+    assert tok[1, 6] == pytest.approx(p.obstacle_radii[1] / r0)
     assert tok[:3, -1].tolist() == [1, 1, 1] and not tok[3:].any()  # empty slots are zeros
+
+
+def test_rotating_the_world_rotates_the_velocities(student):
+    """The observation is in the target-robot frame: a world rotated about the workspace's centre gets the
+    same observation and the rotated velocities."""
+    adv = JointAdversary(student)
+    sim = _sim("random:m=4")
+    a = adv.act(sim)
+    obs = joint_observations(sim, 8)
+    th = 0.7
+    Q = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    s = sim.state
+    for arr in (s.robot, s.target, s.robot_velocity):
+        arr[:] = arr @ Q.T
+    s.obstacles[:] = s.obstacles @ Q.T
+    np.testing.assert_allclose(joint_observations(sim, 8), obs, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(adv.act(sim), a @ Q.T, rtol=1e-3, atol=1e-5)
 
 
 def test_relabelling_the_obstacles_permutes_their_velocities(student):
@@ -122,7 +150,10 @@ def test_teacher_labels_are_the_teachers_commands():
     vel = adv.act(sim)
     sp = np.linalg.norm(vel, axis=-1, keepdims=True)  # the simulator caps each command's norm
     executed = vel * np.minimum(1.0, sim.v_obstacle_max[:, None, None] / sp) / sim.v_obstacle_max[:, None, None]
-    np.testing.assert_allclose(lab.act[:2, :2], executed, rtol=1e-6)
+    s = sim.state
+    for b in range(2):  # labels are in the target-robot frame
+        R = _frame(s.robot[b], s.target[b])
+        np.testing.assert_allclose(lab.act[b, :2], executed[b] @ R.T, rtol=1e-5, atol=1e-7)
     assert np.all(np.linalg.norm(lab.act, axis=-1) <= 1 + 1e-6)
     assert not lab.act[:, 2:].any() and lab.present[:, :2].all() and not lab.present[:, 2:].any()
     assert lab.obs.shape[0] == lab.act.shape[0] == lab.weight.shape[0]
@@ -184,11 +215,14 @@ def test_joint_env_is_the_shared_env_with_one_slot_per_world():
     for _ in range(60):
         a = rng.uniform(-1, 1, (3, 2, 2)).astype(np.float32)
         _, r_s, d_s, _ = shared.step(a.reshape(6, 2))
-        ja = np.concatenate([a.reshape(3, 4), rng.uniform(-1, 1, (3, 6))], axis=1).astype(np.float32)
-        _, r_j, d_j, info = joint.step(ja)  # the empty slots' actions are ignored
-        np.testing.assert_array_equal(r_j, r_s[::2])
+        ja = joint_targets(joint.sim, a.astype(np.float64), 5)  # the same commands, in the joint frame
+        ja[:, 2:] = rng.uniform(-1, 1, (3, 3, 2))  # the empty slots' actions are ignored
+        ja = ja.reshape(3, 10)
+        _, r_j, d_j, info = joint.step(ja)
+        # float32 actions through a rotation and back: equal to rounding, which the dynamics carry on
+        np.testing.assert_allclose(r_j, r_s[::2], rtol=1e-3, atol=1e-3)
         np.testing.assert_array_equal(d_j, d_s[::2])
-        np.testing.assert_array_equal(joint.sim.state.obstacles, shared.sim.state.obstacles)
+        np.testing.assert_allclose(joint.sim.state.obstacles, shared.sim.state.obstacles, atol=1e-3)
         ends += int(d_j.sum())
         for b in np.flatnonzero(d_j):
             assert info[b]["terminal_observation"].shape == (joint.obs_dim,)

@@ -9,19 +9,21 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
 
 1. batches of ``worlds`` games, each batch one scenario and one robot of the mixes, each world its own speed
    ratio drawn log-uniformly from ``ratio_range``, from training starts (never the benchmark's held-out ones);
-2. the **student drives** each batch for a random number of steps (round 0: none), then a fresh teacher takes
-   over at the state the student reached: it plans there (a full forecast of its members from that state)
-   and plays to the episode's end; every ``label_every``-th state it plays from is a label (its command as
-   the simulator executes it, norm-clipped to the cap, over the cap: :func:`navgame.policies.learned.command_over_cap`). One plan labels a whole continuation, so the teacher is paid once per batch and
-   round, not once per label;
+2. the teacher plays every step of every world (its plans and re-plans are its own), and each world executes
+   the **student's** command instead with probability ``1 - beta_decay ** round`` per step (DAgger's mixture: round 0 is the teacher alone, later rounds visit the states the
+   student's mistakes lead to); every ``label_every``-th state is a label: the teacher's command as the
+   simulator executes it (norm-clipped to the cap), over the cap
+   (:func:`navgame.policies.learned.command_over_cap`), in the joint frame
+   (:func:`navgame.policies.joint.joint_targets`). The teacher labels along its own re-plans, so it is paid
+   once per episode, not once per label;
 3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
    present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth held out
    for the imitation error;
 4. the student alone is evaluated on evaluation starts (``eval_seed``, disjoint from training and from the
    benchmark's 777) against every robot of the mix: capture rates per cell.
 
-``DIR/rounds.csv`` and TensorBoard (``DIR/tb``) have, per round: labels, the block rate of the mixed rollouts, the imitation error before and after training, the student's capture rates. Each finished
-round is kept (``DIR/round-R/model.zip`` and its labels ``DIR/round-R/labels.npz``); ``--resume`` goes on
+``DIR/rounds.csv`` and TensorBoard (``DIR/tb``) have, per round: labels, the block rate of the mixed
+rollouts, the imitation error before and after training, the student's capture rates. Each finished round is kept (``DIR/round-R/model.zip`` and its labels ``DIR/round-R/labels.npz``); ``--resume`` goes on
 after the last one. ``DIR/model.zip`` is the last round's student, playable as ``ppo:DIR/model.zip``.
 """
 
@@ -49,7 +51,7 @@ from navgame.cli import Command
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import make_adversary, make_controller
-from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations
+from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations, joint_targets
 from navgame.policies.joint_net import JointPolicy
 from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
@@ -210,10 +212,8 @@ def teacher_labels(
         vel = np.asarray(adv.act(sim), np.float64)
         if k % label_every == 0:
             live = np.flatnonzero(~sim.done)
-            a = np.zeros((live.size, slots, n), np.float32)
-            a[:, :m] = command_over_cap(sim, vel)[live]
             obs.append(joint_observations(sim, slots)[live])
-            act.append(a)
+            act.append(joint_targets(sim, command_over_cap(sim, vel), slots)[live])
             world.append(live)
         if mix:
             assert student is not None

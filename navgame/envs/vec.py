@@ -74,7 +74,7 @@ from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
-from navgame.policies.joint import joint_obs_dim, joint_observations
+from navgame.policies.joint import joint_obs_dim, joint_observations, joint_velocities
 from navgame.policies.learned import (
     base_velocity,
     build_base,
@@ -429,7 +429,8 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         A *joint* policy (:mod:`navgame.policies.joint`) instead of a shared one: one slot per world
         (``num_envs = n_worlds``), observing :func:`~navgame.policies.joint.joint_observations` with this many
         obstacle slots and acting ``joint_slots * n`` numbers (slot ``i``'s ``n`` the velocity of obstacle
-        ``i`` over the cap; empty slots' actions are ignored); the world's reward once. No ``base``.
+        ``i`` over the cap in the joint frame, :func:`~navgame.policies.joint.joint_velocities`; empty slots'
+        actions are ignored); the world's reward once. No ``base``.
 
     =================  ========================================================================================
     option             with ``base``
@@ -517,12 +518,12 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         c = self._core
         B, m, n, per = c.B, self.m, self.n, self.per_world
         if self.joint_slots is not None:
-            a = self._take_actions((B, self.joint_slots, n))[:, :m]
-        else:
+            s = c.sim.step(joint_velocities(c.sim, self._take_actions((B, self.joint_slots * n))))
+        elif self.base is None:
             a = self._take_actions((B, m, n))
-        if self.base is None:
             s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])
         else:
+            a = self._take_actions((B, m, n))
             assert self._base_v is not None  # set by the observation the actions answer
             s = c.sim.step(compose_residual(self._base_v, a, self.residual_scale, c.sim, self._gate))
         c.steps_done += B

@@ -8,7 +8,15 @@ time) and one *token* per obstacle, and outputs one velocity per token. Its netw
 (self-attention without positions), so permuting the obstacles permutes their velocities and nothing else, and
 one network plays any obstacle count up to its number of ``slots`` (absent slots are masked out).
 
-Observation (:func:`joint_observations`, float32, positions over ``rho0``, velocities over their caps):
+The frame (:func:`joint_frame`): every position and velocity is expressed after the rotation about the
+workspace's centre that turns the direction from the target to the robot into the x axis (in the plane; the
+identity in 3-D), and the actions are velocities in that frame (:func:`joint_velocities` turns them back).
+The red team's geometry is defined relative to the target-robot line (a cage's centre on it, a cup's slots
+about it), so in this frame it no longer turns with the robot, one thing less for the network to learn; and a
+rotated world gives the rotated velocities exactly.
+
+Observation (:func:`joint_observations`, float32, positions over ``rho0``, velocities over their caps, in the
+frame):
 
 =====================  ===========  ==========================================================
 slice                  size         meaning
@@ -25,13 +33,17 @@ then per slot ``i``:
 obstacle               n            ``o_i / rho0``
 obstacle - robot       n            ``(o_i - x) / rho0``
 obstacle - target      n            ``(o_i - x_T) / rho0``
-obstacle velocity      n            last velocity over ``v_obstacle_max``
 radius                 1            ``rho_i / rho0``
 present                1            1 for ``i < m``, 0 for an empty slot (whose other numbers are 0)
 =====================  ===========  ==========================================================
 
+The obstacles' own last velocities are left out on purpose: they are the policy's own previous actions, and
+a policy cloned from a smooth teacher learns to repeat them (the "copycat" failure of behaviour cloning, Wen
+et al. 2020): a low imitation error on the teacher's states, and a policy that never starts moving right.
+The robot's velocity stays: it is the robot's answer, which tells its controller apart.
+
 The action is ``slots * n`` numbers in ``[-1, 1]``, slot ``i``'s ``n`` the velocity of obstacle ``i`` over
-the world's ``v_obstacle_max``; empty slots' actions are ignored.
+the world's ``v_obstacle_max``, in the frame; empty slots' actions are ignored.
 
 A joint model is self-describing: its zip stores ``{"slots": S, "n": n}`` as the model attribute
 ``navgame_joint`` (:data:`JOINT_ATTR`), so ``ppo:PATH`` plays it as a :class:`JointAdversary` with nothing else
@@ -50,7 +62,17 @@ from navgame.policies.adversaries import Adversary
 from navgame.policies.inference import mean_actions
 from navgame.sim import BatchSim
 
-__all__ = ["JOINT_ATTR", "JointAdversary", "joint_layout", "joint_obs_dim", "joint_observations", "joint_of"]
+__all__ = [
+    "JOINT_ATTR",
+    "JointAdversary",
+    "joint_frame",
+    "joint_layout",
+    "joint_obs_dim",
+    "joint_observations",
+    "joint_of",
+    "joint_targets",
+    "joint_velocities",
+]
 
 JOINT_ATTR = "navgame_joint"
 """The model attribute that makes an SB3 model a joint adversary: ``{"slots": S, "n": n}``."""
@@ -58,7 +80,7 @@ JOINT_ATTR = "navgame_joint"
 
 def joint_layout(n: int) -> tuple[int, int]:
     """(global size, token size) of the joint observation in ``n`` dimensions."""
-    return 4 * n + 4, 4 * n + 2
+    return 4 * n + 4, 3 * n + 2
 
 
 def joint_obs_dim(n: int, slots: int) -> int:
@@ -75,8 +97,34 @@ def joint_of(model: Any) -> dict[str, int] | None:
     return {"slots": int(meta["slots"]), "n": int(meta["n"])}
 
 
+def joint_frame(sim: BatchSim) -> NDArray[np.float64]:
+    """Per world (B, n, n), the rotation into the joint observation's frame: in the plane, the one that turns
+    the direction from the target to the robot into the x axis (about the workspace's centre, so the
+    workspace is the same disk); the identity in other dimensions and where the robot sits on the target."""
+    s = sim.state
+    B, n = s.robot.shape
+    R = np.broadcast_to(np.eye(n), (B, n, n)).copy()
+    if n != 2:
+        return R
+    d = s.robot - s.target
+    L = np.linalg.norm(d, axis=-1)
+    ok = L > 1e-12
+    c = np.where(ok, d[:, 0] / np.where(ok, L, 1.0), 1.0)
+    si = np.where(ok, d[:, 1] / np.where(ok, L, 1.0), 0.0)
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = c, si, -si, c
+    return R
+
+
+def _rot(R: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``R v`` for points (B, n) or (B, k, n)."""
+    if v.ndim == 2:
+        return np.einsum("bij,bj->bi", R, v)
+    return np.einsum("bij,bkj->bki", R, v)
+
+
 def joint_observations(sim: BatchSim, slots: int) -> NDArray[np.float32]:
-    """The joint observation (B, :func:`joint_obs_dim`) of every world (module docstring)."""
+    """The joint observation (B, :func:`joint_obs_dim`) of every world (module docstring), in the frame of
+    :func:`joint_frame`."""
     p = sim.params
     s = sim.state
     B, m, n = s.obstacles.shape
@@ -87,26 +135,46 @@ def joint_observations(sim: BatchSim, slots: int) -> NDArray[np.float32]:
         )
     r0 = p.rho0
     g, t = joint_layout(n)
+    R = joint_frame(sim)
+    x, xt, o = _rot(R, s.robot), _rot(R, s.target), _rot(R, s.obstacles)
     out = np.zeros((B, g + slots * t), np.float64)
     vo = sim.v_obstacle_max
     vr = sim.v_robot_max
-    out[:, 0:n] = s.robot / r0
-    out[:, n : 2 * n] = s.target / r0
-    out[:, 2 * n : 3 * n] = (s.target - s.robot) / r0
-    out[:, 3 * n : 4 * n] = s.robot_velocity / vr[:, None]
+    out[:, 0:n] = x / r0
+    out[:, n : 2 * n] = xt / r0
+    out[:, 2 * n : 3 * n] = (xt - x) / r0
+    out[:, 3 * n : 4 * n] = _rot(R, s.robot_velocity) / vr[:, None]
     out[:, 4 * n] = p.target_radius / r0
     out[:, 4 * n + 1] = vo / vr
     out[:, 4 * n + 2] = s.t / (p.horizon * p.dt)
     out[:, 4 * n + 3] = m / slots
     tok = out[:, g:].reshape(B, slots, t)
-    o = s.obstacles
     tok[:, :m, 0:n] = o / r0
-    tok[:, :m, n : 2 * n] = (o - s.robot[:, None]) / r0
-    tok[:, :m, 2 * n : 3 * n] = (o - s.target[:, None]) / r0
-    tok[:, :m, 3 * n : 4 * n] = s.obstacle_velocity / vo[:, None, None]
-    tok[:, :m, 4 * n] = np.asarray(p.obstacle_radii) / r0
-    tok[:, :m, 4 * n + 1] = 1.0
+    tok[:, :m, n : 2 * n] = (o - x[:, None]) / r0
+    tok[:, :m, 2 * n : 3 * n] = (o - xt[:, None]) / r0
+    tok[:, :m, 3 * n] = np.asarray(p.obstacle_radii) / r0
+    tok[:, :m, 3 * n + 1] = 1.0
     return out.astype(np.float32)
+
+
+def joint_velocities(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
+    """Obstacle velocities (B, m, n) of joint actions (B, slots * n) given in the frame of
+    :func:`joint_frame`: each clipped to [-1, 1], turned back into the world's frame, times the cap."""
+    B, m, n = sim.state.obstacles.shape
+    a = np.asarray(act, dtype=np.float64).reshape(B, -1, n)[:, :m]
+    if not np.all(np.isfinite(a)):
+        raise ValueError("joint actions contain NaN or inf")
+    R = joint_frame(sim)
+    return np.einsum("bji,bkj->bki", R, np.clip(a, -1.0, 1.0)) * sim.v_obstacle_max[:, None, None]
+
+
+def joint_targets(sim: BatchSim, command: NDArray[np.float64], slots: int) -> NDArray[np.float32]:
+    """A teacher's commands over the cap (B, m, n, world frame) as joint action targets (B, slots, n) in the
+    frame of :func:`joint_frame` (empty slots 0): what :func:`joint_velocities` turns back into ``command``."""
+    B, m, n = sim.state.obstacles.shape
+    out = np.zeros((B, slots, n), np.float32)
+    out[:, :m] = _rot(joint_frame(sim), np.asarray(command, np.float64))
+    return out
 
 
 class JointAdversary(Adversary):
@@ -159,11 +227,10 @@ class JointAdversary(Adversary):
             act = self._actions(obs, ~sim.done)
         else:
             act = self.policy(obs)
-        B, m, n = sim.state.obstacles.shape
-        act = np.asarray(act, dtype=np.float64).reshape(B, self.slots, n)[:, :m]
+        act = np.asarray(act, dtype=np.float64)
         if not np.all(np.isfinite(act)):
             raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
-        return np.clip(act, -1.0, 1.0) * sim.v_obstacle_max[:, None, None]
+        return joint_velocities(sim, act.reshape(sim.batch_size, self.slots * self.n))
 
     def spec(self) -> str:
         return self.name

@@ -1,0 +1,90 @@
+"""Ship a joint adversary (``navgame distill`` or ``navgame train-joint`` run) as ``training/models/NAME.zip``
+with its card:
+
+    python -m training.ship_joint runs/joint_ppo redteam_joint
+    python -m training.ship_joint runs/distill redteam_joint --source distill
+
+The card (``NAME.json``) holds the run's commands (its own and, for a PPO run, its init model's distillation
+run when that is given with ``--distill``), configs, versions, per-round imitation and capture rates
+(``rounds.csv``) and the evaluations before and after PPO (starts ``eval_seed``, never the benchmark's 777:
+the suites that report the shipped model are its held-out test). The model is compacted
+(:func:`training.runs.ship_model`): at most 2 MiB, checked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from training import runs
+
+__all__ = ["card_of", "ship_joint", "main"]
+
+MODELS = Path(__file__).resolve().parent / "models"
+MAX_BYTES = 2 * 1024 * 1024
+
+
+def _json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(path)!r} is missing or unreadable ({exc}); is it a navgame run directory?") from None
+    return data if isinstance(data, dict) else {}
+
+
+def card_of(run: Path) -> dict[str, Any]:
+    """What a run directory says about its model: config, commands, versions, rounds or evaluations."""
+    meta = _json(run / "config.json")
+    out: dict[str, Any] = {
+        "run": str(run),
+        "config": meta.get("config"),
+        "history": meta.get("history"),
+        "versions": meta.get("versions"),
+    }
+    for key in ("eval_before", "eval_after", "final_timesteps", "train_wall_s", "total_wall_s", "pairs"):
+        if key in meta:
+            out[key] = meta[key]
+    rounds = run / "rounds.csv"
+    if rounds.is_file():
+        with open(rounds, newline="") as f:
+            out["rounds"] = list(csv.DictReader(f))
+    return out
+
+
+def ship_joint(run: Path, name: str, distill: Path | None = None, dest_dir: Path = MODELS) -> dict[str, Any]:
+    """Copy ``run/model.zip`` to ``dest_dir/NAME.zip`` with its card; returns the card."""
+    src = run / "model.zip"
+    card: dict[str, Any] = {
+        "what": "joint adversary (navgame.policies.joint): one policy for every obstacle, playable as ppo:PATH",
+        **card_of(run),
+    }
+    if distill is not None:
+        card["distillation"] = card_of(distill)
+    dest = dest_dir / f"{name}.zip"
+    full = runs.ship_model(src, dest, card)
+    if full["size_bytes"] > MAX_BYTES:
+        raise ValueError(f"{dest} is {full['size_bytes']} bytes, over the 2 MiB a shipped model may have")
+    return full
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run", help="the run directory (DIR/model.zip, DIR/config.json)")
+    p.add_argument("name", help="the shipped model's name (training/models/NAME.zip)")
+    p.add_argument("--distill", help="the distillation run the PPO run started from (its card is included)")
+    a = p.parse_args(argv)
+    try:
+        card = ship_joint(Path(a.run), a.name, Path(a.distill) if a.distill else None)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"ship_joint: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{MODELS / (a.name + '.zip')}: {card['size_bytes']} bytes")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
