@@ -229,3 +229,29 @@ def test_joint_env_is_the_shared_env_with_one_slot_per_world():
     assert ends > 0
     with pytest.raises(ValueError, match="joint_slots=1 is fewer than the scenario's 2 obstacles"):
         ObstacleVecEnv("fig4", joint_slots=1)
+
+
+def test_train_joint_warms_the_critic_first_then_resumes(saved, tmp_path):
+    """PPO on a joint model: during the critic warm-up only the value head moves (the distilled actor is kept
+    exactly); after it the actor learns; --resume continues from the checkpoint to the same total."""
+    import torch
+
+    from stable_baselines3 import PPO
+
+    from training.joint_ppo import JointPPOConfig, train
+
+    cfg = JointPPOConfig(
+        init=str(saved), scenarios="fig4", robots="navfn:k=2", n_worlds=2, n_steps=16, batch_size=32,
+        n_epochs=2, timesteps=64, critic_warmup=64, checkpoint_every=32, horizon=40, eval_episodes=1,
+        eval_ratios=[3.0], eval_scenarios="fig4", learning_rate=1e-3, log_std_init=None,
+    )
+    before = PPO.load(saved, device="cpu").policy.state_dict()
+    model = train(cfg, tmp_path / "warm")
+    after = model.policy.state_dict()
+    moved = {k for k in before if not torch.equal(before[k], after[k])}
+    assert moved and all(k.startswith("value_net") for k in moved), moved
+    model = train(cfg.replace(timesteps=128), tmp_path / "warm", resume=True)
+    assert model.num_timesteps == 128
+    moved = {k for k in before if not torch.equal(before[k], model.policy.state_dict()[k])}
+    assert any(k.startswith("action_net") for k in moved)
+    assert (tmp_path / "warm" / "model.zip").is_file()

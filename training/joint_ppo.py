@@ -173,7 +173,7 @@ class CriticWarmup(BaseCallback):
                 p.requires_grad_(False)
 
     def _on_rollout_end(self) -> None:
-        if self._frozen and self.model.num_timesteps >= self.until:
+        if self._frozen and self.model.num_timesteps > self.until:  # this rollout reaches past the warm-up
             for p in self._frozen:
                 p.requires_grad_(True)
             self._frozen = []
