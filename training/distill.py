@@ -17,8 +17,8 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
    (:func:`navgame.policies.joint.joint_targets`). The teacher labels along its own re-plans, so it is paid
    once per episode, not once per label;
 3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
-   present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth held out
-   for the imitation error;
+   present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth of each
+   round's labels held out for the imitation error (never trained on, in any round);
 4. the student alone is evaluated on evaluation starts (``eval_seed``, disjoint from training and from the
    benchmark's 777) against every robot of the mix: capture rates per cell.
 
@@ -93,6 +93,7 @@ class DistillConfig(ConfigIO):
     label_every: int = _opt(2, "label every this many teacher steps")
     capture_weight: float = _opt(0.3, "weight of labels from games the teacher did not block")
     epochs: int = _opt(6, "passes over the aggregated labels per round")
+    max_updates: int = _opt(3000, "at most this many gradient steps per round (0: no limit)")
     batch_size: int = _opt(512, "labels per gradient step")
     lr: float = _opt(1e-3, "Adam learning rate")
     width: int = _opt(64, "token width")
@@ -244,13 +245,25 @@ def _loss(model: PPO, obs: torch.Tensor, act: torch.Tensor, present: torch.Tenso
     return (err.sum(-1) * w).sum() / (present.sum(-1) * w).sum().clamp_min(1e-12)
 
 
-def fit(model: PPO, data: Labels, epochs: int, batch_size: int, lr: float, seed: int) -> tuple[float, float]:
-    """Train the student's mean action on ``data`` (a tenth held out); the held-out error before and after."""
+def fit(
+    model: PPO,
+    data: Labels,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    seed: int,
+    max_updates: int = 0,
+    held: np.ndarray | None = None,
+) -> tuple[float, float]:
+    """Train the student's mean action on ``data`` for ``epochs`` passes or ``max_updates`` gradient steps,
+    whichever ends first (0: no limit), never on the rows ``held`` ((N,) bool; default a random tenth); the
+    error on those rows before and after."""
     rng = np.random.default_rng(seed)
     N = data.obs.shape[0]
-    perm = rng.permutation(N)
-    n_val = max(1, N // 10)
-    val, tr = perm[:n_val], perm[n_val:]
+    if held is None:
+        held = np.zeros(N, bool)
+        held[rng.permutation(N)[: max(1, N // 10)]] = True
+    val, tr = np.flatnonzero(held), np.flatnonzero(~held)
     t = {f: torch.as_tensor(getattr(data, f)) for f in ("obs", "act", "present", "weight")}
     t["present"] = t["present"].float()
 
@@ -262,9 +275,15 @@ def fit(model: PPO, data: Labels, epochs: int, batch_size: int, lr: float, seed:
     pol.set_training_mode(True)
     opt = torch.optim.Adam(pol.parameters(), lr=lr)
     before = held_out()
+    updates = 0
     for _ in range(epochs):
+        if max_updates and updates >= max_updates:
+            break
         rng.shuffle(tr)
         for i in range(0, tr.size, batch_size):
+            if max_updates and updates >= max_updates:
+                break
+            updates += 1
             idx = tr[i : i + batch_size]
             loss = _loss(model, *(t[f][idx] for f in ("obs", "act", "present", "weight")))
             opt.zero_grad()
@@ -301,6 +320,11 @@ def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
                 ep = rollout(scen, robot, adv, seeds)
                 out[f"{s}/{robot}/{ratio:.3g}"] = float(np.mean(ep.outcome == CAPTURE))
     return out
+
+
+def _held_out(cfg: DistillConfig, rnd: int, n: int) -> np.ndarray:
+    """Round ``rnd``'s held-out labels ((n,) bool, a tenth), the same in every later round."""
+    return np.random.default_rng([cfg.seed, rnd, 7]).random(n) < 0.1
 
 
 def _rounds_done(out: Path) -> int:
@@ -363,7 +387,11 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
         labels = Labels.concat(got)
         parts.append(labels)
         label_s = time.time() - t0
-        before, after = fit(model, Labels.concat(parts), cfg.epochs, cfg.batch_size, cfg.lr, cfg.seed + rnd)
+        # each round's held-out tenth is fixed once, so no round trains on an earlier round's held-out labels
+        held = np.concatenate([_held_out(cfg, r, p.obs.shape[0]) for r, p in enumerate(parts)])
+        before, after = fit(
+            model, Labels.concat(parts), cfg.epochs, cfg.batch_size, cfg.lr, cfg.seed + rnd, cfg.max_updates, held
+        )
         rates = evaluate_student(cfg, model)
         rdir = out / f"round-{rnd}"
         rdir.mkdir(exist_ok=True)
