@@ -1,10 +1,12 @@
 """Cost per episode of each red-team member against a scripted strategy's, in one run (CPU time, one core).
 
-Plays each adversary on the same held-out starts of one cell and prints CPU seconds per episode, the ratio to
-the scripted reference (``cage``) measured in the same process, and the starts each blocks:
+Plays each adversary on the same held-out starts of one cell (in one batch, as a bench chunk) and prints CPU
+seconds per episode (its model loaded before the clock starts), the ratio to the first adversary (the
+reference) measured in the same process, and the starts each blocks:
 
     python benchmarks/redteam_cost.py --controller navfn:k=10 --ratio 4 --starts 20
     python benchmarks/redteam_cost.py --adversaries cage portfolio_snare falsify redteam
+    python benchmarks/redteam_cost.py --starts 50 --adversaries portfolio_snare ppo:training/models/redteam_joint.zip
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ def main() -> None:
 
     from navgame.game.rollout import rollout
     from navgame.game.scenarios import make
+    from navgame.policies import make_adversary
     from navgame.sim import CAPTURE
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -44,8 +47,10 @@ def main() -> None:
     print(f"{a.controller} on {a.scenario} at ratio {a.ratio:g}, {a.starts} starts from seed {seeds[0]}:")
     ref = None
     for spec in a.adversaries:
+        adv = make_adversary(spec)  # built (a model loaded) before the clock starts
+        rollout(sc, a.controller, adv, seeds[:1], max_steps=2)
         t0 = time.process_time()
-        ep = rollout(sc, a.controller, spec, seeds)
+        ep = rollout(sc, a.controller, adv, seeds)
         cpu = (time.process_time() - t0) / a.starts
         ref = cpu if ref is None else ref
         blocked = np.flatnonzero(ep.outcome != CAPTURE)

@@ -19,7 +19,7 @@ from training.distill import DistillConfig, Labels, distill, fit, new_student, t
 def student():
     torch = pytest.importorskip("torch")
     torch.set_num_threads(1)
-    model = new_student(DistillConfig(width=32, layers=2, heads=4, seed=3))
+    model = new_student(DistillConfig(width=32, layers=2, seed=3))
     # random, not near-zero, head weights: the equivariance checks need actions that differ between slots
     with torch.no_grad():
         for p in model.policy.parameters():
@@ -118,12 +118,12 @@ def test_empty_slots_do_not_change_the_present_obstacles_actions(student):
     adv = JointAdversary(student)
     sim = _sim("random:m=2")
     obs = joint_observations(sim, 8)
-    act = adv._actions(obs, np.ones(3, bool)).reshape(3, 8, 2)  # noqa: SLF001 - the policy's raw output
+    act = adv.actions(obs, np.ones(3, bool)).reshape(3, 8, 2)
     g, t = joint_layout(2)
     junk = obs.copy()
     tok = junk[:, g:].reshape(3, 8, t)
     tok[:, 2:, :-1] = 7.0  # garbage in the empty slots (still marked absent)
-    act2 = adv._actions(junk, np.ones(3, bool)).reshape(3, 8, 2)  # noqa: SLF001
+    act2 = adv.actions(junk, np.ones(3, bool)).reshape(3, 8, 2)
     np.testing.assert_allclose(act2[:, :2], act[:, :2], rtol=1e-5, atol=1e-6)
 
 
@@ -164,7 +164,7 @@ def test_fit_learns_a_closed_form_target(student):
     the robot), far below the error of predicting zero."""
     rng = np.random.default_rng(0)
     N, slots = 2000, 8
-    model = new_student(DistillConfig(width=32, layers=1, heads=4, seed=1))
+    model = new_student(DistillConfig(width=32, layers=1, seed=1))
     g, t = joint_layout(2)
     obs = np.zeros((N, g + slots * t), np.float32)
     tok = obs[:, g:].reshape(N, slots, t)
@@ -182,7 +182,7 @@ def test_fit_learns_a_closed_form_target(student):
 
 def test_distill_resumes_after_the_last_round(tmp_path):
     cfg = dict(worlds=2, batches=1, horizon=60, beta_decay=0.5, eval_episodes=1, eval_ratios=[4.0], epochs=1,
-               width=16, heads=2, layers=1, teacher="intercept", scenarios="fig4", robots="navfn:k=2",
+               width=16, layers=1, teacher="intercept", scenarios="fig4", robots="navfn:k=2",
                eval_scenarios="fig4")
     distill(DistillConfig(rounds=1, **cfg), tmp_path)
     with pytest.raises(FileExistsError, match="--resume"):
@@ -255,3 +255,20 @@ def test_train_joint_warms_the_critic_first_then_resumes(saved, tmp_path):
     moved = {k for k in before if not torch.equal(before[k], model.policy.state_dict()[k])}
     assert any(k.startswith("action_net") for k in moved)
     assert (tmp_path / "warm" / "model.zip").is_file()
+
+
+def test_numpy_forward_is_predict(student):
+    """The numpy inference path gives SB3's deterministic predict (to float32 rounding), on every obstacle
+    count and with finished worlds skipped."""
+    from navgame.policies.joint_net import NumpyJoint
+
+    fast = NumpyJoint(student)
+    for m in (1, 3, 8):
+        sim = _sim(f"random:m={m}")
+        obs = joint_observations(sim, 8)
+        ref = student.predict(obs, deterministic=True)[0][:, : 2 * m]  # empty slots' actions are ignored
+        np.testing.assert_allclose(fast(obs)[:, : 2 * m], ref, rtol=1e-4, atol=1e-5)
+        live = np.array([True, False, True])
+        got = fast(obs, live)
+        np.testing.assert_allclose(got[live, : 2 * m], ref[live], rtol=1e-4, atol=1e-5)
+        assert not got[~live].any() and not got[:, 2 * m :].any()

@@ -17,7 +17,8 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
    (:func:`navgame.policies.joint.joint_targets`). The teacher labels along its own re-plans, so it is paid
    once per episode, not once per label;
 3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
-   present obstacles; labels of games the teacher did not block weigh ``capture_weight``), a tenth of each
+   present obstacles; labels of games the teacher did not block weigh ``capture_weight``, a game's first states
+   more: :func:`early_weights`), a tenth of each
    round's labels held out for the imitation error (never trained on, in any round);
 4. the student alone is evaluated on evaluation starts (``eval_seed``, disjoint from training and from the
    benchmark's 777) against every robot of the mix: capture rates per cell.
@@ -62,7 +63,14 @@ __all__ = [
     "DistillConfig",
     "Labels",
     "split_specs",
-    "fits", "new_student", "teacher_labels", "fit", "evaluate_student", "distill"]
+    "fits",
+    "new_student",
+    "teacher_labels",
+    "fit",
+    "early_weights",
+    "evaluate_student",
+    "distill",
+]
 
 
 def _opt(default: Any, help_: str) -> Any:
@@ -92,13 +100,14 @@ class DistillConfig(ConfigIO):
     beta_decay: float = _opt(0.5, "round r executes the teacher's command with probability beta_decay ** r")
     label_every: int = _opt(2, "label every this many teacher steps")
     capture_weight: float = _opt(0.3, "weight of labels from games the teacher did not block")
+    early_weight: float = _opt(3.0, "extra weight of a game's first states: 1 + early_weight exp(-step / early_steps)")
+    early_steps: float = _opt(100.0, "the time scale (steps) of early_weight")
     epochs: int = _opt(6, "passes over the aggregated labels per round")
     max_updates: int = _opt(3000, "at most this many gradient steps per round (0: no limit)")
     batch_size: int = _opt(512, "labels per gradient step")
     lr: float = _opt(1e-3, "Adam learning rate")
     width: int = _opt(64, "token width")
-    layers: int = _opt(2, "transformer encoder layers")
-    heads: int = _opt(4, "attention heads")
+    layers: int = _opt(2, "deep-set layers")
     slots: int = _opt(8, "obstacle slots (the most obstacles the policy plays)")
     seed: int = _opt(0, "seed: training starts (100 + seed) * 1e6 + i, network initialisation")
     eval_ratios: list = _opt([2.82842712475, 4.0, 5.65685424949], "speed ratios of the per-round evaluation")
@@ -114,8 +123,6 @@ class DistillConfig(ConfigIO):
         for key in ("worlds", "batches", "rounds", "label_every", "epochs", "batch_size", "slots", "width"):
             if key in kw and kw[key] < 1:
                 raise ConfigError(f"{source}: {key} must be >= 1, got {kw[key]!r}")
-        if "width" in kw and "heads" in kw and kw["width"] % kw["heads"]:
-            raise ConfigError(f"{source}: width must be a multiple of heads, got {kw['width']} and {kw['heads']}")
 
 
 def split_specs(s: str) -> list[str]:
@@ -139,7 +146,7 @@ class _Spaces(DummyVecEnv):
 def new_student(cfg: DistillConfig, n: int = 2) -> PPO:
     """A fresh joint student (an SB3 PPO model on :class:`JointPolicy`, so PPO can go on training it)."""
     torch.manual_seed(cfg.seed)
-    kw = {"n": n, "slots": cfg.slots, "width": cfg.width, "layers": cfg.layers, "heads": cfg.heads}
+    kw = {"n": n, "slots": cfg.slots, "width": cfg.width, "layers": cfg.layers}
     model = PPO(JointPolicy, _Spaces(n, cfg.slots), policy_kwargs=kw, seed=cfg.seed, device="cpu", verbose=0)
     setattr(model, JOINT_ATTR, {"slots": cfg.slots, "n": n})
     return model
@@ -322,6 +329,14 @@ def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
     return out
 
 
+def early_weights(obs: np.ndarray, cfg: DistillConfig, n: int = 2) -> np.ndarray:
+    """``1 + early_weight exp(-step / early_steps)`` per label, the step read off the observation's time: a
+    game's first states decide where the obstacles go (a formation assembles from them) and are one label
+    in hundreds."""
+    step = obs[:, 4 * n + 2].astype(np.float64) * cfg.horizon
+    return (1.0 + cfg.early_weight * np.exp(-step / cfg.early_steps)).astype(np.float32)
+
+
 def _held_out(cfg: DistillConfig, rnd: int, n: int) -> np.ndarray:
     """Round ``rnd``'s held-out labels ((n,) bool, a tenth), the same in every later round."""
     return np.random.default_rng([cfg.seed, rnd, 7]).random(n) < 0.1
@@ -389,8 +404,10 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
         label_s = time.time() - t0
         # each round's held-out tenth is fixed once, so no round trains on an earlier round's held-out labels
         held = np.concatenate([_held_out(cfg, r, p.obs.shape[0]) for r, p in enumerate(parts)])
+        data = Labels.concat(parts)
+        data.weight = data.weight * early_weights(data.obs, cfg)
         before, after = fit(
-            model, Labels.concat(parts), cfg.epochs, cfg.batch_size, cfg.lr, cfg.seed + rnd, cfg.max_updates, held
+            model, data, cfg.epochs, cfg.batch_size, cfg.lr, cfg.seed + rnd, cfg.max_updates, held
         )
         rates = evaluate_student(cfg, model)
         rdir = out / f"round-{rnd}"

@@ -201,11 +201,23 @@ class JointAdversary(Adversary):
         self.n = int(n if n is not None else meta["n"])  # type: ignore[index]
         self.policy = policy
         self.name = name
-        self._actions = mean_actions(policy, deterministic) if hasattr(policy, "predict") else None
+        self._actions: Any = None
+        if hasattr(policy, "predict"):
+            self._actions = mean_actions(policy, deterministic)
+            if deterministic:
+                # local: the network's module imports torch, which navgame loads only with a learned policy
+                from navgame.policies.joint_net import JointPolicy, NumpyJoint
+
+                if isinstance(getattr(policy, "policy", None), JointPolicy):
+                    self._actions = NumpyJoint(policy)
 
     def reset(self, sim: BatchSim) -> None:
         """Check at the episode's start that the model fits the scenario (dimension and obstacle count)."""
         self._check(sim)
+
+    def actions(self, obs: NDArray[np.float32], live: NDArray[np.bool_] | None = None) -> NDArray[Any]:
+        """The policy's actions (N, slots * n) for joint observations (N, d), in the joint frame."""
+        return self._actions(obs, live) if self._actions is not None else self.policy(obs)
 
     def _check(self, sim: BatchSim) -> None:
         p = sim.params
@@ -222,11 +234,7 @@ class JointAdversary(Adversary):
 
     def act(self, sim: BatchSim) -> NDArray[np.float64]:
         self._check(sim)
-        obs = joint_observations(sim, self.slots)
-        if self._actions is not None:  # finished worlds get 0 (their commands are discarded)
-            act = self._actions(obs, ~sim.done)
-        else:
-            act = self.policy(obs)
+        act = self.actions(joint_observations(sim, self.slots), ~sim.done)  # finished worlds get 0
         act = np.asarray(act, dtype=np.float64)
         if not np.all(np.isfinite(act)):
             raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")

@@ -2,10 +2,13 @@
 
 :class:`ObstacleSetEncoder` embeds the global part of the joint observation (:mod:`navgame.policies.joint`)
 as one token and every obstacle slot as another (each obstacle's numbers with the global embedding), then runs
-``layers`` transformer encoder layers over them with the empty slots masked out as keys. No positional
-encoding: the layers treat the obstacle tokens as a set, so relabelling the obstacles permutes their outputs
-and nothing else (``tests/test_joint.py`` checks it), and a world with fewer obstacles than slots is the same
-computation on fewer tokens.
+``layers`` deep-set layers (:class:`DeepSetLayer`): every obstacle token is updated from itself, the masked
+mean and max over all obstacle tokens and the global token, the global token from itself and the pools. The
+layers treat the obstacle tokens as a set, so relabelling the obstacles permutes their outputs and nothing
+else (``tests/test_joint.py`` checks it), and a world with fewer obstacles than slots is the same computation
+on fewer tokens. Deep sets rather than attention for speed: a transformer encoder of the same width took
+about 10 ms per step for 50 worlds here (torch's per-op cost on tiny tensors), which put the learned red
+team's cost near the search's; :class:`NumpyJoint` runs this network in numpy on the present obstacles only.
 
 :class:`JointPolicy` reads the actions off the obstacle tokens with one shared linear head (slot ``i``'s
 velocity from token ``i``: equivariant) and the value off the global token after attention. The value thus
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -30,7 +34,35 @@ from torch import nn
 
 from navgame.policies.joint import joint_layout
 
-__all__ = ["JointPolicy", "ObstacleSetEncoder"]
+__all__ = ["DeepSetLayer", "JointPolicy", "NumpyJoint", "ObstacleSetEncoder"]
+
+
+def _pools(x: torch.Tensor, present: torch.Tensor) -> torch.Tensor:
+    """Masked mean and max over the present tokens: (N, k, w), (N, k) -> (N, 2w)."""
+    p = present.unsqueeze(-1)
+    mean = (x * p).sum(1) / p.sum(1).clamp_min(1.0)
+    mx = torch.where(p > 0, x, torch.full_like(x, -1e9)).amax(1)
+    return torch.cat([mean, mx], dim=-1)
+
+
+class DeepSetLayer(nn.Module):
+    """One equivariant layer (Zaheer et al. 2017, with a global token): each obstacle token is updated from
+    itself, the masked mean and max of all tokens and the global token; the global token from itself and the
+    pools. Residual, ReLU."""
+
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.own = nn.Linear(width, width)
+        self.ctx = nn.Linear(3 * width, width, bias=False)
+        self.g_own = nn.Linear(width, width)
+        self.g_ctx = nn.Linear(2 * width, width, bias=False)
+
+    def forward(self, g: torch.Tensor, x: torch.Tensor, present: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        pool = _pools(x, present)
+        ctx = self.ctx(torch.cat([pool, g], dim=-1))
+        x = x + torch.relu(self.own(x) + ctx.unsqueeze(1))
+        g = g + torch.relu(self.g_own(g) + self.g_ctx(pool))
+        return g, x
 
 
 class ObstacleSetEncoder(BaseFeaturesExtractor):
@@ -43,7 +75,6 @@ class ObstacleSetEncoder(BaseFeaturesExtractor):
         slots: int = 8,
         width: int = 64,
         layers: int = 2,
-        heads: int = 4,
     ) -> None:
         g, t = joint_layout(n)
         if observation_space.shape != (g + slots * t,):
@@ -53,26 +84,21 @@ class ObstacleSetEncoder(BaseFeaturesExtractor):
             )
         super().__init__(observation_space, features_dim=(1 + slots) * width)
         self.g, self.t, self.slots, self.width = g, t, slots, width
-        self.glob = nn.Sequential(nn.Linear(g, width), nn.ReLU(), nn.Linear(width, width))
-        self.tok = nn.Sequential(nn.Linear(t + width, width), nn.ReLU(), nn.Linear(width, width))
-        self.blocks = nn.ModuleList(
-            nn.TransformerEncoderLayer(
-                width, heads, dim_feedforward=2 * width, dropout=0.0, batch_first=True, norm_first=True
-            )
-            for _ in range(layers)
-        )
+        self.glob = nn.Linear(g, width)
+        self.tok = nn.Linear(t, width)
+        self.tok_g = nn.Linear(width, width, bias=False)
+        self.blocks = nn.ModuleList(DeepSetLayer(width) for _ in range(layers))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         N = obs.shape[0]
-        ge = self.glob(obs[:, : self.g])
         toks = obs[:, self.g :].reshape(N, self.slots, self.t)
-        absent = toks[..., -1] < 0.5
-        x = self.tok(torch.cat([toks, ge[:, None].expand(N, self.slots, self.width)], dim=-1))
-        seq = torch.cat([ge[:, None], x], dim=1)
-        mask = torch.cat([torch.zeros(N, 1, dtype=torch.bool, device=obs.device), absent], dim=1)
+        present = (toks[..., -1] > 0.5).to(obs.dtype)
+        g = torch.relu(self.glob(obs[:, : self.g]))
+        x = torch.relu(self.tok(toks) + self.tok_g(g).unsqueeze(1))
         for blk in self.blocks:
-            seq = blk(seq, src_key_padding_mask=mask)
-        return seq.reshape(N, -1)
+            g, x = blk(g, x, present)
+        x = x * present.unsqueeze(-1)  # empty slots carry nothing
+        return torch.cat([g, x.reshape(N, -1)], dim=1)
 
 
 class _Split(nn.Module):
@@ -108,8 +134,8 @@ class _TokenHead(nn.Module):
 
 
 class JointPolicy(ActorCriticPolicy):
-    """SB3 actor-critic of the joint adversary (module docstring). ``n``, ``slots``, ``width``, ``layers``,
-    ``heads``: the encoder's; every other argument is :class:`ActorCriticPolicy`'s."""
+    """SB3 actor-critic of the joint adversary (module docstring). ``n``, ``slots``, ``width``, ``layers``: the
+    encoder's; every other argument is :class:`ActorCriticPolicy`'s."""
 
     def __init__(
         self,
@@ -120,7 +146,6 @@ class JointPolicy(ActorCriticPolicy):
         slots: int = 8,
         width: int = 64,
         layers: int = 2,
-        heads: int = 4,
         **kwargs: Any,
     ) -> None:
         if action_space.shape != (slots * n,):
@@ -128,7 +153,7 @@ class JointPolicy(ActorCriticPolicy):
                 f"the joint adversary's action is slots * n = {slots * n} numbers, the space has shape "
                 f"{action_space.shape}"
             )
-        self.joint = {"n": n, "slots": slots, "width": width, "layers": layers, "heads": heads}
+        self.joint = {"n": n, "slots": slots, "width": width, "layers": layers}
         kwargs["features_extractor_class"] = ObstacleSetEncoder
         kwargs["features_extractor_kwargs"] = dict(self.joint)
         kwargs["share_features_extractor"] = True
@@ -150,3 +175,74 @@ class JointPolicy(ActorCriticPolicy):
             data.pop(key, None)
         data.update(self.joint)
         return data
+
+
+class NumpyJoint:
+    """The deterministic action of a :class:`JointPolicy` (the Gaussian's mean, clipped to [-1, 1]) in numpy,
+    on the present obstacles only: the same function as ``model.predict(obs, deterministic=True)`` to float32
+    rounding (``tests/test_joint.py``), a fraction of its cost (no torch call per layer; every world of a
+    batch has the same obstacles, so the empty slots are left out of the products). Same call signature as
+    :class:`navgame.policies.inference.MeanActions`: ``(obs (N, d), live (N,) or None) -> (N, slots * n)``;
+    rows not live get 0. Weights are read once: a model that goes on training is not followed."""
+
+    def __init__(self, model: Any) -> None:
+        pol = model.policy
+        if not isinstance(pol, JointPolicy):
+            raise ValueError(f"NumpyJoint runs a JointPolicy, not a {type(pol).__name__}")
+        ext = pol.features_extractor
+
+        def w(lin: nn.Linear) -> tuple[Any, Any]:
+            W = lin.weight.detach().cpu().numpy().astype(np.float32).T.copy()
+            b = None if lin.bias is None else lin.bias.detach().cpu().numpy().astype(np.float32)
+            return W, b
+
+        self.g, self.t, self.slots, self.width = ext.g, ext.t, ext.slots, ext.width
+        self.n = pol.joint["n"]
+        self.glob, self.tok, self.tok_g = w(ext.glob), w(ext.tok), w(ext.tok_g)
+        wd = self.width
+        self.blocks = []
+        for blk in ext.blocks:  # the context weights split by what they multiply: mean, max, global
+            ctx, gctx = w(blk.ctx)[0], w(blk.g_ctx)[0]
+            self.blocks.append(
+                (w(blk.own), ctx[:wd], ctx[wd : 2 * wd], ctx[2 * wd :], w(blk.g_own), gctx[:wd], gctx[wd:])
+            )
+        self.head = w(pol.action_net.lin)
+
+    def __call__(self, obs: Any, live: Any = None) -> Any:
+        obs = np.asarray(obs, np.float32)
+        N = obs.shape[0]
+        out = np.zeros((N, self.slots * self.n), np.float32)
+        rows = np.arange(N) if live is None else np.flatnonzero(live)
+        if rows.size == 0:
+            return out
+        o = obs[rows]
+        toks = o[:, self.g :].reshape(rows.size, self.slots, self.t)
+        present = toks[..., -1] > 0.5
+        m = int(present.sum(1).max())
+        if not present[:, :m].all():  # not the layout of one scenario: fall back to the masked computation
+            m = self.slots
+        toks, pres = toks[:, :m], present[:, :m, None].astype(np.float32)
+
+        def lin(x: Any, wb: tuple[Any, Any]) -> Any:
+            # a 3-D product would loop over the worlds in numpy: one 2-D product over all tokens
+            y = (x.reshape(-1, x.shape[-1]) @ wb[0]).reshape(*x.shape[:-1], wb[0].shape[1])
+            return y if wb[1] is None else y + wb[1]
+
+        g = np.maximum(lin(o[:, : self.g], self.glob), 0.0)
+        x = np.maximum(lin(toks, self.tok) + (g @ self.tok_g[0])[:, None], 0.0)
+        full = bool(pres.all())  # one scenario's worlds: every kept slot present, no masks needed
+        cnt = np.maximum(pres.sum(1), 1.0)
+        for own, c_mean, c_max, c_g, g_own, gc_mean, gc_max in self.blocks:
+            if full:
+                mean, mx = x.mean(1), x.max(1)
+            else:
+                mean = (x * pres).sum(1) / cnt
+                mx = np.where(pres > 0, x, np.float32(-1e9)).max(1)
+            c = mean @ c_mean + mx @ c_max + g @ c_g
+            x = x + np.maximum(lin(x, own) + c[:, None], 0.0)
+            g = g + np.maximum(lin(g, g_own) + mean @ gc_mean + mx @ gc_max, 0.0)
+        if not full:
+            x = x * pres
+        a = np.clip(lin(x, self.head), -1.0, 1.0).reshape(rows.size, m * self.n)
+        out[rows, : m * self.n] = a
+        return out
