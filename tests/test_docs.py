@@ -131,3 +131,23 @@ def test_replace_block_keeps_the_markers_and_needs_them():
     assert replace_block(text, "new") == f"a\n{START}\nnew\n{END}\nb\n"
     with pytest.raises(ValueError, match="markers"):
         replace_block("no markers", "new")
+
+
+def test_comparison_table_places_the_candidate_against_the_reference_interval(tmp_path):
+    from navgame.bench.headline import comparison_table
+
+    cols = "controller,adversary,scenario,ratio_min,ratio_max,status,threshold,ci_low,ci_high"
+    rows = [
+        "navfn:k=2,search,swarm4,1,8,crossed,5.0,4.5,5.5",
+        "navfn:k=2,learned,swarm4,1,8,crossed,4.6,4.0,5.0",  # inside [4.5, 5.5]
+        "navfn:k=10,search,swarm4,1,8,crossed,5.0,4.5,5.5",
+        "navfn:k=10,learned,swarm4,1,8,never captures,nan,8,inf",  # beyond the sweep: above
+        "navfn:k=1000,search,fig4,1,8,crossed,4.0,3.5,4.5",
+        "navfn:k=1000,learned,fig4,1,8,crossed,2.0,1.5,2.5",  # below
+        "navfn:k=1000,search,swarm4,1,8,never captures,nan,8,inf",
+        "navfn:k=1000,learned,swarm4,1,8,never captures,nan,8,inf",
+    ]
+    (tmp_path / "thresholds.csv").write_text("\n".join([cols, *rows]) + "\n")
+    table = comparison_table(tmp_path, "search", "learned").splitlines()
+    verdicts = [line.rsplit("|", 2)[1].strip() for line in table[2:]]
+    assert verdicts == ["inside its interval", "above its interval", "below its interval", "equal (both at the sweep's end)"]

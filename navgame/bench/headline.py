@@ -2,7 +2,11 @@
 
 ``python -m navgame.bench.headline results/redteam README.md`` rewrites the block between the README's
 ``<!-- redteam-table:start -->`` and ``<!-- redteam-table:end -->`` markers; ``--check`` exits 1 (naming the
-difference) when the README's block is not what the results give, which is how CI keeps the two equal.
+difference) when the README's block is not what the results give, which is how CI keeps the two equal. With
+``--compare REFERENCE CANDIDATE`` it writes the comparison of two adversaries of a run
+(:func:`comparison_table`) between the ``<!-- joint-table:start -->`` and ``<!-- joint-table:end -->``
+markers instead: ``python -m navgame.bench.headline results/redteam_joint README.md --compare
+portfolio_snare ppo:training/models/redteam_joint.zip``.
 
 Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
 attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
@@ -18,10 +22,12 @@ from pathlib import Path
 from navgame.bench.files import atomic_write, read_csv
 from navgame.bench.report import threshold_text
 
-__all__ = ["START", "END", "headline_table", "replace_block", "main"]
+__all__ = ["START", "END", "JOINT", "headline_table", "comparison_table", "replace_block", "main"]
 
 START = "<!-- redteam-table:start -->"
 END = "<!-- redteam-table:end -->"
+JOINT = ("<!-- joint-table:start -->", "<!-- joint-table:end -->")
+"""The markers of the learned red team's table (:func:`comparison_table` of ``results/redteam_joint``)."""
 _RATIOS = (2.82842712475, 4.0, 5.65685424949, 8.0)
 
 
@@ -56,13 +62,52 @@ def headline_table(results: Path, adversary: str = "redteam") -> str:
     return "\n".join(lines)
 
 
-def replace_block(text: str, block: str) -> str:
+def comparison_table(results: Path, reference: str, candidate: str) -> str:
+    """Per robot and scenario of ``results``: the capture-failure thresholds of ``reference`` and ``candidate``
+    (adversary specs of the run) with their 95 % intervals, and where the candidate's point lies against the
+    reference's interval."""
+    th = read_csv(results / "thresholds.csv")
+    rows = {(t["controller"], t["scenario"], t["adversary"]): t for t in th}
+    head = ["robot", "scenario", f"`{reference}`", f"`{candidate}`", "learned vs search"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (ctrl, scen, adv), ref in rows.items():
+        if adv != reference or (ctrl, scen, candidate) not in rows:
+            continue
+        cand = rows[(ctrl, scen, candidate)]
+        lines.append(
+            f"| `{ctrl}` | {scen} | {threshold_text(ref)} | {threshold_text(cand)} | {_verdict(ref, cand)} |"
+        )
+    return "\n".join(lines)
+
+
+def _verdict(ref: dict[str, str], cand: dict[str, str]) -> str:
+    """Where the candidate's threshold lies against the reference's interval (a larger threshold is a
+    stronger adversary); a threshold outside the sweep counts as its end."""
+
+    def point(t: dict[str, str]) -> float:
+        st = t["status"]
+        if st == "always captures":
+            return float(t["ratio_min"])
+        if st == "never captures":
+            return float(t["ratio_max"]) * 1.0001
+        return float(t["threshold"])
+
+    c = point(cand)
+    if ref["status"] != "crossed":
+        r = point(ref)
+        return "equal (both at the sweep's end)" if abs(c - r) < 1e-9 else ("above" if c > r else "below")
+    lo, hi = float(ref["ci_low"]), float(ref["ci_high"])
+    return "inside its interval" if lo <= c <= hi else ("above its interval" if c > hi else "below its interval")
+
+
+def replace_block(text: str, block: str, markers: tuple[str, str] = (START, END)) -> str:
     """``text`` with the lines between the markers replaced by ``block`` (ValueError if the markers are
     missing or out of order)."""
-    a, b = text.find(START), text.find(END)
+    start, end = markers
+    a, b = text.find(start), text.find(end)
     if a < 0 or b < a:
-        raise ValueError(f"the README needs the markers {START} and {END}, in this order")
-    return text[: a + len(START)] + "\n" + block + "\n" + text[b:]
+        raise ValueError(f"the README needs the markers {start} and {end}, in this order")
+    return text[: a + len(start)] + "\n" + block + "\n" + text[b:]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -72,10 +117,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--check", action="store_true", help="exit 1 if the README's table differs from the results"
     )
+    p.add_argument(
+        "--compare",
+        nargs=2,
+        metavar=("REFERENCE", "CANDIDATE"),
+        help="write the comparison table of two adversaries of the run between the joint-table markers "
+        "instead (e.g. portfolio_snare ppo:training/models/redteam_joint.zip)",
+    )
     a = p.parse_args(argv)
     try:
         text = a.readme.read_text()
-        new = replace_block(text, headline_table(a.results))
+        if a.compare:
+            new = replace_block(text, comparison_table(a.results, *a.compare), JOINT)
+        else:
+            new = replace_block(text, headline_table(a.results))
     except (OSError, ValueError, KeyError) as exc:
         print(f"headline: error: {exc}", file=sys.stderr)
         return 2
