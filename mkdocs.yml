@@ -24,6 +24,7 @@ nav:
   - Overview: index.md
   - The benchmark: benchmark.md
   - The red team: red-team.md
+  - The learned red team: learned-red-team.md
   - Robots: robots.md
   - Environments: environments.md
   - The navigation function: navigation-function.md

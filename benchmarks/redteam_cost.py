@@ -54,8 +54,9 @@ def main() -> None:
         cpu = (time.process_time() - t0) / a.starts
         ref = cpu if ref is None else ref
         blocked = np.flatnonzero(ep.outcome != CAPTURE)
+        frac = f"1/{ref / cpu:,.0f}" if cpu < ref else f"{cpu / ref:.1f}x"
         print(
-            f"  {spec:18s} {cpu:8.3f} CPU s/episode  x{cpu / ref:8.1f} the reference   "
+            f"  {spec:18s} {cpu:8.4f} CPU s/episode  {frac:>8s} of the reference's   "
             f"blocks {blocked.size:3d}: {blocked.tolist()}"
         )
 

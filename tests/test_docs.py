@@ -122,6 +122,32 @@ def test_readme_headline_table_is_the_committed_red_team_results():
     )
 
 
+def test_readme_learned_red_team_table_is_the_committed_results():
+    """The README's learned-vs-search table is what ``results/redteam_joint`` gives (``python -m
+    navgame.bench.headline results/redteam_joint README.md --compare portfolio_snare
+    ppo:training/models/redteam_joint.zip`` writes it), and that run played the shipped model."""
+    import json
+
+    from navgame.bench.config import spec_digests
+    from navgame.bench.headline import JOINT, comparison_table, replace_block
+
+    results = ROOT / "results" / "redteam_joint"
+    spec = "ppo:training/models/redteam_joint.zip"
+    block = comparison_table(results, "portfolio_snare", spec)
+    assert block.count("\n") >= 2 + 5, "a row per robot and scenario"
+    assert replace_block(readme(), block, JOINT) == readme(), (
+        "README's learned red-team table differs from results/redteam_joint: run python -m "
+        f"navgame.bench.headline results/redteam_joint README.md --compare portfolio_snare {spec}"
+    )
+    from navgame.bench.config import parse_config
+
+    fp = json.loads((results / "config.json").read_text())
+    assert spec in fp["config"]["adversaries"]
+    assert spec_digests(spec)["training/models/redteam_joint.zip"] is not None  # the shipped file is there
+    # the fingerprint holds the model file's digest: the results are of the model shipped now
+    assert parse_config(fp["config"]).fingerprint() == fp["fingerprint"], "results/redteam_joint is stale"
+
+
 def test_replace_block_keeps_the_markers_and_needs_them():
     import pytest
 

@@ -2,7 +2,7 @@
 with its card:
 
     python -m training.ship_joint runs/joint_ppo redteam_joint
-    python -m training.ship_joint runs/distill redteam_joint --source distill
+    python -m training.ship_joint runs/distill redteam_joint --round 7 --why "..."
 
 The card (``NAME.json``) holds the run's commands (its own and, for a PPO run, its init model's distillation
 run when that is given with ``--distill``), configs, versions, per-round imitation and capture rates
@@ -55,11 +55,21 @@ def card_of(run: Path) -> dict[str, Any]:
     return out
 
 
-def ship_joint(run: Path, name: str, distill: Path | None = None, dest_dir: Path = MODELS) -> dict[str, Any]:
-    """Copy ``run/model.zip`` to ``dest_dir/NAME.zip`` with its card; returns the card."""
-    src = run / "model.zip"
+def ship_joint(
+    run: Path,
+    name: str,
+    distill: Path | None = None,
+    dest_dir: Path = MODELS,
+    round_: int | None = None,
+    why: str = "",
+) -> dict[str, Any]:
+    """Copy ``run/model.zip`` (a distillation run's ``run/round-R/model.zip`` with ``round_``) to
+    ``dest_dir/NAME.zip`` with its card (``why``: the rule that picked it); returns the card."""
+    src = run / "model.zip" if round_ is None else run / f"round-{round_}" / "model.zip"
     card: dict[str, Any] = {
         "what": "joint adversary (navgame.policies.joint): one policy for every obstacle, playable as ppo:PATH",
+        "source": str(src),
+        **({"picked": why} if why else {}),
         **card_of(run),
     }
     if distill is not None:
@@ -76,9 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("run", help="the run directory (DIR/model.zip, DIR/config.json)")
     p.add_argument("name", help="the shipped model's name (training/models/NAME.zip)")
     p.add_argument("--distill", help="the distillation run the PPO run started from (its card is included)")
+    p.add_argument("--round", type=int, help="ship this round of a distillation run (DIR/round-R/model.zip)")
+    p.add_argument("--why", default="", help="the rule that picked this model, for the card")
     a = p.parse_args(argv)
     try:
-        card = ship_joint(Path(a.run), a.name, Path(a.distill) if a.distill else None)
+        card = ship_joint(
+            Path(a.run), a.name, Path(a.distill) if a.distill else None, round_=a.round, why=a.why
+        )
     except (ValueError, FileNotFoundError) as exc:
         print(f"ship_joint: error: {exc}", file=sys.stderr)
         return 2
