@@ -53,7 +53,7 @@ from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import make_adversary, make_controller
 from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations, joint_targets
-from navgame.policies.joint_net import JointPolicy
+from navgame.policies.joint_net import JointPolicy, fast_actions
 from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
 from training import commands
@@ -315,7 +315,7 @@ def fits(scen: Scenario, robot: str) -> bool:
 
 def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
     """Capture rates of the student alone per (scenario, robot, ratio) cell on the evaluation starts."""
-    adv = JointAdversary(model, name="student")
+    adv = JointAdversary(model, name="student", actions=fast_actions(model))
     seeds = cfg.eval_seed * 1_000_000 + np.arange(cfg.eval_episodes)
     out: dict[str, float] = {}
     for s in split_specs(cfg.eval_scenarios):
@@ -377,7 +377,7 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
     lo, hi = math.log(cfg.ratio_range[0]), math.log(cfg.ratio_range[1])
     for rnd in range(done, cfg.rounds):
         t0 = time.time()
-        student = JointAdversary(model, name="student") if rnd else None
+        student = JointAdversary(model, name="student", actions=fast_actions(model)) if rnd else None
         rng = np.random.default_rng([cfg.seed, rnd])
         got, blocked_all = [], []
         for b in range(cfg.batches):

@@ -181,7 +181,9 @@ class JointAdversary(Adversary):
     """Plays a joint model (module docstring): one call of the network per step for the whole batch.
 
     ``policy`` is an SB3 model with a :data:`JOINT_ATTR` attribute, or a callable mapping joint observations
-    (B, d) to actions (B, slots * n); give ``slots`` and ``n`` with a callable."""
+    (B, d) to actions (B, slots * n); give ``slots`` and ``n`` with a callable. ``actions``: the model's
+    action function (``(obs, live) -> actions``, e.g. :class:`navgame.policies.joint_net.NumpyJoint`, which
+    ``ppo:PATH`` passes); default its ``predict``."""
 
     def __init__(
         self,
@@ -190,6 +192,7 @@ class JointAdversary(Adversary):
         deterministic: bool = True,
         slots: int | None = None,
         n: int | None = None,
+        actions: Any = None,
     ) -> None:
         meta = joint_of(policy)
         if meta is None and (slots is None or n is None):
@@ -201,15 +204,9 @@ class JointAdversary(Adversary):
         self.n = int(n if n is not None else meta["n"])  # type: ignore[index]
         self.policy = policy
         self.name = name
-        self._actions: Any = None
-        if hasattr(policy, "predict"):
+        self._actions: Any = actions
+        if actions is None and hasattr(policy, "predict"):
             self._actions = mean_actions(policy, deterministic)
-            if deterministic:
-                # local: the network's module imports torch, which navgame loads only with a learned policy
-                from navgame.policies.joint_net import JointPolicy, NumpyJoint
-
-                if isinstance(getattr(policy, "policy", None), JointPolicy):
-                    self._actions = NumpyJoint(policy)
 
     def reset(self, sim: BatchSim) -> None:
         """Check at the episode's start that the model fits the scenario (dimension and obstacle count)."""

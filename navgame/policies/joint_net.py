@@ -34,7 +34,7 @@ from torch import nn
 
 from navgame.policies.joint import joint_layout
 
-__all__ = ["DeepSetLayer", "JointPolicy", "NumpyJoint", "ObstacleSetEncoder"]
+__all__ = ["DeepSetLayer", "JointPolicy", "NumpyJoint", "ObstacleSetEncoder", "fast_actions"]
 
 
 def _pools(x: torch.Tensor, present: torch.Tensor) -> torch.Tensor:
@@ -246,3 +246,10 @@ class NumpyJoint:
         a = np.clip(lin(x, self.head), -1.0, 1.0).reshape(rows.size, m * self.n)
         out[rows, : m * self.n] = a
         return out
+
+
+def fast_actions(model: Any, deterministic: bool = True) -> NumpyJoint | None:
+    """:class:`NumpyJoint` for a deterministic :class:`JointPolicy` model, else None (play its ``predict``)."""
+    if deterministic and isinstance(getattr(model, "policy", None), JointPolicy):
+        return NumpyJoint(model)
+    return None

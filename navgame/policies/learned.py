@@ -463,7 +463,12 @@ def load_ppo_adversary(
     if joint_of(model) is not None:  # one policy for the whole team (navgame.policies.joint)
         if base is not None:
             raise ValueError(f"ppo:{path}: base={base!r} needs a residual model; this one is a joint adversary")
-        return JointAdversary(model, name=f"ppo:{path}", deterministic=deterministic)
+        # local: the joint network's module imports torch, loaded here only with a learned policy
+        from navgame.policies.joint_net import fast_actions
+
+        return JointAdversary(
+            model, name=f"ppo:{path}", deterministic=deterministic, actions=fast_actions(model, deterministic)
+        )
     if base is not None and residual_of(model) is None:
         raise ValueError(
             f"ppo:{path}: base={base!r} needs a residual model; this one plays velocities itself"
