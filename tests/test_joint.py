@@ -272,3 +272,20 @@ def test_numpy_forward_is_predict(student):
         got = fast(obs, live)
         np.testing.assert_allclose(got[live, : 2 * m], ref[live], rtol=1e-4, atol=1e-5)
         assert not got[~live].any() and not got[:, 2 * m :].any()
+
+
+def test_pettingzoo_robot_env_plays_against_it(saved):
+    """In the PettingZoo env with the robot as the agent, the joint model drives the obstacles (the spec goes
+    there as anywhere else)."""
+    from navgame.envs.pettingzoo import parallel_env
+
+    env = parallel_env("swarm4", robot_agent=True, adversary=f"ppo:{saved}")
+    obs, _ = env.reset(seed=3)
+    moved = 0.0
+    for _ in range(5):
+        before = env.sim.state.obstacles.copy()
+        obs, rew, term, trunc, info = env.step({"robot": np.zeros(2, np.float32)})
+        moved += float(np.abs(env.sim.state.obstacles - before).sum())
+        if any(term.values()) or any(trunc.values()):
+            break
+    assert moved > 0 and set(obs) == {"robot"}
