@@ -73,47 +73,65 @@ __all__ = [
 ]
 
 
-def _opt(default: Any, help_: str) -> Any:
-    if isinstance(default, list):
-        return field(default_factory=lambda: list(default), metadata={"help": help_})
-    return field(default=default, metadata={"help": help_})
-
-
 @dataclass
 class DistillConfig(ConfigIO):
-    """``navgame distill``'s settings: each field is a flag (``--teacher``) and a TOML key (``teacher``)."""
+    """``navgame distill``'s settings: each field is a flag (``--teacher``) and a TOML key (``teacher``), its
+    docstring the flag's help (:func:`training.config.add_field_flags`). The defaults are the shipped
+    model's run (``training/models/redteam_joint.json``)."""
 
     TOML_TABLE = "distill"
     RESUME_FREE = ("rounds",)
 
-    teacher: str = _opt("portfolio_snare", "the search to imitate (an adversary spec that needs no training)")
-    scenarios: str = _opt("swarm4|fig4|random:m=3|random:m=6", "'|'-separated scenarios of the mix")
-    robots: str = _opt(
-        "navfn:k=2|navfn:k=10|navfn:k=1000|ppo:baselines/models/ppo_robot_swarm4.zip",
-        "'|'-separated robot controllers of the mix (one that does not fit a scenario is skipped there)",
-    )
-    ratio_range: list = _opt([1.0, 8.0], "speed ratios v_robot / v_obstacle, log-uniform per world")
-    horizon: int = _opt(1200, "steps per episode")
-    worlds: int = _opt(32, "games per batch")
-    batches: int = _opt(8, "batches per round")
-    rounds: int = _opt(6, "DAgger rounds (round 0: the teacher alone)")
-    beta_decay: float = _opt(0.5, "round r executes the teacher's command with probability beta_decay ** r")
-    label_every: int = _opt(2, "label every this many teacher steps")
-    capture_weight: float = _opt(0.3, "weight of labels from games the teacher did not block")
-    early_weight: float = _opt(3.0, "extra weight of a game's first states: 1 + early_weight exp(-step / early_steps)")
-    early_steps: float = _opt(100.0, "the time scale (steps) of early_weight")
-    epochs: int = _opt(6, "passes over the aggregated labels per round")
-    max_updates: int = _opt(3000, "at most this many gradient steps per round (0: no limit)")
-    batch_size: int = _opt(512, "labels per gradient step")
-    lr: float = _opt(1e-3, "Adam learning rate")
-    width: int = _opt(64, "token width")
-    layers: int = _opt(2, "deep-set layers")
-    slots: int = _opt(8, "obstacle slots (the most obstacles the policy plays)")
-    seed: int = _opt(0, "seed: training starts (100 + seed) * 1e6 + i, network initialisation")
-    eval_ratios: list = _opt([2.82842712475, 4.0, 5.65685424949], "speed ratios of the per-round evaluation")
-    eval_episodes: int = _opt(16, "evaluation starts per cell (base seed eval_seed)")
-    eval_seed: int = _opt(555, "base seed of the evaluation starts (not the benchmark's 777)")
-    eval_scenarios: str = _opt("swarm4|fig4", "'|'-separated scenarios of the per-round evaluation")
+    teacher: str = "portfolio_snare"
+    """The search to imitate (an adversary spec that needs no training)."""
+    scenarios: str = "swarm4|fig4|random:m=3|random:m=6"
+    """'|'-separated scenarios of the mix."""
+    robots: str = "navfn:k=2|navfn:k=10|navfn:k=1000|ppo:baselines/models/ppo_robot_swarm4.zip"
+    """'|'-separated robot controllers of the mix (one that does not fit a scenario is skipped there)."""
+    ratio_range: list[float] = field(default_factory=lambda: [1.0, 8.0])
+    """Speed ratios v_robot / v_obstacle, log-uniform per world."""
+    horizon: int = 1200
+    """Steps per episode."""
+    worlds: int = 32
+    """Games per batch."""
+    batches: int = 12
+    """Batches per round."""
+    rounds: int = 9
+    """DAgger rounds (round 0: the teacher alone)."""
+    beta_decay: float = 0.5
+    """Round r executes the teacher's command with probability beta_decay ** r."""
+    label_every: int = 3
+    """Label every this many teacher steps."""
+    capture_weight: float = 0.3
+    """Weight of labels from games the teacher did not block."""
+    early_weight: float = 3.0
+    """Extra weight of a game's first states: 1 + early_weight exp(-step / early_steps)."""
+    early_steps: float = 100.0
+    """The time scale (steps) of early_weight."""
+    epochs: int = 10
+    """Passes over the aggregated labels per round."""
+    max_updates: int = 4000
+    """At most this many gradient steps per round (0: no limit)."""
+    batch_size: int = 512
+    """Labels per gradient step."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    width: int = 64
+    """Token width."""
+    layers: int = 2
+    """Deep-set layers."""
+    slots: int = 8
+    """Obstacle slots (the most obstacles the policy plays)."""
+    seed: int = 0
+    """Seed: training starts (100 + seed) * 1e6 + i, network initialisation."""
+    eval_ratios: list[float] = field(default_factory=lambda: [2.82842712475, 4.0, 5.65685424949])
+    """Speed ratios of the per-round evaluation."""
+    eval_episodes: int = 16
+    """Evaluation starts per cell (base seed eval_seed)."""
+    eval_seed: int = 555
+    """Base seed of the evaluation starts (not the benchmark's 777)."""
+    eval_scenarios: str = "swarm4|fig4"
+    """'|'-separated scenarios of the per-round evaluation."""
 
     @classmethod
     def check_types(cls, kw: dict[str, Any], source: str) -> None:
