@@ -6,9 +6,10 @@ as one token and every obstacle slot as another (each obstacle's numbers with th
 mean and max over all obstacle tokens and the global token, the global token from itself and the pools. The
 layers treat the obstacle tokens as a set, so relabelling the obstacles permutes their outputs and nothing
 else (``tests/test_joint.py`` checks it), and a world with fewer obstacles than slots is the same computation
-on fewer tokens. Deep sets rather than attention for speed: a transformer encoder of the same width took
-about 10 ms per step for 50 worlds here (torch's per-op cost on tiny tensors), which put the learned red
-team's cost near the search's; :class:`NumpyJoint` runs this network in numpy on the present obstacles only.
+on fewer tokens. Deep sets rather than attention for speed: torch's per-operation cost on tiny tensors
+made a transformer encoder of the same width cost about as much per episode as the search it imitates
+(docs/learned-red-team.md has the measurement); :class:`NumpyJoint` runs this network in numpy on the present
+obstacles only.
 
 :class:`JointPolicy` reads the actions off the obstacle tokens with one shared linear head (slot ``i``'s
 velocity from token ``i``: equivariant) and the value off the global token after attention. The value thus
