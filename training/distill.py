@@ -62,7 +62,7 @@ from training.config import ConfigError, ConfigIO, add_field_flags, flag_changes
 __all__ = [
     "DistillConfig",
     "Labels",
-    "split_specs",
+    "bar_separated",
     "fits",
     "new_student",
     "teacher_labels",
@@ -143,8 +143,9 @@ class DistillConfig(ConfigIO):
                 raise ConfigError(f"{source}: {key} must be >= 1, got {kw[key]!r}")
 
 
-def split_specs(s: str) -> list[str]:
-    """The specs of a '|'-separated list (specs hold commas and colons)."""
+def bar_separated(s: str) -> list[str]:
+    """The specs of a "|"-separated list (specs hold commas and colons; baselines.train_robot.split_specs
+    splits a comma-separated one)."""
     return [x.strip() for x in str(s).split("|") if x.strip()]
 
 
@@ -336,8 +337,8 @@ def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
     adv = JointAdversary(model, name="student", actions=fast_actions(model))
     seeds = cfg.eval_seed * 1_000_000 + np.arange(cfg.eval_episodes)
     out: dict[str, float] = {}
-    for s in split_specs(cfg.eval_scenarios):
-        for robot in split_specs(cfg.robots):
+    for s in bar_separated(cfg.eval_scenarios):
+        for robot in bar_separated(cfg.robots):
             for ratio in cfg.eval_ratios:
                 scen = make(s, speed_ratio=ratio, horizon=cfg.horizon)
                 if not fits(scen, robot):
@@ -374,8 +375,8 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
     done = _rounds_done(out) if resume else 0
     if not resume and _rounds_done(out):
         raise FileExistsError(f"{str(out)!r} holds a distillation run; add --resume or choose a new --out")
-    scen_names = split_specs(cfg.scenarios)
-    robots = split_specs(cfg.robots)
+    scen_names = bar_separated(cfg.scenarios)
+    robots = bar_separated(cfg.robots)
     pairs = []
     for s in scen_names:
         scen = make(s, horizon=cfg.horizon)

@@ -38,7 +38,7 @@ from navgame.policies.joint import joint_of
 from navgame.policies.learned import load_sb3_model
 from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
-from training.distill import DistillConfig, evaluate_student, fits, split_specs
+from training.distill import DistillConfig, evaluate_student, fits, bar_separated
 from training.ppo import learn
 from training.runs import RunFile, latest_checkpoint, resume_command, says_how_to_resume
 
@@ -131,9 +131,9 @@ def make_env(cfg: JointPPOConfig, slots: int) -> ConcatVecEnv:
     """The mix (module docstring) as one VecEnv of joint slots."""
     lo, hi = cfg.ratios_range()
     envs = []
-    for s in split_specs(cfg.scenarios):
+    for s in bar_separated(cfg.scenarios):
         scen = make(s, horizon=cfg.horizon) if cfg.horizon else make(s)
-        for robot in split_specs(cfg.robots):
+        for robot in bar_separated(cfg.robots):
             if not fits(scen, robot):
                 continue
             envs.append(
