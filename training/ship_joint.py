@@ -22,7 +22,7 @@ from typing import Any
 
 from training import runs
 
-__all__ = ["card_of", "ship_joint", "main"]
+__all__ = ["EVAL", "card_of", "evaluation", "ship_joint", "main"]
 
 MODELS = Path(__file__).resolve().parent / "models"
 MAX_BYTES = 2 * 1024 * 1024
@@ -55,6 +55,29 @@ def card_of(run: Path) -> dict[str, Any]:
     return out
 
 
+EVAL = {"scenario": "swarm4", "speed_ratio": 2.82842712475, "robot": "navfn:k=2", "seed": 2_000_000, "episodes": 200}
+"""The card's held-out evaluation: a cell where the search blocks most starts and the learned red team some
+(starts 2,000,000 + i: no training, evaluation or benchmark start of the model)."""
+
+
+def evaluation(model: Path, baseline: str = "portfolio_snare") -> dict[str, Any]:
+    """The card's evaluation (:data:`EVAL`, horizon 1200) of ``ppo:model`` and of ``baseline`` on the same
+    starts, in the layout of the other shipped models' cards (``tests/test_training.py`` replays it)."""
+    from training.evaluate import evaluate_adversary  # the evaluation simulates: loaded when a card is made
+
+    kw = {"episodes": EVAL["episodes"], "seed": EVAL["seed"], "robot": EVAL["robot"], "horizon": 1200}
+    res = evaluate_adversary(f"ppo:{model}", EVAL["scenario"], EVAL["speed_ratio"], **kw)
+    base = evaluate_adversary(baseline, EVAL["scenario"], EVAL["speed_ratio"], **kw)
+    return {
+        "scenario": EVAL["scenario"],
+        "speed_ratio": EVAL["speed_ratio"],
+        "robot": EVAL["robot"],
+        "evaluation_overrides": {"horizon": 1200},
+        "evaluation": {"seed": EVAL["seed"], **res.to_dict(), "baseline": {"adversary": baseline, **base.to_dict()}},
+        "beats_baseline": res.capture_rate < base.capture_rate,
+    }
+
+
 def ship_joint(
     run: Path,
     name: str,
@@ -75,6 +98,7 @@ def ship_joint(
     if distill is not None:
         card["distillation"] = card_of(distill)
     dest = dest_dir / f"{name}.zip"
+    card.update(evaluation(src))
     full = runs.ship_model(src, dest, card)
     if full["size_bytes"] > MAX_BYTES:
         raise ValueError(f"{dest} is {full['size_bytes']} bytes, over the 2 MiB a shipped model may have")
