@@ -70,7 +70,13 @@ def test_entry_points_name_lazy_commands() -> None:
     eps = {ep.name: ep.value for ep in metadata.entry_points(group="navgame.commands")}
     ours = {k: v for k, v in eps.items() if v.split(".")[0] in ("training", "baselines")}
     assert set(ours) == {
-        "train-adversary", "train-robot", "league", "robot-league", "curves", "distill", "train-joint"
+        "train-adversary",
+        "train-robot",
+        "league",
+        "robot-league",
+        "curves",
+        "distill",
+        "train-joint",
     }, (
         "reinstall this tree (pip install -e .): its entry points are not the installed ones",
         eps,

@@ -45,12 +45,23 @@ def ci_lines() -> list[str]:
     return [line.strip() for line in CI.read_text(encoding="utf-8").splitlines()]
 
 
-def ci_test_command() -> str:
+FAIL = " || exit 1"
+"""What ends CI's test line: set -e does not stop at a failure inside an && list."""
+
+
+def ci_test_line() -> str:
     """The line of .ci/run under its "# The README's test command:" comment."""
     lines = ci_lines()
     marker = "# The README's test command:"
     assert marker in lines, f".ci/run has no {marker!r} line"
     return lines[lines.index(marker) + 1]
+
+
+def ci_test_command() -> str:
+    """CI's test line without its ``|| exit 1``, which it must have (a failing check must fail CI)."""
+    line = ci_test_line()
+    assert line.endswith(FAIL), f".ci/run's test line must end with {FAIL!r} (set -e ignores && lists)"
+    return line[: -len(FAIL)]
 
 
 def test_readme_is_at_most_200_lines() -> None:
@@ -69,14 +80,14 @@ def test_readme_test_command_is_what_ci_runs() -> None:
     lines = ci_lines()
     assert "python3 -m venv .venv" in lines
     assert ". .venv/bin/activate" in lines
-    assert lines.index(". .venv/bin/activate") < lines.index(ci_cmd)
+    assert lines.index(". .venv/bin/activate") < lines.index(ci_test_line())
 
 
 def test_ci_builds_the_docs_after_the_tests() -> None:
     lines = ci_lines()
     docs = [line for line in lines if "mkdocs build --strict" in line]
     assert len(docs) == 1, docs
-    assert lines.index(docs[0]) > lines.index(ci_test_command())
+    assert lines.index(docs[0]) > lines.index(ci_test_line())
     assert (ROOT / "mkdocs.yml").is_file()
 
 
@@ -176,4 +187,9 @@ def test_comparison_table_places_the_candidate_against_the_reference_interval(tm
     (tmp_path / "thresholds.csv").write_text("\n".join([cols, *rows]) + "\n")
     table = comparison_table(tmp_path, "search", "learned").splitlines()
     verdicts = [line.rsplit("|", 2)[1].strip() for line in table[2:]]
-    assert verdicts == ["inside its interval", "above its interval", "below its interval", "equal (both at the sweep's end)"]
+    assert verdicts == [
+        "inside its interval",
+        "above its interval",
+        "below its interval",
+        "equal (both at the sweep's end)",
+    ]

@@ -63,7 +63,9 @@ def test_observation_matches_the_table():
     rel = obs[b, 4:6]  # target - robot, in the frame: along -x
     assert rel[0] == pytest.approx(-np.linalg.norm(s.target[b] - s.robot[b]) / r0, rel=1e-5)
     assert abs(rel[1]) < 1e-6
-    np.testing.assert_allclose(obs[b, 6:8], R @ s.robot_velocity[b] / sim.v_robot_max[b], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        obs[b, 6:8], R @ s.robot_velocity[b] / sim.v_robot_max[b], rtol=1e-5, atol=1e-6
+    )
     assert obs[b, 9] == pytest.approx(sim.v_obstacle_max[b] / sim.v_robot_max[b])
     assert obs[b, 11] == pytest.approx(3 / 5)
     tok = obs[b, g:].reshape(5, t)
@@ -149,7 +151,9 @@ def test_teacher_labels_are_the_teachers_commands():
     adv.reset(sim)
     vel = adv.act(sim)
     sp = np.linalg.norm(vel, axis=-1, keepdims=True)  # the simulator caps each command's norm
-    executed = vel * np.minimum(1.0, sim.v_obstacle_max[:, None, None] / sp) / sim.v_obstacle_max[:, None, None]
+    executed = (
+        vel * np.minimum(1.0, sim.v_obstacle_max[:, None, None] / sp) / sim.v_obstacle_max[:, None, None]
+    )
     s = sim.state
     for b in range(2):  # labels are in the target-robot frame
         R = _frame(s.robot[b], s.target[b])
@@ -181,9 +185,21 @@ def test_fit_learns_a_closed_form_target(student):
 
 
 def test_distill_resumes_after_the_last_round(tmp_path):
-    cfg = dict(worlds=2, batches=1, horizon=60, beta_decay=0.5, eval_episodes=1, eval_ratios=[4.0], epochs=1,
-               width=16, layers=1, teacher="intercept", scenarios="fig4", robots="navfn:k=2",
-               eval_scenarios="fig4")
+    cfg = dict(
+        worlds=2,
+        batches=1,
+        horizon=60,
+        beta_decay=0.5,
+        eval_episodes=1,
+        eval_ratios=[4.0],
+        epochs=1,
+        width=16,
+        layers=1,
+        teacher="intercept",
+        scenarios="fig4",
+        robots="navfn:k=2",
+        eval_scenarios="fig4",
+    )
     distill(DistillConfig(rounds=1, **cfg), tmp_path)
     with pytest.raises(FileExistsError, match="--resume"):
         distill(DistillConfig(rounds=1, **cfg), tmp_path)
@@ -235,15 +251,27 @@ def test_train_joint_warms_the_critic_first_then_resumes(saved, tmp_path):
     """PPO on a joint model: during the critic warm-up only the value head moves (the distilled actor is kept
     exactly); after it the actor learns; --resume continues from the checkpoint to the same total."""
     import torch
-
     from stable_baselines3 import PPO
 
     from training.joint_ppo import JointPPOConfig, train
 
     cfg = JointPPOConfig(
-        init=str(saved), scenarios="fig4", robots="navfn:k=2", n_worlds=2, n_steps=16, batch_size=32,
-        n_epochs=2, timesteps=64, critic_warmup=64, checkpoint_every=32, horizon=40, eval_episodes=1,
-        eval_ratios=[3.0], eval_scenarios="fig4", learning_rate=1e-3, log_std_init=None,
+        init=str(saved),
+        scenarios="fig4",
+        robots="navfn:k=2",
+        n_worlds=2,
+        n_steps=16,
+        batch_size=32,
+        n_epochs=2,
+        timesteps=64,
+        critic_warmup=64,
+        checkpoint_every=32,
+        horizon=40,
+        eval_episodes=1,
+        eval_ratios=[3.0],
+        eval_scenarios="fig4",
+        learning_rate=1e-3,
+        log_std_init=None,
     )
     before = PPO.load(saved, device="cpu").policy.state_dict()
     model = train(cfg, tmp_path / "warm")

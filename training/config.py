@@ -297,7 +297,9 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
             try:
                 value = [int(x) for x in value.split(",") if x.strip()]
             except ValueError:
-                raise ConfigError(f"{source}: net_arch must be a list of layer sizes, got {value!r}") from None
+                raise ConfigError(
+                    f"{source}: net_arch must be a list of layer sizes, got {value!r}"
+                ) from None
         if not isinstance(value, list) or not all(
             isinstance(x, int) and not isinstance(x, bool) for x in value
         ):
@@ -354,7 +356,8 @@ def add_field_flags(
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if f.name in skip:
             continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        factory: Any = f.default_factory
+        default = f.default if f.default is not dataclasses.MISSING else factory()
         flag = "--" + f.name.replace("_", "-")
         text = (helps or {}).get(f.name) or f.metadata.get("help", "") or docs.get(f.name, "")
         help_ = f"{text} (default {default!r})".strip()

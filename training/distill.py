@@ -52,7 +52,13 @@ from navgame.cli import Command
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import make_adversary, make_controller
-from navgame.policies.joint import JOINT_ATTR, JointAdversary, joint_obs_dim, joint_observations, joint_targets
+from navgame.policies.joint import (
+    JOINT_ATTR,
+    JointAdversary,
+    joint_obs_dim,
+    joint_observations,
+    joint_targets,
+)
 from navgame.policies.joint_net import JointPolicy, fast_actions
 from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
@@ -183,7 +189,9 @@ class Labels:
 
     @classmethod
     def concat(cls, parts: list[Labels]) -> Labels:
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("obs", "act", "present", "weight")))
+        return cls(
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("obs", "act", "present", "weight"))
+        )
 
     def save(self, path: Path) -> None:
         tmp = path.with_name(path.stem + ".tmp.npz")
@@ -196,7 +204,9 @@ class Labels:
             with np.load(path) as d:
                 return cls(d["obs"], d["act"], d["present"], d["weight"])
         except (OSError, ValueError, KeyError) as exc:
-            raise ValueError(f"labels {str(path)!r} are unreadable ({exc}); delete that round's folder and --resume") from None
+            raise ValueError(
+                f"labels {str(path)!r} are unreadable ({exc}); delete that round's folder and --resume"
+            ) from None
 
 
 def _start(scen: Scenario, robot: str, seeds: np.ndarray, ratios: np.ndarray) -> BatchSim:
@@ -265,8 +275,11 @@ def teacher_labels(
     return Labels(np.concatenate(obs), np.concatenate(act), present, weight), blocked
 
 
-def _loss(model: PPO, obs: torch.Tensor, act: torch.Tensor, present: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    mean = model.policy.get_distribution(obs).distribution.mean.reshape(act.shape)
+def _loss(
+    model: PPO, obs: torch.Tensor, act: torch.Tensor, present: torch.Tensor, w: torch.Tensor
+) -> torch.Tensor:
+    dist: Any = model.policy.get_distribution(obs).distribution  # a diagonal Gaussian's Normal
+    mean = dist.mean.reshape(act.shape)
     err = ((mean - act) ** 2).sum(-1) * present  # (N, slots)
     return (err.sum(-1) * w).sum() / (present.sum(-1) * w).sum().clamp_min(1e-12)
 
@@ -401,7 +414,9 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
         got, blocked_all = [], []
         for b in range(cfg.batches):
             s, robot = pairs[(rnd * cfg.batches + b) % len(pairs)]
-            seeds = (100 + cfg.seed) * 1_000_000 + (rnd * cfg.batches + b) * cfg.worlds + np.arange(cfg.worlds)
+            seeds = (
+                (100 + cfg.seed) * 1_000_000 + (rnd * cfg.batches + b) * cfg.worlds + np.arange(cfg.worlds)
+            )
             ratios = np.exp(rng.uniform(lo, hi, cfg.worlds))
             lab, blocked = teacher_labels(
                 make(s, horizon=cfg.horizon),

@@ -38,7 +38,7 @@ from navgame.policies.joint import joint_of
 from navgame.policies.learned import load_sb3_model
 from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
-from training.distill import DistillConfig, evaluate_student, fits, bar_separated
+from training.distill import DistillConfig, bar_separated, evaluate_student, fits
 from training.ppo import learn
 from training.runs import RunFile, latest_checkpoint, resume_command, says_how_to_resume
 
@@ -123,8 +123,6 @@ class JointPPOConfig(PPOConfig):
         if self.eval_ratios:
             d.eval_ratios = list(self.eval_ratios)
         return d
-
-
 
 
 def make_env(cfg: JointPPOConfig, slots: int) -> ConcatVecEnv:
@@ -230,7 +228,9 @@ def train(cfg: JointPPOConfig, out: Path, resume: bool = False, command: str = "
     if not resumed:
         before = evaluate_student(cfg.as_distill(), model)
         run.write(eval_before=before)
-    run.start(command, model.num_timesteps, model.get_env().num_envs)
+    env = model.get_env()
+    assert env is not None  # _open gave it one
+    run.start(command, model.num_timesteps, env.num_envs)
     t0 = time.perf_counter()
     wall = learn(model, cfg, out, callbacks=[CriticWarmup(cfg.critic_warmup)], tb_log_name="joint")
     after = evaluate_student(cfg.as_distill(), model)
@@ -249,7 +249,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out)
     cfg = JointPPOConfig.for_run(out, args.resume, args.config, flag_changes(args, JointPPOConfig))
-    cmd = "navgame train-joint " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in flag_changes(args, JointPPOConfig).items())
+    cmd = "navgame train-joint " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in flag_changes(args, JointPPOConfig).items()
+    )
     with says_how_to_resume(f"resume with: {resume_command('train-joint', out)}"):
         train(cfg, out, args.resume, command=f"{cmd} --out {out}")
     print(f"model: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")

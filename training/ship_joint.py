@@ -22,7 +22,7 @@ from typing import Any
 
 from training import runs
 
-__all__ = ["EVAL", "card_of", "evaluation", "ship_joint", "main"]
+__all__ = ["card_of", "evaluation", "ship_joint", "main"]
 
 MODELS = Path(__file__).resolve().parent / "models"
 MAX_BYTES = 2 * 1024 * 1024
@@ -32,7 +32,9 @@ def _json(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise ValueError(f"{str(path)!r} is missing or unreadable ({exc}); is it a navgame run directory?") from None
+        raise ValueError(
+            f"{str(path)!r} is missing or unreadable ({exc}); is it a navgame run directory?"
+        ) from None
     return data if isinstance(data, dict) else {}
 
 
@@ -55,25 +57,33 @@ def card_of(run: Path) -> dict[str, Any]:
     return out
 
 
-EVAL = {"scenario": "swarm4", "speed_ratio": 2.82842712475, "robot": "navfn:k=2", "seed": 2_000_000, "episodes": 200}
+EVAL_SCENARIO, EVAL_RATIO, EVAL_ROBOT = "swarm4", 2.82842712475, "navfn:k=2"
+EVAL_SEED, EVAL_EPISODES = 2_000_000, 200
 """The card's held-out evaluation: a cell where the search blocks most starts and the learned red team some
 (starts 2,000,000 + i: no training, evaluation or benchmark start of the model)."""
 
 
 def evaluation(model: Path, baseline: str = "portfolio_snare") -> dict[str, Any]:
-    """The card's evaluation (:data:`EVAL`, horizon 1200) of ``ppo:model`` and of ``baseline`` on the same
-    starts, in the layout of the other shipped models' cards (``tests/test_training.py`` replays it)."""
+    """The card's evaluation (the ``EVAL_*`` cell, horizon 1200) of ``ppo:model`` and of ``baseline`` on the
+    same starts, in the layout of the other shipped models' cards (``tests/test_training.py`` replays it)."""
     from training.evaluate import evaluate_adversary  # the evaluation simulates: loaded when a card is made
 
-    kw = {"episodes": EVAL["episodes"], "seed": EVAL["seed"], "robot": EVAL["robot"], "horizon": 1200}
-    res = evaluate_adversary(f"ppo:{model}", EVAL["scenario"], EVAL["speed_ratio"], **kw)
-    base = evaluate_adversary(baseline, EVAL["scenario"], EVAL["speed_ratio"], **kw)
+    def ev(spec: str) -> Any:
+        return evaluate_adversary(
+            spec, EVAL_SCENARIO, EVAL_RATIO, EVAL_EPISODES, EVAL_SEED, horizon=1200, robot=EVAL_ROBOT
+        )
+
+    res, base = ev(f"ppo:{model}"), ev(baseline)
     return {
-        "scenario": EVAL["scenario"],
-        "speed_ratio": EVAL["speed_ratio"],
-        "robot": EVAL["robot"],
+        "scenario": EVAL_SCENARIO,
+        "speed_ratio": EVAL_RATIO,
+        "robot": EVAL_ROBOT,
         "evaluation_overrides": {"horizon": 1200},
-        "evaluation": {"seed": EVAL["seed"], **res.to_dict(), "baseline": {"adversary": baseline, **base.to_dict()}},
+        "evaluation": {
+            "seed": EVAL_SEED,
+            **res.to_dict(),
+            "baseline": {"adversary": baseline, **base.to_dict()},
+        },
         "beats_baseline": res.capture_rate < base.capture_rate,
     }
 

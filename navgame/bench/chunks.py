@@ -141,8 +141,10 @@ def chunks_of(cfg: BenchConfig) -> list[Chunk] | list[CritChunk]:
     :func:`chunk_key`."""
     code = code_digest()
 
-    def key(*cell: Any) -> str:
-        return chunk_key(*cell, code)
+    def key(
+        ctrl: str, adv: str, scen: str, kw: dict[str, Any], seed: int, start: int, stop: int, at: Any
+    ) -> str:
+        return chunk_key(ctrl, adv, scen, kw, seed, start, stop, at, code)
 
     spans = [
         (j, j * cfg.chunk_size, min(cfg.episodes, (j + 1) * cfg.chunk_size)) for j in range(cfg.n_chunks)

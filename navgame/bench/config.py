@@ -262,7 +262,11 @@ def spec_digests(spec: str) -> dict[str, str | None]:
             except (ImportError, ValueError):
                 found = None
             origin = getattr(found, "origin", None)
-            out[head] = hashlib.sha256(Path(origin).read_bytes()).hexdigest() if origin and Path(origin).is_file() else None
+            out[head] = (
+                hashlib.sha256(Path(origin).read_bytes()).hexdigest()
+                if origin and Path(origin).is_file()
+                else None
+            )
     return out
 
 

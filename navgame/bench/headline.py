@@ -97,7 +97,9 @@ def _verdict(ref: dict[str, str], cand: dict[str, str]) -> str:
         r = point(ref)
         return "equal (both at the sweep's end)" if abs(c - r) < 1e-9 else ("above" if c > r else "below")
     lo, hi = float(ref["ci_low"]), float(ref["ci_high"])
-    return "inside its interval" if lo <= c <= hi else ("above its interval" if c > hi else "below its interval")
+    return (
+        "inside its interval" if lo <= c <= hi else ("above its interval" if c > hi else "below its interval")
+    )
 
 
 def replace_block(text: str, block: str, markers: tuple[str, str] = (START, END)) -> str:

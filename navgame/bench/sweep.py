@@ -255,7 +255,9 @@ def _prepare_dir(cfg: BenchConfig, out: Path, force: bool) -> None:
         tmp.unlink(missing_ok=True)
     atomic_write(
         cfile,
-        json.dumps({"fingerprint": fp, "code": code_digest(), "config": cfg.to_dict()}, indent=2, sort_keys=True),
+        json.dumps(
+            {"fingerprint": fp, "code": code_digest(), "config": cfg.to_dict()}, indent=2, sort_keys=True
+        ),
     )
 
 
@@ -345,7 +347,11 @@ def _sweep(
         print(
             f"navgame bench: {reused} of {len(all_chunks)} chunks already in {str(chunk_dir)!r} (same cell, "
             f"seeds, code and models): reused; {len(todo)} to run"
-            + (f"; {unused} other chunk files there (another config, or older code) are not used" if unused else ""),
+            + (
+                f"; {unused} other chunk files there (another config, or older code) are not used"
+                if unused
+                else ""
+            ),
             file=sys.stderr,
         )
     size = {id(c): c.rows[-1] for c in all_chunks}  # episodes.csv rows of a chunk (the progress unit)

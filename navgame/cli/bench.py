@@ -34,7 +34,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)"
     )
     p.add_argument("--seed", type=int, default=None, metavar="S", help="base seed (overrides the config)")
-    p.add_argument("--force", action="store_true", help="discard every chunk and result in DIR first (chunks of the same cells and code are otherwise reused)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="discard every chunk and result in DIR first (chunks of the same cells and code are otherwise reused)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--backend",

@@ -309,6 +309,11 @@ class _VecEnvMixin:
         return self._core.sim
 
     @property
+    def sims(self) -> list[BatchSim]:
+        """The simulators behind the slots, in slot order (here one; :class:`ConcatVecEnv` has several)."""
+        return [self._core.sim]
+
+    @property
     def scenario(self) -> Scenario:
         """The scenario as configured (at ``speed_ratio``)."""
         return self._core.scenario
@@ -666,11 +671,6 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     def _obs(self) -> NDArray[np.float32]:
         return robot_observations(self._core.sim, self.nf_k, self.obstacle_slots)
 
-    @property
-    def sims(self) -> list[BatchSim]:
-        """The simulators behind the slots, in slot order (here one; :class:`ConcatVecEnv` has several)."""
-        return [self._core.sim]
-
 
 # ------------------------------------------------------------------------------ several games
 
@@ -680,8 +680,9 @@ EPISODE_BLOCK = 2**28
 
 
 class ConcatVecEnv(VecEnv):
-    """Several :class:`RobotVecEnv` as one, their slots concatenated in order: e.g. one per scenario (with a
-    common ``obstacle_slots``), so one PPO policy trains on all of them in every rollout.
+    """Several :class:`RobotVecEnv` (or :class:`ObstacleVecEnv`) as one, their slots concatenated in order: e.g.
+    one per scenario (with a common ``obstacle_slots``, or ``joint_slots``), so one PPO policy trains on all of
+    them in every rollout.
 
     The envs must share their observation and action spaces. Env ``i``'s episode counter starts at
     ``i * 2**28`` (:data:`EPISODE_BLOCK`; at construction and after :meth:`seed`, which seeds every env with
@@ -689,7 +690,7 @@ class ConcatVecEnv(VecEnv):
     Attributes are read from the env that holds the slot.
     """
 
-    def __init__(self, envs: Sequence[RobotVecEnv]) -> None:
+    def __init__(self, envs: Sequence[RobotVecEnv | ObstacleVecEnv]) -> None:
         if not envs:
             raise ValueError("ConcatVecEnv needs at least one env")
         first = envs[0]

@@ -24,7 +24,7 @@ loads with ``PPO.load`` wherever navgame is installed.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -58,7 +58,9 @@ class DeepSetLayer(nn.Module):
         self.g_own = nn.Linear(width, width)
         self.g_ctx = nn.Linear(2 * width, width, bias=False)
 
-    def forward(self, g: torch.Tensor, x: torch.Tensor, present: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        self, g: torch.Tensor, x: torch.Tensor, present: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         pool = _pools(x, present)
         ctx = self.ctx(torch.cat([pool, g], dim=-1))
         x = x + torch.relu(self.own(x) + ctx.unsqueeze(1))
@@ -161,14 +163,17 @@ class JointPolicy(ActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = _Split(self.joint["width"], self.joint["slots"])
+        # SB3 reads latent_dim_pi / latent_dim_vf and calls forward / forward_actor / forward_critic: duck-typed
+        self.mlp_extractor = _Split(self.joint["width"], self.joint["slots"])  # type: ignore[assignment]
 
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
         self.action_net = _TokenHead(self.joint["width"], self.joint["n"], self.joint["slots"])
         nn.init.orthogonal_(self.action_net.lin.weight, gain=0.01)
         nn.init.zeros_(self.action_net.lin.bias)
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]  # as SB3's own _build does
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -190,7 +195,7 @@ class NumpyJoint:
         pol = model.policy
         if not isinstance(pol, JointPolicy):
             raise ValueError(f"NumpyJoint runs a JointPolicy, not a {type(pol).__name__}")
-        ext = pol.features_extractor
+        ext = cast(ObstacleSetEncoder, pol.features_extractor)
 
         def w(lin: nn.Linear) -> tuple[Any, Any]:
             W = lin.weight.detach().cpu().numpy().astype(np.float32).T.copy()
@@ -202,12 +207,12 @@ class NumpyJoint:
         self.glob, self.tok, self.tok_g = w(ext.glob), w(ext.tok), w(ext.tok_g)
         wd = self.width
         self.blocks = []
-        for blk in ext.blocks:  # the context weights split by what they multiply: mean, max, global
+        for blk in cast(list[DeepSetLayer], list(ext.blocks)):  # context weights split by what they multiply
             ctx, gctx = w(blk.ctx)[0], w(blk.g_ctx)[0]
             self.blocks.append(
                 (w(blk.own), ctx[:wd], ctx[wd : 2 * wd], ctx[2 * wd :], w(blk.g_own), gctx[:wd], gctx[wd:])
             )
-        self.head = w(pol.action_net.lin)
+        self.head = w(cast(_TokenHead, pol.action_net).lin)
 
     def __call__(self, obs: Any, live: Any = None) -> Any:
         obs = np.asarray(obs, np.float32)

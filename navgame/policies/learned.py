@@ -462,7 +462,9 @@ def load_ppo_adversary(
     model = load_sb3_model(path, _ADV_FIX)
     if joint_of(model) is not None:  # one policy for the whole team (navgame.policies.joint)
         if base is not None:
-            raise ValueError(f"ppo:{path}: base={base!r} needs a residual model; this one is a joint adversary")
+            raise ValueError(
+                f"ppo:{path}: base={base!r} needs a residual model; this one is a joint adversary"
+            )
         # local: the joint network's module imports torch, loaded here only with a learned policy
         from navgame.policies.joint_net import fast_actions
 
