@@ -62,7 +62,7 @@ from navgame.policies.joint import (
 from navgame.policies.joint_net import JointPolicy, fast_actions
 from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
-from training import commands
+from training import commands, runs
 from training.config import ConfigError, ConfigIO, add_field_flags, flag_changes
 
 __all__ = [
@@ -493,18 +493,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out)
     cfg = DistillConfig.for_run(out, args.resume, args.config, flag_changes(args, DistillConfig))
-    distill(cfg, out, args.resume, command="navgame distill " + " ".join(_argv_of(args)))
+    flags = ("config", *DistillConfig.field_names())
+    distill(cfg, out, args.resume, command=runs.command_line("distill", args, flags))
     print(f"student: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")
     return 0
-
-
-def _argv_of(args: argparse.Namespace) -> list[str]:
-    parts = [f"--out {args.out}"] + (["--resume"] if args.resume else [])
-    if args.config:
-        parts.append(f"--config {args.config}")
-    for k, v in flag_changes(args, DistillConfig).items():
-        parts.append(f"--{k.replace('_', '-')} {','.join(map(str, v)) if isinstance(v, list) else v}")
-    return parts
 
 
 COMMAND = Command(

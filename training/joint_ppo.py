@@ -40,7 +40,7 @@ from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
 from training.distill import DistillConfig, bar_separated, evaluate_student, fits
 from training.ppo import learn
-from training.runs import RunFile, latest_checkpoint, resume_command, says_how_to_resume
+from training.runs import RunFile, command_line, latest_checkpoint, resume_command, says_how_to_resume
 
 __all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "train"]
 
@@ -249,11 +249,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out)
     cfg = JointPPOConfig.for_run(out, args.resume, args.config, flag_changes(args, JointPPOConfig))
-    cmd = "navgame train-joint " + " ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in flag_changes(args, JointPPOConfig).items()
-    )
+    flags = ("config", *(f for f in JointPPOConfig.field_names() if f not in _UNUSED))
     with says_how_to_resume(f"resume with: {resume_command('train-joint', out)}"):
-        train(cfg, out, args.resume, command=f"{cmd} --out {out}")
+        train(cfg, out, args.resume, command=command_line("train-joint", args, flags))
     print(f"model: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")
     print(json.dumps(RunFile(out, cfg).read().get("eval_after", {}), indent=1))
     return 0
