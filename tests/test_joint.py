@@ -11,7 +11,15 @@ from navgame.envs.vec import RobotVecEnv
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
 from navgame.policies import make_adversary
-from navgame.policies.joint import JointAdversary, joint_layout, joint_observations, joint_targets
+from navgame.policies.joint import (
+    REFERENCE_SCALE,
+    JointAdversary,
+    joint_commands,
+    joint_layout,
+    joint_observations,
+    joint_targets,
+)
+from training.config import ConfigError
 from training.distill import DistillConfig, Labels, distill, fit, new_student, teacher_labels
 
 
@@ -163,6 +171,59 @@ def test_teacher_labels_are_the_teachers_commands():
     assert lab.obs.shape[0] == lab.act.shape[0] == lab.weight.shape[0]
 
 
+@pytest.mark.parametrize("teacher", ["cage", "intercept", "cupguard"])
+def test_reference_labels_replay_the_teachers_commands(teacher):
+    """As reference points, a teacher's labels turn back into the commands the simulator executes for it
+    (norms capped by hand here), over an independent rollout; a tracking teacher's (cage, cupguard) label is
+    its own reference o + v dt wherever that lies in the action box, and a full-speed command (intercept)
+    becomes a point far along its ray."""
+    sc = make("swarm4", horizon=80)
+    seeds = np.arange(6, dtype=np.int64) + 40
+    sim = sc.make_sim("navfn:k=10")
+    sim.reset(seeds, *sc.sample_start(seeds))
+    sim.set_speed_caps(np.arange(6), v_obstacle_max=sim.v_robot_max / np.geomspace(1.0, 8.0, 6))
+    adv = make_adversary(teacher)
+    adv.reset(sim)
+    dt, cap = sim.params.dt, sim.v_obstacle_max
+    saw_far = False
+    for _ in range(60):
+        vel = np.asarray(adv.act(sim), np.float64)
+        lab = joint_targets(sim, vel, 5, "reference")
+        assert not lab[:, 4:].any() and np.abs(lab).max() <= 1.0
+        got = joint_commands(sim, lab.reshape(6, 10), "reference")
+        sp = np.linalg.norm(vel, axis=-1, keepdims=True)
+        want = vel * np.minimum(1.0, cap[:, None, None] / np.maximum(sp, 1e-300))
+        np.testing.assert_allclose(got, want, atol=1e-4 * cap.min())
+        s = sim.state
+        for b in range(6):
+            R = _frame(s.robot[b], s.target[b])
+            aim = (s.obstacles[b] + vel[b] * dt) @ R.T / REFERENCE_SCALE  # o + v dt, frame, box units
+            step = np.linalg.norm(vel[b], axis=-1) * dt
+            inside = (np.abs(aim) <= 1).all(-1) & (step > cap[b] * dt * 1.001)
+            if teacher != "intercept":
+                np.testing.assert_allclose(lab[b, :4][inside], aim[inside], atol=1e-6)
+            else:
+                ahead = np.linalg.norm(lab[b, :4] * REFERENCE_SCALE - s.obstacles[b] @ R.T, axis=-1)
+                saw_far |= bool((ahead > 0.2).any())
+        sim.step(vel)
+    assert teacher != "intercept" or saw_far
+
+
+def test_a_reference_model_plays_as_references(tmp_path):
+    """A student saved with reference actions plays as references from ``ppo:PATH`` alone, and a bad action
+    kind is a one-line config error."""
+    pytest.importorskip("torch")
+    model = new_student(DistillConfig(width=16, layers=1, action="reference"))
+    model.save(tmp_path / "ref.zip")
+    adv = make_adversary(f"ppo:{tmp_path / 'ref.zip'}")
+    assert isinstance(adv, JointAdversary) and adv.action == "reference"
+    sim = _sim("fig4")
+    act = adv.actions(joint_observations(sim, adv.slots))
+    np.testing.assert_allclose(adv.act(sim), joint_commands(sim, act, "reference"))
+    with pytest.raises(ConfigError, match="action kind 'speed' is unknown"):
+        DistillConfig.from_dict({"action": "speed"}, "cfg.toml")
+
+
 def test_fit_learns_a_closed_form_target(student):
     """The student fits a known map of its observation (each obstacle's velocity = the unit vector from it to
     the robot), far below the error of predicting zero."""
@@ -231,7 +292,8 @@ def test_joint_env_is_the_shared_env_with_one_slot_per_world():
     for _ in range(60):
         a = rng.uniform(-1, 1, (3, 2, 2)).astype(np.float32)
         _, r_s, d_s, _ = shared.step(a.reshape(6, 2))
-        ja = joint_targets(joint.sim, a.astype(np.float64), 5)  # the same commands, in the joint frame
+        cap = joint.sim.v_obstacle_max[:, None, None]
+        ja = joint_targets(joint.sim, a * cap, 5)  # the same commands, in the joint frame
         ja[:, 2:] = rng.uniform(-1, 1, (3, 3, 2))  # the empty slots' actions are ignored
         ja = ja.reshape(3, 10)
         _, r_j, d_j, info = joint.step(ja)

@@ -203,7 +203,8 @@ def test_a_gated_residual_plays_the_portfolio_alone_where_it_blocks():
     """A gated residual on the portfolio: in every world some member blocks when played alone (independent
     rollouts), the episode is that of the plain portfolio, bit for bit; in the worlds no member blocks, the
     correction acts (the obstacles' velocities are the chosen member's plus the correction)."""
-    from navgame.policies.learned import PolicyAdversary, clip_norm
+    from navgame.policies.adversaries import clip_norm
+    from navgame.policies.learned import PolicyAdversary
 
     sc = _scenario()
     members = ["cage", "intercept", "cupguard"]

@@ -18,10 +18,10 @@ from navgame.envs.vec import ObstacleVecEnv
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
 from navgame.policies import Adversary, make_adversary
+from navgame.policies.adversaries import clip_norm
 from navgame.policies.learned import (
     RESIDUAL_ATTR,
     PolicyAdversary,
-    clip_norm,
     compose_residual,
     residual_features,
     residual_of,

@@ -13,7 +13,7 @@ Each round (DAgger, Ross et al. 2011, labelled along re-plans):
    the **student's** command instead with probability ``1 - beta_decay ** round`` per step (DAgger's mixture: round 0 is the teacher alone, later rounds visit the states the
    student's mistakes lead to); every ``label_every``-th state is a label: the teacher's command as the
    simulator executes it (norm-clipped to the cap), over the cap
-   (:func:`navgame.policies.learned.command_over_cap`), in the joint frame
+   (:func:`navgame.policies.adversaries.command_over_cap`), in the joint frame
    (:func:`navgame.policies.joint.joint_targets`). The teacher labels along its own re-plans, so it is paid
    once per episode, not once per label;
 3. the aggregated labels of all rounds train the student's mean action (weighted squared error over the
@@ -55,12 +55,12 @@ from navgame.policies import make_adversary, make_controller
 from navgame.policies.joint import (
     JOINT_ATTR,
     JointAdversary,
+    check_action,
     joint_obs_dim,
     joint_observations,
     joint_targets,
 )
 from navgame.policies.joint_net import JointPolicy, fast_actions
-from navgame.policies.learned import command_over_cap
 from navgame.sim import CAPTURE, BatchSim
 from training import commands, runs
 from training.config import ConfigError, ConfigIO, add_field_flags, flag_changes
@@ -128,6 +128,9 @@ class DistillConfig(ConfigIO):
     """Deep-set layers."""
     slots: int = 8
     """Obstacle slots (the most obstacles the policy plays)."""
+    action: str = "velocity"
+    """How the student's actions are read: 'velocity' (over the cap) or 'reference' (a point each obstacle heads
+    for: navgame.policies.joint)."""
     seed: int = 0
     """Seed: training starts (100 + seed) * 1e6 + i, network initialisation."""
     eval_ratios: list[float] = field(default_factory=lambda: [2.82842712475, 4.0, 5.65685424949])
@@ -144,6 +147,11 @@ class DistillConfig(ConfigIO):
         rr = kw.get("ratio_range")
         if rr is not None and (len(rr) != 2 or not 0 < rr[0] <= rr[1] or not math.isfinite(rr[1])):
             raise ConfigError(f"{source}: ratio_range must be two ratios 0 < low <= high, got {rr!r}")
+        if "action" in kw:
+            try:
+                check_action(kw["action"])
+            except ValueError as e:
+                raise ConfigError(f"{source}: {e}") from None
         for key in ("worlds", "batches", "rounds", "label_every", "epochs", "batch_size", "slots", "width"):
             if key in kw and kw[key] < 1:
                 raise ConfigError(f"{source}: {key} must be >= 1, got {kw[key]!r}")
@@ -173,7 +181,7 @@ def new_student(cfg: DistillConfig, n: int = 2) -> PPO:
     torch.manual_seed(cfg.seed)
     kw = {"n": n, "slots": cfg.slots, "width": cfg.width, "layers": cfg.layers}
     model = PPO(JointPolicy, _Spaces(n, cfg.slots), policy_kwargs=kw, seed=cfg.seed, device="cpu", verbose=0)
-    setattr(model, JOINT_ATTR, {"slots": cfg.slots, "n": n})
+    setattr(model, JOINT_ATTR, {"slots": cfg.slots, "n": n, "action": cfg.action})
     return model
 
 
@@ -229,6 +237,7 @@ def teacher_labels(
     label_every: int = 1,
     capture_weight: float = 1.0,
     rng: np.random.Generator | None = None,
+    action: str = "velocity",
 ) -> tuple[Labels, np.ndarray]:
     """DAgger's rollouts with mixing (module docstring): the teacher plays every step of every world, and each
     world executes the student's command instead with probability ``1 - beta`` per step (``student`` None or
@@ -250,7 +259,7 @@ def teacher_labels(
         if k % label_every == 0:
             live = np.flatnonzero(~sim.done)
             obs.append(joint_observations(sim, slots)[live])
-            act.append(joint_targets(sim, command_over_cap(sim, vel), slots)[live])
+            act.append(joint_targets(sim, vel, slots, action)[live])
             world.append(live)
         if mix:
             assert student is not None
@@ -430,6 +439,7 @@ def distill(cfg: DistillConfig, out: Path, resume: bool = False, command: str = 
                 cfg.label_every,
                 cfg.capture_weight,
                 rng,
+                cfg.action,
             )
             got.append(lab)
             blocked_all.append(blocked)

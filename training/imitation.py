@@ -28,7 +28,7 @@ import torch
 
 from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv, reset_rows
 from navgame.policies import make_adversary
-from navgame.policies.learned import command_over_cap
+from navgame.policies.adversaries import command_over_cap
 from navgame.sim.observations import navfn_features
 
 __all__ = ["CloneResult", "collect_demonstrations", "collect_robot_demonstrations", "clone"]

@@ -125,8 +125,8 @@ class JointPPOConfig(PPOConfig):
         return d
 
 
-def make_env(cfg: JointPPOConfig, slots: int) -> ConcatVecEnv:
-    """The mix (module docstring) as one VecEnv of joint slots."""
+def make_env(cfg: JointPPOConfig, slots: int, action: str = "velocity") -> ConcatVecEnv:
+    """The mix (module docstring) as one VecEnv of joint slots, its actions read as ``action``."""
     lo, hi = cfg.ratios_range()
     envs = []
     for s in bar_separated(cfg.scenarios):
@@ -144,6 +144,7 @@ def make_env(cfg: JointPPOConfig, slots: int) -> ConcatVecEnv:
                     collision_reward=cfg.collision_reward,
                     seed=cfg.seed,
                     joint_slots=slots,
+                    joint_action=action,
                 )
             )
     if not envs:
@@ -190,7 +191,7 @@ def _open(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
     meta = joint_of(probe)
     if meta is None:
         raise ValueError(f"{src}: not a joint adversary model; {fix}")
-    env = make_env(cfg, meta["slots"])
+    env = make_env(cfg, meta["slots"], meta["action"])
     custom: dict[str, Any] = {
         "n_steps": cfg.n_steps,
         "batch_size": min(cfg.batch_size, cfg.n_steps * env.num_envs),

@@ -74,7 +74,7 @@ from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario, make
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
-from navgame.policies.joint import joint_obs_dim, joint_observations, joint_velocities
+from navgame.policies.joint import check_action, joint_commands, joint_obs_dim, joint_observations
 from navgame.policies.learned import (
     base_velocity,
     build_base,
@@ -433,9 +433,13 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
     joint_slots:
         A *joint* policy (:mod:`navgame.policies.joint`) instead of a shared one: one slot per world
         (``num_envs = n_worlds``), observing :func:`~navgame.policies.joint.joint_observations` with this many
-        obstacle slots and acting ``joint_slots * n`` numbers (slot ``i``'s ``n`` the velocity of obstacle
-        ``i`` over the cap in the joint frame, :func:`~navgame.policies.joint.joint_velocities`; empty slots'
-        actions are ignored); the world's reward once. No ``base``.
+        obstacle slots and acting ``joint_slots * n`` numbers (slot ``i``'s ``n`` obstacle ``i``'s velocity
+        over the cap or its reference point in the joint frame, as ``joint_action`` says:
+        :func:`~navgame.policies.joint.joint_commands`; empty slots' actions are ignored); the world's reward
+        once. No ``base``.
+    joint_action:
+        With ``joint_slots``: how the actions are read, ``"velocity"`` or ``"reference"``
+        (:data:`navgame.policies.joint.ACTIONS`; a joint model's own is ``joint_of(model)["action"]``).
 
     =================  ========================================================================================
     option             with ``base``
@@ -466,6 +470,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         residual_gate: bool = False,
         block_reward: float | None = None,
         joint_slots: int | None = None,
+        joint_action: str = "velocity",
     ) -> None:
         if joint_slots is not None and (base is not None or int(joint_slots) < 1):
             raise ValueError(
@@ -473,6 +478,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
                 f"itself), got joint_slots={joint_slots!r}, base={base!r}"
             )
         self.joint_slots = None if joint_slots is None else int(joint_slots)
+        self.joint_action = check_action(joint_action)
         if base is not None and not (float(residual_scale) > 0 and math.isfinite(float(residual_scale))):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
         self.base: Adversary | None = None if base is None else build_base(base)
@@ -523,7 +529,9 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
         c = self._core
         B, m, n, per = c.B, self.m, self.n, self.per_world
         if self.joint_slots is not None:
-            s = c.sim.step(joint_velocities(c.sim, self._take_actions((B, self.joint_slots * n))))
+            s = c.sim.step(
+                joint_commands(c.sim, self._take_actions((B, self.joint_slots * n)), self.joint_action)
+            )
         elif self.base is None:
             a = self._take_actions((B, m, n))
             s = c.sim.step(np.clip(a, -1.0, 1.0) * c.sim.v_obstacle_max[:, None, None])

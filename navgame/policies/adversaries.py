@@ -45,6 +45,8 @@ __all__ = [
     "SwarmAdversary",
     "BlockerAdversary",
     "track",
+    "clip_norm",
+    "command_over_cap",
     "forecast_copy",
 ]
 
@@ -96,6 +98,23 @@ def track(sim: BatchSim, ref: FloatArray) -> FloatArray:
     """Velocity that reaches ``ref`` in one step, capped at the speed limit by the simulator."""
     s = sim.state
     return (ref - s.obstacles) / sim.params.dt
+
+
+def clip_norm(v: FloatArray, cap: FloatArray) -> FloatArray:
+    """``v`` (B, m, n) with each row's norm capped at ``cap`` (broadcast to (B, m, 1)), with the simulator's
+    arithmetic (:func:`navgame.sim.kernel.clip_rows`)."""
+    sp = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+    f = np.where(sp > cap, cap / np.where(sp > 0, sp, 1.0), 1.0)
+    return v * f
+
+
+def command_over_cap(sim: BatchSim, vel: FloatArray) -> FloatArray:
+    """The command the simulator executes for velocities ``vel`` (B, m, n), over each world's obstacle speed
+    cap: ``clip_norm(vel, cap) / cap``, in the unit ball. A policy's action target when it imitates a
+    strategy: a one-step tracking velocity far from its reference is many caps long, and clipping its
+    components to [-1, 1] instead would turn its direction towards a diagonal."""
+    cap = sim.v_obstacle_max[:, None, None]
+    return clip_norm(np.asarray(vel, np.float64), cap) / np.maximum(cap, 1e-300)
 
 
 @dataclass

@@ -42,11 +42,20 @@ a policy cloned from a smooth teacher learns to repeat them (the "copycat" failu
 et al. 2020): a low imitation error on the teacher's states, and a policy that never starts moving right.
 The robot's velocity stays: it is the robot's answer, which tells its controller apart.
 
-The action is ``slots * n`` numbers in ``[-1, 1]``, slot ``i``'s ``n`` the velocity of obstacle ``i`` over
-the world's ``v_obstacle_max``, in the frame; empty slots' actions are ignored.
+The action is ``slots * n`` numbers in ``[-1, 1]`` (empty slots' are ignored), read one of two ways
+(:data:`ACTIONS`, :func:`joint_commands`):
 
-A joint model is self-describing: its zip stores ``{"slots": S, "n": n}`` as the model attribute
-``navgame_joint`` (:data:`JOINT_ATTR`), so ``ppo:PATH`` plays it as a :class:`JointAdversary` with nothing else
+- ``"velocity"``: slot ``i``'s ``n`` numbers are obstacle ``i``'s velocity over the world's
+  ``v_obstacle_max``, in the frame;
+- ``"reference"``: they are a point ``a * REFERENCE_SCALE * rho0`` of the frame, and obstacle ``i`` heads for
+  it at full speed, or reaches it this step where it is closer than one step (the one-step tracking law of
+  :func:`navgame.policies.adversaries.track`, which the cage, cups and traps use). The red team holds its
+  formations with that law, whose velocity near a slot is ``(slot - o) / dt``: a function of the obstacle's
+  position with a gain of ``1 / (v_o dt)`` (70-500 here), which a network imitating velocities cannot
+  resolve; as a reference the same behaviour is the slot itself, a smooth function of the geometry.
+
+A joint model is self-describing: its zip stores ``{"slots": S, "n": n, "action": A}`` as the model attribute
+``navgame_joint`` (:data:`JOINT_ATTR`; no ``"action"``: ``"velocity"``), so ``ppo:PATH`` plays it as a :class:`JointAdversary` with nothing else
 given (:func:`navgame.policies.learned.load_ppo_adversary`). It needs no forecast, so it plays wherever an
 adversary spec goes, the RL robot's training env (:class:`navgame.envs.vec.RobotVecEnv`) included.
 """
@@ -58,13 +67,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.policies.adversaries import Adversary
+from navgame.policies.adversaries import Adversary, clip_norm, command_over_cap, track
 from navgame.policies.inference import mean_actions
 from navgame.sim import BatchSim
 
 __all__ = [
+    "ACTIONS",
     "JOINT_ATTR",
+    "REFERENCE_REACH",
+    "REFERENCE_SCALE",
     "JointAdversary",
+    "check_action",
+    "joint_commands",
     "joint_frame",
     "joint_layout",
     "joint_obs_dim",
@@ -75,7 +89,18 @@ __all__ = [
 ]
 
 JOINT_ATTR = "navgame_joint"
-"""The model attribute that makes an SB3 model a joint adversary: ``{"slots": S, "n": n}``."""
+"""The model attribute that makes an SB3 model a joint adversary: ``{"slots": S, "n": n, "action": A}``."""
+
+ACTIONS = ("velocity", "reference")
+"""How a joint action is read (module docstring): a velocity over the cap, or a reference point."""
+
+REFERENCE_SCALE = 1.25
+"""A reference action ``a`` in ``[-1, 1]`` is the point ``a * REFERENCE_SCALE * rho0`` of the joint frame: the
+workspace (radius ``rho0``) and a margin, so that a full-speed move towards the boundary stays expressible."""
+
+REFERENCE_REACH = 0.25
+"""A teacher's full-speed command becomes a reference at least this far ahead (over ``rho0``, where the box
+allows) in :func:`joint_targets`: a student's small error in a far point barely turns the move."""
 
 
 def joint_layout(n: int) -> tuple[int, int]:
@@ -89,12 +114,25 @@ def joint_obs_dim(n: int, slots: int) -> int:
     return g + slots * t
 
 
-def joint_of(model: Any) -> dict[str, int] | None:
-    """The model's joint layout ``{"slots": S, "n": n}``, or None for a model that is not a joint adversary."""
+def joint_of(model: Any) -> dict[str, Any] | None:
+    """The model's joint layout ``{"slots": S, "n": n, "action": A}`` (``A`` of :data:`ACTIONS`; a model saved
+    before reference actions existed has ``"velocity"``), or None for a model that is not a joint adversary."""
     meta = getattr(model, JOINT_ATTR, None)
     if not isinstance(meta, dict):
         return None
-    return {"slots": int(meta["slots"]), "n": int(meta["n"])}
+    action = str(meta.get("action", "velocity"))
+    if action not in ACTIONS:
+        raise ValueError(
+            f"joint model: unknown action kind {action!r} (known: {', '.join(ACTIONS)}); re-save it"
+        )
+    return {"slots": int(meta["slots"]), "n": int(meta["n"]), "action": action}
+
+
+def check_action(action: str) -> str:
+    """``action`` if it is one of :data:`ACTIONS`, else a one-line ValueError."""
+    if action not in ACTIONS:
+        raise ValueError(f"joint action kind {action!r} is unknown; use one of: {', '.join(ACTIONS)}")
+    return action
 
 
 def joint_frame(sim: BatchSim) -> NDArray[np.float64]:
@@ -168,12 +206,57 @@ def joint_velocities(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
     return np.einsum("bji,bkj->bki", R, np.clip(a, -1.0, 1.0)) * sim.v_obstacle_max[:, None, None]
 
 
-def joint_targets(sim: BatchSim, command: NDArray[np.float64], slots: int) -> NDArray[np.float32]:
-    """A teacher's commands over the cap (B, m, n, world frame) as joint action targets (B, slots, n) in the
-    frame of :func:`joint_frame` (empty slots 0): what :func:`joint_velocities` turns back into ``command``."""
+def joint_commands(sim: BatchSim, act: NDArray[Any], action: str = "velocity") -> NDArray[np.float64]:
+    """Obstacle velocities (B, m, n, world frame, each within its cap) of joint actions (B, slots * n) read as
+    ``action`` (:data:`ACTIONS`): :func:`joint_velocities`, or reference points (module docstring)."""
+    if check_action(action) == "velocity":
+        return joint_velocities(sim, act)
+    B, m, n = sim.state.obstacles.shape
+    a = np.asarray(act, dtype=np.float64).reshape(B, -1, n)[:, :m]
+    if not np.all(np.isfinite(a)):
+        raise ValueError("joint actions contain NaN or inf")
+    R = joint_frame(sim)
+    ref = np.einsum("bji,bkj->bki", R, np.clip(a, -1.0, 1.0) * (REFERENCE_SCALE * sim.params.rho0))
+    return clip_norm(track(sim, ref), sim.v_obstacle_max[:, None, None])
+
+
+def joint_targets(
+    sim: BatchSim, velocity: NDArray[np.float64], slots: int, action: str = "velocity"
+) -> NDArray[np.float32]:
+    """A teacher's velocities (B, m, n, world frame, as it returned them: the simulator caps them) as joint
+    action targets (B, slots, n) in the frame of :func:`joint_frame` (empty slots 0), which
+    :func:`joint_commands` with the same ``action`` turns back into the command the simulator executes.
+
+    As velocities: :func:`~navgame.policies.adversaries.command_over_cap`. As references (``"reference"``): a
+    velocity within the cap is the point it reaches this step; one beyond the cap is the point it aims at
+    (``o + v dt``: a tracking teacher's own reference, its slot, a smooth function of the geometry); one
+    exactly at the cap (a full-speed heading, which names no point) a point :data:`REFERENCE_REACH` along its
+    ray. Never beyond the action box's edge, and never nearer than one step at the cap."""
     B, m, n = sim.state.obstacles.shape
     out = np.zeros((B, slots, n), np.float32)
-    out[:, :m] = _rot(joint_frame(sim), np.asarray(command, np.float64))
+    R = joint_frame(sim)
+    v = np.asarray(velocity, np.float64)
+    if check_action(action) == "velocity":
+        out[:, :m] = _rot(R, command_over_cap(sim, v))
+        return out
+    p = sim.params
+    scale = REFERENCE_SCALE * p.rho0
+    cap = sim.v_obstacle_max[:, None]
+    d = _rot(R, v) * p.dt  # the aimed displacement (B, m, n), frame
+    L = np.linalg.norm(d, axis=-1)
+    u = d / np.maximum(L, 1e-300)[..., None]
+    o = _rot(R, sim.state.obstacles) / scale  # the obstacle in box units, frame
+    with np.errstate(divide="ignore", invalid="ignore"):  # the ray's distance to the box [-1, 1]^n's edge
+        t_edge = np.where(u > 0, (1.0 - o) / u, np.where(u < 0, (-1.0 - o) / u, np.inf)).min(-1) * scale
+    one = cap * p.dt  # one step at the cap
+    edge = np.maximum(t_edge, one)
+    at_cap = np.abs(L - one) <= 1e-6 * one  # a full-speed heading: no point of its own
+    reach = np.where(
+        at_cap,
+        np.clip(np.maximum(L, REFERENCE_REACH * p.rho0), one, edge),
+        np.where(L > one, np.clip(L, one, edge), L),  # beyond the cap: the point it aims at
+    )
+    out[:, :m] = o + u * (reach / scale)[..., None]
     return out
 
 
@@ -183,7 +266,8 @@ class JointAdversary(Adversary):
     ``policy`` is an SB3 model with a :data:`JOINT_ATTR` attribute, or a callable mapping joint observations
     (B, d) to actions (B, slots * n); give ``slots`` and ``n`` with a callable. ``actions``: the model's
     action function (``(obs, live) -> actions``, e.g. :class:`navgame.policies.joint_net.NumpyJoint`, which
-    ``ppo:PATH`` passes); default its ``predict``."""
+    ``ppo:PATH`` passes); default its ``predict``. ``action``: how its actions are read (:data:`ACTIONS`;
+    default the model's, ``"velocity"`` for a callable)."""
 
     def __init__(
         self,
@@ -193,6 +277,7 @@ class JointAdversary(Adversary):
         slots: int | None = None,
         n: int | None = None,
         actions: Any = None,
+        action: str | None = None,
     ) -> None:
         meta = joint_of(policy)
         if meta is None and (slots is None or n is None):
@@ -202,6 +287,7 @@ class JointAdversary(Adversary):
             )
         self.slots = int(slots if slots is not None else meta["slots"])  # type: ignore[index]
         self.n = int(n if n is not None else meta["n"])  # type: ignore[index]
+        self.action = check_action(action if action is not None else meta["action"] if meta else "velocity")
         self.policy = policy
         self.name = name
         self._actions: Any = actions
@@ -235,7 +321,7 @@ class JointAdversary(Adversary):
         act = np.asarray(act, dtype=np.float64)
         if not np.all(np.isfinite(act)):
             raise ValueError(f"adversary policy {self.name!r} returned NaN or inf actions")
-        return joint_velocities(sim, act.reshape(sim.batch_size, self.slots * self.n))
+        return joint_commands(sim, act.reshape(sim.batch_size, self.slots * self.n), self.action)
 
     def spec(self) -> str:
         return self.name

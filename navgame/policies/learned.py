@@ -62,8 +62,6 @@ __all__ = [
     "check_gate_base",
     "residual_features",
     "compose_residual",
-    "clip_norm",
-    "command_over_cap",
     "build_base",
     "base_velocity",
     "load_ppo_adversary",
@@ -215,23 +213,6 @@ def check_gate_base(base: Adversary) -> None:
             f"a gated residual needs a base that forecasts blocks (portfolio, portfolio_snare), not "
             f"{base.spec()!r}: drop the gate or use a portfolio base"
         )
-
-
-def clip_norm(v: FloatArray, cap: FloatArray) -> FloatArray:
-    """``v`` (B, m, n) with each row's norm capped at ``cap`` (broadcast to (B, m, 1)), with the simulator's
-    arithmetic (:func:`navgame.sim.kernel.clip_rows`)."""
-    sp = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
-    f = np.where(sp > cap, cap / np.where(sp > 0, sp, 1.0), 1.0)
-    return v * f
-
-
-def command_over_cap(sim: BatchSim, vel: FloatArray) -> FloatArray:
-    """The command the simulator executes for velocities ``vel`` (B, m, n), over each world's obstacle speed
-    cap: ``clip_norm(vel, cap) / cap``, in the unit ball. A policy's action target when it imitates a
-    strategy: a one-step tracking velocity far from its reference is many caps long, and clipping its
-    components to [-1, 1] instead would turn its direction towards a diagonal."""
-    cap = _caps(sim)
-    return clip_norm(np.asarray(vel, np.float64), cap) / np.maximum(cap, 1e-300)
 
 
 def _caps(sim: BatchSim) -> FloatArray:
