@@ -47,6 +47,7 @@ __all__ = [
     "add_search_path",
     "KINDS",
     "Entry",
+    "Preset",
     "RegistryError",
     "parse_spec",
     "register",
@@ -82,6 +83,33 @@ class RegistryError(ValueError):
 
 
 @dataclass(frozen=True)
+class Preset:
+    """A registered name for another entry with some of its options set: data, not a subclass.
+
+    ``register("adversary", "cupguard", Preset("cupguard", HugGuard, {"priority": 3.0, "route": False}))``
+    makes ``"cupguard:lead=0.3"`` build ``HugGuard(priority=3.0, route=False, lead=0.3)`` whose ``name`` is
+    ``"cupguard"`` (so its ``spec()`` rebuilds it); ``navgame list`` shows the base's options with the
+    preset's defaults."""
+
+    name: str
+    base: Any
+    """The class or factory it presets (not a lazy string)."""
+    options: dict[str, Any]
+    doc: str = ""
+
+    def __call__(self, *args: Any, **opts: Any) -> Any:
+        if not isinstance(self.base, type):  # a factory
+            obj = self.base(*args, **{**self.options, **opts})
+        else:  # named before its __init__ runs, so that its checks' messages name the preset
+            cls: Any = self.base
+            obj = cls.__new__(cls)
+            obj.name = self.name
+            obj.__init__(*args, **{**self.options, **opts})
+        obj.name = self.name
+        return obj
+
+
+@dataclass(frozen=True)
 class Entry:
     """One registered name: what it builds and a one-line description."""
 
@@ -101,6 +129,8 @@ class Entry:
         """The one-line description: ``doc``, else the first line of the target's docstring."""
         if self.doc:
             return self.doc
+        if isinstance(self.target, Preset) and self.target.doc:
+            return self.target.doc
         try:
             obj = self.load()
         except Exception as exc:  # noqa: BLE001 - a listing must not die on one broken plug-in
@@ -238,6 +268,8 @@ def _is_module_path(name: str) -> bool:
 
 def options_of(target: Any) -> list[tuple[str, Any, str]]:
     """(name, default, one-line doc) of each option a class or factory takes (dataclass fields first)."""
+    if isinstance(target, Preset):
+        return [(n, target.options.get(n, d), doc) for n, d, doc in options_of(target.base)]
     if dataclasses.is_dataclass(target) and isinstance(target, type):
         out = []
         for f in dataclasses.fields(target):
@@ -293,6 +325,8 @@ def build(kind: str, spec: str, **extra: Any) -> Any:
 
 
 def _takes_var_keyword(target: Callable[..., Any]) -> bool:
+    if isinstance(target, Preset):
+        return _takes_var_keyword(target.base)
     try:
         sig = inspect.signature(target)
     except (TypeError, ValueError):

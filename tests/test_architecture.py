@@ -319,3 +319,25 @@ def test_the_default_k_is_written_once():
                 if (arg == "k" or arg.endswith("_k")) and literal and value.value not in (0, 0.0):  # type: ignore[union-attr]
                     found.append(f"{name}:{node.lineno} {arg} = {value.value}")  # type: ignore[union-attr]
     assert found == [], f"write navgame.sim.DEFAULT_K instead of a literal default k: {found}"
+
+
+def test_presets_are_data_not_subclasses() -> None:
+    """A class whose body only sets other defaults than its base's is a parameter preset: it belongs in the
+    registry as a :class:`navgame.registry.Preset` (a name and options), not in the class tree. Checked on the
+    source: any subclass of a non-enum, non-tuple base whose body is only assignments (and a docstring)."""
+    found = []
+    for path in (ROOT / "navgame").rglob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if not isinstance(node, ast.ClassDef) or not node.bases:
+                continue
+            bases = {ast.unparse(b) for b in node.bases}
+            if bases & {"IntEnum", "Enum", "NamedTuple"}:
+                continue
+            body = [
+                b for b in node.body if not (isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant))
+            ]
+            # a class with its own law or name only (no field defaults) is a kind, not a preset
+            fields = [b for b in body if isinstance(b, ast.AnnAssign)]
+            if body and fields and all(isinstance(b, (ast.AnnAssign, ast.Assign)) for b in body):
+                found.append(f"{path.relative_to(ROOT)}:{node.name}({', '.join(sorted(bases))})")
+    assert not found, f"parameter presets written as subclasses (register a registry.Preset instead): {found}"

@@ -150,7 +150,7 @@ def test_trap_keeps_running_worlds_through_a_per_world_reset():
     way a VecEnv does (reset_worlds, then reset_rows on the adversary) leaves the other worlds' episodes bit for
     bit as without the restart, and a second call at the same step plays the same velocities."""
     from navgame.envs.vec import reset_rows
-    from navgame.policies.redteam import Trap
+    from navgame.policies.trap import Trap
 
     sc = _scenario()
     seeds = SEEDS[:3]

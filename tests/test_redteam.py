@@ -8,10 +8,16 @@ import dataclasses
 import numpy as np
 import pytest
 
+from navgame import registry
 from navgame.game.scenarios import make  # noqa: E402
-from navgame.policies import make_controller  # noqa: E402
+from navgame.policies import formations as F
+from navgame.policies import (
+    make_adversary,
+    make_controller,  # noqa: E402
+)
 from navgame.policies import redteam as RT
 from navgame.policies.lookahead import lookahead_score
+from navgame.policies.trap import Trap
 from navgame.sim import CAPTURE
 
 
@@ -31,7 +37,7 @@ def _angle(a, b):
 
 def test_interceptor_full_speed_per_world_cap():
     sim = _sim(ratios=(1.0, 2.0, 4.0), E=2)
-    v = RT.Interceptor().act(sim)
+    v = F.Interceptor().act(sim)
     np.testing.assert_allclose(
         np.linalg.norm(v, axis=-1), np.repeat(sim.v_obstacle_max[:, None], 4, 1), rtol=1e-9
     )
@@ -41,8 +47,8 @@ def test_interceptor_heading_leads_robot_motion():
     sim = _sim(E=1)
     s = sim.state
     s.robot_velocity[:] = [[0.3, 0.0]]  # robot moving to +x
-    chase = RT.Interceptor(lead=0.0).act(sim)
-    lead = RT.Interceptor(lead=1.0).act(sim)
+    chase = F.Interceptor(lead=0.0).act(sim)
+    lead = F.Interceptor(lead=1.0).act(sim)
     # lead=0 is the plain chaser: straight at the robot
     u = s.robot[:, None, :] - s.obstacles
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
@@ -50,20 +56,20 @@ def test_interceptor_heading_leads_robot_motion():
     # with lead the heading is turned towards the robot's motion: its x component grows for every obstacle
     assert np.all(lead[..., 0] / np.linalg.norm(lead, axis=-1) > u[..., 0])
     # and the lead grows with the parameter
-    more = RT.Interceptor(lead=2.0, tmax=10).act(sim)
+    more = F.Interceptor(lead=2.0, tmax=10).act(sim)
     assert np.all(more[..., 0] >= lead[..., 0] - 1e-12)
 
 
 def test_interceptor_no_lead_when_robot_still():
     sim = _sim(E=1)
     sim.state.robot_velocity[:] = 0.0
-    np.testing.assert_allclose(RT.Interceptor(lead=1.0).act(sim), RT.Interceptor(lead=0.0).act(sim))
+    np.testing.assert_allclose(F.Interceptor(lead=1.0).act(sim), F.Interceptor(lead=0.0).act(sim))
 
 
-@pytest.mark.parametrize("cls", [RT.HugGuard, RT.CupGuard, RT.WideGuard])
-def test_guard_slots_geometry(cls):
+@pytest.mark.parametrize("spec", ["hugguard", "cupguard", "wideguard"])
+def test_guard_slots_geometry(spec):
     sim = _sim(E=2)
-    g = cls()
+    g = make_adversary(spec)
     s, p = sim.state, sim.params
     slots, w = g.slots(sim)
     ro = max(p.obstacle_radii)
@@ -80,7 +86,7 @@ def test_guard_slots_geometry(cls):
 
 def test_guard_arc_follows_robot_bearing():
     sim = _sim(E=1)
-    g = RT.HugGuard(lead=0.0)
+    g = F.HugGuard(lead=0.0)
     s = sim.state
     before = g.slots(sim)[0][:, 0].copy()
     s.robot[:] = s.target + np.array([[0.5, 0.0]])  # robot moves to the target's right
@@ -96,8 +102,8 @@ def test_route_turns_round_the_target():
     s.obstacles[0, 0] = s.target[0] + np.array([0.0, 0.3])
     ro = max(p.obstacle_radii)
     clear = p.target_radius + ro + 2 * p.separation
-    routed = RT.HugGuard(route=True).refs(sim)
-    straight = RT.HugGuard(route=False).refs(sim)
+    routed = F.HugGuard(route=True).refs(sim)
+    straight = F.HugGuard(route=False).refs(sim)
     rel_r = routed[0] - s.target[0]
     # straight: the slot below the target; routed: a waypoint at the clear radius, at most 0.6 rad round
     assert straight[0, :, 1].min() < s.target[0, 1]
@@ -111,37 +117,28 @@ def test_priority_weights_the_central_slot():
     centre 8x the first flanks."""
     sim = _sim(E=2)
     s = sim.state
-    slots, w = RT.CupGuard().slots(sim)
+    slots, w = make_adversary("cupguard").slots(sim)
     np.testing.assert_allclose(w, [1.0, 1 / 8, 1 / 8, 1 / 27])
-    ref = RT._assign(s.obstacles, slots, np.array([1e6, 1.0, 1.0, 1.0]))
+    ref = F.assign_slots(s.obstacles, slots, np.array([1e6, 1.0, 1.0, 1.0]))
     nearest = np.argmin(np.linalg.norm(s.obstacles - slots[:, :1], axis=-1), axis=1)
     np.testing.assert_allclose(ref[np.arange(2), nearest], slots[:, 0])
 
 
 def test_cupguard_defaults_are_documented_roles():
-    g = RT.CupGuard()
-    assert g.priority == 3.0 and g.route is False and g.name == "cupguard"
-    assert RT.HugGuard().route is True and RT.WideGuard().ring_margin == 0.08
+    g = make_adversary("cupguard")
+    assert type(g) is F.HugGuard and g.priority == 3.0 and g.route is False and g.name == "cupguard"
+    assert g.spec() == "cupguard" and make_adversary("cupguard:lead=0.3").lead == 0.3
+    assert F.HugGuard().route is True and make_adversary("wideguard").ring_margin == 0.08
+    # the old name builds the same strategy
+    assert vars(make_adversary("guard")) | {"name": "wideguard"} == vars(make_adversary("wideguard"))
+    assert dict((n, d) for n, d, _ in registry.options_of(RT.PRESETS["cupguard"]))["priority"] == 3.0
 
 
-ALL_STRATEGIES = (
-    RT.Interceptor,
-    RT.HugGuard,
-    RT.CupGuard,
-    RT.WideGuard,
-    RT.Pocket,
-    RT.ShieldCup,
-    RT.Cage,
-    RT.WideCup,
-    RT.LeadCup,
-    RT.RatioSwitch,
-    RT.Trap,
-    RT.Snare,
-)
-"""Every scripted red-team class."""
+ALL_STRATEGIES = tuple(RT.STRATEGIES.values())
+"""Every registered scripted red-team strategy: its class or preset (both build with defaults by calling)."""
 
 
-@pytest.mark.parametrize("cls", ALL_STRATEGIES)
+@pytest.mark.parametrize("cls", ALL_STRATEGIES, ids=list(RT.STRATEGIES))
 def test_batch_independent_and_deterministic(cls):
     sim = _sim(E=4)
     a = cls().act(sim)
@@ -177,7 +174,7 @@ def _cup_geometry(sim, slots, C, R):
 def test_shieldcup_centre_on_guarding_ray_and_cup_faces_robot():
     sim = _sim(ratios=(1.0, 2.0, 4.0), E=2)
     s, p = sim.state, sim.params
-    g = RT.ShieldCup(lead=0.0)
+    g = F.ShieldCup(lead=0.0)
     slots, w = g.slots(sim)
     ro = np.asarray(p.obstacle_radii).max()
     R = ro + g.clear * p.rho0
@@ -210,7 +207,7 @@ def test_shieldcup_centre_on_guarding_ray_and_cup_faces_robot():
 def test_pocket_centre_on_robot_target_segment():
     sim = _sim(E=3)
     s, p = sim.state, sim.params
-    g = RT.Pocket()
+    g = F.Pocket()
     slots, _ = g.slots(sim)
     ro = np.asarray(p.obstacle_radii).max()
     R = ro + g.clear * p.rho0
@@ -227,7 +224,7 @@ def test_ratio_switch_picks_per_world():
     sw = RT.RatioSwitch(low="shieldcup", high="intercept", threshold=3.0)
     sw.reset(sim)
     v = sw.act(sim)
-    lo, hi = RT.ShieldCup().act(sim), RT.Interceptor().act(sim)
+    lo, hi = F.ShieldCup().act(sim), F.Interceptor().act(sim)
     r = sim.v_robot_max / sim.v_obstacle_max
     np.testing.assert_allclose(v[r <= 3.0], lo[r <= 3.0])
     np.testing.assert_allclose(v[r > 3.0], hi[r > 3.0])
@@ -241,7 +238,7 @@ def test_ratio_switch_picks_per_world():
 def test_cage_ring_evenly_spaced_round_centre_on_ray(name):
     sim = _sim(name, ratios=(1.5, 3.0), E=2)
     s, p = sim.state, sim.params
-    g = RT.Cage(lead=0.0)
+    g = F.Cage(lead=0.0)
     slots, _ = g.slots(sim)
     ro = np.asarray(p.obstacle_radii).max()
     chord = 2 * ro + p.separation + g.gap_margin * p.rho0
@@ -263,11 +260,12 @@ def test_cage_ring_evenly_spaced_round_centre_on_ray(name):
 def test_new_variants_defaults_and_registry():
     from navgame.policies import make_adversary
 
-    assert RT.WideCup().gap_margin == 0.08 and RT.WideCup().priority == 3.0 and RT.WideCup().route is False
-    assert RT.LeadCup().lead == 0.55 and RT.Cage().alpha == 0.8
-    for name, cls in RT.STRATEGIES.items():
+    w = make_adversary("widecup")
+    assert w.gap_margin == 0.08 and w.priority == 3.0 and w.route is False
+    assert make_adversary("leadcup").lead == 0.55 and F.Cage().alpha == 0.8
+    for name, target in RT.STRATEGIES.items():
         a = make_adversary(name)
-        assert type(a) is cls and a.name == name
+        assert type(a) is getattr(target, "base", target) and a.name == name
     assert make_adversary("cage:alpha=0.5").alpha == 0.5
 
 
@@ -278,8 +276,8 @@ def test_trap_defaults_registry_and_robot_k():
     from navgame.policies import make_adversary
 
     t = make_adversary("trap")
-    assert type(t) is RT.Trap and t.k == 0 and t.horizon == 3.0 and t.replan == 4
-    assert [type(a) for a in t._prior_advs] == [RT.Interceptor, RT.Cage]
+    assert type(t) is Trap and t.k == 0 and t.horizon == 3.0 and t.replan == 4
+    assert [type(a) for a in t._prior_advs] == [F.Interceptor, F.Cage]
     # k = 0: the modelled robot's k is the simulator's navfn controller's; an explicit k wins
     assert t.robot_k(_sim(E=1, ctrl="navfn:k=2")) == 2.0
     assert make_adversary("trap:k=7").robot_k(_sim(E=1, ctrl="navfn:k=2")) == 7.0
@@ -321,7 +319,7 @@ def test_trap_model_matches_the_simulator_unobstructed():
 
 def test_trap_speed_caps_and_plan_held_between_replans():
     sim = _sim(ratios=(2.0, 4.0, 8.0), E=2)
-    t = RT.Trap()
+    t = Trap()
     t.reset(sim)
     v = t.act(sim)
     assert np.all(np.linalg.norm(v, axis=-1) <= sim.v_obstacle_max[:, None] * (1 + 1e-9))
@@ -336,7 +334,7 @@ def test_trap_blocks_more_than_intercept_on_fixed_starts():
     dist = {}
     for name in ("intercept", "trap"):
         sim = _sim(ratios=(4.0,), E=6, base=7)
-        adv = RT.Trap() if name == "trap" else RT.Interceptor()
+        adv = Trap() if name == "trap" else F.Interceptor()
         adv.reset(sim)
         for _ in range(200):
             sim.step(adv.act(sim))
@@ -385,7 +383,7 @@ def test_snare_defaults_registry_and_trap_unchanged():
     from navgame.policies import make_adversary
 
     a = make_adversary("snare")
-    assert isinstance(a, RT.Snare) and isinstance(a, RT.Trap)
+    assert type(a) is Trap and a.name == "snare" and a.spec() == "snare"
     assert (a.horizon, a.settle, a.stops, a.arrive) == (5.0, 2.0, "1+0.5+0.25", True)
     t = make_adversary("trap")
     assert (t.settle, t.stops, t.arrive) == (0.0, "1", False)  # the trap's plans: moving throughout

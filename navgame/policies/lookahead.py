@@ -5,7 +5,7 @@ saturated law ``u = -v_r grad phi / |grad phi|`` (navfn at a given k, full speed
 near surfaces, without the simulator's clearance-bounded substeps; obstacle ``j`` moves at a constant velocity
 for its first ``stop[j]`` s and stands still after, kept valid as the simulator keeps it
 (:mod:`navgame.sim.geometry`). Units of rho0 (workspace radius 1). Used by the trap's receding-horizon search
-(:class:`navgame.policies.redteam.Trap`) and the falsification search (:mod:`navgame.policies.falsify`), whose
+(:class:`navgame.policies.trap.Trap`) and the falsification search (:mod:`navgame.policies.falsify`), whose
 proposals the exact simulator then certifies.
 """
 

@@ -54,10 +54,10 @@ from navgame import registry
 from navgame.policies.adversaries import Adversary, forecast_copy
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
-__all__ = ["Portfolio", "SnarePortfolio"]
+__all__ = ["Portfolio", "PORTFOLIO_SNARE", "SNARE_MEMBERS"]
 
 # switch is not a member: it plays cage or intercept per world, which come first and win its ties
-_DEFAULT_MEMBERS = "cage+intercept+cupguard+widecup+guard+leadcup+hugguard+shieldcup+pocket+trap"
+_DEFAULT_MEMBERS = "cage+intercept+cupguard+widecup+wideguard+leadcup+hugguard+shieldcup+pocket+trap"
 
 
 def _steps(name: str, key: str, value: Any, meaning: str) -> int:
@@ -219,22 +219,21 @@ class Portfolio(Adversary):
 _CHEAP = _DEFAULT_MEMBERS.removesuffix("+trap")
 
 
-@dataclass
-class SnarePortfolio(Portfolio):
-    """The portfolio with two wider cages before the trap and ``snare`` (the trap for high ratios) after it.
+SNARE_MEMBERS = _CHEAP + "+cage:gap_margin=0.02+cage:ring_margin=0.02+trap+snare"
+"""``portfolio_snare``'s members: the portfolio's with two wider cages before the trap and ``snare`` (the trap
+for high ratios) after it. The cages (``gap_margin`` or ``ring_margin`` 0.02) were picked on training starts
+(base seed 5: ``python benchmarks/portfolio_variants.py --controller navfn:k=1000 --ratio 4``). Snare is tried
+only in the worlds that no other member blocks, so it costs where the others fail: at ratios >= 4 against
+small k (``python benchmarks/portfolio_choices.py`` prints the members' choices and costs)."""
 
-    The cages (``gap_margin`` or ``ring_margin`` 0.02) were picked on training starts (base seed 5, ``python
-    benchmarks/portfolio_variants.py --controller navfn:k=1000 --ratio 4``): against navfn k = 1000 at ratio 4
-    each blocks 4 of 100 starts that no default member blocks; against k = 10 at ratio 5.66 no variant of the
-    20 tried added more than one. Snare is tried only in the worlds that no other member
-    blocks, so it costs where the others fail: at ratios >= 4 against small k, several times the portfolio's
-    cost there (about 3.7x for navfn k = 10 at ratio 4, where it lowers the capture rate from 0.27 to 0.24 on
-    100 held-out starts: ``python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members
-    ...+trap+snare``)."""
-
-    members: str = _CHEAP + "+cage:gap_margin=0.02+cage:ring_margin=0.02+trap+snare"
-    name = "portfolio_snare"
+PORTFOLIO_SNARE = registry.Preset(
+    "portfolio_snare",
+    Portfolio,
+    {"members": SNARE_MEMBERS},
+    "the portfolio with two wider cages, the trap and snare: the benchmark's strongest forecasting search",
+)
+"""``portfolio_snare``: :class:`Portfolio` with :data:`SNARE_MEMBERS` (a :class:`navgame.registry.Preset`)."""
 
 
 registry.register("adversary", "portfolio", Portfolio, source="navgame")
-registry.register("adversary", "portfolio_snare", SnarePortfolio, source="navgame")
+registry.register("adversary", "portfolio_snare", PORTFOLIO_SNARE, source="navgame")

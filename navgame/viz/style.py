@@ -159,7 +159,8 @@ ADVERSARY_COLORS: dict[str, str] = {
     "cupguard": "#e377c2",  # pink
     "leadcup": "#00796b",  # dark teal
     "hugguard": "#637939",  # moss
-    "guard": "#7b4173",  # plum
+    "wideguard": "#7b4173",  # plum
+    "guard": "#7b4173",  # plum (wideguard's old name)
     "widecup": "#6b6ecf",  # periwinkle
     "switch": "#e7ba52",  # gold
     "pocket": "#ce6dbd",  # orchid
@@ -177,7 +178,7 @@ ADVERSARY_COLORS: dict[str, str] = {
 ADVERSARY_MARKERS: dict[str, str] = {
     "static": "s", "oscillate": "^", "circle": "v", "random": "D", "swarm": "o", "blocker": "P",
     "chaser": "X", "intercept": ">", "cage": "h", "cupguard": "<", "leadcup": "d", "hugguard": "p",
-    "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
+    "wideguard": "8", "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
     "trap": "x", "snare": "+", "portfolio": "*", "portfolio_snare": "P",
 }  # fmt: skip
 """The adversaries' line markers by name (with the colour, they tell the lines of a panel apart)."""
