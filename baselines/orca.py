@@ -167,9 +167,11 @@ class ORCAController(Controller):
         self._sims = sims
         self._key = (B, p)
 
-    def reset(self, sim: BatchSim) -> None:
-        """Build one RVO2 simulator per world (kept between steps)."""
-        self._build(sim)
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """Build one RVO2 simulator per world (kept between steps; a restarted world's agents are placed from
+        the state at every step, so ``mask`` needs nothing rebuilt)."""
+        if mask is None or self._key != (sim.batch_size, sim.params):
+            self._build(sim)
 
     # -------------------------------------------------------------------- step
     def velocity(self, sim: BatchSim) -> FloatArray:

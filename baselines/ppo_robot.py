@@ -107,8 +107,12 @@ class PPORobotController(Controller):
         self._prev_ov: FloatArray | None = None
         self._actions = mean_actions(self.model, deterministic)  # bit for bit model.predict, fast
 
-    def reset(self, sim: BatchSim) -> None:
-        """Check that the model's observation and action sizes fit the scenario."""
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """Check that the model's observation and action sizes fit the scenario (a new batch, ``mask`` None);
+        restarted worlds (``mask``) observe zero obstacle velocities at their first step, as after a reset."""
+        if mask is not None and self._prev_ov is not None and self._prev_ov.shape[0] == mask.shape[0]:
+            self._prev_ov[mask] = 0.0
+            return
         self._prev_ov = None
         p = sim.params
         n = p.n

@@ -56,11 +56,13 @@ from baselines import commands
 from baselines.geometry import GeometryFeatures
 from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR, PPORobotController, load_robot_model
 from navgame.cli import Command, show_progress
-from navgame.envs.vec import ConcatVecEnv, LogUniform, RobotVecEnv
+from navgame.envs.batch import LogUniform
+from navgame.envs.concat import ConcatVecEnv
+from navgame.envs.vec import RobotVecEnv
 from navgame.game import scenarios
 from navgame.policies import Adversary, make_adversary
 from navgame.policies.controllers import SafetyFilter
-from navgame.sim import BatchSim
+from navgame.sim import BatchSim, reset_hook
 from navgame.sim.observations import robot_obs_dim, robot_obs_layout
 from training import ppo, runs
 from training.config import ConfigError, PPOConfig
@@ -114,7 +116,7 @@ class RobotTrainConfig(PPOConfig):
     scenarios: list[str] = field(default_factory=list)
     """Train over several scenarios at once (``["swarm4", "fig4", "random:m=2", ...]``): the worlds split
     evenly among them (one :class:`~navgame.envs.vec.RobotVecEnv` each, in a
-    :class:`~navgame.envs.vec.ConcatVecEnv`), and the final evaluation runs on each; empty: ``scenario``
+    :class:`~navgame.envs.concat.ConcatVecEnv`), and the final evaluation runs on each; empty: ``scenario``
     alone."""
     obstacle_slots: int = 0
     """Observe this many obstacle slots, nearest first, phantoms in the empty ones
@@ -307,9 +309,9 @@ class MixedAdversary(Adversary):
         self.adversaries = [make_adversary(s) for s in specs]
         self.specs = [s if isinstance(s, str) else s.spec() for s in specs]
 
-    def reset(self, sim: BatchSim) -> None:
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
         for a in self.adversaries:
-            a.reset(sim)
+            reset_hook(a, sim, mask)
 
     def which(self, sim: BatchSim) -> NDArray[np.int64]:
         """Index of the adversary each world uses, (B,)."""
@@ -373,7 +375,7 @@ def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
 def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
     """The game of the run: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, episode seeds from
     ``seed``; over several :attr:`~RobotTrainConfig.scenarios`, one such env per scenario (the worlds split
-    evenly, the first ones taking the remainder) in a :class:`~navgame.envs.vec.ConcatVecEnv`."""
+    evenly, the first ones taking the remainder) in a :class:`~navgame.envs.concat.ConcatVecEnv`."""
 
     cfg.check_scenarios()
     names = cfg.scenario_list()

@@ -76,7 +76,7 @@ def mpe2_env(slots: int, seed: int) -> Any:
     import supersuit as ss
     from mpe2 import simple_tag_v3
 
-    from navgame.envs.vec import supersuit_vec_env
+    from navgame.envs.concat import supersuit_vec_env
 
     pe = simple_tag_v3.parallel_env(continuous_actions=True, max_cycles=25)
     pe = ss.pad_observations_v0(pe)
@@ -88,7 +88,7 @@ def navgame_supersuit_env(slots: int, seed: int) -> Any:
     import inspect
 
     from navgame.envs import pettingzoo as pz
-    from navgame.envs.vec import supersuit_vec_env
+    from navgame.envs.concat import supersuit_vec_env
 
     kw: dict[str, Any] = {"scenario": "swarm4", "speed_ratio": 3.0}
     params = inspect.signature(pz.parallel_env).parameters

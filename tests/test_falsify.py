@@ -123,8 +123,8 @@ def test_replay_rejects_corrupt_files_and_unknown_seeds(tmp_path):
 
 
 def test_per_world_resets_keep_the_running_worlds_plans():
-    """A VecEnv's per-world reset (navgame.envs.vec.reset_rows) re-plans only the worlds it resets."""
-    from navgame.envs.vec import reset_rows
+    """A VecEnv's per-world reset (navgame.sim.reset_hook: reset(sim, mask)) re-plans only the worlds it resets."""
+    from navgame.sim import reset_hook
 
     sc = _scenario(4.0)
     sim = sc.make_sim(make_controller("navfn:k=10"))
@@ -133,7 +133,7 @@ def test_per_world_resets_keep_the_running_worlds_plans():
         adv = make_adversary(spec)
         adv.reset(sim)
         before = np.asarray(adv.act(sim)).copy()
-        reset_rows(adv, sim, np.array([True, False, False]))
+        reset_hook(adv, sim, np.array([True, False, False]))
         after = np.asarray(adv.act(sim))  # the same step: worlds 1, 2 keep their plans
         np.testing.assert_array_equal(after[1:], before[1:])
         assert np.abs(before[1:]).sum() > 0

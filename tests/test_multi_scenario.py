@@ -95,7 +95,8 @@ def test_padding_keeps_appended_features_and_rejects_bad_shapes() -> None:
 
 
 def test_concat_vec_env_gives_each_scenario_its_own_episode_seeds_and_checks_spaces() -> None:
-    from navgame.envs.vec import ConcatVecEnv, RobotVecEnv
+    from navgame.envs.concat import ConcatVecEnv
+    from navgame.envs.vec import RobotVecEnv
 
     a = RobotVecEnv("fig4", n_worlds=3, adversary="static", obstacle_slots=6)
     b = RobotVecEnv("random:m=6", n_worlds=2, adversary="static", obstacle_slots=6)

@@ -147,10 +147,10 @@ def test_unsupported_robots_are_one_line_errors():
 
 def test_trap_keeps_running_worlds_through_a_per_world_reset():
     """The trap (a portfolio member) keeps its per-world state in batch-first arrays: restarting world 0 the
-    way a VecEnv does (reset_worlds, then reset_rows on the adversary) leaves the other worlds' episodes bit for
+    way a VecEnv does (reset_worlds, then reset_hook on the adversary) leaves the other worlds' episodes bit for
     bit as without the restart, and a second call at the same step plays the same velocities."""
-    from navgame.envs.vec import reset_rows
     from navgame.policies.trap import Trap
+    from navgame.sim import reset_hook
 
     sc = _scenario()
     seeds = SEEDS[:3]
@@ -166,7 +166,7 @@ def test_trap_keeps_running_worlds_through_a_per_world_reset():
                 new = np.array([9_000_000])
                 sim.reset_worlds([0], new, *sc.sample_start(new))
                 mask = np.array([True, False, False])
-                reset_rows(trap, sim, mask)
+                reset_hook(trap, sim, mask)
             v = trap.act(sim)
             np.testing.assert_array_equal(v, trap.act(sim))  # called twice: the same plan
             sim.step(v)

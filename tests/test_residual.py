@@ -175,7 +175,7 @@ def test_untrained_residual_model_plays_its_base_bit_for_bit(tmp_path: Path) -> 
 def test_env_with_zero_actions_plays_the_base() -> None:
     """The training env stepping zero actions plays the base exactly: each world's first episode ends as
     the base's rollout from the same seed and ratio does."""
-    from navgame.envs.vec import LogUniform
+    from navgame.envs.batch import LogUniform
 
     env = ObstacleVecEnv(
         "swarm4", n_worlds=4, ratios=LogUniform(1.5, 6.0), seed=2, base="switch",
@@ -196,9 +196,9 @@ def test_env_with_zero_actions_plays_the_base() -> None:
     assert [first[b]["phi"] for b in range(4)] == ep.phi.tolist()
 
 
-def test_reset_rows_reaches_a_residuals_base() -> None:
+def test_a_per_world_reset_reaches_a_residuals_base() -> None:
     """A residual's base with per-world state (oscillate) is reset only in the worlds that restart."""
-    from navgame.envs.vec import reset_rows
+    from navgame.sim import reset_hook
 
     sc = make("fig3")
     sim = sc.make_sim()
@@ -209,7 +209,7 @@ def test_reset_rows_reaches_a_residuals_base() -> None:
     assert adv.base is not None
     start = adv.base._start.copy()  # noqa: SLF001 - the oscillating adversary's per-world state
     sim.step(np.ones_like(sim.state.obstacles))
-    reset_rows(adv, sim, np.array([True, False]))
+    reset_hook(adv, sim, np.array([True, False]))
     now = adv.base._start  # noqa: SLF001
     np.testing.assert_array_equal(now[1], start[1])
     np.testing.assert_array_equal(now[0], sim.state.obstacles[0])
@@ -444,3 +444,37 @@ def test_block_reward_ends_a_training_world_where_the_portfolio_finds_a_block() 
     np.testing.assert_array_equal(ref.outcome[rest], CAPTURE)
     np.testing.assert_array_equal(paid[rest], -1.0)
     np.testing.assert_array_equal(ref.steps[rest], ended[rest])
+
+
+def test_a_plugin_reset_without_a_mask_still_runs_and_says_how_to_fix_it() -> None:
+    """An adversary written before per-world resets (``reset(self, sim)``) is reset with the whole batch, and
+    a partial reset warns once, naming the fix; one with a mask gets only the restarted rows."""
+    from navgame.policies import Adversary
+    from navgame.sim import reset_hook
+
+    class Old(Adversary):
+        name = "old"
+
+        def reset(self, sim):  # type: ignore[no-untyped-def]
+            self.calls = getattr(self, "calls", 0) + 1
+
+    class New(Adversary):
+        name = "new"
+
+        def reset(self, sim, mask=None):  # type: ignore[no-untyped-def]
+            self.mask = mask
+
+    sc = make("fig3")
+    sim = sc.make_sim()
+    seeds = np.arange(3, dtype=np.int64)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    old, new = Old(), New()
+    reset_hook(old, sim)  # a full reset: no warning
+    with pytest.warns(
+        UserWarning, match=r"'old'.*reset\(sim\) without a mask.*reset\(self, sim, mask=None\)"
+    ):
+        reset_hook(old, sim, np.array([True, False, False]))
+    assert old.calls == 2
+    mask = np.array([False, True, False])
+    reset_hook(new, sim, mask)
+    assert new.mask is mask

@@ -9,7 +9,8 @@ import pytest
 from gymnasium import spaces
 from pettingzoo.utils.env import ParallelEnv
 
-from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv, supersuit_vec_env
+from navgame.envs.concat import supersuit_vec_env
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from navgame.game.scenarios import make
 from navgame.sim import Outcome
 from navgame.sim.observations import obstacle_obs_dim, robot_obs_dim

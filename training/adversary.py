@@ -72,7 +72,9 @@ from stable_baselines3.common.vec_env import VecMonitor
 
 from navgame.cli import Command, show_progress
 from navgame.envs import pettingzoo as pz
-from navgame.envs.vec import LogUniform, ObstacleVecEnv, supersuit_vec_env
+from navgame.envs.batch import LogUniform
+from navgame.envs.concat import supersuit_vec_env
+from navgame.envs.vec import ObstacleVecEnv
 from navgame.game import scenarios
 from navgame.policies.learned import (
     RESIDUAL_ATTR,

@@ -26,9 +26,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv, reset_rows
+from navgame.envs.concat import ConcatVecEnv
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from navgame.policies import make_adversary
 from navgame.policies.adversaries import command_over_cap
+from navgame.sim import reset_hook
 from navgame.sim.observations import navfn_features
 
 __all__ = ["CloneResult", "collect_demonstrations", "collect_robot_demonstrations", "clone"]
@@ -75,7 +77,7 @@ def collect_demonstrations(
         obs = np.asarray(step_obs, dtype=np.float32)
         done_worlds = np.asarray(dones, dtype=bool).reshape(env.n_worlds, env.m).any(axis=1)
         if done_worlds.any():
-            reset_rows(teacher, env.sim, np.asarray(done_worlds, dtype=np.bool_))
+            reset_hook(teacher, env.sim, np.asarray(done_worlds, dtype=np.bool_))
     return np.concatenate(xs)[:samples], np.concatenate(ys)[:samples]
 
 

@@ -4,7 +4,7 @@ The policy is a joint model (:mod:`navgame.policies.joint_net`: the obstacles as
 centralised value on the whole world), usually the student of ``navgame distill``; PPO improves it against a
 mix of robots and scenarios at once: one :class:`~navgame.envs.vec.ObstacleVecEnv` per (scenario, robot) pair
 in its joint mode (one SB3 slot per world, ``joint_slots``), all in one
-:class:`~navgame.envs.vec.ConcatVecEnv`, every world at its own speed ratio drawn log-uniformly from
+:class:`~navgame.envs.concat.ConcatVecEnv`, every world at its own speed ratio drawn log-uniformly from
 ``ratio_range`` per episode. The reward is the obstacles' (``-1`` at capture, ``+collision_reward`` at a
 collision), with the potential-based distance shaping of :class:`~navgame.envs.vec.ObstacleVecEnv`.
 
@@ -32,7 +32,9 @@ from stable_baselines3.common.utils import set_random_seed
 
 from navgame.bench.files import check_writable
 from navgame.cli import Command
-from navgame.envs.vec import ConcatVecEnv, LogUniform, ObstacleVecEnv
+from navgame.envs.batch import LogUniform
+from navgame.envs.concat import ConcatVecEnv
+from navgame.envs.vec import ObstacleVecEnv
 from navgame.game.scenarios import make
 from navgame.policies.joint import joint_of
 from navgame.policies.learned import load_sb3_model

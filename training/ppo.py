@@ -36,7 +36,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from navgame.envs.vec import ConcatVecEnv, ObstacleVecEnv, RobotVecEnv
+from navgame.envs.concat import ConcatVecEnv
+from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
 from training.config import PPOConfig
 from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path

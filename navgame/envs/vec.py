@@ -8,8 +8,10 @@ Python loop over worlds):
   robot runs the scenario's controller (the navigation function by default).
 * :class:`RobotVecEnv`: the **robot** learns (one slot per world) against a scripted or learned adversary
   (the PPO robot baseline of ``baselines/``).
-* :class:`ConcatVecEnv`: several of them as one VecEnv (one per scenario, with a common number of obstacle
-  slots), so one policy trains on swarm4, fig4 and random worlds in every rollout.
+* :class:`navgame.envs.concat.ConcatVecEnv`: several of them as one VecEnv (one per scenario, with a common
+  number of obstacle slots), so one policy trains on swarm4, fig4 and random worlds in every rollout.
+
+What both share (the batch of worlds, seeds, ratio draws, the VecEnv plumbing) is :mod:`navgame.envs.batch`.
 
 ObstacleVecEnv
 --------------
@@ -39,7 +41,7 @@ Infos of finished slots add ``terminal_observation`` and ``TimeLimit.truncated``
 Speed ratios
 ------------
 
-``ratios`` (a list, a callable ``steps_done -> list``, or :class:`LogUniform` ``(lo, hi)``, a continuous
+``ratios`` (a list, a callable ``steps_done -> list``, or :class:`~navgame.envs.batch.LogUniform` ``(lo, hi)``, a continuous
 log-uniform range) makes every world draw its speed ratio per episode
 (from the episode's seed), so one policy trains over a range of ratios. The robot's cap stays at the
 scenario's ``v_robot_max`` (at ``speed_ratio``) in every world and each world's *obstacle* cap is set to
@@ -59,19 +61,16 @@ that seed only, and each world runs independently of the batch, so a run is repr
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from navgame.core import rng
+from navgame.envs.batch import BatchVecEnv, RatioSpec, WorldBatch, finished_info, resolve_scenario
 from navgame.game.rules import Rules
-from navgame.game.scenarios import Scenario, make
+from navgame.game.scenarios import Scenario
 from navgame.policies import Adversary, Controller, make_adversary
 from navgame.policies.controllers import ExternalController, SafetyFilter
 from navgame.policies.joint import check_action, joint_commands, joint_obs_dim, joint_observations
@@ -83,7 +82,7 @@ from navgame.policies.learned import (
     residual_features,
     residual_gate,
 )
-from navgame.sim import DEFAULT_K, TIMEOUT, BatchSim
+from navgame.sim import DEFAULT_K, BatchSim, reset_hook
 from navgame.sim.observations import (
     obstacle_obs_dim,
     obstacle_observations,
@@ -91,78 +90,9 @@ from navgame.sim.observations import (
     robot_observations,
 )
 
-__all__ = [
-    "ObstacleVecEnv",
-    "RobotVecEnv",
-    "ConcatVecEnv",
-    "LogUniform",
-    "reset_rows",
-    "supersuit_vec_env",
-    "RatioSpec",
-]
+__all__ = ["ObstacleVecEnv", "RobotVecEnv"]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class LogUniform:
-    """Speed ratios drawn log-uniformly from ``[lo, hi]`` per episode: one policy covers the whole range."""
-
-    lo: float
-    hi: float
-
-    def __post_init__(self) -> None:
-        if not (0 < self.lo <= self.hi and math.isfinite(self.hi)):
-            raise ValueError(f"a ratio range needs 0 < lo <= hi < inf, got [{self.lo}, {self.hi}]")
-
-
-RatioSpec = Sequence[float] | Callable[[int], Sequence[float]] | LogUniform | None
-
-_SEED_STRIDE = 2**32
-_RATIO_STREAM = 31_337
-
-
-# ----------------------------------------------------------------------------------- helpers
-
-
-def reset_rows(obj: Any, sim: BatchSim, mask: NDArray[np.bool_]) -> None:
-    """Call ``obj.reset(sim)`` (an adversary's or controller's hook) for the worlds in ``mask`` only.
-
-    The hooks take the whole batch; per-world state they keep is batch-first arrays (e.g. the oscillating
-    adversary's start positions). Rows of every ``(B, ...)`` array attribute that are *not* in ``mask`` are
-    restored after the hook ran, so running worlds keep theirs; so are those of the adversaries an object holds
-    (a residual's base, a switch's strategies: attributes, or tuples and lists of them, that are adversaries or
-    controllers). Hooks that keep non-array per-world state would need a per-world reset API of their own.
-    """
-    hook = getattr(type(obj), "reset", None)
-    if hook is None or hook is Adversary.reset or hook is Controller.reset:
-        return  # no hook, or the base classes' no-op
-    B = mask.shape[0]
-    before = [(o, k, v.copy()) for o in _with_parts(obj) for k, v in _batch_arrays(o, B)]
-    obj.reset(sim)
-    keep = ~mask
-    for o, k, old in before:
-        new = getattr(o, k, None)
-        if isinstance(new, np.ndarray) and new.shape == old.shape:
-            new[keep] = old[keep]
-
-
-def _batch_arrays(obj: Any, B: int) -> list[tuple[str, NDArray[Any]]]:
-    return [
-        (k, v) for k, v in vars(obj).items() if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == B
-    ]
-
-
-def _with_parts(obj: Any, depth: int = 0) -> list[Any]:
-    """``obj`` and the adversaries and controllers it holds (recursively, a few levels deep)."""
-    out = [obj]
-    if depth >= 4 or not hasattr(obj, "__dict__"):
-        return out
-    for v in vars(obj).values():
-        for part in v if isinstance(v, tuple | list) else (v,):
-            if isinstance(part, Adversary | Controller) and part is not obj:
-                out += _with_parts(part, depth + 1)
-    return out
 
 
 def _agent_velocity(sim: BatchSim) -> FloatArray:
@@ -174,222 +104,10 @@ def _agent_velocity(sim: BatchSim) -> FloatArray:
     )
 
 
-def _resolve_scenario(
-    scenario: str | Scenario, speed_ratio: float | None, overrides: dict[str, Any] | None
-) -> Scenario:
-    ov = dict(overrides or {})
-    if speed_ratio is not None:
-        ov["speed_ratio"] = float(speed_ratio)
-    if isinstance(scenario, Scenario):
-        return scenario.with_overrides(**ov) if ov else scenario
-    return make(scenario, **ov)
-
-
-class _Core:
-    """The batch, per-episode seeds and per-world speed ratios; used by both VecEnvs."""
-
-    def __init__(self, scen: Scenario, n_worlds: int, ratios: RatioSpec, seed: int, controller: Any) -> None:
-        if n_worlds < 1:
-            raise ValueError(f"n_worlds must be >= 1, got {n_worlds}")
-        self.scenario = scen
-        self.B = int(n_worlds)
-        self.ratio = scen.speed_ratio
-        if not math.isfinite(self.ratio):
-            raise ValueError("the scenario's obstacles are immobile (v_obstacle_max = 0): nothing to learn")
-        self.v_robot = scen.params.v_robot_max
-        self.ratios = ratios
-        if ratios is not None and not isinstance(ratios, LogUniform):
-            self.ratio_list(0)  # validate now
-        self.sim: BatchSim = scen.make_sim(controller)
-        self.seed_base = int(seed) * _SEED_STRIDE
-        self.episode_counter = 0
-        self.steps_done = 0
-        self.world_ratio = np.full(self.B, self.ratio)
-        self.phi_prev = np.zeros(self.B)
-        self.dist_prev = np.zeros(self.B)
-
-    def ratio_list(self, steps: int) -> list[float]:
-        spec = self.ratios
-        vals = list(spec(steps) if callable(spec) else spec)  # type: ignore[arg-type]
-        if not vals or not all(float(r) > 0 and math.isfinite(float(r)) for r in vals):
-            raise ValueError(f"ratios must be a non-empty list of positive finite speed ratios, got {vals}")
-        return [float(r) for r in vals]
-
-    def set_seed(self, seed: int) -> None:
-        if seed is None or int(seed) < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed}")
-        self.seed_base = int(seed) * _SEED_STRIDE
-        self.episode_counter = 0
-
-    def next_seeds(self, k: int) -> NDArray[np.int64]:
-        s = self.seed_base + self.episode_counter + np.arange(k, dtype=np.int64)
-        self.episode_counter += k
-        return s
-
-    def draw_ratios(self, seeds: NDArray[np.int64]) -> FloatArray:
-        if self.ratios is None:
-            return np.full(seeds.shape[0], self.ratio)
-        if isinstance(self.ratios, LogUniform):
-            lo, hi = math.log(self.ratios.lo), math.log(self.ratios.hi)
-            return np.exp(lo + (hi - lo) * rng.uniform(seeds, _RATIO_STREAM, ()))
-        vals = np.asarray(self.ratio_list(self.steps_done))
-        u = rng.uniform(seeds, _RATIO_STREAM, ())
-        return vals[np.minimum((u * len(vals)).astype(np.int64), len(vals) - 1)]
-
-    def reset_all(self) -> NDArray[np.int64]:
-        seeds = self.next_seeds(self.B)
-        self.sim.reset(seeds, *self.scenario.sample_start(seeds))
-        self._set_ratios(np.arange(self.B), seeds)
-        self.phi_prev = self.sim.state.phi.copy()
-        self.dist_prev = self.target_distance()
-        return seeds
-
-    def target_distance(self) -> FloatArray:
-        """The robot's distance to the target center over rho0, per world."""
-        s = self.sim.state
-        return np.linalg.norm(s.robot - s.target, axis=1) / self.scenario.params.rho0
-
-    def reset_subset(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
-        seeds = self.next_seeds(idx.shape[0])
-        self.sim.reset_worlds(idx, seeds, *self.scenario.sample_start(seeds))
-        self._set_ratios(idx, seeds)
-        self.phi_prev[idx] = self.sim.state.phi[idx]
-        self.dist_prev[idx] = self.target_distance()[idx]
-        return seeds
-
-    def _set_ratios(self, idx: NDArray[np.int64], seeds: NDArray[np.int64]) -> None:
-        if self.ratios is None:
-            return
-        self.world_ratio[idx] = self.draw_ratios(seeds)
-        self.sim.set_speed_caps(idx, v_obstacle_max=self.v_robot / self.world_ratio[idx])
-
-
-class _VecEnvMixin:
-    """SB3 VecEnv plumbing for envs that are one object (no sub-envs): attributes live on the VecEnv."""
-
-    num_envs: int
-    render_mode: str | None = None
-    _core: _Core
-    _needs_reset: bool
-    _actions: NDArray[np.float32] | None
-
-    def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """The env's attribute ``attr_name``, once per requested slot (all slots share one env)."""
-        val = getattr(self, attr_name)
-        return [val for _ in self._indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """Set an attribute of the env (shared by all slots)."""
-        setattr(self, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        """Call a method of the env once and return its result for every requested slot."""
-        out = getattr(self, method_name)(*method_args, **method_kwargs)
-        return [out for _ in self._indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """No slot is a wrapped gym env."""
-        return [False for _ in self._indices(indices)]
-
-    def close(self) -> None:
-        """Nothing to release."""
-
-    @property
-    def sim(self) -> BatchSim:
-        """The underlying batch simulator."""
-        return self._core.sim
-
-    @property
-    def sims(self) -> list[BatchSim]:
-        """The simulators behind the slots, in slot order (here one; :class:`ConcatVecEnv` has several)."""
-        return [self._core.sim]
-
-    @property
-    def scenario(self) -> Scenario:
-        """The scenario as configured (at ``speed_ratio``)."""
-        return self._core.scenario
-
-    @property
-    def n_worlds(self) -> int:
-        """Number of worlds B."""
-        return self._core.B
-
-    @property
-    def world_ratios(self) -> FloatArray:
-        """The speed ratio of each world's current episode (B,)."""
-        return self._core.world_ratio.copy()
-
-    @property
-    def episodes_started(self) -> int:
-        """Episodes started since construction or the last :meth:`seed` (the episode-seed counter)."""
-        return self._core.episode_counter
-
-    def skip_episodes(self, count: int) -> None:
-        """Continue the episode seeds ``count`` episodes further on (a resumed run does not replay the
-        episodes it has trained on)."""
-        if int(count) < 0:
-            raise ValueError(f"count must be >= 0, got {count}")
-        self._core.episode_counter += int(count)
-
-    def _obs(self) -> NDArray[np.float32]:
-        raise NotImplementedError
-
-    def _on_reset(self) -> None:
-        """Hook after every world restarted (the robot env resets its adversary)."""
-
-    def reset(self) -> NDArray[np.float32]:
-        """Start a fresh episode in every world; returns the observations (num_envs, obs_dim)."""
-        self._core.reset_all()
-        self._on_reset()
-        self._needs_reset = False
-        self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        return self._obs()
-
-    def step_async(self, actions: NDArray[np.float32]) -> None:
-        """Store the actions (one row per slot, in [-1, 1]) for ``step_wait``."""
-        self._actions = np.asarray(actions)
-
-    def _take_actions(self, shape: tuple[int, ...]) -> FloatArray:
-        """The stored actions as float64 of ``shape``; errors for a missing reset or non-finite actions."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        if self._actions is None:
-            raise RuntimeError("step_wait() without step_async()")
-        a = np.asarray(self._actions, dtype=np.float64).reshape(shape)
-        self._actions = None
-        if not np.all(np.isfinite(a)):
-            raise ValueError("actions contain NaN or inf")
-        return a
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Set the base seed; it takes effect at the next :meth:`reset` (as in SB3)."""
-        if seed is None:
-            return [None] * self.num_envs
-        self._core.set_seed(int(seed))
-        self._needs_reset = True
-        return [int(seed)] * self.num_envs
-
-
-def _finished_info(rules: Rules, sim: BatchSim, b: int, terminal_obs: NDArray[np.float32]) -> dict[str, Any]:
-    info: dict[str, Any] = rules.info(sim.state, b)
-    info["terminal_observation"] = terminal_obs.copy()
-    info["TimeLimit.truncated"] = info["outcome"] == TIMEOUT
-    return info
-
-
 # ------------------------------------------------------------------------------ obstacle env
 
 
-class ObstacleVecEnv(_VecEnvMixin, VecEnv):
+class ObstacleVecEnv(BatchVecEnv, VecEnv):
     """Obstacles as agents with parameter sharing over a :class:`BatchSim`; see the module docstring.
 
     Parameters
@@ -444,7 +162,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
     =================  ========================================================================================
     option             with ``base``
     =================  ========================================================================================
-    ``base``           spec or :class:`Adversary`; reset with the worlds (:func:`reset_rows`); evaluated on the
+    ``base``           spec or :class:`Adversary`; reset with the worlds (:func:`navgame.sim.reset_hook`); evaluated on the
                        whole batch for every observation (twice on a step where worlds restart), so it must be a
                        function of the state, as every scripted adversary is
     ``residual_scale`` ``0.5``: the policy moves each velocity component by at most half the cap
@@ -495,8 +213,8 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
                 f"residual_gate={residual_gate!r}"
             )
         self.block_reward = None if block_reward is None else float(block_reward)
-        scen = _resolve_scenario(scenario, speed_ratio, overrides)
-        self._core = _Core(scen, n_worlds, ratios, seed, controller)
+        scen = resolve_scenario(scenario, speed_ratio, overrides)
+        self._core = WorldBatch(scen, n_worlds, ratios, seed, controller)
         p = scen.params
         self.m, self.n = p.m, p.n
         if self.m < 1:
@@ -563,10 +281,10 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
             term = obs.reshape(B, per, -1)
             for b in idx.tolist():  # only the finished worlds: SB3 wants one info dict per slot
                 for i in range(per):
-                    infos[b * per + i] = _finished_info(self.rules, c.sim, b, term[b, i])
+                    infos[b * per + i] = finished_info(self.rules, c.sim, b, term[b, i])
             c.reset_subset(idx)
             if self.base is not None:
-                reset_rows(self.base, c.sim, done_w)
+                reset_hook(self.base, c.sim, done_w)
             fresh = self._obs()
             obs = obs.reshape(B, per, -1)
             obs[idx] = fresh.reshape(B, per, -1)[idx]
@@ -593,7 +311,7 @@ class ObstacleVecEnv(_VecEnvMixin, VecEnv):
 # --------------------------------------------------------------------------------- robot env
 
 
-class RobotVecEnv(_VecEnvMixin, VecEnv):
+class RobotVecEnv(BatchVecEnv, VecEnv):
     """The robot as the agent (one slot per world) against an adversary, over a :class:`BatchSim`.
 
     =================  ====================================================================================
@@ -634,11 +352,11 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
     ) -> None:
         if obstacle_slots is not None and int(obstacle_slots) < 1:
             raise ValueError(f"obstacle_slots must be >= 1 (or None: the scenario's m), got {obstacle_slots}")
-        scen = _resolve_scenario(scenario, speed_ratio, overrides)
+        scen = resolve_scenario(scenario, speed_ratio, overrides)
         ctrl: Controller = ExternalController(_agent_velocity, name="rl")
         if safety_layer:
             ctrl = SafetyFilter(ctrl, layer=safety_layer, k=safety_k)
-        self._core = _Core(scen, n_worlds, ratios, seed, ctrl)
+        self._core = WorldBatch(scen, n_worlds, ratios, seed, ctrl)
         self.adversary = make_adversary(adversary if adversary is not None else scen.adversary)
         p = scen.params
         self.m, self.n = p.m, p.n
@@ -670,165 +388,11 @@ class RobotVecEnv(_VecEnvMixin, VecEnv):
         if dones.any():
             idx = np.flatnonzero(dones)
             for b in idx.tolist():
-                infos[b] = _finished_info(self.rules, c.sim, b, obs[b])
+                infos[b] = finished_info(self.rules, c.sim, b, obs[b])
             c.reset_subset(idx)
-            reset_rows(self.adversary, c.sim, dones)
+            reset_hook(self.adversary, c.sim, dones)
             obs[idx] = self._obs()[idx]
         return obs, rew.astype(np.float32), dones, infos
 
     def _obs(self) -> NDArray[np.float32]:
         return robot_observations(self._core.sim, self.nf_k, self.obstacle_slots)
-
-
-# ------------------------------------------------------------------------------ several games
-
-
-EPISODE_BLOCK = 2**28
-"""Episodes of one env of a :class:`ConcatVecEnv` before its seeds would reach the next env's."""
-
-
-class ConcatVecEnv(VecEnv):
-    """Several :class:`RobotVecEnv` (or :class:`ObstacleVecEnv`) as one, their slots concatenated in order: e.g.
-    one per scenario (with a common ``obstacle_slots``, or ``joint_slots``), so one PPO policy trains on all of
-    them in every rollout.
-
-    The envs must share their observation and action spaces. Env ``i``'s episode counter starts at
-    ``i * 2**28`` (:data:`EPISODE_BLOCK`; at construction and after :meth:`seed`, which seeds every env with
-    ``seed``): distinct episode seeds in every env, within the seed's own range (at most 16 envs); ``skip_episodes``, ``sims`` and ``n`` reach through to the envs.
-    Attributes are read from the env that holds the slot.
-    """
-
-    def __init__(self, envs: Sequence[RobotVecEnv | ObstacleVecEnv]) -> None:
-        if not envs:
-            raise ValueError("ConcatVecEnv needs at least one env")
-        first = envs[0]
-        for e in envs[1:]:
-            if e.observation_space != first.observation_space or e.action_space != first.action_space:
-                raise ValueError(
-                    f"ConcatVecEnv: every env must have the same spaces; got {e.observation_space} / "
-                    f"{e.action_space} beside {first.observation_space} / {first.action_space} (robots over "
-                    "several scenarios need a common obstacle_slots)"
-                )
-        if len(envs) * EPISODE_BLOCK > _SEED_STRIDE:
-            raise ValueError(
-                f"ConcatVecEnv takes at most {_SEED_STRIDE // EPISODE_BLOCK} envs (their episode seeds would "
-                f"reach the next run seed's), got {len(envs)}"
-            )
-        self.envs = list(envs)
-        for i, e in enumerate(self.envs):
-            e.skip_episodes(i * EPISODE_BLOCK)
-        self._starts = np.cumsum([0] + [e.num_envs for e in self.envs])
-        super().__init__(int(self._starts[-1]), first.observation_space, first.action_space)
-        self.n = getattr(first, "n", None)
-
-    def _split(self, indices: VecEnvIndices) -> list[tuple[int, list[int]]]:
-        """``(env, local slots)`` pairs for the requested global slots, in order."""
-        slots = (
-            range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices
-        )
-        out: list[tuple[int, list[int]]] = []
-        for g in slots:
-            if not -self.num_envs <= int(g) < self.num_envs:
-                raise IndexError(
-                    f"slot {g} out of range: this ConcatVecEnv has slots 0 to {self.num_envs - 1}"
-                )
-            k = int(g) % self.num_envs
-            i = int(np.searchsorted(self._starts, k, side="right")) - 1
-            if out and out[-1][0] == i:
-                out[-1][1].append(k - int(self._starts[i]))
-            else:
-                out.append((i, [k - int(self._starts[i])]))
-        return out
-
-    def reset(self) -> NDArray[np.float32]:
-        """Reset every env; the observations concatenated."""
-        obs = [np.asarray(e.reset()) for e in self.envs]
-        self.reset_infos = [info for e in self.envs for info in getattr(e, "reset_infos", [{}] * e.num_envs)]
-        return np.concatenate(obs)
-
-    def step_async(self, actions: NDArray[np.float32]) -> None:
-        """Hand each env its rows of ``actions``."""
-        a = np.asarray(actions)
-        if a.shape[0] != self.num_envs:
-            raise ValueError(f"actions must have {self.num_envs} rows (one per slot), got shape {a.shape}")
-        for i, e in enumerate(self.envs):
-            e.step_async(a[self._starts[i] : self._starts[i + 1]])
-
-    def step_wait(self) -> VecEnvStepReturn:
-        """Step every env; observations, rewards, dones and infos concatenated."""
-        parts = [e.step_wait() for e in self.envs]
-        infos = [info for p in parts for info in p[3]]
-        return (
-            np.concatenate([p[0] for p in parts]),
-            np.concatenate([p[1] for p in parts]),
-            np.concatenate([p[2] for p in parts]),
-            infos,
-        )
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Seed every env with ``seed``, env ``i``'s episodes from ``i * EPISODE_BLOCK`` on (at the next
-        reset)."""
-        if seed is None:
-            return [None] * self.num_envs
-        out: list[int | None] = []
-        for i, e in enumerate(self.envs):
-            out += list(e.seed(int(seed)))
-            e.skip_episodes(i * EPISODE_BLOCK)
-        return out
-
-    def skip_episodes(self, count: int) -> None:
-        """Every env continues its episode seeds ``count`` episodes further on (a resumed run)."""
-        for e in self.envs:
-            e.skip_episodes(count)
-
-    @property
-    def sims(self) -> list[BatchSim]:
-        """The envs' simulators, in slot order."""
-        return [s for e in self.envs for s in e.sims]
-
-    def close(self) -> None:
-        for e in self.envs:
-            e.close()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [v for i, loc in self._split(indices) for v in self.envs[i].get_attr(attr_name, loc)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for i, loc in self._split(indices):
-            self.envs[i].set_attr(attr_name, value, loc)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        return [
-            v
-            for i, loc in self._split(indices)
-            for v in self.envs[i].env_method(method_name, *method_args, indices=loc, **method_kwargs)
-        ]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [v for i, loc in self._split(indices) for v in self.envs[i].env_is_wrapped(wrapper_class, loc)]
-
-
-# ---------------------------------------------------------------------------- SuperSuit path
-
-
-def supersuit_vec_env(par_env: Any, n_copies: int = 1, seed: int | None = None) -> VecEnv:
-    """The conventional recipe: a PettingZoo ``ParallelEnv`` through SuperSuit into an SB3 VecEnv.
-
-    ``ss.pettingzoo_env_to_vec_env_v1`` (one slot per agent, parameter sharing) then
-    ``ss.concat_vec_envs_v1(..., n_copies, num_cpus=0, base_class="stable_baselines3")``. The agents must
-    share one observation and one action space (pad them first otherwise: ``ss.pad_observations_v0``,
-    ``ss.pad_action_space_v0``) and must not leave before the episode ends (``ss.black_death_v3`` otherwise).
-
-    Seeding: SuperSuit's ``ConcatVecEnv`` has no ``seed()``, so ``PPO(..., seed=s)`` and ``VecEnv.seed`` raise
-    AttributeError on it. Seed with ``stable_baselines3.common.utils.set_random_seed(s)`` and pass ``seed`` here:
-    the copies are reset with ``seed + i`` once, and later (unseeded) resets continue their generators.
-    """
-    import supersuit as ss  # an optional dependency (the supersuit extra): imported when this recipe is used
-
-    v = ss.pettingzoo_env_to_vec_env_v1(par_env)
-    venv = ss.concat_vec_envs_v1(v, int(n_copies), num_cpus=0, base_class="stable_baselines3")
-    if seed is not None:
-        venv.venv.reset(seed=int(seed))
-    return venv

@@ -48,6 +48,7 @@ __all__ = [
     "clip_norm",
     "command_over_cap",
     "forecast_copy",
+    "set_rows",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -58,8 +59,10 @@ class Adversary:
 
     name = "adversary"
 
-    def reset(self, sim: BatchSim) -> None:  # noqa: B027 - optional hook
-        """Called after the simulator resets (remember start positions, ...)."""
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:  # noqa: B027 - optional hook
+        """Called after the worlds ``mask`` ((B,) bool; None: every world, a new batch) started an episode
+        (remember start positions, forget plans, ...): reset only those rows of any per-world state
+        (:func:`set_rows`), so that a VecEnv's running worlds keep theirs."""
 
     def act(self, sim: BatchSim) -> FloatArray:
         """Obstacle velocities (B, m, n) in world units per time."""
@@ -77,6 +80,19 @@ class Adversary:
 
 
 _T = TypeVar("_T")
+
+
+_A = TypeVar("_A", bound=np.ndarray)
+
+
+def set_rows(cur: np.ndarray | None, fresh: _A, mask: NDArray[np.bool_] | None) -> _A:
+    """A policy's per-world reset of one batch-first array: ``cur`` with the rows ``mask`` of ``fresh``
+    (in place); ``fresh`` itself where ``mask`` is None or ``cur`` is missing or of another shape (a new
+    batch). ``self._plan = set_rows(self._plan, np.zeros(shape), mask)``."""
+    if mask is None or cur is None or cur.shape != fresh.shape:
+        return fresh
+    cur[mask] = fresh[mask]
+    return cur  # type: ignore[return-value]
 
 
 def forecast_copy(name: str, sim: BatchSim, game: _T) -> _T:
@@ -138,9 +154,8 @@ class OscillatingAdversary(Adversary):
     speed: float = 1.0
     name = "oscillate"
 
-    def reset(self, sim: BatchSim) -> None:
-        s = sim.state
-        self._start = s.obstacles.copy()
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        self._start = set_rows(getattr(self, "_start", None), sim.state.obstacles.copy(), mask)
 
     def act(self, sim: BatchSim) -> FloatArray:
         s = sim.state

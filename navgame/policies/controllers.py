@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
-from navgame.sim import DEFAULT_K, BatchSim, RobotLaw
+from navgame.sim import DEFAULT_K, BatchSim, RobotLaw, reset_hook
 
 __all__ = [
     "Controller",
@@ -53,8 +53,9 @@ class Controller:
         """Parameters handed to the kernel."""
         return np.zeros(3)
 
-    def reset(self, sim: BatchSim) -> None:  # noqa: B027 - optional hook
-        """Called by :meth:`BatchSim.reset`."""
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:  # noqa: B027 - optional hook
+        """Called by :meth:`BatchSim.reset` (``mask`` None: every world) and :meth:`BatchSim.reset_worlds`
+        (``mask``: the restarted worlds, whose per-world state alone it resets)."""
 
     def velocity(self, sim: BatchSim) -> NDArray[np.float64]:
         """External controllers: the robot velocity (B, n) for this step."""
@@ -103,7 +104,7 @@ class PotentialFieldController(Controller):
             raise ValueError("potential_field needs k_att > 0, k_rep >= 0, d0 > 0")
         self._scale = 1.0
 
-    def reset(self, sim: BatchSim) -> None:
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
         self._scale = sim.params.rho0
 
     def params_array(self) -> NDArray[np.float64]:
@@ -195,8 +196,8 @@ class SafetyFilter(Controller):
     def params_array(self) -> NDArray[np.float64]:
         return np.array([self.k, math.inf, self.layer])
 
-    def reset(self, sim: BatchSim) -> None:
-        self.inner.reset(sim)
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        reset_hook(self.inner, sim, mask)
 
     def velocity(self, sim: BatchSim) -> NDArray[np.float64]:
         return self.inner.velocity(sim)

@@ -71,7 +71,7 @@ from numpy.typing import NDArray
 
 from navgame import registry
 from navgame.core import rng
-from navgame.policies.adversaries import Adversary, forecast_copy
+from navgame.policies.adversaries import Adversary, forecast_copy, set_rows
 from navgame.policies.lookahead import model_k, score_plans
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
@@ -139,20 +139,20 @@ class Falsify(Adversary):
         ``velocity`` (m x n, world units), ``stop`` (m, s), and ``outcome`` and ``steps`` of the forecast."""
         # per-world state, batch-first arrays (a VecEnv's per-world reset keeps the running worlds' rows):
         # the played plan (velocities, absolute stop times), planned since the world's start, certified
-        self._vel = np.zeros((0, 0, 0))
-        self._stop = np.zeros((0, 0))
-        self._planned = np.zeros(0, bool)
-        self._fresh = np.zeros(0, bool)
-        self._certified = np.zeros(0, bool)
+        self._vel: FloatArray = np.zeros((0, 0, 0))
+        self._stop: FloatArray = np.zeros((0, 0))
+        self._planned: NDArray[np.bool_] = np.zeros(0, bool)
+        self._fresh: NDArray[np.bool_] = np.zeros(0, bool)
+        self._certified: NDArray[np.bool_] = np.zeros(0, bool)
 
-    def reset(self, sim: BatchSim) -> None:
-        """Every world plans afresh at its first step."""
-        s = sim.state
-        self._vel = np.zeros(s.obstacles.shape)
-        self._stop = np.zeros(s.obstacles.shape[:2])
-        self._planned = np.zeros(sim.batch_size, bool)
-        self._fresh = np.zeros(sim.batch_size, bool)
-        self._certified = np.zeros(sim.batch_size, bool)
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """The worlds ``mask`` plan afresh at their first step."""
+        shape = sim.state.obstacles.shape
+        self._vel = set_rows(self._vel, np.zeros(shape), mask)
+        self._stop = set_rows(self._stop, np.zeros(shape[:2]), mask)
+        self._planned = set_rows(self._planned, np.zeros(shape[0], bool), mask)
+        self._fresh = set_rows(self._fresh, np.zeros(shape[0], bool), mask)
+        self._certified = set_rows(self._certified, np.zeros(shape[0], bool), mask)
 
     @property
     def certified(self) -> NDArray[np.bool_]:
@@ -349,13 +349,15 @@ class ReplayPlans(Adversary):
         self._vel: FloatArray = np.zeros((0, 0, 0))
         self._stop: FloatArray = np.zeros((0, 0))
 
-    def reset(self, sim: BatchSim) -> None:
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """The worlds ``mask`` look up their stored blocks."""
         s = sim.state
         vel = np.zeros(s.obstacles.shape)
         stop = np.zeros(s.obstacles.shape[:2])
         ctrl = sim.controller
         robot = spec() if callable(spec := getattr(ctrl, "spec", None)) else ctrl.name
-        for b in range(sim.batch_size):  # once per episode: a table look-up per world
+        rows = range(sim.batch_size) if mask is None else np.flatnonzero(mask).tolist()
+        for b in rows:  # once per episode: a table look-up per world
             key = (int(s.seeds[b]), float(sim.v_robot_max[b]), float(sim.v_obstacle_max[b]), robot)
             if key not in self._by_key:
                 held = sorted({(k[1] / k[2], k[3]) for k in self._by_key if k[0] == key[0]})
@@ -371,7 +373,7 @@ class ReplayPlans(Adversary):
                     f"scenario has {vel.shape[1:]}"
                 )
             vel[b], stop[b] = v, st
-        self._vel, self._stop = vel, stop
+        self._vel, self._stop = set_rows(self._vel, vel, mask), set_rows(self._stop, stop, mask)
 
     def act(self, sim: BatchSim) -> FloatArray:
         if self._vel.shape != sim.state.obstacles.shape:

@@ -294,7 +294,7 @@ class JointAdversary(Adversary):
         if actions is None and hasattr(policy, "predict"):
             self._actions = mean_actions(policy, deterministic)
 
-    def reset(self, sim: BatchSim) -> None:
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
         """Check at the episode's start that the model fits the scenario (dimension and obstacle count)."""
         self._check(sim)
 

@@ -50,7 +50,7 @@ from navgame.policies.adversaries import Adversary
 from navgame.policies.inference import mean_actions
 from navgame.policies.joint import JointAdversary, joint_of
 from navgame.policies.portfolio import Portfolio
-from navgame.sim import BatchSim
+from navgame.sim import BatchSim, reset_hook
 from navgame.sim.observations import obstacle_obs_dim, obstacle_observations
 
 __all__ = [
@@ -389,11 +389,12 @@ class PolicyAdversary(Adversary):
             self.policy, self.deterministic, f"{self.name} on {base.spec()}", base, self.residual_scale, False
         )
 
-    def reset(self, sim: BatchSim) -> None:
-        """Check at the episode's start that the model observes what this scenario gives; reset the base."""
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """Check at the episode's start that the model observes what this scenario gives; reset the base with
+        the worlds ``mask``."""
         self._check(sim)
         if self.base is not None:
-            self.base.reset(sim)
+            reset_hook(self.base, sim, mask)
 
     def _check(self, sim: BatchSim) -> None:
         p = sim.params

@@ -51,8 +51,8 @@ from typing import Any
 import numpy as np
 
 from navgame import registry
-from navgame.policies.adversaries import Adversary, forecast_copy
-from navgame.sim import CAPTURE, TIMEOUT, BatchSim
+from navgame.policies.adversaries import Adversary, forecast_copy, set_rows
+from navgame.sim import CAPTURE, TIMEOUT, BatchSim, reset_hook
 
 __all__ = ["Portfolio", "PORTFOLIO_SNARE", "SNARE_MEMBERS"]
 
@@ -94,12 +94,13 @@ class Portfolio(Adversary):
         """How a member is played, if not alone: a residual adversary on the portfolio sets its own policy on
         top of the member here (:meth:`navgame.policies.learned.PolicyAdversary.on_base`), so the forecasts play
         what is then played."""
-        self._alloc(0)
+        self._blank(0)
 
-    def _alloc(self, B: int) -> None:
-        self._choice = np.full(B, -1, np.int64)
-        self._blocked = np.zeros(B, bool)
-        self._planned_at = np.zeros(B, np.int64)
+    def _blank(self, B: int, mask: np.ndarray | None = None) -> None:
+        """The worlds ``mask`` (None: a new batch of ``B``) not planned yet."""
+        self._choice = set_rows(getattr(self, "_choice", None), np.full(B, -1, np.int64), mask)
+        self._blocked = set_rows(getattr(self, "_blocked", None), np.zeros(B, bool), mask)
+        self._planned_at = set_rows(getattr(self, "_planned_at", None), np.zeros(B, np.int64), mask)
 
     def _build(self) -> list[Adversary]:
         out = []
@@ -110,12 +111,11 @@ class Portfolio(Adversary):
                 raise ValueError(f"{self.name}: member {s!r}: {exc}") from None
         return out
 
-    def reset(self, sim: BatchSim) -> None:
-        """Reset the members; every world is planned afresh at its first step. Per-world state is batch-first
-        arrays, so a VecEnv's per-world reset (:func:`navgame.envs.vec.reset_rows`) keeps the running worlds'."""
+    def reset(self, sim: BatchSim, mask: np.ndarray | None = None) -> None:
+        """Reset the members with the worlds ``mask``, which are planned afresh at their first step."""
         for a in self._members:
-            a.reset(sim)
-        self._alloc(sim.batch_size)
+            reset_hook(a, sim, mask)
+        self._blank(sim.batch_size, mask)
 
     @property
     def choice(self) -> np.ndarray:

@@ -57,6 +57,7 @@ from navgame import registry
 from navgame.policies.adversaries import Adversary
 from navgame.policies.formations import Cage, HugGuard, Interceptor, Pocket, ShieldCup
 from navgame.policies.trap import Trap
+from navgame.sim import reset_hook
 
 __all__ = ["RatioSwitch", "PRESETS", "STRATEGIES"]
 
@@ -91,11 +92,9 @@ class RatioSwitch(Adversary):
             self._cache = (build(self.low), build(self.high))
         return self._cache
 
-    def reset(self, sim):
-        lo, hi = self._advs()
-        for a in (lo, hi):
-            if hasattr(a, "reset"):
-                a.reset(sim)
+    def reset(self, sim, mask=None):
+        for a in self._advs():
+            reset_hook(a, sim, mask)
 
     def act(self, sim):
         lo, hi = self._advs()

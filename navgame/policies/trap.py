@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from navgame import registry
-from navgame.policies.adversaries import Adversary
+from navgame.policies.adversaries import Adversary, set_rows
 from navgame.policies.lookahead import lookahead_plan, model_k
+from navgame.sim import reset_hook
 
 __all__ = ["Trap"]
 
@@ -106,20 +107,20 @@ class Trap(Adversary):
         """The k of the modelled robot."""
         return model_k(sim, self.k)
 
-    def reset(self, sim) -> None:
-        """Per-world state (held plan, its stop times, its start, the step last planned) as batch-first arrays,
-        so a VecEnv's per-world reset (:func:`navgame.envs.vec.reset_rows`) keeps the running worlds'."""
-        self._alloc(sim.state)
+    def reset(self, sim, mask=None) -> None:
+        """The worlds ``mask`` forget their plans (held plan, its stop times, its start, the step last
+        planned: batch-first arrays); the priors reset with them."""
+        self._blank(sim.state, mask)
         for a in self._prior_advs:
-            a.reset(sim)
+            reset_hook(a, sim, mask)
 
-    def _alloc(self, s) -> None:
-        """No plan yet in any world: standing still, "moving throughout", never planned."""
+    def _blank(self, s, mask=None) -> None:
+        """No plan yet in the worlds ``mask`` (None: all): standing still, "moving throughout", never planned."""
         B, m, n = s.obstacles.shape
-        self._plan = np.zeros((B, m, n))
-        self._stop = np.full((B, m), float(self.horizon))
-        self._t0 = s.t.copy()
-        self._last = np.full(B, -1, np.int64)
+        self._plan = set_rows(self._plan, np.zeros((B, m, n)), mask)
+        self._stop = set_rows(getattr(self, "_stop", None), np.full((B, m), float(self.horizon)), mask)
+        self._t0 = set_rows(getattr(self, "_t0", None), s.t.copy(), mask)
+        self._last = set_rows(getattr(self, "_last", None), np.full(B, -1, np.int64), mask)
 
     def act(self, sim):
         return self.act_in(sim, np.ones(sim.batch_size, bool))
@@ -133,7 +134,7 @@ class Trap(Adversary):
         vo = sim.v_obstacle_max
         H = float(self.horizon)
         if self._plan is None or self._plan.shape != (B, m, n):
-            self._alloc(s)
+            self._blank(s)
         # a second call at the same step (a VecEnv's restart) plays the plan made at the first
         active = worlds & ~sim.done & (s.steps % int(self.replan) == 0) & (self._last != s.steps)
         if active.any():

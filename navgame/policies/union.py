@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
-from navgame.policies.adversaries import Adversary, forecast_copy
+from navgame.policies.adversaries import Adversary, forecast_copy, set_rows
 from navgame.sim import CAPTURE, TIMEOUT, BatchSim
 
 __all__ = ["Union", "REDTEAM_MEMBERS"]
@@ -62,18 +62,19 @@ class Union(Adversary):
                 self._members.append(registry.build("adversary", s))
             except (ValueError, OSError, registry.RegistryError) as exc:
                 raise ValueError(f"{self.name}: member {s!r}: {exc}") from None
-        self._alloc(0, 0, 0, 0)
+        self._record: NDArray[np.float64] = np.zeros((0, 0, 0, 0))
+        self._blocked_by: NDArray[np.int64] = np.zeros(0, np.int64)
+        self._choice: NDArray[np.int64] = np.zeros(0, np.int64)
+        self._fresh: NDArray[np.bool_] = np.zeros(0, bool)
 
-    def _alloc(self, B: int, T: int, m: int, n: int) -> None:
-        self._record = np.zeros((B, T, m, n))
-        self._blocked_by = np.full(B, -1, np.int64)
-        self._choice = np.full(B, -1, np.int64)
-        self._fresh = np.zeros(B, bool)
-
-    def reset(self, sim: BatchSim) -> None:
-        """Every world is planned afresh at its first step."""
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+        """The worlds ``mask`` are planned afresh at their first step."""
         p = sim.params
-        self._alloc(sim.batch_size, p.horizon + 1, p.m, p.n)
+        B = sim.batch_size
+        self._record = set_rows(self._record, np.zeros((B, p.horizon + 1, p.m, p.n)), mask)
+        self._blocked_by = set_rows(self._blocked_by, np.full(B, -1, np.int64), mask)
+        self._choice = set_rows(self._choice, np.full(B, -1, np.int64), mask)
+        self._fresh = set_rows(self._fresh, np.zeros(B, bool), mask)
 
     @property
     def specs(self) -> list[str]:

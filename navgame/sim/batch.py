@@ -29,8 +29,10 @@ independently, so results do not depend on the batch composition or the thread c
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numba
 import numpy as np
@@ -42,7 +44,7 @@ from navgame.core.world import InvalidWorldError, SphereWorld
 from navgame.sim import kernel
 from navgame.sim.params import KINEMATIC_NAMES, RUNNING, RobotLaw, SimParams, TargetLaw
 
-__all__ = ["BatchSim", "SimState", "KernelController", "KernelTargetMotion"]
+__all__ = ["BatchSim", "SimState", "KernelController", "KernelTargetMotion", "reset_hook"]
 
 FloatArray = NDArray[np.float64]
 _PARALLEL_MIN = 256
@@ -60,9 +62,46 @@ class KernelController(Protocol):
 
     def params_array(self) -> FloatArray: ...
 
-    def reset(self, sim: BatchSim) -> None: ...
+    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None: ...
 
     def velocity(self, sim: BatchSim) -> FloatArray: ...
+
+
+_TAKES_MASK: dict[type, bool] = {}
+_WARNED: set[type] = set()
+
+
+def reset_hook(obj: Any, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+    """``obj.reset(sim, mask)``: a policy's (an adversary's or a controller's) hook after the worlds ``mask``
+    ((B,) bool; None: every world, a new batch) started a new episode, which must keep the other worlds'
+    per-world state.
+
+    A hook written as ``reset(self, sim)`` (no mask) is called with the whole batch, which resets every
+    world's state when one restarts; a partial reset warns once per class, naming the fix."""
+    hook = getattr(obj, "reset", None)
+    if hook is None:
+        return
+    cls = type(obj)
+    if cls not in _TAKES_MASK:
+        try:
+            params = inspect.signature(hook).parameters.values()
+        except (TypeError, ValueError):
+            params = ()  # type: ignore[assignment]
+        _TAKES_MASK[cls] = any(p.kind == p.VAR_KEYWORD for p in params) or "mask" in [p.name for p in params]
+    if _TAKES_MASK[cls]:
+        hook(sim, mask)
+        return
+    if mask is not None and not bool(np.all(mask)):
+        name = getattr(obj, "name", cls.__name__)
+        if cls not in _WARNED:
+            _WARNED.add(cls)
+            warnings.warn(
+                f"{name!r} ({cls.__qualname__}) has reset(sim) without a mask, so restarting some worlds "
+                "resets every world's state; define reset(self, sim, mask=None) and reset only the rows mask "
+                "selects",
+                stacklevel=2,
+            )
+    hook(sim)
 
 
 class KernelTargetMotion(Protocol):
@@ -191,7 +230,7 @@ class BatchSim:
         self._ext = np.zeros((B, p.n))
         self._v_robot = np.full(B, p.v_robot_max)
         self._v_obst = np.full(B, p.v_obstacle_max)
-        self.controller.reset(self)
+        reset_hook(self.controller, self)
         self._prepare_kernel_args()
         self._update_phi()
         return self._state
@@ -241,6 +280,7 @@ class BatchSim:
         heading: ArrayLike | None = None,
     ) -> None:
         """Restart the worlds ``idx`` (in place, e.g. the auto-reset of a VecEnv); the others are untouched.
+        The controller's hook resets those worlds' state (:func:`reset_hook`).
 
         ``seeds`` (K,), ``robot`` (K, n), ``obstacles`` (K, m, n), ``target`` (K, n) for the K worlds.
         """
@@ -282,6 +322,9 @@ class BatchSim:
             1.0, obstacles / r0, self._orad / r0, target / r0, p.target_radius / r0, validate=False
         )
         s.phi[idx] = evaluate(w, robot / r0, p.report_k).phi
+        restarted = np.zeros(s.robot.shape[0], bool)
+        restarted[idx] = True
+        reset_hook(self.controller, self, restarted)
 
     def _update_phi(self) -> None:
         s = self.state
