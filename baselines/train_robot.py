@@ -65,7 +65,7 @@ from navgame.policies.controllers import SafetyFilter
 from navgame.sim import BatchSim, reset_hook
 from navgame.sim.observations import robot_obs_dim, robot_obs_layout
 from training import ppo, runs
-from training.config import ConfigError, PPOConfig
+from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes, split_specs
 from training.evaluate import evaluate_robots, write_rows
 from training.imitation import clone, collect_robot_demonstrations
 from training.runs import (
@@ -81,7 +81,6 @@ from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed
 __all__ = [
     "RobotTrainConfig",
     "MixedAdversary",
-    "split_specs",
     "resolve_adversary",
     "ProgressShaping",
     "progress_shaping",
@@ -263,19 +262,6 @@ class RobotTrainConfig(PPOConfig):
             raise ConfigError(
                 f"{source}: scenarios must be a list of scenario names, got {kw['scenarios']!r}"
             )
-
-
-def split_specs(text: str) -> list[str]:
-    """``"swarm:nu1=3,nu2=5,blocker"`` -> ``["swarm:nu1=3,nu2=5", "blocker"]`` (options contain ``=``)."""
-    out: list[str] = []
-    for part in (p.strip() for p in str(text).split(",")):
-        if not part:
-            continue
-        if out and "=" in part and ":" not in part:
-            out[-1] += "," + part
-        else:
-            out.append(part)
-    return out
 
 
 def resolve_adversary(spec: str, scenario: str) -> str:
@@ -557,79 +543,24 @@ def evaluate(
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Flags of ``navgame train-robot`` (flags override ``--config``, which overrides the defaults)."""
-    p.add_argument("--scenario", default=None, help="scenario name (default swarm4)")
-    p.add_argument(
-        "--adversary",
-        default=None,
-        help="adversary spec(s), comma-separated; each episode gets one (default swarm,blocker)",
-    )
-    p.add_argument("--speed-ratio", type=float, default=None, help="robot cap / obstacle cap (default 3)")
-    p.add_argument(
-        "--ratios", default=None, help="per-episode speed ratios, comma-separated (default 2,3); 'none': off"
-    )
-    p.add_argument(
-        "--ratio-range",
-        default=None,
-        metavar="LO,HI",
-        help="each episode's ratio log-uniform in [LO, HI], e.g. 1,8 (instead of --ratios)",
-    )
-    p.add_argument(
-        "--collision-penalty", type=float, default=None, help="the robot's loss at a collision (default 1)"
-    )
-    p.add_argument(
-        "--nf-features",
-        type=float,
-        default=None,
-        metavar="K",
-        help="observe phi and the direction of -grad phi at this k (default 0: no)",
-    )
-    p.add_argument(
-        "--safety-layer",
-        type=float,
-        default=None,
-        metavar="L",
-        help="train behind the navigation-function safety filter with layer L (rho0 units; default 0: off)",
-    )
-    p.add_argument("--timesteps", type=int, default=None, help="robot-steps in total (default 200000)")
-    p.add_argument("--n-worlds", type=int, default=None, help="worlds simulated at once (default 32)")
-    p.add_argument("--seed", type=int, default=None, help="seed of PPO and of the episode starts (default 0)")
+    """Flags of ``navgame train-robot``: one per :class:`RobotTrainConfig` field (its docstring the help; lists
+    comma-separated, ``none`` for an optional one), which override ``--config``, which overrides the
+    defaults."""
     p.add_argument("--config", default=None, help="TOML file with RobotTrainConfig keys")
     p.add_argument(
         "--out", required=True, help="run directory (model.zip, config.json, checkpoints, tb, eval.csv)"
     )
-    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation cell (0: none)")
-    p.add_argument(
-        "--eval-adversaries",
-        default=None,
-        help="adversaries of the final evaluation, comma-separated (default swarm,blocker)",
-    )
+    add_field_flags(p, RobotTrainConfig)
     add_run_arguments(p)
     p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the default now (old scripts)
 
 
 def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
-    """defaults < the run's saved config (with ``--resume``) < ``--config FILE`` < explicit flags."""
-    flags = {
-        "scenario": args.scenario,
-        "adversary": args.adversary,
-        "speed_ratio": args.speed_ratio,
-        "timesteps": args.timesteps,
-        "n_worlds": args.n_worlds,
-        "seed": args.seed,
-        "eval_episodes": args.eval_episodes,
-        "ratio_range": getattr(args, "ratio_range", None),
-        "collision_penalty": getattr(args, "collision_penalty", None),
-        "nf_features": getattr(args, "nf_features", None),
-        "safety_layer": getattr(args, "safety_layer", None),
-    }
-    changes = {k: v for k, v in flags.items() if v is not None}
-    if changes.get("ratio_range") is not None:
+    """defaults < the run's saved config (with ``--resume``) < ``--config FILE`` < explicit flags (a
+    ``--ratio-range`` replaces the ratio list unless ``--ratios`` is given too)."""
+    changes = flag_changes(args, RobotTrainConfig)
+    if changes.get("ratio_range") is not None and "ratios" not in changes:
         changes["ratios"] = None
-    if getattr(args, "eval_adversaries", None):
-        changes["eval_adversaries"] = split_specs(args.eval_adversaries)
-    if args.ratios is not None:
-        changes["ratios"] = None if args.ratios.strip().lower() == "none" else args.ratios
     return RobotTrainConfig.for_run(
         args.out,
         args.resume,
@@ -640,27 +571,9 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
     )
 
 
-_FLAGS = (
-    "scenario",
-    "adversary",
-    "speed_ratio",
-    "ratios",
-    "timesteps",
-    "n_worlds",
-    "seed",
-    "config",
-    "eval_episodes",
-    "eval_adversaries",
-    "ratio_range",
-    "collision_penalty",
-    "nf_features",
-    "safety_layer",
-)
-
-
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    return runs.command_line("train-robot", args, _FLAGS)
+    return runs.command_line("train-robot", args, ("config", *RobotTrainConfig.field_names()))
 
 
 def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:

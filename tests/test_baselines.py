@@ -206,8 +206,8 @@ def test_mixed_adversary_picks_rows_by_seed() -> None:
 
 
 def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from baselines.train_robot import RobotTrainConfig, split_specs
-    from training.config import ConfigError
+    from baselines.train_robot import RobotTrainConfig
+    from training.config import ConfigError, split_specs
 
     f = tmp_path / "c.toml"
     f.write_text(
@@ -221,6 +221,31 @@ def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped
         RobotTrainConfig.from_dict({"timestep": 3})
     with pytest.raises(ConfigError, match="integer"):
         RobotTrainConfig.from_dict({"timesteps": "many"})
+
+
+def test_every_train_robot_setting_is_a_flag_read_as_the_config_reads_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The flags are the config's fields (declared once): each field has its flag, lists are comma-separated
+    (specs keep their options), ``none`` clears an optional field, and a range replaces the ratio list."""
+    import argparse
+    import dataclasses
+
+    from baselines.train_robot import RobotTrainConfig, add_arguments, config_from_args
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    flags = {a.dest for a in p._actions}  # noqa: SLF001 - argparse's public list of its arguments
+    assert {f.name for f in dataclasses.fields(RobotTrainConfig)} <= flags
+    out = str(tmp_path / "r")
+    args = p.parse_args(
+        ["--out", out, "--eval-adversaries", "swarm:nu1=3,nu2=5,blocker", "--horizon", "none",
+         "--scenarios", "swarm4,fig4", "--ratio-range", "1,8", "--geometry-features", "--eval-ratios", "2,4"]
+    )  # fmt: skip
+    cfg = config_from_args(args)
+    assert cfg.eval_adversaries == ["swarm:nu1=3,nu2=5", "blocker"] and cfg.horizon is None
+    assert cfg.scenarios == ["swarm4", "fig4"] and cfg.ratio_range == [1.0, 8.0] and cfg.ratios is None
+    assert cfg.geometry_features is True and cfg.eval_ratios == [2.0, 4.0]
+    assert config_from_args(p.parse_args(["--out", out, "--ratios", "none"])).ratios is None
+    assert config_from_args(p.parse_args(["--out", out])) == RobotTrainConfig()
 
 
 def test_tiny_train_robot_run_writes_model(tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -86,7 +86,7 @@ from navgame.policies.learned import (
 )
 from training import commands, ppo, runs
 from training.callbacks import PeriodicEval
-from training.config import ConfigError, PPOConfig
+from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
 from training.evaluate import evaluate_adversary
 from training.imitation import clone, collect_demonstrations
 from training.runs import (
@@ -460,77 +460,24 @@ def ship_model(
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``navgame train-adversary`` (flags override ``--config``, which overrides defaults)."""
-    p.add_argument("--scenario", default=None, help="scenario name (default swarm4)")
-    p.add_argument("--speed-ratio", type=float, default=None, help="v_robot_max / v_obstacle_max (default 3)")
-    p.add_argument("--timesteps", type=int, default=None, help="total agent-steps (default 200000)")
+    """Arguments of ``navgame train-adversary``: one flag per :class:`TrainConfig` field (its docstring the
+    help; lists comma-separated, ``none`` for an optional one), which override ``--config``, which overrides
+    the defaults."""
     p.add_argument("--out", required=True, help="run directory (model, checkpoints, logs)")
     p.add_argument("--config", default=None, help="TOML file with TrainConfig keys (training/configs/)")
-    p.add_argument("--ratios", default=None, help="curriculum: comma-separated speed ratios, e.g. 2,2.5,3")
-    p.add_argument(
-        "--ratio-range",
-        default=None,
-        metavar="LO,HI",
-        help="train over a range: each episode's ratio log-uniform in [LO, HI], e.g. 1,8",
-    )
-    p.add_argument(
-        "--robot", default=None, help="the robot to beat, a controller spec (default: the scenario's)"
-    )
-    p.add_argument(
-        "--imitate",
-        default=None,
-        metavar="SPEC",
-        help="warm start: behaviour-clone this scripted adversary first, e.g. intercept",
-    )
-    p.add_argument(
-        "--base",
-        default=None,
-        metavar="SPEC",
-        help="residual learning: the policy corrects this scripted adversary and starts as it, e.g. switch",
-    )
-    p.add_argument(
-        "--residual-scale",
-        type=float,
-        default=None,
-        metavar="X",
-        help="with --base: the largest correction per axis, a fraction of the obstacle speed cap (default 0.5)",
-    )
-    p.add_argument(
-        "--residual-gate",
-        action="store_true",
-        default=None,
-        help="with a portfolio --base: correct it only in worlds where its forecast finds no block",
-    )
-    p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
-    p.add_argument("--path", choices=["native", "supersuit"], default=None, help="env path (default native)")
+    add_field_flags(p, TrainConfig)
     add_run_arguments(p)
-
-
-_FLAGS = (
-    "scenario",
-    "speed_ratio",
-    "timesteps",
-    "ratios",
-    "ratio_range",
-    "robot",
-    "imitate",
-    "base",
-    "residual_scale",
-    "residual_gate",
-    "seed",
-    "path",
-)
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """defaults < the run's saved config (with --resume) < --config FILE < explicit flags."""
-    changes = {k: getattr(args, k) for k in _FLAGS if getattr(args, k) is not None}
+    changes = flag_changes(args, TrainConfig)
     return TrainConfig.for_run(args.out, args.resume, args.config, changes, getattr(args, "override", False))
 
 
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    return runs.command_line("train-adversary", args, ("config", *_FLAGS))
+    return runs.command_line("train-adversary", args, ("config", *TrainConfig.field_names()))
 
 
 def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:

@@ -264,6 +264,20 @@ def config_diff(old: ConfigIO, new: ConfigIO, skip: tuple[str, ...] = ()) -> dic
     return {k: (a.get(k), b[k]) for k in b if k not in skip and a.get(k) != b[k]}
 
 
+def split_specs(text: str) -> list[str]:
+    """``"swarm:nu1=3,nu2=5,blocker"`` -> ``["swarm:nu1=3,nu2=5", "blocker"]``: a comma-separated list of specs
+    (a part with ``=`` and no ``:`` is an option of the spec before it)."""
+    out: list[str] = []
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        if out and "=" in part and ":" not in part:
+            out[-1] += "," + part
+        else:
+            out.append(part)
+    return out
+
+
 def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
     """Check ``value`` against the type of the field's default (ints accepted for floats)."""
     if key in ("robot", "imitate", "base"):
@@ -366,14 +380,39 @@ def add_field_flags(
             p.add_argument(flag, dest=f.name, default=None, action=argparse.BooleanOptionalAction, help=help_)
         elif "list" in kind:
             p.add_argument(flag, dest=f.name, default=None, metavar="A,B", help=help_)
-        elif "int" in kind:
-            p.add_argument(flag, dest=f.name, default=None, type=int, help=help_)
-        elif "float" in kind:
-            p.add_argument(flag, dest=f.name, default=None, type=float, help=help_)
+        elif "int" in kind or "float" in kind:
+            num: Any = int if "int" in kind else float
+            p.add_argument(flag, dest=f.name, default=None, type=_number(num, "None" in kind), help=help_)
         else:
             p.add_argument(flag, dest=f.name, default=None, help=help_)
 
 
+def _number(kind: Any, optional: bool) -> Any:
+    """An argparse type: ``kind`` (int or float), or for an optional field also ``none`` (kept as the word, which
+    the config reads as None)."""
+
+    def parse(text: str) -> Any:
+        if optional and text.strip().lower() == "none":
+            return "none"
+        return kind(text)
+
+    parse.__name__ = kind.__name__  # argparse names the type in its error message
+    return parse
+
+
 def flag_changes(args: Any, cls: type[ConfigIO]) -> dict[str, Any]:
-    """The fields of ``cls`` that the command line set (:func:`add_field_flags`)."""
-    return {n: v for n in cls.field_names() if (v := getattr(args, n, None)) is not None}
+    """The fields of ``cls`` that the command line set (:func:`add_field_flags`), in the config's types: the
+    word ``none`` for a field that may be None, a comma-separated list of specs (:func:`split_specs`) for a
+    list of strings; numbers are the config's to read."""
+    types = {f.name: str(f.type) for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    out: dict[str, Any] = {}
+    for name in cls.field_names():
+        v = getattr(args, name, None)
+        if v is None:
+            continue
+        if isinstance(v, str) and v.strip().lower() == "none" and "None" in types[name]:
+            v = None
+        elif isinstance(v, str) and types[name].startswith("list[str]"):
+            v = split_specs(v)
+        out[name] = v
+    return out

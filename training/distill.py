@@ -158,7 +158,7 @@ class DistillConfig(ConfigIO):
 
 
 def bar_separated(s: str) -> list[str]:
-    """The specs of a "|"-separated list (specs hold commas and colons; baselines.train_robot.split_specs
+    """The specs of a "|"-separated list (specs hold commas and colons; training.config.split_specs
     splits a comma-separated one)."""
     return [x.strip() for x in str(s).split("|") if x.strip()]
 
