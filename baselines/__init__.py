@@ -8,6 +8,8 @@ module                          what it provides
 :mod:`baselines.ppo_robot`      :class:`~baselines.ppo_robot.PPORobotController`: an SB3 PPO robot,
                                 ``make_controller("ppo:PATH")``
 :mod:`baselines.train_robot`    ``navgame train-robot``: trains the PPO robot against scripted obstacles
+:mod:`baselines.robot_config`   :class:`~baselines.robot_config.RobotTrainConfig`: its settings (= flags, TOML)
+:mod:`baselines.robot_env`      its environment: RobotVecEnv with an adversary mix and progress shaping
 ``baselines/models/``           the shipped PPO robot (``ppo_robot_swarm4.zip``) with its provenance json
 ==============================  =============================================================================
 

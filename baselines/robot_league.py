@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from baselines import commands
-from baselines.train_robot import RobotTrainConfig, check_init_model
+from baselines.robot_config import RobotTrainConfig
+from baselines.train_robot import check_init_model
 from baselines.train_robot import train_seed as train_robot_seed
 from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command

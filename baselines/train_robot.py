@@ -1,8 +1,9 @@
 """``navgame train-robot``: train the PPO robot baseline against swarming and blocking obstacles.
 
-Read top to bottom: the hyperparameters (:class:`RobotTrainConfig`), the environment (navgame's
-:class:`~navgame.envs.vec.RobotVecEnv` with a per-episode mix of adversaries and a progress-shaping wrapper),
-:func:`train` and the evaluation that writes ``eval.csv``. PPO's construction, the learn loop with checkpoints,
+The settings are :class:`baselines.robot_config.RobotTrainConfig`, the environment
+:mod:`baselines.robot_env` (navgame's :class:`~navgame.envs.vec.RobotVecEnv` with a per-episode mix of
+adversaries and a progress-shaping wrapper); here are :func:`train`, its warm starts and the evaluation that
+writes ``eval.csv``. PPO's construction, the learn loop with checkpoints,
 the run files and the evaluation through :func:`navgame.game.rollout.rollout` are the training core's
 (:mod:`training.ppo`, :mod:`training.runs`, :mod:`training.evaluate`), shared with ``navgame train-adversary``.
 
@@ -44,28 +45,23 @@ import json
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 
 from baselines import commands
 from baselines.geometry import GeometryFeatures
 from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR, PPORobotController, load_robot_model
+from baselines.robot_config import RobotTrainConfig, resolve_adversary
+from baselines.robot_env import make_env, robot_env
 from navgame.cli import Command, show_progress
-from navgame.envs.batch import LogUniform
-from navgame.envs.concat import ConcatVecEnv
-from navgame.envs.vec import RobotVecEnv
 from navgame.game import scenarios
-from navgame.policies import Adversary, make_adversary
+from navgame.policies import make_adversary
 from navgame.policies.controllers import SafetyFilter
-from navgame.sim import BatchSim, reset_hook
 from navgame.sim.observations import robot_obs_dim, robot_obs_layout
 from training import ppo, runs
-from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes, split_specs
+from training.config import ConfigError, add_field_flags, flag_changes
 from training.evaluate import evaluate_robots, write_rows
 from training.imitation import clone, collect_robot_demonstrations
 from training.runs import (
@@ -79,13 +75,6 @@ from training.runs import (
 from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed_table
 
 __all__ = [
-    "RobotTrainConfig",
-    "MixedAdversary",
-    "resolve_adversary",
-    "ProgressShaping",
-    "progress_shaping",
-    "robot_env",
-    "make_env",
     "warm_start",
     "check_init_model",
     "start_from",
@@ -98,303 +87,6 @@ __all__ = [
 
 EVAL_SEED_BASE = 7_000_000_000
 """Evaluation starts use seeds ``EVAL_SEED_BASE + i``: disjoint from training's ``seed * 2**32 + e``."""
-
-
-# ------------------------------------------------------------------------------------ config
-
-
-@dataclass
-class RobotTrainConfig(PPOConfig):
-    """Every setting of a robot training run (the fields of :class:`~training.config.PPOConfig` and these;
-    logged to ``config.json``). Timesteps are robot-steps (one world for one step). A TOML file may nest its
-    keys in a ``[train_robot]`` table."""
-
-    TOML_TABLE = "train_robot"
-
-    # --- the game
-    scenarios: list[str] = field(default_factory=list)
-    """Train over several scenarios at once (``["swarm4", "fig4", "random:m=2", ...]``): the worlds split
-    evenly among them (one :class:`~navgame.envs.vec.RobotVecEnv` each, in a
-    :class:`~navgame.envs.concat.ConcatVecEnv`), and the final evaluation runs on each; empty: ``scenario``
-    alone."""
-    obstacle_slots: int = 0
-    """Observe this many obstacle slots, nearest first, phantoms in the empty ones
-    (:func:`navgame.sim.observations.pad_robot_observations`; the model's zip records it, so ``ppo:PATH``
-    plays any number of obstacles); 0: the largest ``m`` of :attr:`scenarios` when they are set, else the
-    scenario's ``m`` in index order (the shipped swarm4 robots)."""
-    adversary: str = "swarm,blocker"
-    """Comma-separated adversary specs; each episode gets one, by its seed (bare names that are the
-    scenario's own adversary get its options: see :func:`resolve_adversary`)."""
-    speed_ratio: float = 3.0
-    """The robot's speed cap is ``speed_ratio * v_obstacle_max`` of the scenario."""
-    ratios: list[float] | None = field(default_factory=lambda: [2.0, 3.0])
-    """Per-episode speed ratios (RobotVecEnv's curriculum); ``None``: all at ``speed_ratio``."""
-    ratio_range: list[float] | None = None
-    """``[lo, hi]``: every episode draws its ratio log-uniformly from this range instead of ``ratios``."""
-    horizon: int | None = 600
-    """Episode length in steps during training (``None``: the scenario's); evaluation uses the scenario's."""
-    progress_shaping: float = 1.0
-    """Weight of the potential-based progress term (:func:`progress_shaping`; 0: off)."""
-    phi_shaping: float = 0.0
-    """RobotVecEnv's ``reward_shaping`` (potential-based on phi; 0: off)."""
-    collision_penalty: float = 1.0
-    """The robot's loss at a collision (a capture is worth 1); safe robots train with 10 or more."""
-    nf_features: float = 0.0
-    """The ``k`` of the navigation-function features (phi, direction of ``-grad phi``) appended to the
-    observation; 0: none. Recorded in the model's zip, so ``ppo:PATH`` observes them too."""
-    geometry_features: bool = False
-    """Compute each obstacle's (and the boundary's) clearance, log clearance, direction away and closing speed
-    inside the network from the plain observation (:class:`baselines.geometry.GeometryFeatures`; no
-    navigation-function information). Stored in the model's zip by SB3."""
-    init_model: str = ""
-    """Start a fresh run from this robot's weights (a ``navgame train-robot`` ``model.zip`` of the same
-    observation and network: the robot league's later rounds) instead of the warm start; empty: off."""
-    imitate_k: float = 0.0
-    """Warm start (fresh runs): behaviour-clone the navigation function at this ``k`` (its direction held over
-    each step, :func:`training.imitation.collect_robot_demonstrations`) before PPO; 0: off."""
-    imitate_samples: int = 200_000
-    """Observation-action pairs of the warm start."""
-    imitate_epochs: int = 10
-    """Passes over them."""
-    imitate_batch: int = 4096
-    """Minibatch size of the warm start's first fit (smaller: more Adam steps per pass over the data). The
-    DAgger rounds fit in minibatches of 4096 whatever this says (the recipe the shipped robots were trained
-    with)."""
-    imitate_near_weight: float = 0.0
-    """Weight the warm start's pairs by ``1 + w exp(-c / 0.05)``, ``c`` the robot's clearance over rho0 (the
-    observation's clearance slot): the clone's errors matter next to obstacles, where the teacher turns
-    sharply; 0: unweighted."""
-    imitate_rounds: int = 0
-    """DAgger rounds after the first fit: the student drives, the navigation function labels, another
-    ``imitate_samples`` pairs join the data and the student is fitted again."""
-    safety_layer: float = 0.0
-    """Train behind the navigation-function safety filter with this layer (units of rho0; 0: off); run the
-    model as ``nfsafe:ppo:PATH,layer=L`` (:class:`navgame.policies.controllers.SafetyFilter`)."""
-    # --- the run and PPO (defaults that differ from PPOConfig's)
-    n_worlds: int = 32
-    """Worlds simulated at once."""
-    log_std_init: float = -0.5
-    """Initial log standard deviation of the Gaussian policy."""
-    # --- the final evaluation
-    eval_episodes: int = 100
-    """Episodes per (controller, adversary, ratio) cell of the final evaluation (0: skip it)."""
-    eval_ratios: list[float] = field(default_factory=lambda: [2.0, 3.0])
-    """Speed ratios of the final evaluation."""
-    eval_adversaries: list[str] = field(default_factory=lambda: ["swarm", "blocker"])
-    """Adversaries of the final evaluation (resolved as :func:`resolve_adversary` says)."""
-
-    def checks(self) -> dict[str, bool]:
-        """:meth:`PPOConfig.checks` and this config's own fields."""
-        return {
-            **super().checks(),
-            "eval_episodes": self.eval_episodes >= 0,
-            "adversary": bool(split_specs(self.adversary)),
-            "eval_ratios": all(float(r) > 0 for r in self.eval_ratios),
-            "ratio_range": self.ratio_range is None
-            or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
-            "collision_penalty": self.collision_penalty >= 0,
-            "nf_features": self.nf_features == 0 or self.nf_features >= 1,
-            "safety_layer": 0 <= self.safety_layer < 1,
-            "imitate_k": self.imitate_k == 0 or self.imitate_k >= 1,
-            "imitate_samples": self.imitate_samples >= 1,
-            "imitate_epochs": self.imitate_epochs >= 0,
-            "imitate_rounds": self.imitate_rounds >= 0,
-            "imitate_near_weight": self.imitate_near_weight >= 0,
-            "imitate_batch": self.imitate_batch >= 1,
-            "obstacle_slots": self.obstacle_slots >= 0,
-        }
-
-    def scenario_list(self) -> list[str]:
-        """The scenarios of the run: :attr:`scenarios`, or ``[scenario]``."""
-        return list(self.scenarios) or [self.scenario]
-
-    def check_scenarios(self) -> None:
-        """The scenarios exist, share their dimension ``n`` and each gets a world; else a one-line error."""
-
-        names = self.scenario_list()
-        dims = {name: scenarios.make(name).params.n for name in names}
-        if len(set(dims.values())) > 1:
-            raise ValueError(
-                f"scenarios must all have the same dimension n, got {dims}: train one robot per n"
-            )
-        if self.n_worlds < len(names):
-            raise ValueError(
-                f"n_worlds ({self.n_worlds}) must be at least the number of scenarios ({len(names)}): raise it"
-            )
-
-    def slots(self) -> int | None:
-        """The robot's obstacle slots (:attr:`obstacle_slots`; with several scenarios and 0, their largest
-        ``m``); None: the scenario's ``m`` in index order."""
-        if self.obstacle_slots:
-            return self.obstacle_slots
-        if not self.scenarios:
-            return None
-
-        return max(scenarios.make(name).params.m for name in self.scenarios)
-
-    def observed(self) -> tuple[int, int]:
-        """``(obstacles observed, n)``: the robot observation's obstacle count (:meth:`slots`, or the
-        scenario's ``m``) and dimension, for :func:`navgame.sim.observations.robot_obs_layout`."""
-
-        params = scenarios.make(self.scenario_list()[0]).params
-        return self.slots() or params.m, params.n
-
-    def extra_policy_kwargs(self) -> dict[str, Any]:
-        """With :attr:`geometry_features`: the :class:`~baselines.geometry.GeometryFeatures` extractor for the
-        scenario's ``m`` and ``n``."""
-        if not self.geometry_features:
-            return {}
-
-        m, n = self.observed()
-        return {"features_extractor_class": GeometryFeatures, "features_extractor_kwargs": {"m": m, "n": n}}
-
-    def adversary_list(self) -> list[str]:
-        """The adversary specs of :attr:`adversary`."""
-        return split_specs(self.adversary)
-
-    @classmethod
-    def check_types(cls, kw: dict[str, Any], source: str) -> None:
-        """The evaluation's settings are lists."""
-        for key in ("eval_ratios", "eval_adversaries", "scenarios"):
-            if key in kw and not isinstance(kw[key], list):
-                raise ConfigError(f"{source}: {key} must be a list, got {kw[key]!r}")
-        if not all(isinstance(x, str) for x in kw.get("scenarios", [])):
-            raise ConfigError(
-                f"{source}: scenarios must be a list of scenario names, got {kw['scenarios']!r}"
-            )
-
-
-def resolve_adversary(spec: str, scenario: str) -> str:
-    """A bare adversary name that is the scenario's own adversary gets the scenario's calibrated options.
-
-    ``swarm4``'s swarm is ``swarm:nu1=3,nu2=5`` (the potential's minimum at 0.4 rho0); plain ``swarm`` there
-    means that one, not the class defaults. Specs with options are used as given.
-    """
-
-    own = scenarios.make(scenario).adversary
-    if ":" not in spec and own.partition(":")[0] == spec:
-        return own
-    return spec
-
-
-# ------------------------------------------------------------------------------- environment
-
-
-class MixedAdversary(Adversary):
-    """Several adversaries at once: world ``b``'s current episode uses ``adversaries[seed_b % k]``.
-
-    Every adversary acts on the whole batch and the rows are picked per world; the choice depends only on the
-    episode's seed, so it is batch-independent and changes from episode to episode.
-    """
-
-    name = "mixed"
-
-    def __init__(self, specs: Sequence[str | Adversary]) -> None:
-        if not specs:
-            raise ValueError("MixedAdversary needs at least one adversary")
-        self.adversaries = [make_adversary(s) for s in specs]
-        self.specs = [s if isinstance(s, str) else s.spec() for s in specs]
-
-    def reset(self, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
-        for a in self.adversaries:
-            reset_hook(a, sim, mask)
-
-    def which(self, sim: BatchSim) -> NDArray[np.int64]:
-        """Index of the adversary each world uses, (B,)."""
-        return np.asarray(sim.state.seeds % len(self.adversaries), dtype=np.int64)
-
-    def act(self, sim: BatchSim) -> NDArray[np.float64]:
-        if len(self.adversaries) == 1:
-            return np.asarray(self.adversaries[0].act(sim), dtype=np.float64)
-        idx = self.which(sim)
-        out = np.zeros_like(sim.state.obstacles)
-        for i, a in enumerate(self.adversaries):
-            rows = idx == i
-            if rows.any():
-                out[rows] = np.asarray(a.act(sim), dtype=np.float64)[rows]
-        return out
-
-    def spec(self) -> str:
-        return ",".join(self.specs)
-
-
-class ProgressShaping(VecEnvWrapper):
-    """``venv`` with ``weight * (d_{t-1} - d_t)`` added to the reward, ``d`` the robot-target distance over rho0
-    (:func:`progress_shaping`)."""
-
-    def __init__(self, venv: Any, n: int, weight: float = 1.0) -> None:
-        super().__init__(venv)
-        self._n = n
-        self._weight = weight
-        self._d = np.zeros(self.num_envs)
-
-    def _dist(self, obs: Any) -> NDArray[np.float64]:
-        return np.linalg.norm(np.asarray(obs, np.float64)[..., self._n : 2 * self._n], axis=-1)
-
-    def reset(self) -> Any:
-        obs = self.venv.reset()
-        self._d = self._dist(obs)
-        return obs
-
-    def step_wait(self) -> Any:
-        obs, rew, dones, infos = self.venv.step_wait()
-        d_new = self._dist(obs)
-        d_end = d_new.copy()
-        for b in np.flatnonzero(dones):
-            d_end[b] = self._dist(infos[b]["terminal_observation"])
-        rew = rew + (self._weight * (self._d - d_end)).astype(np.float32)
-        self._d = d_new
-        return obs, rew, dones, infos
-
-
-def progress_shaping(venv: Any, n: int, weight: float = 1.0) -> Any:
-    """Wrap ``venv`` so that ``weight * (d_{t-1} - d_t)`` is added to the reward, ``d`` the robot-target
-    distance over rho0.
-
-    ``d`` is read from the robot observation (slice ``n:2n`` is ``(x_T - x) / rho0``); at an episode's end
-    ``d_t`` comes from ``terminal_observation``. The term telescopes to ``weight * (d_0 - d_T)`` per episode:
-    potential-based shaping (Ng et al. 1999) that only densifies the sparse capture / collision signal.
-    """
-    return ProgressShaping(venv, n, weight)
-
-
-def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
-    """The game of the run: :class:`navgame.envs.vec.RobotVecEnv` with the adversary mix, episode seeds from
-    ``seed``; over several :attr:`~RobotTrainConfig.scenarios`, one such env per scenario (the worlds split
-    evenly, the first ones taking the remainder) in a :class:`~navgame.envs.concat.ConcatVecEnv`."""
-
-    cfg.check_scenarios()
-    names = cfg.scenario_list()
-    share, extra = divmod(cfg.n_worlds, len(names))
-    envs = [
-        RobotVecEnv(
-            name,
-            n_worlds=share + (i < extra),
-            adversary=MixedAdversary([resolve_adversary(a, name) for a in cfg.adversary_list()]),
-            speed_ratio=cfg.speed_ratio,
-            ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.ratios,  # range wins
-            reward_shaping=cfg.phi_shaping,
-            seed=seed,
-            overrides=cfg.scenario_overrides() or None,
-            collision_penalty=cfg.collision_penalty,
-            nf_features=cfg.nf_features or None,
-            safety_layer=cfg.safety_layer,
-            obstacle_slots=cfg.slots(),
-        )
-        for i, name in enumerate(names)
-    ]
-    return ConcatVecEnv(envs) if cfg.scenarios else envs[0]
-
-
-def make_env(cfg: RobotTrainConfig) -> Any:
-    """The training VecEnv: :func:`robot_env`, ``VecMonitor`` (episode statistics with ``is_capture`` /
-    ``is_collision``) and the progress shaping."""
-
-    env = robot_env(cfg, cfg.seed)
-    venv: Any = VecMonitor(env, info_keywords=("is_capture", "is_collision"))
-    if cfg.progress_shaping:
-        venv = progress_shaping(venv, env.n, cfg.progress_shaping)
-    return venv
 
 
 # ------------------------------------------------------------------------------------ training

@@ -189,7 +189,7 @@ def test_ppo_controller_rejects_wrong_scenario_size() -> None:
 
 
 def test_mixed_adversary_picks_rows_by_seed() -> None:
-    from baselines.train_robot import MixedAdversary
+    from baselines.robot_env import MixedAdversary
     from navgame.game import scenarios
     from navgame.policies import make_adversary
 
@@ -206,7 +206,7 @@ def test_mixed_adversary_picks_rows_by_seed() -> None:
 
 
 def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from baselines.train_robot import RobotTrainConfig
+    from baselines.robot_config import RobotTrainConfig
     from training.config import ConfigError, split_specs
 
     f = tmp_path / "c.toml"
@@ -229,7 +229,8 @@ def test_every_train_robot_setting_is_a_flag_read_as_the_config_reads_it(tmp_pat
     import argparse
     import dataclasses
 
-    from baselines.train_robot import RobotTrainConfig, add_arguments, config_from_args
+    from baselines.robot_config import RobotTrainConfig
+    from baselines.train_robot import add_arguments, config_from_args
 
     p = argparse.ArgumentParser()
     add_arguments(p)
