@@ -201,7 +201,7 @@ band between them; every draw is a different game, valid by construction."""
 
 
 def _fig3() -> Scenario:
-    # calibrated by benchmarks/calibrate_fig3.py (docs/calibration_fig3.md): the gap closes as the robot
+    # calibrated by studies/calibrate_fig3.py (docs/calibration_fig3.md): the gap closes as the robot
     # arrives, it backs off (twice on the nominal start) and passes between the obstacles when the gap reopens
     return Scenario(
         name="fig3",

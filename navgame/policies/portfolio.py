@@ -222,9 +222,9 @@ _CHEAP = _DEFAULT_MEMBERS.removesuffix("+trap")
 SNARE_MEMBERS = _CHEAP + "+cage:gap_margin=0.02+cage:ring_margin=0.02+trap+snare"
 """``portfolio_snare``'s members: the portfolio's with two wider cages before the trap and ``snare`` (the trap
 for high ratios) after it. The cages (``gap_margin`` or ``ring_margin`` 0.02) were picked on training starts
-(base seed 5: ``python benchmarks/portfolio_variants.py --controller navfn:k=1000 --ratio 4``). Snare is tried
+(base seed 5: ``python studies/portfolio_variants.py --controller navfn:k=1000 --ratio 4``). Snare is tried
 only in the worlds that no other member blocks, so it costs where the others fail: at ratios >= 4 against
-small k (``python benchmarks/portfolio_choices.py`` prints the members' choices and costs)."""
+small k (``python studies/portfolio_choices.py`` prints the members' choices and costs)."""
 
 PORTFOLIO_SNARE = registry.Preset(
     "portfolio_snare",

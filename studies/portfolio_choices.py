@@ -1,8 +1,8 @@
 """Which member of the portfolio blocks which start: the portfolio's capture rate on held-out starts, the member
 it plays in each blocked world, and whether its forecasts matched the played outcomes.
 
-    python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4
-    python benchmarks/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members cage+intercept+trap+snare
+    python studies/portfolio_choices.py --controller navfn:k=10 --ratio 4
+    python studies/portfolio_choices.py --controller navfn:k=10 --ratio 4 --members cage+intercept+trap+snare
 """
 
 from __future__ import annotations

@@ -33,9 +33,9 @@ ties broken towards two backtracks (the paper's count) and earlier captures.
 
 Examples::
 
-    python benchmarks/calibrate_fig3.py search --seeds 5            # the grid, table on stdout
-    python benchmarks/calibrate_fig3.py search --seeds 5 --doc docs/calibration_fig3.md
-    python benchmarks/calibrate_fig3.py check                        # the shipped fig3, 16 seeds
+    python studies/calibrate_fig3.py search --seeds 5            # the grid, table on stdout
+    python studies/calibrate_fig3.py search --seeds 5 --doc docs/calibration_fig3.md
+    python studies/calibrate_fig3.py check                        # the shipped fig3, 16 seeds
 """
 
 from __future__ import annotations
@@ -312,7 +312,7 @@ full speed, with no backtrack on seeds 0-5.
 
 ## Method
 
-`benchmarks/calibrate_fig3.py search --seeds {seeds} --verify {verify} --verify-seeds {vseeds} --doc
+`studies/calibrate_fig3.py search --seeds {seeds} --verify {verify} --verify-seeds {vseeds} --doc
 docs/calibration_fig3.md` (this file is its output). The benchmark's rule is kept: robot speed cap 0.3
 rho0/s, obstacles' cap v_robot / 3 = 0.1 rho0/s (speed ratio 3), target circling (0, 0.6) at 0.05 rho0/s from
 (0.15, 0.6), dt = 0.05 s, horizon 1200 steps (60 s), separation 0.02. The grid:

@@ -24,11 +24,11 @@ with a per-world copy of the swarm law (:class:`PerWorldSwarm`, checked against
 Examples::
 
     # stage 1: a seeded random sample of each family's grid, 16 episodes per setting
-    python benchmarks/calibrate_swarm.py search --family pair --n-settings 240 --out runs/cal/pair.csv
+    python studies/calibrate_swarm.py search --family pair --n-settings 240 --out runs/cal/pair.csv
     # stage 2: re-run the best settings on fresh seeds with more episodes
-    python benchmarks/calibrate_swarm.py verify runs/cal/pair.csv --top 8 --episodes 64 --out runs/cal/v.csv
+    python studies/calibrate_swarm.py verify runs/cal/pair.csv --top 8 --episodes 64 --out runs/cal/v.csv
     # the shipped defaults: ratios 2 and 3 at H, 2H (and 4H for ratio 2), and jitter robustness
-    python benchmarks/calibrate_swarm.py defaults --episodes 128
+    python studies/calibrate_swarm.py defaults --episodes 128
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ base seed 5: starts 5,000,000 + e, disjoint from the suites' held-out 777,000,00
 candidate, how many starts it blocks that no default member blocks (the portfolio planned once blocks exactly
 the union of its members' blocks):
 
-    python benchmarks/portfolio_variants.py --controller navfn:k=1000 --ratio 4
+    python studies/portfolio_variants.py --controller navfn:k=1000 --ratio 4
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ empirical crossing. This script runs the same held-out starts (base seed 777, as
 robots suites) on a fine grid and prints each rate and the crossing by linear interpolation between the two
 grid ratios it falls between:
 
-    python benchmarks/fine_grid.py --controllers ppo:baselines/models/ppo_robot_nf_swarm4.zip navfn:k=2 \\
+    python studies/fine_grid.py --controllers ppo:baselines/models/ppo_robot_nf_swarm4.zip navfn:k=2 \\
         --adversaries widecup cupguard --ratios 2.4 2.8 3.0 3.2 3.4 3.6 4.0 4.5 --starts 100
 """
 

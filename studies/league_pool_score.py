@@ -3,7 +3,7 @@ starts and ratios, as the league scores its robots: each member's capture rate p
 worst case (its lowest mean capture rate over the members). Use it for controls, e.g. a robot fine-tuned as
 long without the league's learned adversaries:
 
-    python benchmarks/league_pool_score.py runs/robot_league_long ppo:runs/robot_league_control/model.zip
+    python studies/league_pool_score.py runs/robot_league_long ppo:runs/robot_league_control/model.zip
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ per noise level (docs/learned-red-team.md, "The cage clone diagnostic"), for thr
 - ``fixed reference``: one offset of ``sigma`` (over rho0) per obstacle and start, kept for the whole game
   (the systematic error of a fitted reference policy).
 
-    python benchmarks/cage_noise.py --starts 50
+    python studies/cage_noise.py --starts 50
 """
 
 from __future__ import annotations

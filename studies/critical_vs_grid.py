@@ -1,6 +1,6 @@
 """One benchmark cell measured both ways: per-start bisection against a fine-grid logistic fit, on the same starts.
 
-    python benchmarks/critical_vs_grid.py [--starts 200] [--fine 49] [--scenario swarm4]
+    python studies/critical_vs_grid.py [--starts 200] [--fine 49] [--scenario swarm4]
         [--controller navfn:k=2] [--adversary swarm:nu1=3,nu2=5]
 
 * **Bisection** (critical mode of ``navgame bench``, :func:`navgame.bench.chunks.critical_ratios`): every start
