@@ -33,8 +33,8 @@ from baselines.train_robot import check_init_model
 from baselines.train_robot import train_seed as train_robot_seed
 from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command
-from training.adversary import TrainConfig
 from training.adversary import train_seed as train_adversary_seed
+from training.adversary_config import TrainConfig
 from training.config import ConfigError, config_diff, split_specs
 from training.league import EVAL_SEED, PAYOFF_HEADER, Member, add_pool_arguments, evaluate_pool, payoff_lines
 from training.runs import command_line

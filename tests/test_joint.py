@@ -20,7 +20,8 @@ from navgame.policies.joint import (
     joint_targets,
 )
 from training.config import ConfigError
-from training.distill import DistillConfig, Labels, distill, fit, new_student, teacher_labels
+from training.distill import DistillConfig, distill, fit, new_student
+from training.teacher import Labels, teacher_labels
 
 
 @pytest.fixture(scope="module")

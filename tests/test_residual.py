@@ -28,7 +28,7 @@ from navgame.policies.learned import (
 )
 from navgame.registry import RegistryError
 from navgame.sim.observations import obstacle_obs_dim
-from training.adversary import TrainConfig
+from training.adversary_config import TrainConfig
 from training.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from training.adversary import TrainConfig
+from training.adversary_config import TrainConfig
 from training.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

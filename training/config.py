@@ -1,7 +1,7 @@
 """The hyperparameters shared by both trainers (:class:`PPOConfig`) and how a config is read and layered.
 
 A trainer's config is one dataclass (CleanRL style) that extends :class:`PPOConfig` with its own game settings:
-:class:`training.adversary.TrainConfig` and :class:`baselines.robot_config.RobotTrainConfig`. Every field has a
+:class:`training.adversary_config.TrainConfig` and :class:`baselines.robot_config.RobotTrainConfig`. Every field has a
 docstring; every run saves its config (``DIR/config.json``) beside the model, so a run can be repeated and
 resumed.
 

@@ -40,9 +40,10 @@ from navgame.policies.joint import joint_of
 from navgame.policies.learned import load_sb3_model
 from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
-from training.distill import DistillConfig, bar_separated, evaluate_student, fits
+from training.distill import DistillConfig, bar_separated, evaluate_student
 from training.ppo import learn
 from training.runs import RunFile, command_line, latest_checkpoint, resume_command, says_how_to_resume
+from training.teacher import fits
 
 __all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "train"]
 

@@ -27,7 +27,8 @@ import numpy as np
 from navgame.bench.files import atomic_write, check_writable
 from navgame.cli import Command
 from training import commands
-from training.adversary import TrainConfig, train_seed
+from training.adversary import train_seed
+from training.adversary_config import TrainConfig
 from training.evaluate import EvalResult, evaluate_adversary
 from training.runs import command_line
 from training.seeds import parse_seeds, run_seeds
