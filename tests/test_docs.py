@@ -139,7 +139,7 @@ def test_readme_learned_red_team_table_is_the_committed_results():
     ppo:training/models/redteam_joint.zip`` writes it), and that run played the shipped model."""
     import json
 
-    from navgame.bench.config import spec_digests
+    from navgame.bench.chunks import spec_digests
     from navgame.bench.headline import JOINT, comparison_table, replace_block
 
     results = ROOT / "results" / "redteam_joint"

@@ -21,15 +21,18 @@ texts in writing order.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
+import re
 from dataclasses import asdict, dataclass, fields
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.bench.config import FORMAT_VERSION, SEED_STRIDE, BenchConfig, CriticalSettings, spec_digests
+from navgame.bench.config import FORMAT_VERSION, SEED_STRIDE, BenchConfig, CriticalSettings, model_digest
 from navgame.bench.critical import CriticalRatios, Status, bisect_critical_ratios
 from navgame.bench.tables import csv_text, episode_rows, fmt_float
 from navgame.game import scenarios
@@ -44,6 +47,7 @@ __all__ = [
     "CritChunk",
     "chunks_of",
     "chunk_key",
+    "spec_digests",
     "simulate_chunk",
     "critical_ratios",
     "simulate_critical_chunk",
@@ -103,6 +107,33 @@ class CritChunk(_Work):
         return (n, n * self.settings.probes)
 
 
+_MODEL_IN_SPEC_ALL = re.compile(r"(?:^|[:|+=])ppo:([^,|+]+)")
+"""Every model path of a spec: ``ppo:PATH``, also inside a wrapper or a union's or portfolio's members."""
+
+
+def spec_digests(spec: str) -> dict[str, str | None]:
+    """What decides a spec's episodes besides the package's own code: the SHA-256 of every model file it names
+    (``ppo:PATH``, also inside a wrapper or a union's members) and of the source of a plug-in module it names
+    (``package.module:Class``), by path or module name (None: not found)."""
+    out: dict[str, str | None] = {}
+    for path in _MODEL_IN_SPEC_ALL.findall(spec):
+        out[path] = model_digest(path)
+    for part in re.split(r"[|+]", spec):
+        head = part.split(":", 1)[0]
+        if "." in head and ":" in part and not head.endswith((".zip", ".json")):
+            try:
+                found = importlib.util.find_spec(head)
+            except (ImportError, ValueError):
+                found = None
+            origin = getattr(found, "origin", None)
+            out[head] = (
+                hashlib.sha256(Path(origin).read_bytes()).hexdigest()
+                if origin and Path(origin).is_file()
+                else None
+            )
+    return out
+
+
 def chunk_key(
     controller: str,
     adversary: str,
@@ -117,7 +148,7 @@ def chunk_key(
     """The name of a chunk's files: a digest of its cell (specs, scenario and overrides, seed, episode range,
     ratio or critical settings), the benchmark's and chunk format's versions, ``code`` (the source that decides
     an episode, :func:`navgame.provenance.code_digest`) and the files its specs name (models, plug-in
-    modules: :func:`navgame.bench.config.spec_digests`). Equal keys mean equal episodes; so a reordered config
+    modules: :func:`spec_digests`). Equal keys mean equal episodes; so a reordered config
     reuses every chunk, and a changed policy, model or simulator recomputes the chunks it decides."""
     blob = {
         "format": FORMAT_VERSION,

@@ -55,7 +55,6 @@ fingerprint includes the file's digest. The output files and their columns: :mod
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import math
 import os
@@ -75,7 +74,7 @@ from navgame.policies import make_adversary, make_controller
 from navgame.policies.learned import resolve_model_path
 
 __all__ = [
-    "spec_digests",
+    "model_digest",
     "FORMAT_VERSION",
     "MODES",
     "CriticalSettings",
@@ -201,7 +200,7 @@ class BenchConfig:
         d.pop("bootstrap")  # tables only; they are recomputed on every run
         # a learned policy is named by its path; its checkpoint's content decides the episodes
         models = {
-            spec: _file_digest(m.group(1))
+            spec: model_digest(m.group(1))
             for spec in self.controllers + self.adversaries
             if (m := _MODEL_IN_SPEC.search(spec))
         }
@@ -247,33 +246,7 @@ _MODEL_IN_SPEC = re.compile(r"(?:^|:)ppo:([^,]+)")
 """The model path of a ``ppo:PATH`` spec, also inside a wrapper such as ``nfsafe:ppo:PATH,layer=0.1``."""
 
 
-def spec_digests(spec: str) -> dict[str, str | None]:
-    """What decides a spec's episodes besides the package's own code: the SHA-256 of every model file it names
-    (``ppo:PATH``, also inside a wrapper or a union's members) and of the source of a plug-in module it names
-    (``package.module:Class``), by path or module name (None: not found)."""
-    out: dict[str, str | None] = {}
-    for path in _MODEL_IN_SPEC_ALL.findall(spec):
-        out[path] = _file_digest(path)
-    for part in re.split(r"[|+]", spec):
-        head = part.split(":", 1)[0]
-        if "." in head and ":" in part and not head.endswith((".zip", ".json")):
-            try:
-                found = importlib.util.find_spec(head)
-            except (ImportError, ValueError):
-                found = None
-            origin = getattr(found, "origin", None)
-            out[head] = (
-                hashlib.sha256(Path(origin).read_bytes()).hexdigest()
-                if origin and Path(origin).is_file()
-                else None
-            )
-    return out
-
-
-_MODEL_IN_SPEC_ALL = re.compile(r"(?:^|[:|+=])ppo:([^,|+]+)")
-
-
-def _file_digest(path: str) -> str | None:
+def model_digest(path: str) -> str | None:
     """SHA-256 of the model file ``path`` resolves to (:func:`resolve_model_path`), None if none."""
     try:
         return hashlib.sha256(resolve_model_path(path, "").read_bytes()).hexdigest()
