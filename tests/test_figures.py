@@ -20,7 +20,8 @@ from matplotlib.text import Text
 from navgame.cli import main
 from navgame.game import scenarios
 from navgame.viz import style
-from navgame.viz.render import Trajectory, measured_phi, plot_phi, record, snapshot_grid
+from navgame.viz.phi import measured_phi, plot_phi
+from navgame.viz.render import Trajectory, record, snapshot_grid
 
 MIN_BACK = 0.5
 """A backtrack: the robot's distance to the target's surface rises for at least this long (s)."""
@@ -113,7 +114,7 @@ def test_color_of_is_fixed_and_order_independent() -> None:
     variants = [style.color_of("adversary", s) for s in ("swarm", "swarm:nu1=3", "swarm:nu1=9")]
     assert len(set(variants)) == 3 and len({round(_hue(c), 2) for c in variants}) == 1
     names = ["static", "oscillate", "circle", "random", "swarm", "blocker", "chaser", "ppo", "intercept", "cage",
-             "cupguard", "leadcup", "hugguard", "guard", "widecup", "switch", "pocket", "shieldcup", "trap", "snare",
+             "cupguard", "leadcup", "hugguard", "wideguard", "widecup", "switch", "pocket", "shieldcup", "trap", "snare",
              "portfolio", "portfolio_snare"]  # fmt: skip
     assert set(names) == set(style.ADVERSARY_COLORS) == set(style.ADVERSARY_MARKERS)
     assert len({style.color_of("adversary", n) for n in names}) == len(names)

@@ -15,7 +15,8 @@ from PIL import Image
 
 from navgame.cli import main
 from navgame.game import scenarios
-from navgame.viz.render import animate, plot_phi, record, snapshot_grid
+from navgame.viz.phi import plot_phi
+from navgame.viz.render import animate, record, snapshot_grid
 from navgame.viz.world import Frame, draw_world
 
 

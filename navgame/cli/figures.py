@@ -36,7 +36,8 @@ from navgame.core.world import SphereWorld
 from navgame.game.scenarios import make
 from navgame.viz import bench_plots
 from navgame.viz.certificate import plot_certificate
-from navgame.viz.render import animate, plot_phi, record, snapshot_grid
+from navgame.viz.phi import plot_phi
+from navgame.viz.render import animate, record, snapshot_grid
 
 PAPER: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("fig3", "fig3", {}),

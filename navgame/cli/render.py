@@ -95,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
     ck: float | None = None
     if args.contours is not None:
         ck = sc.params.report_k if args.contours == 0.0 else float(args.contours)
-    from navgame.viz.render import animate, plot_phi, record, snapshot_grid  # matplotlib only when drawing
+    from navgame.viz.phi import plot_phi  # matplotlib only when drawing
+    from navgame.viz.render import animate, record, snapshot_grid
 
     traj = record(sc, adversary=args.adversary, seed=args.seed, max_steps=args.steps, capture_ends=not track)
     for path in outputs:  # missing folders are created, as `navgame bench --out` creates its DIR

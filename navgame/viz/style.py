@@ -36,6 +36,7 @@ import contextlib
 import hashlib
 import math
 import os
+import textwrap
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -160,7 +161,6 @@ ADVERSARY_COLORS: dict[str, str] = {
     "leadcup": "#00796b",  # dark teal
     "hugguard": "#637939",  # moss
     "wideguard": "#7b4173",  # plum
-    "guard": "#7b4173",  # plum (wideguard's old name)
     "widecup": "#6b6ecf",  # periwinkle
     "switch": "#e7ba52",  # gold
     "pocket": "#ce6dbd",  # orchid
@@ -178,7 +178,7 @@ ADVERSARY_COLORS: dict[str, str] = {
 ADVERSARY_MARKERS: dict[str, str] = {
     "static": "s", "oscillate": "^", "circle": "v", "random": "D", "swarm": "o", "blocker": "P",
     "chaser": "X", "intercept": ">", "cage": "h", "cupguard": "<", "leadcup": "d", "hugguard": "p",
-    "wideguard": "8", "guard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
+    "wideguard": "8", "widecup": "H", "switch": "*", "pocket": "v", "shieldcup": "^", "ppo": "X",
     "trap": "x", "snare": "+", "portfolio": "*", "portfolio_snare": "P",
 }  # fmt: skip
 """The adversaries' line markers by name (with the colour, they tell the lines of a panel apart)."""
@@ -393,6 +393,11 @@ def labels_of(specs: Iterable[str]) -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------------------------- labels
+
+
+def wrap_title(text: str, width_in: float, pt: float) -> str:
+    """``text`` wrapped to fit ``width_in`` inches at ``pt`` points (about 0.55 pt per character)."""
+    return textwrap.fill(text, max(20, int(width_in * 72 / (0.55 * pt))))
 
 
 def length_unit(params: SimParams) -> str:
