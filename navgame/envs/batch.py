@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
 from navgame.core import rng
 from navgame.game.rules import Rules
-from navgame.game.scenarios import Scenario, make
+from navgame.game.scenarios import Scenario
 from navgame.sim import TIMEOUT, BatchSim
 
 __all__ = [
@@ -30,7 +30,6 @@ __all__ = [
     "SEED_STRIDE",
     "WorldBatch",
     "finished_info",
-    "resolve_scenario",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -54,17 +53,6 @@ SEED_STRIDE = 2**32
 """Run seed ``s`` gives episode ``e`` the start seed ``s * SEED_STRIDE + e``."""
 RATIO_STREAM = 31_337
 """The random stream (:mod:`navgame.core.rng`) of an episode's speed-ratio draw."""
-
-
-def resolve_scenario(
-    scenario: str | Scenario, speed_ratio: float | None, overrides: dict[str, Any] | None
-) -> Scenario:
-    ov = dict(overrides or {})
-    if speed_ratio is not None:
-        ov["speed_ratio"] = float(speed_ratio)
-    if isinstance(scenario, Scenario):
-        return scenario.with_overrides(**ov) if ov else scenario
-    return make(scenario, **ov)
 
 
 class WorldBatch:

@@ -28,10 +28,11 @@ from numpy.typing import NDArray
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from navgame.envs.actions import checked_action, raise_bad_keys, raise_nonfinite
 from navgame.envs.rendering import EnvRenderer
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
-from navgame.game.scenarios import make as make_scenario
+from navgame.game.scenarios import resolve as resolve_scenario
 from navgame.game.starts import SeedBlocks
 from navgame.policies import Adversary, make_adversary
 from navgame.policies.controllers import ExternalController
@@ -192,20 +193,7 @@ class NavGameParallelEnv(ParallelEnv):
             if max_steps is not None and max_steps != max_cycles:
                 raise TypeError("pass max_steps or its alias max_cycles, not both")
             max_steps = max_cycles
-        if max_steps is not None:
-            if "horizon" in scenario_overrides:
-                raise TypeError("pass max_steps or horizon, not both (max_steps sets the horizon)")
-            if int(max_steps) < 1:
-                raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-            scenario_overrides["horizon"] = int(max_steps)
-        if speed_ratio is not None:
-            scenario_overrides["speed_ratio"] = speed_ratio
-        if k is not None:
-            scenario_overrides["k"] = k
-        if isinstance(scenario, Scenario):
-            sc = scenario.with_overrides(**scenario_overrides) if scenario_overrides else scenario
-        else:
-            sc = make_scenario(scenario, **scenario_overrides)
+        sc = resolve_scenario(scenario, speed_ratio, scenario_overrides, k=k, max_steps=max_steps)
         if adversary is not None and not robot_agent:
             raise ValueError(
                 "adversary drives the obstacles, but without robot_agent=True the obstacles are the agents; "
@@ -378,7 +366,7 @@ class NavGameParallelEnv(ParallelEnv):
                 "call reset()"
             )
         if len(actions) != len(agents):
-            self._bad_keys(actions)
+            raise_bad_keys(actions, agents)
         shp = self._act_shape
         act_o = self._act_o
         nob = self._n_obst_agents
@@ -386,10 +374,10 @@ class NavGameParallelEnv(ParallelEnv):
             ag = agents[i]
             a = actions[ag] if ag in actions else None
             if a.__class__ is not np.ndarray or a.shape != shp:
-                a = self._get_action(actions, ag, shp)
+                a = checked_action(actions, ag, shp, agents)
             act_o[i] = a
         if self.robot_agent:
-            self._act_r[:] = self._get_action(actions, ROBOT, shp)
+            self._act_r[:] = checked_action(actions, ROBOT, shp, agents)
         sim = self.sim
         s = self._state
         p = self.params
@@ -410,9 +398,9 @@ class NavGameParallelEnv(ParallelEnv):
         else:
             scale_r = float(sim.v_robot_max[0])
         if with_robot and not np.isfinite(self._act_r).all():
-            self._raise_nonfinite(p.m)
+            raise_nonfinite(self._who(p.m))
         if not np.isfinite(src).all():
-            self._raise_nonfinite(int(np.argmin(np.isfinite(src).all(axis=-1))))
+            raise_nonfinite(self._who(int(np.argmin(np.isfinite(src).all(axis=-1)))))
         rv = self._act_r[None] if with_robot else None
         sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
         outcome = int(s.outcome[0])
@@ -435,48 +423,13 @@ class NavGameParallelEnv(ParallelEnv):
             self.agents = []
         return obs, rewards, terminations, truncations, infos
 
-    def _get_action(self, actions: dict[str, Any], agent: str, shp: tuple[int, ...]) -> Any:
-        try:
-            a = actions[agent]
-        except KeyError:
-            raise ValueError(
-                f"no action for agent {agent!r}: step() needs one action for every live agent "
-                f"(env.agents = {self.agents})"
-            ) from None
-        if getattr(a, "shape", None) != shp:
-            try:
-                arr = np.asarray(a, dtype=np.float64)
-            except (TypeError, ValueError):
-                arr = None
-            if arr is None or arr.shape != shp:
-                raise ValueError(
-                    f"action for agent {agent!r} must be an array of shape {shp} (a velocity over the speed "
-                    f"cap, see env.action_space({agent!r})), got {a!r}"
-                )
-            return arr
-        return a
-
-    def _bad_keys(self, actions: dict[str, Any]) -> None:
-        missing = [a for a in self.agents if a not in actions]
-        extra = [a for a in actions if a not in self.agents]
-        if missing:
-            raise ValueError(
-                f"no action for agent(s) {missing}: step() needs one action for every live agent "
-                f"(env.agents = {self.agents})"
-            )
-        raise ValueError(
-            f"actions for unknown or finished agent(s) {extra}; the live agents are {self.agents}"
-        )
-
-    def _raise_nonfinite(self, idx: int) -> None:
-        m = self.params.m
-        if idx == m:
-            who = ROBOT if self.robot_agent else f"the scenario's controller {self.sim.controller.name!r}"
-        elif self._obstacles_are_agents:
-            who = self.obstacle_agents[idx]
-        else:
-            who = f"obstacle {idx} of adversary {self.adversary.spec()!r}"  # type: ignore[union-attr]
-        raise ValueError(f"action for {who} contains NaN or inf; pass finite numbers (in [-1, 1])")
+    def _who(self, idx: int) -> str:
+        """Who gave the action of obstacle ``idx`` (``m``: the robot), for an error message."""
+        if idx == self.params.m:
+            return ROBOT if self.robot_agent else f"the scenario's controller {self.sim.controller.name!r}"
+        if self._obstacles_are_agents:
+            return self.obstacle_agents[idx]
+        return f"obstacle {idx} of adversary {self.adversary.spec()!r}"  # type: ignore[union-attr]
 
     # -------------------------------------------------------- observations
     def _observations(self) -> dict[str, NDArray[np.float32]]:

@@ -68,7 +68,8 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from navgame.envs.batch import BatchVecEnv, RatioSpec, WorldBatch, finished_info, resolve_scenario
+from navgame.envs.batch import BatchVecEnv, RatioSpec, WorldBatch, finished_info
+from navgame.game import scenarios
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
 from navgame.policies import Adversary, Controller, make_adversary
@@ -213,7 +214,7 @@ class ObstacleVecEnv(BatchVecEnv, VecEnv):
                 f"residual_gate={residual_gate!r}"
             )
         self.block_reward = None if block_reward is None else float(block_reward)
-        scen = resolve_scenario(scenario, speed_ratio, overrides)
+        scen = scenarios.resolve(scenario, speed_ratio, overrides)
         self._core = WorldBatch(scen, n_worlds, ratios, seed, controller)
         p = scen.params
         self.m, self.n = p.m, p.n
@@ -352,7 +353,7 @@ class RobotVecEnv(BatchVecEnv, VecEnv):
     ) -> None:
         if obstacle_slots is not None and int(obstacle_slots) < 1:
             raise ValueError(f"obstacle_slots must be >= 1 (or None: the scenario's m), got {obstacle_slots}")
-        scen = resolve_scenario(scenario, speed_ratio, overrides)
+        scen = scenarios.resolve(scenario, speed_ratio, overrides)
         ctrl: Controller = ExternalController(_agent_velocity, name="rl")
         if safety_layer:
             ctrl = SafetyFilter(ctrl, layer=safety_layer, k=safety_k)

@@ -53,7 +53,7 @@ from navgame.game.starts import CorridorStarts, Region, random_valid_start
 from navgame.policies import make_controller, make_target_motion
 from navgame.sim import DEFAULT_K, BatchSim, SimParams
 
-__all__ = ["Scenario", "make", "names"]
+__all__ = ["Scenario", "make", "names", "resolve"]
 
 FloatArray = NDArray[np.float64]
 
@@ -352,3 +352,30 @@ def make(name: str, **overrides: Any) -> Scenario:
             f"scenario factory {base_name!r} returned {type(base).__name__}, not a Scenario"
         )
     return base.with_overrides(**overrides) if overrides else base
+
+
+def resolve(
+    scenario: str | Scenario,
+    speed_ratio: float | None = None,
+    overrides: dict[str, Any] | None = None,
+    *,
+    k: float | None = None,
+    max_steps: int | None = None,
+) -> Scenario:
+    """What an environment plays: ``scenario`` (a name for :func:`make`, or a :class:`Scenario`) with
+    ``overrides`` and, where given, the speed ratio, the navigation function's ``k`` and the episode length
+    ``max_steps`` (the horizon; not both)."""
+    ov = dict(overrides or {})
+    if max_steps is not None:
+        if "horizon" in ov:
+            raise TypeError("pass max_steps or horizon, not both (max_steps sets the horizon)")
+        if int(max_steps) < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        ov["horizon"] = int(max_steps)
+    if speed_ratio is not None:
+        ov["speed_ratio"] = float(speed_ratio)
+    if k is not None:
+        ov["k"] = k
+    if isinstance(scenario, Scenario):
+        return scenario.with_overrides(**ov) if ov else scenario
+    return make(scenario, **ov)
