@@ -657,7 +657,7 @@ def test_workers_exit_when_the_driver_is_killed(tmp_path: Path) -> None:
 
 
 def test_learned_vs_scripted_compares_each_robots_best_of_each_kind() -> None:
-    from navgame.bench.report import learned_vs_scripted
+    from navgame.bench.robust import learned_vs_scripted
 
     def t(ctrl, adv, status, thr, lo, hi):  # type: ignore[no-untyped-def]
         return {"controller": ctrl, "adversary": adv, "scenario": "swarm4", "status": status, "threshold": thr,

@@ -16,7 +16,7 @@ from typing import Any
 
 from navgame.bench.blocks import blocks_markdown
 from navgame.bench.files import atomic_write, read_csv
-from navgame.bench.robust import headline, rank, robust_rows
+from navgame.bench.robust import headline, learned_vs_scripted
 
 __all__ = [
     "CROSSPLAY_RATIOS",
@@ -137,31 +137,6 @@ def _robust_section(th: list[dict[str, str]], rob: list[dict[str, str]]) -> list
         ),  # fmt: skip
         "",
     ]
-
-
-def learned_vs_scripted(th: list[dict[str, str]]) -> list[dict[str, Any]]:
-    """Per (controller, scenario) with both kinds of adversary: the robust threshold over the learned
-    adversaries (``ppo:`` specs) and over the scripted ones, and whether the learned one is at least as high
-    (``learned_matches``: its threshold's rank, :func:`navgame.bench.robust.rank`, is not below; or the two
-    95 % intervals overlap)."""
-    learned = {(r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if _is_learned(t)])}
-    scripted = {
-        (r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if not _is_learned(t)])
-    }
-    out = []
-    for key, s in scripted.items():
-        if key not in learned:
-            continue
-        lr = learned[key]
-        at_least = rank(lr) >= rank(s)
-        overlap = _f(lr["ci_high"]) >= _f(s["ci_low"]) and _f(s["ci_high"]) >= _f(lr["ci_low"])
-        out.append({"controller": key[0], "scenario": key[1], "learned": lr, "scripted": s,
-                    "learned_matches": "yes" if at_least else ("within CI" if overlap else "no")})  # fmt: skip
-    return out
-
-
-def _is_learned(t: dict[str, str]) -> bool:
-    return t["adversary"].startswith("ppo:")
 
 
 def _learned_section(th: list[dict[str, str]]) -> list[str]:

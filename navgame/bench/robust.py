@@ -30,10 +30,11 @@ Works on rows as :class:`csv.DictReader` reads ``thresholds.csv``, so ``navgame 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from navgame.bench.stats import enclose
 
-__all__ = ["ROBUST_COLUMNS", "headline", "rank", "robust_rows"]
+__all__ = ["ROBUST_COLUMNS", "headline", "learned_vs_scripted", "rank", "robust_rows"]
 
 ROBUST_COLUMNS = [
     "controller", "scenario", "status", "threshold", "ci_low", "ci_high", "adversary", "adversaries", "method",
@@ -101,3 +102,28 @@ def robust_rows(thresholds: list[dict[str, str]]) -> list[dict[str, str]]:
             }
         )
     return out
+
+
+def learned_vs_scripted(th: list[dict[str, str]]) -> list[dict[str, Any]]:
+    """Per (controller, scenario) with both kinds of adversary: the robust threshold over the learned
+    adversaries (``ppo:`` specs) and over the scripted ones, and whether the learned one is at least as high
+    (``learned_matches``: its threshold's rank, :func:`navgame.bench.robust.rank`, is not below; or the two
+    95 % intervals overlap)."""
+    learned = {(r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if _is_learned(t)])}
+    scripted = {
+        (r["controller"], r["scenario"]): r for r in robust_rows([t for t in th if not _is_learned(t)])
+    }
+    out = []
+    for key, s in scripted.items():
+        if key not in learned:
+            continue
+        lr = learned[key]
+        at_least = rank(lr) >= rank(s)
+        overlap = _num(lr["ci_high"]) >= _num(s["ci_low"]) and _num(s["ci_high"]) >= _num(lr["ci_low"])
+        out.append({"controller": key[0], "scenario": key[1], "learned": lr, "scripted": s,
+                    "learned_matches": "yes" if at_least else ("within CI" if overlap else "no")})  # fmt: skip
+    return out
+
+
+def _is_learned(t: dict[str, str]) -> bool:
+    return t["adversary"].startswith("ppo:")
