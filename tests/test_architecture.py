@@ -341,3 +341,14 @@ def test_presets_are_data_not_subclasses() -> None:
             if body and fields and all(isinstance(b, (ast.AnnAssign, ast.Assign)) for b in body):
                 found.append(f"{path.relative_to(ROOT)}:{node.name}({', '.join(sorted(bases))})")
     assert not found, f"parameter presets written as subclasses (register a registry.Preset instead): {found}"
+
+
+def test_modules_are_at_most_500_lines() -> None:
+    """One job per module: none of the packages' modules grows past 500 lines (split it by job instead)."""
+    long = {
+        str(p.relative_to(ROOT)): n
+        for pkg in ("navgame", "training", "baselines")
+        for p in (ROOT / pkg).rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 500
+    }
+    assert not long, f"modules over 500 lines (split them by job): {long}"
