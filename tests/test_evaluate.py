@@ -62,3 +62,15 @@ def test_evaluate_bad_input_is_one_line(tmp_path):
     assert r.returncode != 0
     assert "cannot build 'nosuch:k=1'" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_the_default_reference_is_the_committed_results():
+    """Without --reference, a suite with committed results (results/redteam) is compared with them; one without
+    falls back to the user's own run of it."""
+    from navgame.cli.evaluate import default_reference
+
+    ref = default_reference("redteam")
+    assert (
+        ref == Path(__file__).resolve().parents[1] / "results" / "redteam" and (ref / "robust.csv").is_file()
+    )
+    assert default_reference("no_such_suite") == Path("runs/bench-no_such_suite")

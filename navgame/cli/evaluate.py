@@ -6,7 +6,7 @@ Same starts, ratios, horizon and rule as the suite (its held-out seed), so the r
 own results. The output folder is a normal bench folder (``episodes.csv``, ``summary.csv``,
 ``thresholds.csv``, ``robust.csv``, ``blocks.csv``, ``report.md``, figures, ``meta.json``; resumable) plus
 ``evaluate.md``: the new rows beside the reference rows of ``--reference DIR`` (a finished run of the same
-suite, default ``runs/bench-SUITE``) where it exists.
+suite; default the committed ``results/SUITE`` of the checkout, else ``runs/bench-SUITE``) where it exists.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from navgame.bench.report import threshold_text
 from navgame.bench.sweep import run_sweep
 from navgame.cli import Command
 from navgame.cli.plot import render
+from navgame.policies.learned import PACKAGE_ROOT
 
 __all__ = ["COMMAND", "add_arguments", "run", "kind_of"]
 
@@ -50,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--reference",
         metavar="DIR",
         default=None,
-        help="a finished run of the suite (default runs/bench-SUITE)",
+        help="a finished run of the suite (default: the checkout's results/SUITE, else runs/bench-SUITE)",
     )
     p.add_argument(
         "--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)"
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     validate(cfg)
     out = Path(args.out or f"runs/evaluate-{suite.name}-{_slug(args.spec)}")
     check_writable(out)
-    ref = Path(args.reference or f"runs/bench-{suite.name}")
+    ref = Path(args.reference) if args.reference else default_reference(suite.name)
     with lock_dir(out, "navgame evaluate"):
         print(
             f"navgame evaluate: {args.spec} ({kind}) against the {suite.name} suite -> {out}", file=sys.stderr
@@ -117,6 +118,13 @@ def run(args: argparse.Namespace) -> int:
         atomic_write(out / "evaluate.md", text)
     print(text, end="")
     return 0
+
+
+def default_reference(suite: str) -> Path:
+    """The reference run of a suite: the committed ``results/SUITE`` beside the package (a checkout), else the
+    user's own ``runs/bench-SUITE``."""
+    committed = PACKAGE_ROOT / "results" / suite
+    return committed if (committed / "robust.csv").is_file() else Path(f"runs/bench-{suite}")
 
 
 def evaluate_markdown(out: Path, ref: Path, kind: str, same_starts: bool, bounds: dict[str, str]) -> str:
