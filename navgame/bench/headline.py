@@ -1,4 +1,4 @@
-"""The README's headline table, made from a finished red-team run (``results/redteam``) and nothing else.
+"""The README's and the docs' results tables, made from finished runs (``results/``) and nothing else.
 
 ``python -m navgame.bench.headline results/redteam README.md`` rewrites the block between the README's
 ``<!-- redteam-table:start -->`` and ``<!-- redteam-table:end -->`` markers; ``--check`` exits 1 (naming the
@@ -6,7 +6,9 @@ difference) when the README's block is not what the results give, which is how C
 ``--compare REFERENCE CANDIDATE`` it writes the comparison of two adversaries of a run
 (:func:`comparison_table`) between the ``<!-- joint-table:start -->`` and ``<!-- joint-table:end -->``
 markers instead: ``python -m navgame.bench.headline results/redteam_joint README.md --compare
-portfolio_snare ppo:training/models/redteam_joint.zip``.
+portfolio_snare ppo:training/models/redteam_joint.zip``. With ``--robust NAME`` it writes the run's robust
+thresholds (:func:`robust_table`) between ``<!-- NAME-robust:start -->`` and ``<!-- NAME-robust:end -->``:
+``python -m navgame.bench.headline results/quick docs/benchmark.md --robust quick``.
 
 Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
 attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
@@ -22,7 +24,17 @@ from pathlib import Path
 from navgame.bench.files import atomic_write, read_csv
 from navgame.bench.report import threshold_text
 
-__all__ = ["START", "END", "JOINT", "headline_table", "comparison_table", "replace_block", "main"]
+__all__ = [
+    "START",
+    "END",
+    "JOINT",
+    "headline_table",
+    "comparison_table",
+    "robust_markers",
+    "robust_table",
+    "replace_block",
+    "main",
+]
 
 START = "<!-- redteam-table:start -->"
 END = "<!-- redteam-table:end -->"
@@ -102,6 +114,38 @@ def _verdict(ref: dict[str, str], cand: dict[str, str]) -> str:
     )
 
 
+def robust_markers(name: str) -> tuple[str, str]:
+    """The markers of a suite's robust-threshold table (:func:`robust_table`), e.g. ``<!-- quick-robust:start
+    -->``."""
+    return f"<!-- {name}-robust:start -->", f"<!-- {name}-robust:end -->"
+
+
+def robust_table(results: Path) -> str:
+    """The robust thresholds of a finished run (``robust.csv``): a row per robot, a column per scenario, each
+    cell the threshold with its 95 % interval and the adversary that attains it."""
+    robust = read_csv(results / "robust.csv")
+    th = read_csv(results / "thresholds.csv")
+    bounds = {(t["controller"], t["scenario"]): t for t in th}
+    scenarios = list(dict.fromkeys(r["scenario"] for r in robust))
+    robots = list(dict.fromkeys(r["controller"] for r in robust))
+    cell = {(r["controller"], r["scenario"]): r for r in robust}
+    lines = ["| robot | " + " | ".join(scenarios) + " |", "|" + "---|" * (len(scenarios) + 1)]
+    for ctrl in robots:
+        cells = [f"`{ctrl}`"]
+        for scen in scenarios:
+            r = cell.get((ctrl, scen))
+            if r is None:
+                cells.append("-")
+                continue
+            b = bounds.get((ctrl, scen), {})
+            txt = threshold_text(
+                {"ratio_min": b.get("ratio_min", "nan"), "ratio_max": b.get("ratio_max", "nan"), **r}
+            )
+            cells.append(f"**{txt}** (`{r['adversary']}`)")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def replace_block(text: str, block: str, markers: tuple[str, str] = (START, END)) -> str:
     """``text`` with the lines between the markers replaced by ``block`` (ValueError if the markers are
     missing or out of order)."""
@@ -126,11 +170,18 @@ def main(argv: list[str] | None = None) -> int:
         help="write the comparison table of two adversaries of the run between the joint-table markers "
         "instead (e.g. portfolio_snare ppo:training/models/redteam_joint.zip)",
     )
+    p.add_argument(
+        "--robust",
+        metavar="NAME",
+        help="write the run's robust-threshold table between the NAME-robust markers instead (e.g. quick)",
+    )
     a = p.parse_args(argv)
     try:
         text = a.readme.read_text()
         if a.compare:
             new = replace_block(text, comparison_table(a.results, *a.compare), JOINT)
+        elif a.robust:
+            new = replace_block(text, robust_table(a.results), robust_markers(a.robust))
         else:
             new = replace_block(text, headline_table(a.results))
     except (OSError, ValueError, KeyError) as exc:
@@ -138,8 +189,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if a.check:
         if new != text:
-            print(f"headline: {a.readme}'s red-team table differs from {a.results}; run python -m "
-                  f"navgame.bench.headline {a.results} {a.readme}", file=sys.stderr)  # fmt: skip
+            print(f"headline: {a.readme}'s table differs from {a.results}; run the same command without "
+                  "--check", file=sys.stderr)  # fmt: skip
             return 1
         return 0
     atomic_write(a.readme, new)
