@@ -2,6 +2,10 @@
 site_name: navgame
 site_description: Red-teaming provably safe reactive navigation (navigation functions with moving obstacles)
 docs_dir: docs
+# docs/results links to ../results (the committed runs), so pages show their figures; their own report.md and
+# CSVs stay files of the site, not pages
+exclude_docs: |
+  results/**/*.md
 strict: true
 theme:
   name: material

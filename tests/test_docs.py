@@ -193,3 +193,37 @@ def test_comparison_table_places_the_candidate_against_the_reference_interval(tm
         "below its interval",
         "equal (both at the sweep's end)",
     ]
+
+
+def test_docs_results_tables_are_the_committed_results():
+    """Every ``<!-- NAME-robust:start -->`` table of the docs is what ``results/NAME`` gives (``python -m
+    navgame.bench.headline results/NAME PAGE --robust NAME`` writes it)."""
+    from navgame.bench.headline import replace_block, robust_markers, robust_table
+
+    seen = 0
+    for page in (ROOT / "docs").glob("*.md"):
+        text = page.read_text(encoding="utf-8")
+        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-robust:start -->", text):
+            results = ROOT / "results" / name
+            assert (results / "robust.csv").is_file(), f"{page.name} shows results/{name}, which is not there"
+            want = replace_block(text, robust_table(results), robust_markers(name))
+            assert want == text, (
+                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
+                f"results/{name} docs/{page.name} --robust {name}"
+            )
+            seen += 1
+    assert seen >= 3  # quick, default and k_sweep at least
+
+
+def test_each_results_folder_is_one_run_from_an_empty_directory():
+    """A folder of results/ is one ``navgame bench`` invocation that simulated every episode (none reused from
+    an earlier run or another commit), with the tables a reader needs."""
+    import json
+
+    for folder in sorted(p for p in (ROOT / "results").iterdir() if p.is_dir()):
+        meta = json.loads((folder / "meta.json").read_text())
+        runs = meta["invocations"]
+        assert len(runs) == 1 and runs[0]["episodes_reused"] == 0 and not runs[0]["interrupted"], folder.name
+        assert runs[0]["commit"] and runs[0]["code"] and meta["versions"], folder.name
+        for f in ("report.md", "robust.csv", "summary.csv", "thresholds.csv", "config.json"):
+            assert (folder / f).is_file(), f"results/{folder.name} lacks {f}"
