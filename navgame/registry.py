@@ -94,7 +94,7 @@ class Preset:
     name: str
     base: Any
     """The class or factory it presets (not a lazy string)."""
-    options: dict[str, Any]
+    options: dict[str, Any] = dataclasses.field(hash=False)
     doc: str = ""
 
     def __call__(self, *args: Any, **opts: Any) -> Any:

@@ -246,6 +246,11 @@ def test_every_train_robot_setting_is_a_flag_read_as_the_config_reads_it(tmp_pat
     assert cfg.scenarios == ["swarm4", "fig4"] and cfg.ratio_range == [1.0, 8.0] and cfg.ratios is None
     assert cfg.geometry_features is True and cfg.eval_ratios == [2.0, 4.0]
     assert config_from_args(p.parse_args(["--out", out, "--ratios", "none"])).ratios is None
+    # the recorded command reruns the same config, a --no-X switch included
+    from baselines.train_robot import command_line
+
+    cmd = command_line(p.parse_args(["--out", out, "--no-geometry-features", "--horizon", "none"]))
+    assert "--no-geometry-features" in cmd and "--horizon none" in cmd
     assert config_from_args(p.parse_args(["--out", out])) == RobotTrainConfig()
 
 

@@ -478,3 +478,26 @@ def test_a_plugin_reset_without_a_mask_still_runs_and_says_how_to_fix_it() -> No
     mask = np.array([False, True, False])
     reset_hook(new, sim, mask)
     assert new.mask is mask
+
+
+def test_a_reset_hook_with_keyword_only_mask_gets_it() -> None:
+    """``reset(self, sim, *, mask=None)`` and ``reset(self, sim, **kw)`` are mask-aware hooks too."""
+    from navgame.policies import Adversary
+    from navgame.sim import reset_hook
+
+    class KwOnly(Adversary):
+        def reset(self, sim, *, mask=None):  # type: ignore[no-untyped-def]
+            self.mask = mask
+
+    class Kwargs(Adversary):
+        def reset(self, sim, **kw):  # type: ignore[no-untyped-def]
+            self.mask = kw["mask"]
+
+    sc = make("fig3")
+    sim = sc.make_sim()
+    seeds = np.arange(2, dtype=np.int64)
+    sim.reset(seeds, *sc.sample_start(seeds))
+    mask = np.array([True, False])
+    for adv in (KwOnly(), Kwargs()):
+        reset_hook(adv, sim, mask)
+        assert adv.mask is mask  # type: ignore[attr-defined]

@@ -272,3 +272,17 @@ def test_obstacle_distance_shaping_pays_the_robots_distance_gain() -> None:
         assert np.abs(d1 - d0).min() > 0  # the robot moved: the term is not trivially zero
     with pytest.raises(ValueError, match="distance_shaping"):
         ObstacleVecEnv("swarm4", n_worlds=1, distance_shaping=float("nan"))
+
+
+def test_names_that_moved_still_import_from_envs_vec_with_a_warning():
+    import warnings
+
+    import navgame.envs.vec as vec
+    from navgame.envs.concat import ConcatVecEnv
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert vec.ConcatVecEnv is ConcatVecEnv
+    assert any("navgame.envs.concat.ConcatVecEnv" in str(w.message) for w in caught)
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        vec.nothing  # noqa: B018

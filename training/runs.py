@@ -211,9 +211,11 @@ def command_line(prog: str, args: argparse.Namespace, flags: Sequence[str]) -> s
     parts = [f"navgame {prog}"]
     for flag in flags:
         v = getattr(args, flag, None)
-        if v is True:  # a switch (store_true)
+        if v is True:  # a switch (store_true), or a boolean field given as --X
             parts.append(f"--{flag.replace('_', '-')}")
-        elif v is not None and v is not False:
+        elif v is False:  # a boolean field given as --no-X (fields default to None: False was given)
+            parts.append(f"--no-{flag.replace('_', '-')}")
+        elif v is not None:
             parts.append(f"--{flag.replace('_', '-')} {shlex.quote(str(v))}")
     parts.append(f"--out {shlex.quote(str(args.out))}")
     parts += [f"--{f}" for f in ("resume", "override") if getattr(args, f, False)]

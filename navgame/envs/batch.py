@@ -121,8 +121,10 @@ class WorldBatch:
 
     def reset_subset(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
         seeds = self.next_seeds(idx.shape[0])
+        self._set_ratios(
+            idx, seeds
+        )  # first: the restarted worlds' hooks see their new caps (reset keeps them)
         self.sim.reset_worlds(idx, seeds, *self.scenario.sample_start(seeds))
-        self._set_ratios(idx, seeds)
         self.phi_prev[idx] = self.sim.state.phi[idx]
         self.dist_prev[idx] = self.target_distance()[idx]
         return seeds

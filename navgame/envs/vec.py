@@ -60,7 +60,9 @@ that seed only, and each world runs independently of the batch, so a run is repr
 
 from __future__ import annotations
 
+import importlib
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -397,3 +399,24 @@ class RobotVecEnv(BatchVecEnv, VecEnv):
 
     def _obs(self) -> NDArray[np.float32]:
         return robot_observations(self._core.sim, self.nf_k, self.obstacle_slots)
+
+
+_MOVED = {
+    "ConcatVecEnv": "navgame.envs.concat",
+    "EPISODE_BLOCK": "navgame.envs.concat",
+    "supersuit_vec_env": "navgame.envs.concat",
+    "LogUniform": "navgame.envs.batch",
+    "RatioSpec": "navgame.envs.batch",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""
+    if name not in _MOVED:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        f"navgame.envs.vec.{name} moved to {_MOVED[name]}.{name}; import it from there",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return getattr(importlib.import_module(_MOVED[name]), name)

@@ -71,13 +71,17 @@ _TAKES_MASK: dict[type, bool] = {}
 _WARNED: set[type] = set()
 
 
-def reset_hook(obj: Any, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -> None:
+def reset_hook(
+    obj: Any, sim: BatchSim, mask: NDArray[np.bool_] | None = None, warn_partial: bool = True
+) -> None:
     """``obj.reset(sim, mask)``: a policy's (an adversary's or a controller's) hook after the worlds ``mask``
     ((B,) bool; None: every world, a new batch) started a new episode, which must keep the other worlds'
     per-world state.
 
     A hook written as ``reset(self, sim)`` (no mask) is called with the whole batch, which resets every
-    world's state when one restarts; a partial reset warns once per class, naming the fix."""
+    world's state when one restarts; a partial reset warns once per class, naming the fix. With
+    ``warn_partial`` False such a hook is not called for a partial reset at all (a controller's, which
+    :meth:`BatchSim.reset_worlds` did not call before masks existed)."""
     hook = getattr(obj, "reset", None)
     if hook is None:
         return
@@ -89,8 +93,10 @@ def reset_hook(obj: Any, sim: BatchSim, mask: NDArray[np.bool_] | None = None) -
             params = ()  # type: ignore[assignment]
         _TAKES_MASK[cls] = any(p.kind == p.VAR_KEYWORD for p in params) or "mask" in [p.name for p in params]
     if _TAKES_MASK[cls]:
-        hook(sim, mask)
+        hook(sim, mask=mask)
         return
+    if not warn_partial and mask is not None:
+        return  # a partial reset the hook was never called for before masks existed
     if mask is not None and not bool(np.all(mask)):
         name = getattr(obj, "name", cls.__name__)
         if cls not in _WARNED:
@@ -324,7 +330,7 @@ class BatchSim:
         s.phi[idx] = evaluate(w, robot / r0, p.report_k).phi
         restarted = np.zeros(s.robot.shape[0], bool)
         restarted[idx] = True
-        reset_hook(self.controller, self, restarted)
+        reset_hook(self.controller, self, restarted, warn_partial=False)
 
     def _update_phi(self) -> None:
         s = self.state
