@@ -365,6 +365,22 @@ def test_numpy_forward_is_predict(student):
         assert not got[~live].any() and not got[:, 2 * m :].any()
 
 
+def test_numpy_forward_gives_each_world_the_same_bits_in_any_batch(student):
+    """A world's joint action does not depend on which other worlds share its batch, nor on their order (the
+    products and sums run in a fixed order, not BLAS's shape-dependent kernels)."""
+    from navgame.policies.joint_net import NumpyJoint
+
+    fast = NumpyJoint(student)
+    sim = _sim("random:m=4", seeds=tuple(range(40, 57)))
+    obs = joint_observations(sim, 8)
+    full = fast(obs)
+    for rows in ([3], [0, 5, 9], list(range(16, -1, -2))):
+        np.testing.assert_array_equal(fast(obs[rows]), full[rows])
+    live = np.zeros(obs.shape[0], bool)
+    live[[1, 7]] = True
+    np.testing.assert_array_equal(fast(obs, live)[live], full[live])
+
+
 def test_pettingzoo_robot_env_plays_against_it(saved):
     """In the PettingZoo env with the robot as the agent, the joint model drives the obstacles (the spec goes
     there as anywhere else)."""

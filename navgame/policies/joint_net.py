@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from typing import Any, cast
 
+import numba
 import numpy as np
 import torch
 from gymnasium import spaces
@@ -183,11 +184,40 @@ class JointPolicy(ActorCriticPolicy):
         return data
 
 
+@numba.njit(cache=True)
+def _mm(x: Any, w: Any) -> Any:  # pragma: no cover - compiled
+    """``x @ w`` (float32 (r, k) @ (k, c)) summed in a fixed order, k ascending, in float64 per entry: the same
+    bits on every machine and for every number of rows (BLAS picks its kernel, and so its summation order, by
+    the CPU and the shape), so a joint adversary's episodes are reproducible across machines and batches."""
+    r, k = x.shape
+    c = w.shape[1]
+    out = np.zeros((r, c), np.float64)
+    for i in range(r):
+        for q in range(k):
+            xi = np.float64(x[i, q])
+            for j in range(c):
+                out[i, j] += xi * w[q, j]
+    return out.astype(np.float32)
+
+
+@numba.njit(cache=True)
+def _token_sum(x: Any) -> Any:  # pragma: no cover - compiled
+    """``x.sum(1)`` of float32 (N, m, w) tokens, summed in token order in float64 (see :func:`_mm`)."""
+    N, m, wd = x.shape
+    out = np.zeros((N, wd), np.float64)
+    for i in range(N):
+        for t in range(m):
+            for j in range(wd):
+                out[i, j] += x[i, t, j]
+    return out.astype(np.float32)
+
+
 class NumpyJoint:
     """The deterministic action of a :class:`JointPolicy` (the Gaussian's mean, clipped to [-1, 1]) in numpy,
     on the present obstacles only: the same function as ``model.predict(obs, deterministic=True)`` to float32
     rounding (``tests/test_joint.py``), a fraction of its cost (no torch call per layer; every world of a
-    batch has the same obstacles, so the empty slots are left out of the products). Same call signature as
+    batch has the same obstacles, so the empty slots are left out of the products). Its products and sums run
+    in a fixed order (:func:`_mm`), so its actions have the same bits on every machine and batch. Same call signature as
     :class:`navgame.policies.inference.MeanActions`: ``(obs (N, d), live (N,) or None) -> (N, slots * n)``;
     rows not live get 0. Weights are read once: a model that goes on training is not followed."""
 
@@ -230,23 +260,23 @@ class NumpyJoint:
         toks, pres = toks[:, :m], present[:, :m, None].astype(np.float32)
 
         def lin(x: Any, wb: tuple[Any, Any]) -> Any:
-            # a 3-D product would loop over the worlds in numpy: one 2-D product over all tokens
-            y = (x.reshape(-1, x.shape[-1]) @ wb[0]).reshape(*x.shape[:-1], wb[0].shape[1])
+            # one 2-D product over all tokens (a 3-D one would loop over the worlds in numpy)
+            y = _mm(x.reshape(-1, x.shape[-1]), wb[0]).reshape(*x.shape[:-1], wb[0].shape[1])
             return y if wb[1] is None else y + wb[1]
 
         g = np.maximum(lin(o[:, : self.g], self.glob), 0.0)
-        x = np.maximum(lin(toks, self.tok) + (g @ self.tok_g[0])[:, None], 0.0)
+        x = np.maximum(lin(toks, self.tok) + _mm(g, self.tok_g[0])[:, None], 0.0)
         full = bool(pres.all())  # one scenario's worlds: every kept slot present, no masks needed
         cnt = np.maximum(pres.sum(1), 1.0)
         for own, c_mean, c_max, c_g, g_own, gc_mean, gc_max in self.blocks:
             if full:
-                mean, mx = x.mean(1), x.max(1)
+                mean, mx = _token_sum(x) / np.float32(x.shape[1]), x.max(1)
             else:
-                mean = (x * pres).sum(1) / cnt
+                mean = _token_sum(x * pres) / cnt
                 mx = np.where(pres > 0, x, np.float32(-1e9)).max(1)
-            c = mean @ c_mean + mx @ c_max + g @ c_g
+            c = _mm(mean, c_mean) + _mm(mx, c_max) + _mm(g, c_g)
             x = x + np.maximum(lin(x, own) + c[:, None], 0.0)
-            g = g + np.maximum(lin(g, g_own) + mean @ gc_mean + mx @ gc_max, 0.0)
+            g = g + np.maximum(lin(g, g_own) + _mm(mean, gc_mean) + _mm(mx, gc_max), 0.0)
         if not full:
             x = x * pres
         a = np.clip(lin(x, self.head), -1.0, 1.0).reshape(rows.size, m * self.n)
