@@ -145,6 +145,11 @@ def test_readme_learned_red_team_table_is_the_committed_results():
     results = ROOT / "results" / "redteam_joint"
     spec = "ppo:training/models/redteam_joint.zip"
     block = comparison_table(results, "portfolio_snare", spec)
+    page = (ROOT / "docs" / "learned-red-team.md").read_text(encoding="utf-8")
+    assert replace_block(page, block, JOINT) == page, (
+        "docs/learned-red-team.md's table differs from results/redteam_joint: run python -m navgame.bench.headline "
+        f"results/redteam_joint docs/learned-red-team.md --compare portfolio_snare {spec}"
+    )
     assert block.count("\n") >= 2 + 5, "a row per robot and scenario"
     assert replace_block(readme(), block, JOINT) == readme(), (
         "README's learned red-team table differs from results/redteam_joint: run python -m "
