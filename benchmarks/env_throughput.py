@@ -15,8 +15,9 @@ Every contender is timed in interleaved rounds (``--repeats``) with each thread 
 (numba's and torch's alike, default 1 and 2) and its best figure is reported with the thread count that gave
 it: the machine is shared, and torch with 2 threads on 2 busy cores runs several times slower than with 1.
 
-Goals: PettingZoo env >= 5x mpe2; batch >= 10x VMAS (each navgame row against the faster of the two VMAS
-scenarios at the same B; the table also gives every pairwise ratio). ``--profile`` adds a short cProfile of
+Goals: PettingZoo env >= 20x mpe2 (with its default, sampled starts: the learning-layer issue's target);
+batch >= 10x VMAS (each navgame row against the faster of the two VMAS scenarios at the same B; the table also
+gives every pairwise ratio). ``--profile`` adds a short cProfile of
 navgame's env step.
 
 Install the peers with ``pip install -c constraints.txt -e ".[bench]"`` (mpe2 1.1.1, the last release with
@@ -267,14 +268,14 @@ def print_table(rows: Sequence[Row], file: Any = sys.stdout) -> None:
 
 
 def check_goals(rows: Sequence[Row]) -> list[str]:
-    """Goal lines: PettingZoo >= 5x mpe2, batch >= 10x VMAS (each navgame row against the faster VMAS)."""
+    """Goal lines: PettingZoo >= 20x mpe2, batch >= 10x VMAS (each navgame row against the faster VMAS)."""
     out = []
     pz = [r for r in rows if r[0].startswith("pettingzoo")]
     peer = [r[2] for r in pz if r[1].startswith("mpe2")]
     for _, what, rate in pz:
         if peer and what.startswith("navgame"):
             q = rate / peer[0]
-            out.append(f"pettingzoo {what}: {q:.1f}x mpe2 (goal 5x): {'met' if q >= 5 else 'NOT met'}")
+            out.append(f"pettingzoo {what}: {q:.1f}x mpe2 (goal 20x): {'met' if q >= 20 else 'NOT met'}")
     for section in dict.fromkeys(r[0] for r in rows if r[0].startswith("batch")):
         sec = [r for r in rows if r[0] == section]
         peers = [r[2] for r in sec if r[1].startswith("vmas")]

@@ -368,29 +368,26 @@ class BatchSim:
         times ``robot_scale``, clipped to ``v_robot_max``. NaN/inf or a wrong shape raise ``ValueError``.
         """
         s = self.state
-        p = self.params
-        B = s.robot.shape[0]
+        B, m, n = s.obstacle_velocity.shape
         v = obstacle_velocity if isinstance(obstacle_velocity, np.ndarray) else np.asarray(obstacle_velocity)
         if v.shape != s.obstacle_velocity.shape:
-            raise ValueError(
-                f"obstacle velocities must have shape (B, m, n) = {(B, p.m, p.n)}, got {v.shape}"
-            )
+            raise ValueError(f"obstacle velocities must have shape (B, m, n) = {(B, m, n)}, got {v.shape}")
         if v.dtype != np.float64:
             v = v.astype(np.float64)
         bad = kernel.clip_rows(
-            v.reshape(B * p.m, p.n),
+            v.reshape(B * m, n),
             float(obstacle_scale),
             self._v_obst,
             s.outcome,
-            max(p.m, 1),
-            s.obstacle_velocity.reshape(B * p.m, p.n),
+            max(m, 1),
+            s.obstacle_velocity.reshape(B * m, n),
         )
         if bad >= 0:
             raise ValueError(
-                f"obstacle velocities contain NaN or inf (world {bad // p.m}, obstacle {bad % p.m}); the "
+                f"obstacle velocities contain NaN or inf (world {bad // m}, obstacle {bad % m}); the "
                 "adversary must output finite numbers"
             )
-        if RobotLaw(self.controller.law).takes_velocity:
+        if self._takes_velocity:
             rv = self.controller.velocity(self) if robot_velocity is None else robot_velocity
             rv = np.asarray(rv, dtype=np.float64)
             if rv.shape != s.robot.shape:
@@ -410,6 +407,7 @@ class BatchSim:
     def _prepare_kernel_args(self) -> None:
         s = self.state
         p = self.params
+        self._takes_velocity = RobotLaw(self.controller.law).takes_velocity  # the controller's, fixed
         values = {
             "target_radius": p.target_radius,
             "rho0": p.rho0,
