@@ -14,13 +14,17 @@ number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
 * **navgame-supersuit**: navgame's PettingZoo env (``navgame.envs.pettingzoo``) through the same recipe, the
   same game as *native*: the ratio isolates the cost of the per-world Python path.
 
+``--side robot`` measures robot training instead (robot-steps/s, one slot per world): navgame's
+:class:`navgame.envs.vec.RobotVecEnv` on swarm4 against the calibrated swarm, against the same game through the
+PettingZoo env with the robot as its one agent (``robot_agent=True``, the swarm scripted) and SuperSuit.
+
 Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
 ``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped; in process CPU
 time (everything is single-threaded, so this is what the run costs and it does not depend on what else the
 machine runs) and in wall-clock time. Prints a table
 and the ratios native / supersuit. Takes about a minute::
 
-    OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--slots 64] [--n-steps 64] [--iters 4]
+    OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--slots 64] [--n-steps 64] [--iters 4] [--side robot]
 """
 
 from __future__ import annotations
@@ -97,6 +101,22 @@ def navgame_supersuit_env(slots: int, seed: int) -> Any:
     return supersuit_vec_env(pz.parallel_env(**kw), n_copies=max(1, slots // 4), seed=seed)
 
 
+def native_robot_env(slots: int, seed: int) -> Any:
+    """RobotVecEnv on swarm4 against the calibrated swarm, ``slots`` worlds (one robot slot each)."""
+    from navgame.envs.vec import RobotVecEnv
+
+    return RobotVecEnv("swarm4", n_worlds=slots, adversary="swarm:nu1=3,nu2=5", speed_ratio=3.0, seed=seed)
+
+
+def robot_supersuit_env(slots: int, seed: int) -> Any:
+    """The same game through navgame's PettingZoo env (the robot its one agent) and SuperSuit."""
+    from navgame.envs import pettingzoo as pz
+    from navgame.envs.concat import supersuit_vec_env
+
+    pe = pz.parallel_env("swarm4", robot_agent=True, adversary="swarm:nu1=3,nu2=5", speed_ratio=3.0)
+    return supersuit_vec_env(pe, n_copies=slots, seed=seed)
+
+
 def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs: int) -> dict[str, float]:
     """Run PPO for ``iters + 1`` iterations; agent-steps/s in rollouts and overall, first iteration dropped."""
     import torch
@@ -140,11 +160,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-epochs", type=int, default=4)
     ap.add_argument("--iters", type=int, default=4, help="measured PPO iterations (after one warm-up)")
     ap.add_argument("--check-peers", action="store_true", help="only build the peer's vec env, then exit")
+    ap.add_argument(
+        "--side",
+        choices=["adversary", "robot"],
+        default="adversary",
+        help="adversary training (obstacles as agents, against mpe2) or robot training (robot-steps/s)",
+    )
     args = ap.parse_args(argv)
 
     try:
         import supersuit  # noqa: F401
-        from mpe2 import simple_tag_v3  # noqa: F401
+
+        if args.side == "adversary":
+            from mpe2 import simple_tag_v3  # noqa: F401
     except ImportError as exc:
         raise SystemExit(
             f"error: the peer needs supersuit and mpe2's simple_tag_v3 (mpe2 1.1.1; 1.2 renamed it "
@@ -154,11 +182,18 @@ def main(argv: list[str] | None = None) -> int:
         mpe2_env(4, 0).close()
         print("mpe2 simple_tag_v3 + SuperSuit: ok")
         return 0
-    rows: list[tuple[str, Any]] = [
-        ("native ObstacleVecEnv (swarm4)", native_env),
-        ("mpe2 simple_tag_v3 + SuperSuit", mpe2_env),
-        ("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env),
-    ]
+    rows: list[tuple[str, Any]] = (
+        [
+            ("native ObstacleVecEnv (swarm4)", native_env),
+            ("mpe2 simple_tag_v3 + SuperSuit", mpe2_env),
+            ("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env),
+        ]
+        if args.side == "adversary"
+        else [
+            ("native RobotVecEnv (swarm4, swarm)", native_robot_env),
+            ("pettingzoo robot agent + SuperSuit (swarm4)", robot_supersuit_env),
+        ]
+    )
     print(
         f"PPO MlpPolicy [64,64], n_steps={args.n_steps}, batch={args.batch_size}, epochs={args.n_epochs}, "
         f"{args.slots} agent slots, {args.iters} measured iterations, OMP_NUM_THREADS="
