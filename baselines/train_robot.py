@@ -56,6 +56,7 @@ from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR, PPORobotC
 from baselines.robot_config import RobotTrainConfig, resolve_adversary
 from baselines.robot_env import make_env, robot_env
 from navgame.cli import Command, show_progress
+from navgame.compat import moved
 from navgame.game import scenarios
 from navgame.policies import make_adversary
 from navgame.policies.controllers import SafetyFilter
@@ -351,3 +352,14 @@ COMMAND = Command(
     run=run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,
 )
+
+
+__getattr__ = moved(
+    __name__,
+    {
+        "MixedAdversary": "baselines.robot_env",
+        "ProgressShaping": "baselines.robot_env",
+        "progress_shaping": "baselines.robot_env",
+    },
+)
+"""Names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""

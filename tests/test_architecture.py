@@ -24,7 +24,7 @@ PACKAGES = ("navgame", "baselines", "training")
 
 # navgame's layers, bottom first; a module may import its own layer and the ones below
 LAYERS = [
-    {"navgame.provenance", "navgame.registry", "navgame.jit", "navgame.core"},
+    {"navgame.provenance", "navgame.registry", "navgame.jit", "navgame.compat", "navgame.core"},
     {"navgame.sim"},
     {"navgame.policies"},
     {"navgame.game"},
@@ -352,3 +352,24 @@ def test_modules_are_at_most_500_lines() -> None:
         if (n := len(p.read_text().splitlines())) > 500
     }
     assert not long, f"modules over 500 lines (split them by job): {long}"
+
+
+def test_names_that_moved_import_from_their_old_module_with_a_warning() -> None:
+    """``navgame.compat.moved``: a moved name is served from its new module with a DeprecationWarning that
+    names it; an unknown name is still an AttributeError."""
+    import warnings
+
+    import baselines.train_robot as old
+    from baselines.robot_env import MixedAdversary
+    from navgame.policies import learned
+    from navgame.policies.adversaries import command_over_cap
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert old.MixedAdversary is MixedAdversary and learned.command_over_cap is command_over_cap
+    assert [str(w.message).split(" moved")[0] for w in caught] == [
+        "baselines.train_robot.MixedAdversary",
+        "navgame.policies.learned.command_over_cap",
+    ]
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        learned.nothing  # noqa: B018

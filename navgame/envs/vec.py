@@ -60,9 +60,7 @@ that seed only, and each world runs independently of the batch, so a run is repr
 
 from __future__ import annotations
 
-import importlib
 import math
-import warnings
 from typing import Any
 
 import numpy as np
@@ -70,6 +68,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
+from navgame.compat import moved
 from navgame.envs.batch import BatchVecEnv, RatioSpec, WorldBatch, finished_info
 from navgame.game import scenarios
 from navgame.game.rules import Rules
@@ -401,22 +400,14 @@ class RobotVecEnv(BatchVecEnv, VecEnv):
         return robot_observations(self._core.sim, self.nf_k, self.obstacle_slots)
 
 
-_MOVED = {
-    "ConcatVecEnv": "navgame.envs.concat",
-    "EPISODE_BLOCK": "navgame.envs.concat",
-    "supersuit_vec_env": "navgame.envs.concat",
-    "LogUniform": "navgame.envs.batch",
-    "RatioSpec": "navgame.envs.batch",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """The names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""
-    if name not in _MOVED:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(
-        f"navgame.envs.vec.{name} moved to {_MOVED[name]}.{name}; import it from there",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    return getattr(importlib.import_module(_MOVED[name]), name)
+__getattr__ = moved(
+    __name__,
+    {
+        "ConcatVecEnv": "navgame.envs.concat",
+        "EPISODE_BLOCK": "navgame.envs.concat",
+        "supersuit_vec_env": "navgame.envs.concat",
+        "LogUniform": "navgame.envs.batch",
+        "RatioSpec": "navgame.envs.batch",
+    },
+)
+"""The names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navgame import registry
+from navgame.compat import moved
 from navgame.policies.adversaries import Adversary
 from navgame.policies.inference import mean_actions
 from navgame.policies.joint import JointAdversary, joint_of
@@ -462,3 +463,13 @@ def load_ppo_adversary(
 
 
 registry.register("adversary", "ppo", load_ppo_adversary, source="navgame")
+
+
+__getattr__ = moved(
+    __name__,
+    {
+        "clip_norm": "navgame.policies.adversaries",
+        "command_over_cap": "navgame.policies.adversaries",
+    },
+)
+"""Names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""

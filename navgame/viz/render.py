@@ -28,6 +28,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
+from navgame.compat import moved
 from navgame.game.rollout import rollout
 from navgame.game.scenarios import Scenario
 from navgame.game.scenarios import make as make_scenario
@@ -388,3 +389,13 @@ def animate(
         writer = FFMpegWriter(fps=ifps) if suffix == ".mp4" else PillowWriter(fps=ifps)
         anim.save(str(out), writer=writer, dpi=dpi)
     return out
+
+
+__getattr__ = moved(
+    __name__,
+    {
+        "plot_phi": "navgame.viz.phi",
+        "measured_phi": "navgame.viz.phi",
+    },
+)
+"""Names that moved out of this module in 0.3 still import from here, with a DeprecationWarning."""
