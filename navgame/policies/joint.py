@@ -120,11 +120,7 @@ def joint_of(model: Any) -> dict[str, Any] | None:
     meta = getattr(model, JOINT_ATTR, None)
     if not isinstance(meta, dict):
         return None
-    action = str(meta.get("action", "velocity"))
-    if action not in ACTIONS:
-        raise ValueError(
-            f"joint model: unknown action kind {action!r} (known: {', '.join(ACTIONS)}); re-save it"
-        )
+    action = check_action(str(meta.get("action", "velocity")))
     return {"slots": int(meta["slots"]), "n": int(meta["n"]), "action": action}
 
 
@@ -195,15 +191,20 @@ def joint_observations(sim: BatchSim, slots: int) -> NDArray[np.float32]:
     return out.astype(np.float32)
 
 
-def joint_velocities(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
-    """Obstacle velocities (B, m, n) of joint actions (B, slots * n) given in the frame of
-    :func:`joint_frame`: each clipped to [-1, 1], turned back into the world's frame, times the cap."""
+def _from_frame(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
+    """Joint actions (B, slots * n) of the present obstacles, checked finite, clipped to [-1, 1] and turned
+    from the frame of :func:`joint_frame` into the world's: (B, m, n)."""
     B, m, n = sim.state.obstacles.shape
     a = np.asarray(act, dtype=np.float64).reshape(B, -1, n)[:, :m]
     if not np.all(np.isfinite(a)):
         raise ValueError("joint actions contain NaN or inf")
-    R = joint_frame(sim)
-    return np.einsum("bji,bkj->bki", R, np.clip(a, -1.0, 1.0)) * sim.v_obstacle_max[:, None, None]
+    return np.einsum("bji,bkj->bki", joint_frame(sim), np.clip(a, -1.0, 1.0))
+
+
+def joint_velocities(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
+    """Obstacle velocities (B, m, n) of joint actions (B, slots * n) given in the frame of
+    :func:`joint_frame`: each clipped to [-1, 1], turned back into the world's frame, times the cap."""
+    return _from_frame(sim, act) * sim.v_obstacle_max[:, None, None]
 
 
 def joint_commands(sim: BatchSim, act: NDArray[Any], action: str = "velocity") -> NDArray[np.float64]:
@@ -211,12 +212,7 @@ def joint_commands(sim: BatchSim, act: NDArray[Any], action: str = "velocity") -
     ``action`` (:data:`ACTIONS`): :func:`joint_velocities`, or reference points (module docstring)."""
     if check_action(action) == "velocity":
         return joint_velocities(sim, act)
-    B, m, n = sim.state.obstacles.shape
-    a = np.asarray(act, dtype=np.float64).reshape(B, -1, n)[:, :m]
-    if not np.all(np.isfinite(a)):
-        raise ValueError("joint actions contain NaN or inf")
-    R = joint_frame(sim)
-    ref = np.einsum("bji,bkj->bki", R, np.clip(a, -1.0, 1.0) * (REFERENCE_SCALE * sim.params.rho0))
+    ref = _from_frame(sim, act) * (REFERENCE_SCALE * sim.params.rho0)
     return clip_norm(track(sim, ref), sim.v_obstacle_max[:, None, None])
 
 
