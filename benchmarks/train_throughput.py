@@ -1,30 +1,40 @@
-"""PPO training throughput: navgame's native VecEnv vs the conventional SB3 + SuperSuit recipe, in one run.
+"""PPO training throughput of navgame's trainers, end to end, against SB3 + SuperSuit on the same game, in one run.
 
-Both sides run the same PPO (``MlpPolicy`` [64, 64], same ``n_steps``, ``batch_size``, ``n_epochs``, same
-number of agent slots) on one CPU thread (``OMP_NUM_THREADS=1``):
+Every contender is the same Stable-Baselines3 PPO (the trainer's :func:`training.ppo.open_model`: the
+config's network, activation, ``n_steps``, ``batch_size``, ``n_epochs``, fused Adam) on one CPU thread
+(``OMP_NUM_THREADS=1``), run through :func:`training.ppo.learn` (checkpoints, outcome logging: everything a
+training run does but the warm start and the evaluations). Only the environment differs:
 
-* **native**: :class:`navgame.envs.vec.ObstacleVecEnv` on ``swarm4`` (4 obstacles per world, the navigation-function
-  robot simulated in the numba kernel), ``slots / 4`` worlds in one BatchSim.
-* **supersuit**: mpe2 ``simple_tag_v3`` (continuous actions; 3 chasers + 1 prey = 4 agents, observations
-  padded with ``ss.pad_observations_v0``) through ``ss.pettingzoo_env_to_vec_env_v1`` and
-  ``ss.concat_vec_envs_v1(..., base_class="stable_baselines3")``, ``slots / 4`` copies. It needs mpe2 1.1.1
-  (the last release with ``simple_tag_v3``; the ``bench`` extra): without it the script stops with a one-line
-  error and exit status 1 rather than compare against something else. ``--check-peers`` only builds the
-  peer's vec env (a smoke test).
-* **navgame-supersuit**: navgame's PettingZoo env (``navgame.envs.pettingzoo``) through the same recipe, the
-  same game as *native*: the ratio isolates the cost of the per-world Python path.
+``--side adversary`` (agent-steps/s: one obstacle of one world for one step)
 
-``--side robot`` measures robot training instead (robot-steps/s, one slot per world): navgame's
-:class:`navgame.envs.vec.RobotVecEnv` on swarm4 against the calibrated swarm, against the same game through the
-PettingZoo env with the robot as its one agent (``robot_agent=True``, the swarm scripted) and SuperSuit.
+* **train-adversary**: the adversary trainer at its defaults (:class:`training.adversary_config.TrainConfig`:
+  :class:`~navgame.envs.vec.ObstacleVecEnv` on ``swarm4``, 64 worlds x 4 obstacles).
+* **train-adversary, previous defaults**: the same with the defaults this trainer had before (tanh, 16 worlds,
+  minibatches of 1,024): the change of defaults in one number.
+* **train-adversary --path supersuit**: the same config on navgame's PettingZoo env through SuperSuit
+  (``ss.pettingzoo_env_to_vec_env_v1`` + ``ss.concat_vec_envs_v1``), the conventional recipe.
+* **mpe2 simple_tag_v3 + SuperSuit**: the same PPO on mpe2's predator-prey game (continuous actions, 3 chasers
+  + 1 prey = 4 agents, observations padded), as many agent slots. It needs mpe2 1.1.1 (the last release with
+  ``simple_tag_v3``; the ``bench`` extra): without it the script stops with a one-line error and exit status 1
+  rather than compare against something else.
 
-Measured: agent-steps per second in ``collect_rollouts`` only (a callback times ``_on_rollout_start`` to
-``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped; in process CPU
-time (everything is single-threaded, so this is what the run costs and it does not depend on what else the
-machine runs) and in wall-clock time. Prints a table
-and the ratios native / supersuit. Takes about a minute::
+``--side robot`` (robot-steps/s: one robot for one step)
 
-    OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--slots 64] [--n-steps 64] [--iters 4] [--side robot]
+* **train-robot**: the robot trainer at its defaults (:class:`baselines.robot_config.RobotTrainConfig`).
+* **train-robot, robot_geo.toml / robot_geo_fast.toml**: the shipped robot's config (a [256, 256] tanh
+  network over the geometry layer, ten adversaries with the cage) and its fast variant ([64, 64] ReLU, the rest
+  the same; the curves are in ``docs/performance.md``).
+* **SuperSuit**: the defaults' PPO on the same game through navgame's PettingZoo env with the robot as its one
+  agent (``robot_agent=True``, the same adversary mix), SuperSuit and the same progress shaping.
+
+Measured: steps per second in ``collect_rollouts`` (a callback times ``_on_rollout_start`` to
+``_on_rollout_end``) and overall (rollout + PPO update), the first iteration (warm-up) dropped, in process CPU
+time (everything runs on one thread, so this is what a run costs whatever else the machine does) and in
+wall-clock time. This machine's speed drifts by up to 2x over minutes (a shared virtual machine), so the
+contenders run ``--repeats`` times in turn and the table shows each one's median: compare the ratios, which
+the drift leaves alone. Takes a few minutes::
+
+    OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--side robot] [--iters 4] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -32,121 +42,153 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parent.parent
 
-def _timing_callback() -> Any:
+
+def _timing_callback(clock: Callable[[], float]) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Timing(BaseCallback):
-        """Wall time of each rollout (collect_rollouts) and of each whole iteration."""
+        """Times of each rollout (collect_rollouts) and of each whole iteration."""
 
-        def __init__(self, clock: Any) -> None:
+        def __init__(self) -> None:
             super().__init__()
-            self.clock = clock
             self.rollout: list[float] = []
             self.starts: list[float] = []
             self.t_end = 0.0
 
         def _on_rollout_start(self) -> None:
-            self.starts.append(self.clock())
+            self.starts.append(clock())
 
         def _on_rollout_end(self) -> None:
-            self.rollout.append(self.clock() - self.starts[-1])
+            self.rollout.append(clock() - self.starts[-1])
 
         def _on_step(self) -> bool:
             return True
 
         def _on_training_end(self) -> None:
-            self.t_end = self.clock()
+            self.t_end = clock()
 
-    return Timing
-
-
-def native_env(slots: int, seed: int) -> Any:
-    """ObstacleVecEnv on swarm4 with ``slots`` agent slots."""
-    from navgame.envs.vec import ObstacleVecEnv
-
-    return ObstacleVecEnv(
-        "swarm4", n_worlds=max(1, slots // 4), speed_ratio=3.0, reward_shaping=1.0, seed=seed
-    )
+    return Timing()
 
 
-def mpe2_env(slots: int, seed: int) -> Any:
-    """mpe2 simple_tag_v3 through SuperSuit with ``slots`` agent slots (4 agents per copy)."""
+# ------------------------------------------------------------------------------------------ contenders
+# Each returns (config, VecEnv, seed_env): the trainer's config (its PPO settings) and the env PPO trains on.
+
+
+def adversary_config(**changes: Any) -> Any:
+    from training.adversary_config import TrainConfig
+
+    return TrainConfig(**changes)
+
+
+def train_adversary(**changes: Any) -> Callable[[], tuple[Any, Any, bool]]:
+    def make() -> tuple[Any, Any, bool]:
+        from training.adversary import make_env
+
+        cfg = adversary_config(**changes)
+        return cfg, make_env(cfg), cfg.path == "native"
+
+    return make
+
+
+def mpe2_simple_tag() -> tuple[Any, Any, bool]:
+    """mpe2 simple_tag_v3 through SuperSuit, as many agent slots as the adversary trainer's defaults."""
     import supersuit as ss
     from mpe2 import simple_tag_v3
+    from stable_baselines3.common.vec_env import VecMonitor
 
     from navgame.envs.concat import supersuit_vec_env
 
+    cfg = adversary_config()
     pe = simple_tag_v3.parallel_env(continuous_actions=True, max_cycles=25)
     pe = ss.pad_observations_v0(pe)
-    return supersuit_vec_env(pe, n_copies=max(1, slots // 4), seed=seed)
+    return cfg, VecMonitor(supersuit_vec_env(pe, n_copies=cfg.n_worlds, seed=cfg.seed)), False
 
 
-def navgame_supersuit_env(slots: int, seed: int) -> Any:
-    """navgame's PettingZoo env (obstacles as agents) through SuperSuit."""
-    import inspect
+def robot_config(config: str | None = None, **changes: Any) -> Any:
+    from baselines.robot_config import RobotTrainConfig
 
+    if config is None:
+        return RobotTrainConfig(**changes)
+    return RobotTrainConfig.from_toml(ROOT / config).replace(**changes)
+
+
+def train_robot(config: str | None = None) -> Callable[[], tuple[Any, Any, bool]]:
+    def make() -> tuple[Any, Any, bool]:
+        from baselines.robot_env import make_env
+
+        cfg = robot_config(config)
+        return cfg, make_env(cfg), True
+
+    return make
+
+
+def robot_supersuit() -> tuple[Any, Any, bool]:
+    """The robot trainer's defaults on navgame's PettingZoo env (the robot its one agent) through SuperSuit."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from baselines.robot_config import resolve_adversary
+    from baselines.robot_env import MixedAdversary, progress_shaping
     from navgame.envs import pettingzoo as pz
     from navgame.envs.concat import supersuit_vec_env
 
-    kw: dict[str, Any] = {"scenario": "swarm4", "speed_ratio": 3.0}
-    params = inspect.signature(pz.parallel_env).parameters
-    if "robot_agent" in params:
-        kw["robot_agent"] = False
-    return supersuit_vec_env(pz.parallel_env(**kw), n_copies=max(1, slots // 4), seed=seed)
+    cfg = robot_config()
+    mix = MixedAdversary([resolve_adversary(a, cfg.scenario) for a in cfg.adversary_list()])
+    pe = pz.parallel_env(cfg.scenario, robot_agent=True, adversary=mix, speed_ratio=cfg.speed_ratio)
+    venv: Any = VecMonitor(supersuit_vec_env(pe, n_copies=cfg.n_worlds, seed=cfg.seed))
+    if cfg.progress_shaping:
+        venv = progress_shaping(venv, pe.n, cfg.progress_shaping)
+    return cfg, venv, False
 
 
-def native_robot_env(slots: int, seed: int) -> Any:
-    """RobotVecEnv on swarm4 against the calibrated swarm, ``slots`` worlds (one robot slot each)."""
-    from navgame.envs.vec import RobotVecEnv
+ADVERSARY = [
+    ("train-adversary (defaults)", train_adversary()),
+    (
+        "train-adversary, previous defaults",
+        train_adversary(activation="tanh", n_worlds=16, batch_size=1024),
+    ),
+    ("train-adversary --path supersuit", train_adversary(path="supersuit")),
+    ("mpe2 simple_tag_v3 + SuperSuit", mpe2_simple_tag),
+]
+ROBOT = [
+    ("train-robot (defaults)", train_robot()),
+    ("train-robot robot_geo.toml (shipped)", train_robot("baselines/configs/robot_geo.toml")),
+    ("train-robot robot_geo_fast.toml", train_robot("baselines/configs/robot_geo_fast.toml")),
+    ("train-robot defaults, SuperSuit", robot_supersuit),
+]
 
-    return RobotVecEnv("swarm4", n_worlds=slots, adversary="swarm:nu1=3,nu2=5", speed_ratio=3.0, seed=seed)
+
+# ----------------------------------------------------------------------------------------- measuring
 
 
-def robot_supersuit_env(slots: int, seed: int) -> Any:
-    """The same game through navgame's PettingZoo env (the robot its one agent) and SuperSuit."""
-    from navgame.envs import pettingzoo as pz
-    from navgame.envs.concat import supersuit_vec_env
+def measure(make: Callable[[], tuple[Any, Any, bool]], iters: int) -> dict[str, float]:
+    """Train for ``iters + 1`` rollouts through the trainer's core; steps/s in rollouts and overall (CPU and
+    wall-clock), the first iteration dropped."""
+    from training import ppo
 
-    pe = pz.parallel_env("swarm4", robot_agent=True, adversary="swarm:nu1=3,nu2=5", speed_ratio=3.0)
-    return supersuit_vec_env(pe, n_copies=slots, seed=seed)
-
-
-def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs: int) -> dict[str, float]:
-    """Run PPO for ``iters + 1`` iterations; agent-steps/s in rollouts and overall, first iteration dropped."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.utils import set_random_seed
-
-    torch.set_num_threads(1)
-    set_random_seed(0)
-    env = make(slots, 0)
-    model = PPO(
-        "MlpPolicy",
-        env,
-        n_steps=n_steps,
-        batch_size=batch,
-        n_epochs=epochs,
-        policy_kwargs={"net_arch": [64, 64]},
-        device="cpu",
-        verbose=0,
-    )
-    timing = _timing_callback()
-    cpu, wall = timing(time.process_time), timing(time.perf_counter)
-    rollout = n_steps * env.num_envs
-    model.learn(total_timesteps=rollout * (iters + 1), callback=[cpu, wall])
+    cfg, env, seed_env = make()
+    rollout = cfg.n_steps * env.num_envs
+    cfg = cfg.replace(timesteps=rollout * (iters + 1), checkpoint_every=10**12)
+    cpu, wall = _timing_callback(time.process_time), _timing_callback(time.perf_counter)
+    with tempfile.TemporaryDirectory() as tmp:
+        model = ppo.open_model(cfg, env, Path(tmp), None, seed_env=seed_env)
+        ppo.learn(model, cfg, Path(tmp), [cpu, wall])
     env.close()
     out: dict[str, float] = {"slots": env.num_envs}
     for tag, cb in (("", cpu), ("wall_", wall)):
         r = np.asarray(cb.rollout[1:])
         it = np.diff(np.asarray(cb.starts[1:] + [cb.t_end]))
-        out[f"{tag}rollout_steps_per_s"] = rollout * len(r) / r.sum()
-        out[f"{tag}overall_steps_per_s"] = rollout * len(it) / it.sum()
+        out[f"{tag}rollout"] = rollout * len(r) / r.sum()
+        out[f"{tag}overall"] = rollout * len(it) / it.sum()
         out[f"{tag}update_fraction"] = 1.0 - r.sum() / it.sum()
     return out
 
@@ -154,19 +196,12 @@ def measure(make: Any, slots: int, n_steps: int, iters: int, batch: int, epochs:
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # before torch is imported (below): a user setting wins
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--slots", type=int, default=64, help="agent slots (num_envs) on each side")
-    ap.add_argument("--n-steps", type=int, default=64)
-    ap.add_argument("--batch-size", type=int, default=1024)
-    ap.add_argument("--n-epochs", type=int, default=4)
+    ap.add_argument("--side", choices=["adversary", "robot"], default="adversary", help="which trainer")
     ap.add_argument("--iters", type=int, default=4, help="measured PPO iterations (after one warm-up)")
-    ap.add_argument("--check-peers", action="store_true", help="only build the peer's vec env, then exit")
-    ap.add_argument(
-        "--side",
-        choices=["adversary", "robot"],
-        default="adversary",
-        help="adversary training (obstacles as agents, against mpe2) or robot training (robot-steps/s)",
-    )
+    ap.add_argument("--repeats", type=int, default=3, help="rounds over the contenders (the median is shown)")
+    ap.add_argument("--check-peers", action="store_true", help="only build the peers' vec envs, then exit")
     args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT))  # training/ and baselines/ from this checkout
 
     try:
         import supersuit  # noqa: F401
@@ -178,57 +213,50 @@ def main(argv: list[str] | None = None) -> int:
             f"error: the peer needs supersuit and mpe2's simple_tag_v3 (mpe2 1.1.1; 1.2 renamed it "
             f"simple_tag_v4): {exc}; run pip install -c constraints.txt -e '.[bench]'"
         ) from None
+    rows = ADVERSARY if args.side == "adversary" else ROBOT
     if args.check_peers:
-        mpe2_env(4, 0).close()
-        print("mpe2 simple_tag_v3 + SuperSuit: ok")
+        for name, make in rows:
+            if "SuperSuit" in name or "supersuit" in name:
+                make()[1].close()
+                print(f"{name}: ok")
         return 0
-    rows: list[tuple[str, Any]] = (
-        [
-            ("native ObstacleVecEnv (swarm4)", native_env),
-            ("mpe2 simple_tag_v3 + SuperSuit", mpe2_env),
-            ("navgame.envs.pettingzoo + SuperSuit (swarm4)", navgame_supersuit_env),
-        ]
-        if args.side == "adversary"
-        else [
-            ("native RobotVecEnv (swarm4, swarm)", native_robot_env),
-            ("pettingzoo robot agent + SuperSuit (swarm4)", robot_supersuit_env),
-        ]
-    )
+    unit = "agent" if args.side == "adversary" else "robot"
     print(
-        f"PPO MlpPolicy [64,64], n_steps={args.n_steps}, batch={args.batch_size}, epochs={args.n_epochs}, "
-        f"{args.slots} agent slots, {args.iters} measured iterations, OMP_NUM_THREADS="
+        f"PPO through training.ppo, {args.iters} measured iterations, {args.repeats} rounds, OMP_NUM_THREADS="
         f"{os.environ.get('OMP_NUM_THREADS')}"
     )
-    res: dict[str, dict[str, float]] = {}
-    failed = []
-    for name, make in rows:
-        try:
-            res[name] = measure(make, args.slots, args.n_steps, args.iters, args.batch_size, args.n_epochs)
-        except Exception as exc:  # noqa: BLE001 - reported, the others still run; the exit status says so
-            print(f"{name}: failed ({type(exc).__name__}: {exc})")
-            failed.append(name)
-    print(
-        "agent-steps per second of process CPU time (wall-clock in brackets: it depends on the machine's load)"
-    )
-    print(f"{'env':46s} {'slots':>5s} {'rollout steps/s':>22s} {'overall steps/s':>22s} {'update %':>9s}")
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name, _ in rows}
+    failed: set[str] = set()
+    for _ in range(args.repeats):
+        for name, make in rows:
+            if name in failed:
+                continue
+            try:
+                runs[name].append(measure(make, args.iters))
+            except Exception as exc:  # noqa: BLE001 - reported, the others still run; the exit status says so
+                print(f"{name}: failed ({type(exc).__name__}: {exc})")
+                failed.add(name)
+    res = {name: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for name, rs in runs.items() if rs}
+    print(f"{unit}-steps per second of process CPU time, median of the rounds (wall-clock in brackets)")
+    print(f"{'contender':40s} {'slots':>5s} {'rollout':>22s} {'overall':>22s} {'update %':>9s}")
     for name, r in res.items():
         print(
-            f"{name:46s} {int(r['slots']):5d} {r['rollout_steps_per_s']:10,.0f} [{r['wall_rollout_steps_per_s']:9,.0f}]"
-            f" {r['overall_steps_per_s']:10,.0f} [{r['wall_overall_steps_per_s']:9,.0f}]"
-            f" {100 * r['update_fraction']:8.0f}%"
+            f"{name:40s} {int(r['slots']):5d} {r['rollout']:10,.0f} [{r['wall_rollout']:9,.0f}]"
+            f" {r['overall']:10,.0f} [{r['wall_overall']:9,.0f}] {100 * r['update_fraction']:8.0f}%"
         )
     base = rows[0][0]
     for name, _ in rows[1:]:
         if base in res and name in res:
             a, b = res[base], res[name]
             print(
-                f"native / {name}: rollout {a['rollout_steps_per_s'] / b['rollout_steps_per_s']:.1f}x, "
-                f"overall {a['overall_steps_per_s'] / b['overall_steps_per_s']:.1f}x (CPU time); wall-clock "
-                f"{a['wall_rollout_steps_per_s'] / b['wall_rollout_steps_per_s']:.1f}x, "
-                f"{a['wall_overall_steps_per_s'] / b['wall_overall_steps_per_s']:.1f}x"
+                f"{base} / {name}: overall {a['overall'] / b['overall']:.1f}x CPU time, "
+                f"{a['wall_overall'] / b['wall_overall']:.1f}x wall-clock (rollouts {a['rollout'] / b['rollout']:.1f}x)"
             )
     if failed:
-        print(f"error: {len(failed)} of {len(rows)} contenders failed: {', '.join(failed)}", file=sys.stderr)
+        print(
+            f"error: {len(failed)} of {len(rows)} contenders failed: {', '.join(sorted(failed))}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

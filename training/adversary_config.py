@@ -49,8 +49,13 @@ class TrainConfig(PPOConfig):
     """Demonstration (observation, action) pairs for the warm start."""
     imitate_epochs: int = 10
     """Passes over the demonstrations."""
-    n_worlds: int = 16
-    """Worlds simulated at once (native path) or env copies (SuperSuit path)."""
+    n_worlds: int = 64
+    """Worlds simulated at once (native path) or env copies (SuperSuit path); 64 worlds of 4 obstacles fill a
+    rollout of 32,768 agent-steps at ``n_steps = 128``."""
+    batch_size: int = 4096
+    """Minibatch size (at most one rollout): 8 minibatches per epoch of the default rollout. With ``n_worlds``
+    and the ReLU network, the defaults train twice as fast as 16 worlds, minibatches of 1,024 and tanh, and
+    learn at least as well (``docs/performance.md``)."""
     reward_shaping: float = 1.0
     """Weight of the potential-based term ``phi_t - phi_{t-1}`` (0: off); see :mod:`navgame.envs.vec`."""
     collision_reward: float = 1.0

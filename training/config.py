@@ -206,8 +206,9 @@ class PPOConfig(ConfigIO):
     """Gradient clipping."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of the policy and of the value network."""
-    activation: str = "tanh"
-    """``tanh`` or ``relu``."""
+    activation: str = "relu"
+    """``relu`` or ``tanh`` (SB3's default; several times slower here, where torch's tanh is not vectorised:
+    ``docs/performance.md``)."""
     log_std_init: float | None = None
     """Initial log standard deviation of the Gaussian policy (``None``: the trainer's default,
     :meth:`initial_log_std`)."""

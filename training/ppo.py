@@ -95,6 +95,8 @@ def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
         "net_arch": list(cfg.net_arch),
         "activation_fn": torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU,
         "log_std_init": cfg.initial_log_std(),
+        # fused Adam: one kernel per step instead of a loop over the parameters (the same algorithm)
+        "optimizer_kwargs": {"fused": True},
         **cfg.extra_policy_kwargs(),
     }
 
