@@ -38,7 +38,7 @@ class RobotTrainConfig(PPOConfig):
     scenario's own adversary get its options: see :func:`resolve_adversary`)."""
     speed_ratio: float = 3.0
     """The robot's speed cap is ``speed_ratio * v_obstacle_max`` of the scenario."""
-    ratios: list[float] | None = field(default_factory=lambda: [2.0, 3.0])
+    speed_ratios: list[float] | None = field(default_factory=lambda: [2.0, 3.0])
     """Per-episode speed ratios (RobotVecEnv's curriculum); ``None``: all at ``speed_ratio``."""
     ratio_range: list[float] | None = None
     """``[lo, hi]``: every episode draws its ratio log-uniformly from this range instead of ``ratios``."""
@@ -89,7 +89,7 @@ class RobotTrainConfig(PPOConfig):
     # --- the final evaluation
     eval_episodes: int = 100
     """Episodes per (controller, adversary, ratio) cell of the final evaluation (0: skip it)."""
-    eval_ratios: list[float] = field(default_factory=lambda: [2.0, 3.0])
+    eval_speed_ratios: list[float] = field(default_factory=lambda: [2.0, 3.0])
     """Speed ratios of the final evaluation."""
     eval_adversaries: list[str] = field(default_factory=lambda: ["swarm", "blocker"])
     """Adversaries of the final evaluation (resolved as :func:`resolve_adversary` says)."""
@@ -100,7 +100,7 @@ class RobotTrainConfig(PPOConfig):
             **super().checks(),
             "eval_episodes": self.eval_episodes >= 0,
             "adversary": bool(split_specs(self.adversary)),
-            "eval_ratios": all(float(r) > 0 for r in self.eval_ratios),
+            "eval_speed_ratios": all(float(r) > 0 for r in self.eval_speed_ratios),
             "ratio_range": self.ratio_range is None
             or (len(self.ratio_range) == 2 and 0 < self.ratio_range[0] <= self.ratio_range[1]),
             "collision_penalty": self.collision_penalty >= 0,
@@ -166,7 +166,7 @@ class RobotTrainConfig(PPOConfig):
     @classmethod
     def check_types(cls, kw: dict[str, Any], source: str) -> None:
         """The evaluation's settings are lists."""
-        for key in ("eval_ratios", "eval_adversaries", "scenarios"):
+        for key in ("eval_speed_ratios", "eval_adversaries", "scenarios"):
             if key in kw and not isinstance(kw[key], list):
                 raise ConfigError(f"{source}: {key} must be a list, got {kw[key]!r}")
         if not all(isinstance(x, str) for x in kw.get("scenarios", [])):

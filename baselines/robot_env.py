@@ -113,7 +113,7 @@ def robot_env(cfg: RobotTrainConfig, seed: int) -> Any:
             n_worlds=share + (i < extra),
             adversary=MixedAdversary([resolve_adversary(a, name) for a in cfg.adversary_list()]),
             speed_ratio=cfg.speed_ratio,
-            ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.ratios,  # range wins
+            speed_ratios=LogUniform(*map(float, cfg.ratio_range)) if cfg.ratio_range else cfg.speed_ratios,
             reward_shaping=cfg.phi_shaping,
             seed=seed,
             overrides=cfg.scenario_overrides() or None,

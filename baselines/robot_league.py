@@ -7,7 +7,7 @@ Round ``r``, robot ``R_r`` (``R_0`` = ``--robot``, a ``navgame train-robot`` mod
    (warm-started by imitating the pool's strongest scripted member against ``R_r`` unless the config trains a
    residual), into ``round-R/adversary/``; it joins the pool;
 2. **payoff**: every member of the pool (the scripted starters of ``--pool``, each learned member, the new
-   one included) plays ``R_r`` on the held-out starts at ``--eval-ratios``;
+   one included) plays ``R_r`` on the held-out starts at ``--eval-speed-ratios``;
 3. **robot best response**: ``navgame train-robot`` with ``--robot-config``, its adversary mix plus every
    learned member of the pool, started from ``R_r``'s weights (``init_model``: a fine-tune, not a fresh
    robot), into ``round-R/robot/``: ``R_{r+1}``.
@@ -91,7 +91,7 @@ def run_robot_league(args: argparse.Namespace) -> dict[str, Any]:
     """Run (or resume) the robot league of ``args``; returns the ``league.json`` content."""
     out = Path(args.out)
     check_writable(out)
-    ratios = [float(x) for x in args.eval_ratios.split(",")]
+    ratios = [float(x) for x in args.eval_speed_ratios.split(",")]
     adv_cfg, rob_cfg = _configs(args, out)
     robot = _robot_path(args.robot)
     check_init_model(
@@ -148,7 +148,7 @@ def run_robot_league(args: argparse.Namespace) -> dict[str, Any]:
     summary = {
         "command": _command(args),
         "scenario": scenario,
-        "eval_ratios": ratios,
+        "eval_speed_ratios": ratios,
         "eval_seeds": f"{EVAL_SEED}..{EVAL_SEED + args.eval_episodes - 1}",
         "horizon": horizon,
         "robots": robots,
@@ -172,7 +172,7 @@ _FLAGS = (
     "pool",
     "rounds",
     "seed",
-    "eval_ratios",
+    "eval_speed_ratios",
     "eval_episodes",
 )
 

@@ -252,15 +252,15 @@ def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
     """defaults < the run's saved config (with ``--resume``) < ``--config FILE`` < explicit flags (a
     ``--ratio-range`` replaces the ratio list unless ``--ratios`` is given too)."""
     changes = flag_changes(args, RobotTrainConfig)
-    if changes.get("ratio_range") is not None and "ratios" not in changes:
-        changes["ratios"] = None
+    if changes.get("ratio_range") is not None and "speed_ratios" not in changes:
+        changes["speed_ratios"] = None
     return RobotTrainConfig.for_run(
         args.out,
         args.resume,
         args.config,
         changes,
         getattr(args, "override", False),
-        free=("eval_episodes", "eval_ratios", "eval_adversaries"),
+        free=("eval_episodes", "eval_speed_ratios", "eval_adversaries"),
     )
 
 
@@ -331,7 +331,7 @@ def _train_and_evaluate(
             model,
             cfg.scenario_list(),
             cfg.eval_adversaries,
-            cfg.eval_ratios,
+            cfg.eval_speed_ratios,
             cfg.eval_episodes,
             out / "eval.csv",
             safety_layer=cfg.safety_layer,

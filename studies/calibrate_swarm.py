@@ -573,7 +573,14 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--episodes", type=int, default=128)
     d.add_argument("--seed0", type=int, default=20_000)
     d.add_argument("--jitters", type=float, nargs="+", default=[0.0, 0.01, 0.03, 0.05, 0.08])
-    d.add_argument("--ratios", type=float, nargs="+", default=[1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 4.0])
+    d.add_argument(
+        "--speed-ratios",
+        "--ratios",
+        dest="ratios",
+        type=float,
+        nargs="+",
+        default=[1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 4.0],
+    )
     d.add_argument("--ks", type=float, nargs="+", default=[1.5, 2.0, 3.0, 5.0, 10.0])
     d.add_argument(
         "--parts",

@@ -53,7 +53,7 @@ def main() -> None:
     p.add_argument("--scenario", default="swarm4")
     p.add_argument("--controllers", nargs="+", required=True)
     p.add_argument("--adversaries", nargs="+", required=True)
-    p.add_argument("--ratios", nargs="+", type=float, required=True)
+    p.add_argument("--speed-ratios", "--ratios", dest="ratios", nargs="+", type=float, required=True)
     add_start_arguments(p)
     a = p.parse_args()
     seeds = start_seeds(a)

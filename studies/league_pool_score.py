@@ -28,16 +28,15 @@ def main() -> None:
     a = p.parse_args()
     summary = json.loads((Path(a.league) / "league.json").read_text())
     first, last = (int(x) for x in summary["eval_seeds"].split(".."))
+    ratios = summary.get("eval_speed_ratios", summary.get("eval_ratios"))  # its name before 2026-12-24
     for robot in a.robots:
         pool = [Member(spec, "pool") for spec in summary["pool"]]
-        evaluate_pool(
-            pool, robot, summary["scenario"], summary["eval_ratios"], last - first + 1, summary.get("horizon")
-        )
+        evaluate_pool(pool, robot, summary["scenario"], ratios, last - first + 1, summary.get("horizon"))
         print(robot)
         for m in pool:
             assert m.results is not None
-            rates = " ".join(f"{m.results[r].capture_rate:.2f}" for r in summary["eval_ratios"])
-            print(f"  {m.mean_capture:.3f}  ({rates} at {summary['eval_ratios']})  {m.spec}")
+            rates = " ".join(f"{m.results[r].capture_rate:.2f}" for r in ratios)
+            print(f"  {m.mean_capture:.3f}  ({rates} at {ratios})  {m.spec}")
         print(f"  worst case {min(m.mean_capture for m in pool):.3f}")
 
 

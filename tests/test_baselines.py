@@ -211,10 +211,10 @@ def test_train_robot_config_layers(tmp_path) -> None:  # type: ignore[no-untyped
 
     f = tmp_path / "c.toml"
     f.write_text(
-        '[train_robot]\ntimesteps = 1000\nadversary = "swarm:nu1=3,nu2=5,blocker"\nratios = [2, 3]\n'
+        '[train_robot]\ntimesteps = 1000\nadversary = "swarm:nu1=3,nu2=5,blocker"\nspeed_ratios = [2, 3]\n'
     )
     cfg = RobotTrainConfig.from_toml(f)
-    assert cfg.timesteps == 1000 and cfg.ratios == [2.0, 3.0]
+    assert cfg.timesteps == 1000 and cfg.speed_ratios == [2.0, 3.0]
     assert cfg.adversary_list() == ["swarm:nu1=3,nu2=5", "blocker"]
     assert split_specs("swarm,blocker") == ["swarm", "blocker"]
     with pytest.raises(ConfigError, match="unknown key"):
@@ -239,13 +239,15 @@ def test_every_train_robot_setting_is_a_flag_read_as_the_config_reads_it(tmp_pat
     out = str(tmp_path / "r")
     args = p.parse_args(
         ["--out", out, "--eval-adversaries", "swarm:nu1=3,nu2=5,blocker", "--horizon", "none",
-         "--scenarios", "swarm4,fig4", "--ratio-range", "1,8", "--geometry-features", "--eval-ratios", "2,4"]
+         "--scenarios", "swarm4,fig4", "--ratio-range", "1,8", "--geometry-features", "--eval-speed-ratios", "2,4"]
     )  # fmt: skip
     cfg = config_from_args(args)
     assert cfg.eval_adversaries == ["swarm:nu1=3,nu2=5", "blocker"] and cfg.horizon is None
-    assert cfg.scenarios == ["swarm4", "fig4"] and cfg.ratio_range == [1.0, 8.0] and cfg.ratios is None
-    assert cfg.geometry_features is True and cfg.eval_ratios == [2.0, 4.0]
-    assert config_from_args(p.parse_args(["--out", out, "--ratios", "none"])).ratios is None
+    assert cfg.scenarios == ["swarm4", "fig4"] and cfg.ratio_range == [1.0, 8.0] and cfg.speed_ratios is None
+    assert cfg.geometry_features is True and cfg.eval_speed_ratios == [2.0, 4.0]
+    assert config_from_args(p.parse_args(["--out", out, "--speed-ratios", "none"])).speed_ratios is None
+    with pytest.warns(FutureWarning, match="--ratios is now --speed-ratios"):  # a flag's former name
+        assert config_from_args(p.parse_args(["--out", out, "--ratios", "2,5"])).speed_ratios == [2.0, 5.0]
     # the recorded command reruns the same config, a --no-X switch included
     from baselines.train_robot import command_line
 
@@ -263,7 +265,7 @@ def test_tiny_train_robot_run_writes_model(tmp_path) -> None:  # type: ignore[no
     argv = ["train-robot", "--scenario", "swarm4", "--adversary", "swarm,blocker", "--speed-ratio", "3",
             "--timesteps", "256", "--n-worlds", "4", "--out", str(out), "--eval-episodes", "2"]  # fmt: skip
     cfg = tmp_path / "tiny.toml"
-    cfg.write_text("n_steps = 64\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\neval_ratios = [3.0]\n")
+    cfg.write_text("n_steps = 64\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\neval_speed_ratios = [3.0]\n")
     assert main(argv + ["--config", str(cfg)]) == 0
     assert (out / "model.zip").is_file()
     assert list((out / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -343,7 +345,7 @@ def test_train_robot_with_navfn_features_warm_start_and_safety_filter(tmp_path) 
     out = tmp_path / "run"
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(
-        "n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 100\neval_ratios = [2.0]\nlearning_rate = 1e-6\n"
+        "n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 100\neval_speed_ratios = [2.0]\nlearning_rate = 1e-6\n"
         "imitate_k = 2.0\nimitate_samples = 4000\nimitate_epochs = 60\nimitate_rounds = 1\nlog_std_init = -3.0\n"
     )
     argv = ["train-robot", "--adversary", "static", "--ratio-range", "1,4", "--collision-penalty", "10",

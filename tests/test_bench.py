@@ -357,7 +357,7 @@ CRIT: dict[str, Any] = {
     "seed": 5,
     "chunk_size": 2,
     "bootstrap": 20,
-    "critical": {"ratio_min": 0.5, "ratio_max": 4.0, "rtol": 0.1, "probes": 4},
+    "critical": {"ratio_range": [0.5, 4.0], "rtol": 0.1, "probes": 4},
     "overrides": {"horizon": 80},
     "placeholders": {"fig4": {"kc": 10}},
 }
@@ -455,8 +455,16 @@ def test_critical_mode_same_for_jobs_chunking_and_after_kill(crit_ref: Path, tmp
 def test_critical_config_errors() -> None:
     with pytest.raises(ValueError, match="speed_ratios"):
         _crit(speed_ratios=[1.0, 2.0])
-    with pytest.raises(ValueError, match="ratio_min < ratio_max"):
-        _crit(critical={"ratio_min": 4.0, "ratio_max": 1.0})
+    with pytest.raises(ValueError, match=r"ratio_range needs 0 < min < max"):
+        _crit(critical={"ratio_range": [4.0, 1.0]})
+    with pytest.raises(ValueError, match="two numbers"):
+        _crit(critical={"ratio_range": 4.0})
+    with pytest.raises(ValueError, match="keep ratio_range"):
+        _crit(critical={"ratio_range": [0.5, 4.0], "ratio_min": 0.5})
+    # the range's former keys still read, with a warning naming the new one
+    with pytest.warns(FutureWarning, match="ratio_range"):
+        old = _crit(critical={"ratio_min": 0.5, "ratio_max": 4.0, "rtol": 0.1, "probes": 4})
+    assert old.critical is not None and old.critical.ratio_range == (0.5, 4.0)
     with pytest.raises(ValueError, match="unknown key"):
         _crit(critical={"probs": 4})
     with pytest.raises(ValueError, match="mode"):

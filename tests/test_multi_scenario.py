@@ -133,7 +133,7 @@ def test_robot_trained_over_scenarios_plays_every_obstacle_count(tmp_path) -> No
     cfg = tmp_path / "multi.toml"
     cfg.write_text(
         'scenarios = ["fig4", "random:m=6", "swarm4"]\nn_steps = 32\nbatch_size = 64\nn_epochs = 1\n'
-        'horizon = 50\ngeometry_features = true\neval_ratios = [2.0]\neval_adversaries = ["static"]\n'
+        'horizon = 50\ngeometry_features = true\neval_speed_ratios = [2.0]\neval_adversaries = ["static"]\n'
     )
     argv = ["train-robot", "--adversary", "random", "--timesteps", "192", "--n-worlds", "6", "--out", str(out),
             "--eval-episodes", "2", "--config", str(cfg)]  # fmt: skip

@@ -124,7 +124,9 @@ def test_policy_adversary_and_env_compose_the_same_way() -> None:
     """PolicyAdversary(base=...) with a constant action and ObstacleVecEnv(base=...) stepping the same
     action command the same velocities; the env's observation ends with the base features."""
     base = Constant((0.0, 1.0), 2.0)
-    env = ObstacleVecEnv("swarm4", n_worlds=3, ratios=[2.0, 3.0, 5.0], seed=4, base=base, residual_scale=0.5)
+    env = ObstacleVecEnv(
+        "swarm4", n_worlds=3, speed_ratios=[2.0, 3.0, 5.0], seed=4, base=base, residual_scale=0.5
+    )
     p = make("swarm4").params
     assert env.observation_space.shape == (obstacle_obs_dim(p) + p.n,)
     np.testing.assert_array_equal(env.observation_space.low[-p.n :], -1.0)
@@ -178,7 +180,7 @@ def test_env_with_zero_actions_plays_the_base() -> None:
     from navgame.envs.batch import LogUniform
 
     env = ObstacleVecEnv(
-        "swarm4", n_worlds=4, ratios=LogUniform(1.5, 6.0), seed=2, base="switch",
+        "swarm4", n_worlds=4, speed_ratios=LogUniform(1.5, 6.0), seed=2, base="switch",
         overrides={"horizon": 80}, controller="navfn:k=10",
     )  # fmt: skip
     env.reset()
@@ -353,7 +355,7 @@ def test_tiny_gated_training_stores_the_gate_and_plays_the_base_where_it_blocks(
     assert isinstance(adv, PolicyAdversary) and adv.gate and adv.base_spec == CHEAP_PORTFOLIO
 
     env = ObstacleVecEnv(
-        "swarm4", n_worlds=6, ratios=[2.0, 4.0], seed=3, base=CHEAP_PORTFOLIO, residual_gate=True
+        "swarm4", n_worlds=6, speed_ratios=[2.0, 4.0], seed=3, base=CHEAP_PORTFOLIO, residual_gate=True
     )
     env.reset()
     pf = env.base

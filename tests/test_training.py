@@ -46,9 +46,16 @@ def test_config_errors(tmp_path: Path) -> None:
         TrainConfig.from_toml(bad)
     with pytest.raises(FileNotFoundError):
         TrainConfig.from_toml(tmp_path / "missing.toml")
-    cfg = TrainConfig(ratios=[2.0, 3.0])
+    cfg = TrainConfig(speed_ratios=[2.0, 3.0])
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
-    assert TrainConfig().replace(ratios="2,2.5").ratios == [2.0, 2.5]
+    assert TrainConfig().replace(speed_ratios="2,2.5").speed_ratios == [2.0, 2.5]
+    # a renamed key reads under its former name, with a warning naming the new one; both names is an error
+    bad.write_text("ratios = [2, 4]\n")
+    with pytest.warns(FutureWarning, match="'ratios' is now 'speed_ratios'"):
+        assert TrainConfig.from_toml(bad).speed_ratios == [2.0, 4.0]
+    bad.write_text("ratios = [2]\nspeed_ratios = [2]\n")
+    with pytest.raises(ConfigError, match="former name"):
+        TrainConfig.from_toml(bad)
 
 
 def test_wilson_interval() -> None:

@@ -119,7 +119,7 @@ def test_worlds_are_independent_across_auto_resets() -> None:
 
 
 def test_ratio_curriculum() -> None:
-    env = ObstacleVecEnv("swarm4", n_worlds=32, speed_ratio=3.0, ratios=[2.0, 3.0], seed=0)
+    env = ObstacleVecEnv("swarm4", n_worlds=32, speed_ratio=3.0, speed_ratios=[2.0, 3.0], seed=0)
     obs = env.reset()
     r = env.world_ratios
     assert set(np.unique(r)) == {2.0, 3.0}
@@ -129,6 +129,13 @@ def test_ratio_curriculum() -> None:
     cap = env.sim.params.v_robot_max / r
     assert np.all(sp <= cap[:, None] + 1e-12) and np.all(sp > 0.9 * cap[:, None])
     assert env.sim.params.v_robot_max == pytest.approx(0.3)  # the robot keeps the scenario's speed
+    # the keyword's former name plays the same draws, with a warning; both names is an error
+    with pytest.warns(FutureWarning, match="ratios is now called speed_ratios"):
+        old = ObstacleVecEnv("swarm4", n_worlds=32, speed_ratio=3.0, ratios=[2.0, 3.0], seed=0)
+    old.reset()
+    np.testing.assert_array_equal(old.world_ratios, r)
+    with pytest.raises(TypeError, match="give speed_ratios only"):
+        RobotVecEnv("swarm4", n_worlds=2, speed_ratios=[2.0], ratios=[2.0])
 
 
 def test_robot_env_capture_reward() -> None:

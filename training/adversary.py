@@ -126,7 +126,7 @@ def make_env(cfg: TrainConfig) -> Any:
             cfg.scenario,
             n_worlds=cfg.n_worlds,
             speed_ratio=cfg.speed_ratio,
-            ratios=ratio_spec(cfg),
+            speed_ratios=ratio_spec(cfg),
             controller=cfg.robot,
             reward_shaping=cfg.reward_shaping,
             collision_reward=cfg.collision_reward,
@@ -147,15 +147,15 @@ def ratio_spec(cfg: TrainConfig) -> Any:
     """The VecEnv's ratio spec: the log-uniform range, the curriculum list, or None."""
 
     if cfg.ratio_range is not None:
-        if cfg.ratios is not None:
+        if cfg.speed_ratios is not None:
             raise ValueError("pass ratios (a list) or ratio_range (lo, hi), not both")
         return LogUniform(float(cfg.ratio_range[0]), float(cfg.ratio_range[1]))
-    return cfg.ratios
+    return cfg.speed_ratios
 
 
 def _parallel_env(cfg: TrainConfig) -> Any:
     """``navgame.envs.pettingzoo.parallel_env`` with the obstacles as agents and the config's game settings."""
-    if (cfg.ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None
+    if (cfg.speed_ratios is not None or cfg.ratio_range is not None or cfg.robot is not None or cfg.base is not None
             or cfg.distance_shaping):  # fmt: skip
         raise ValueError("--ratios, --ratio-range, --robot, --base and distance_shaping need --path native")
     return pz.parallel_env(

@@ -23,9 +23,12 @@ import json
 import math
 import textwrap
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Self
+
+from navgame.compat import RENAMED
 
 __all__ = [
     "ConfigError",
@@ -36,6 +39,7 @@ __all__ = [
     "add_field_flags",
     "field_docs",
     "flag_changes",
+    "FormerFlag",
 ]
 
 
@@ -76,10 +80,29 @@ class ConfigIO:
         """Extra checks of a subclass on the coerced values (default: none)."""
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str = "config") -> Self:
-        """Build from a flat dict; unknown keys and wrong types are a :class:`ConfigError`."""
+    def current_keys(cls, d: dict[str, Any], source: str, warn: bool = True) -> dict[str, Any]:
+        """``d`` with the keys that were renamed (:data:`navgame.compat.RENAMED`, e.g. ``ratios`` ->
+        ``speed_ratios``) under their names now; with ``warn`` (a file a person wrote, not a run's saved
+        config) a FutureWarning names each; a key given under both names is a :class:`ConfigError`."""
+        names = set(cls.field_names())
+        out = dict(d)
+        for old, new in RENAMED.items():
+            if old not in out or new not in names:
+                continue
+            if new in out:
+                raise ConfigError(f"{source}: {old!r} is the former name of {new!r}; keep {new!r} only")
+            if warn:
+                warnings.warn(f"{source}: key {old!r} is now {new!r}; rename it", FutureWarning, stacklevel=3)
+            out[new] = out.pop(old)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str = "config", warn: bool = True) -> Self:
+        """Build from a flat dict; unknown keys and wrong types are a :class:`ConfigError` (renamed keys read
+        under their former names too: :meth:`current_keys`)."""
         if not isinstance(d, dict):
             raise ConfigError(f"{source}: expected a table of key = value, got {type(d).__name__}")
+        d = cls.current_keys(d, source, warn)
         names = cls.field_names()
         unknown = sorted(set(d) - set(names))
         if unknown:
@@ -111,7 +134,7 @@ class ConfigIO:
             ) from exc
         if not isinstance(data, dict) or "config" not in data:
             raise ConfigError(f"run config {str(p)!r} has no 'config' entry; it was not written by navgame")
-        return cls.from_dict(data["config"], source=str(p))
+        return cls.from_dict(data["config"], source=str(p), warn=False)
 
     @classmethod
     def layered(cls, out: str | Path, resume: bool, config_file: str | None, changes: dict[str, Any]) -> Self:
@@ -121,7 +144,7 @@ class ConfigIO:
         if resume and saved.exists():
             d.update(cls.from_json(saved).to_dict())
         if config_file:
-            table = read_toml_table(config_file, cls.TOML_TABLE)
+            table = cls.current_keys(read_toml_table(config_file, cls.TOML_TABLE), config_file)
             cls.from_dict(table, source=config_file)  # errors name the file
             d.update(table)
         return cls.from_dict({**d, **changes}, source=config_file or "command line")
@@ -171,9 +194,10 @@ class PPOConfig(ConfigIO):
     scenario: str = "swarm4"
     """Scenario name (``navgame scenarios``)."""
     speed_ratio: float = 3.0
-    """``v_robot_max / v_obstacle_max`` (without ``ratios``) and of the evaluation."""
-    ratios: list[float] | None = None
-    """Curriculum: each world draws its ratio per episode from this list (``None``: ``speed_ratio`` only)."""
+    """``v_robot_max / v_obstacle_max`` (without ``speed_ratios``) and of the evaluation."""
+    speed_ratios: list[float] | None = None
+    """Curriculum: each world draws its ratio per episode from this list (``None``: ``speed_ratio`` only;
+    formerly ``ratios``)."""
     horizon: int | None = None
     """Episode length in steps (``None``: the scenario's)."""
     # --- the run
@@ -228,8 +252,8 @@ class PPOConfig(ConfigIO):
         """Field name -> whether its value is in range (a subclass adds its own fields')."""
         return {
             "speed_ratio": self.speed_ratio > 0 and math.isfinite(self.speed_ratio),
-            "ratios": self.ratios is None
-            or (len(self.ratios) >= 1 and all(r > 0 and math.isfinite(r) for r in self.ratios)),
+            "speed_ratios": self.speed_ratios is None
+            or (len(self.speed_ratios) >= 1 and all(r > 0 and math.isfinite(r) for r in self.speed_ratios)),
             "horizon": self.horizon is None or self.horizon >= 1,
             "timesteps": self.timesteps >= 1,
             "seed": self.seed >= 0,
@@ -285,7 +309,7 @@ def _coerce(key: str, value: Any, default: Any, source: str) -> Any:
         if value is not None and not isinstance(value, str):
             raise ConfigError(f"{source}: {key} must be a spec string, got {value!r}")
         return value
-    if key in ("ratios", "ratio_range", "eval_ratios"):
+    if key in ("speed_ratios", "ratio_range", "eval_speed_ratios"):
         if value is None:
             return None
         if isinstance(value, str):
@@ -386,6 +410,25 @@ def add_field_flags(
             p.add_argument(flag, dest=f.name, default=None, type=_number(num, "None" in kind), help=help_)
         else:
             p.add_argument(flag, dest=f.name, default=None, help=help_)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    for old, new in RENAMED.items():  # former names of flags: hidden, they warn and set the new one
+        if new in names and new not in skip:
+            p.add_argument(
+                "--" + old.replace("_", "-"),
+                dest=new,
+                default=None,
+                action=FormerFlag,
+                help=argparse.SUPPRESS,
+            )
+
+
+class FormerFlag(argparse.Action):
+    """A flag's former name (:data:`navgame.compat.RENAMED`): stores the value under the new name and warns."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option_string: str | None = None) -> None:
+        new = "--" + self.dest.replace("_", "-")
+        warnings.warn(f"{option_string} is now {new}; rename it", FutureWarning, stacklevel=2)
+        setattr(namespace, self.dest, values)
 
 
 def _number(kind: Any, optional: bool) -> Any:

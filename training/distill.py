@@ -131,7 +131,7 @@ class DistillConfig(ConfigIO):
     for: navgame.policies.joint)."""
     seed: int = 0
     """Seed: training starts (100 + seed) * 1e6 + i, network initialisation."""
-    eval_ratios: list[float] = field(default_factory=lambda: [2.82842712475, 4.0, 5.65685424949])
+    eval_speed_ratios: list[float] = field(default_factory=lambda: [2.82842712475, 4.0, 5.65685424949])
     """Speed ratios of the per-round evaluation."""
     eval_episodes: int = 16
     """Evaluation starts per cell (base seed eval_seed)."""
@@ -248,7 +248,7 @@ def evaluate_student(cfg: DistillConfig, model: PPO) -> dict[str, float]:
     out: dict[str, float] = {}
     for s in bar_separated(cfg.eval_scenarios):
         for robot in bar_separated(cfg.robots):
-            for ratio in cfg.eval_ratios:
+            for ratio in cfg.eval_speed_ratios:
                 scen = make(s, speed_ratio=ratio, horizon=cfg.horizon)
                 if not fits(scen, robot):
                     continue

@@ -47,7 +47,7 @@ from training.teacher import fits
 
 __all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "train"]
 
-_UNUSED = ("scenario", "speed_ratio", "ratios", "net_arch", "activation")
+_UNUSED = ("scenario", "speed_ratio", "speed_ratios", "net_arch", "activation")
 """PPOConfig fields this trainer does not use (the policy is the init model's; the mix has its own names)."""
 
 
@@ -93,7 +93,7 @@ class JointPPOConfig(PPOConfig):
     """Total timesteps (world-steps)."""
     checkpoint_every: int = 50_000
     """Save a checkpoint every this many timesteps."""
-    eval_ratios: list[float] | None = None
+    eval_speed_ratios: list[float] | None = None
     """Speed ratios of the evaluation before and after (``None``: navgame distill's)."""
     eval_episodes: int = 16
     """Evaluation starts per cell."""
@@ -123,8 +123,8 @@ class JointPPOConfig(PPOConfig):
             eval_seed=self.eval_seed,
             eval_scenarios=self.eval_scenarios,
         )
-        if self.eval_ratios:
-            d.eval_ratios = list(self.eval_ratios)
+        if self.eval_speed_ratios:
+            d.eval_speed_ratios = list(self.eval_speed_ratios)
         return d
 
 
@@ -141,7 +141,7 @@ def make_env(cfg: JointPPOConfig, slots: int, action: str = "velocity") -> Conca
                 ObstacleVecEnv(
                     scen,
                     n_worlds=cfg.n_worlds,
-                    ratios=LogUniform(lo, hi),
+                    speed_ratios=LogUniform(lo, hi),
                     controller=robot,
                     distance_shaping=cfg.distance_shaping,
                     collision_reward=cfg.collision_reward,

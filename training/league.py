@@ -29,6 +29,7 @@ from navgame.cli import Command
 from training import commands
 from training.adversary import train_seed
 from training.adversary_config import TrainConfig
+from training.config import FormerFlag
 from training.evaluate import EvalResult, evaluate_adversary
 from training.runs import command_line
 from training.seeds import parse_seeds, run_seeds
@@ -111,7 +112,7 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
     """Run (or resume) the league of ``args``; returns the ``league.json`` content."""
     out = Path(args.out)
     check_writable(out)
-    ratios = [float(x) for x in args.eval_ratios.split(",")]
+    ratios = [float(x) for x in args.eval_speed_ratios.split(",")]
     seeds = parse_seeds(args.seeds)
     base = TrainConfig.layered(
         out,
@@ -123,7 +124,7 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
             if v is not None
         },
     )
-    if base.ratio_range is None and base.ratios is None:
+    if base.ratio_range is None and base.speed_ratios is None:
         base = base.replace(ratio_range=[min(ratios), max(ratios)])
     pool = [Member(s.strip(), "scripted") for s in args.pool.split(",") if s.strip()]
     if not pool:
@@ -151,7 +152,7 @@ def run_league(args: argparse.Namespace) -> dict[str, Any]:
         "command": _command(args),
         "robot": robot or "the scenario's",
         "scenario": base.scenario,
-        "eval_ratios": ratios,
+        "eval_speed_ratios": ratios,
         "eval_seeds": f"{EVAL_SEED}..{EVAL_SEED + args.eval_episodes - 1}",
         "pool": [{"adversary": m.spec, "origin": m.origin, "mean_capture": m.mean_capture} for m in pool],
         "strongest": {"adversary": best.spec, "origin": best.origin, "mean_capture": best.mean_capture},
@@ -168,7 +169,7 @@ _FLAGS = (
     "pool",
     "rounds",
     "seeds",
-    "eval_ratios",
+    "eval_speed_ratios",
     "eval_episodes",
 )
 
@@ -178,10 +179,11 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def add_pool_arguments(p: argparse.ArgumentParser, pool: str, ratios: str) -> None:
-    """``--pool`` (the scripted starters), ``--eval-ratios`` and ``--eval-episodes`` (the held-out payoff
+    """``--pool`` (the scripted starters), ``--eval-speed-ratios`` and ``--eval-episodes`` (the held-out payoff
     evaluation) of a league command, with its defaults."""
     p.add_argument("--pool", default=pool, help=f"scripted adversaries to start from (default {pool})")
-    p.add_argument("--eval-ratios", default=ratios, help=f"evaluation speed ratios (default {ratios})")
+    p.add_argument("--eval-speed-ratios", default=ratios, help=f"evaluation speed ratios (default {ratios})")
+    p.add_argument("--eval-ratios", dest="eval_speed_ratios", action=FormerFlag, help=argparse.SUPPRESS)
     p.add_argument("--eval-episodes", type=int, default=100, help="held-out starts per ratio (default 100)")
 
 
@@ -213,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {m['mean_capture']:.3f}  {m['adversary']}  ({m['origin']})")
     s = summary["strongest"]
     print(
-        f"strongest: {s['adversary']} (mean capture {s['mean_capture']:.3f} over ratios {summary['eval_ratios']})"
+        f"strongest: {s['adversary']} (mean capture {s['mean_capture']:.3f} over ratios {summary['eval_speed_ratios']})"
     )
     return 0
 

@@ -34,8 +34,9 @@ key                 meaning
 ``bootstrap``       bootstrap resamples for the threshold interval (default 300; 0: none)
 ``mode``            ``"grid"`` (default: every start at every ratio of ``speed_ratios``) or ``"critical"``
                     (every start's critical ratio by bisection, :mod:`navgame.bench.critical_sweep`)
-``[critical]``      critical mode only: ``ratio_min`` (default 0.25), ``ratio_max`` (8), ``rtol`` (0.01),
-                    ``probes`` (8): the bisection range, its relative tolerance and the log-spaced probe grid
+``[critical]``      critical mode only: ``ratio_range`` (default ``[0.25, 8]``; formerly ``ratio_min`` and
+                    ``ratio_max``), ``rtol`` (0.01), ``probes`` (8): the bisection range, its relative
+                    tolerance and the log-spaced probe grid
                     every start runs on first (its episodes are the grid tables' speed ratios; no
                     ``speed_ratios`` key in this mode); ``chunk_size`` then counts *starts* per chunk
 ``[overrides]``     scenario overrides (``horizon = 1200``, ``dt = 0.05``, any SimParams field, ``jitter``,
@@ -60,6 +61,7 @@ import math
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from importlib import resources
@@ -116,19 +118,25 @@ _KEYS = {
 _REQUIRED = ["controllers", "adversaries", "scenarios", "episodes"]
 MODES = ("grid", "critical")
 """The sweep modes: every start at every ratio, or every start's critical ratio by bisection."""
-_CRITICAL_DEFAULTS: dict[str, float | int] = {"ratio_min": 0.25, "ratio_max": 8.0, "rtol": 0.01, "probes": 8}
+_CRITICAL_DEFAULTS: dict[str, Any] = {"ratio_range": [0.25, 8.0], "rtol": 0.01, "probes": 8}
 _PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _GRID_AXES = {"speed_ratio", "adversary", "controller", "k"}
 
 
 @dataclass(frozen=True)
 class CriticalSettings:
-    """The ``[critical]`` table: bisection range ``[ratio_min, ratio_max]``, ``rtol`` and ``probes``."""
+    """The ``[critical]`` table: bisection range ``ratio_range = [ratio_min, ratio_max]``, ``rtol`` and
+    ``probes``."""
 
     ratio_min: float = 0.25
     ratio_max: float = 8.0
     rtol: float = 0.01
     probes: int = 8
+
+    @property
+    def ratio_range(self) -> tuple[float, float]:
+        """The bisection range ``(ratio_min, ratio_max)``."""
+        return (self.ratio_min, self.ratio_max)
 
     @property
     def grid(self) -> tuple[float, ...]:
@@ -173,7 +181,10 @@ class BenchConfig:
             overrides=ov,
         )
         if self.mode == "critical":
+            assert self.critical is not None
             del d["speed_ratios"]  # the probe grid, derived from [critical]
+            crit = d["critical"]
+            crit["ratio_range"] = [crit.pop("ratio_min"), crit.pop("ratio_max")]
         else:
             del d["critical"]
         if not self.placeholders:
@@ -265,17 +276,34 @@ def _parse_critical(raw: Any) -> CriticalSettings:
     """The ``[critical]`` table, checked (defaults: :data:`_CRITICAL_DEFAULTS`)."""
     if not isinstance(raw, dict):
         raise _fail("[critical] must be a table")
+    raw = dict(raw)
+    former = [k for k in ("ratio_min", "ratio_max") if k in raw]
+    if former:  # the range's keys before 2026-12-24
+        if "ratio_range" in raw:
+            raise _fail(
+                "[critical] ratio_min / ratio_max are the former form of ratio_range; keep ratio_range"
+            )
+        warnings.warn(
+            "[critical] ratio_min / ratio_max are now one key, ratio_range = [min, max]; rename them",
+            FutureWarning,
+            stacklevel=4,
+        )
+        lo, hi = _CRITICAL_DEFAULTS["ratio_range"]
+        raw["ratio_range"] = [raw.pop("ratio_min", lo), raw.pop("ratio_max", hi)]
     unknown = sorted(set(raw) - set(_CRITICAL_DEFAULTS))
     if unknown:
         raise _fail(f"unknown key(s) {unknown} in [critical]; known keys: {sorted(_CRITICAL_DEFAULTS)}")
     vals = {**_CRITICAL_DEFAULTS, **raw}
+    rng = vals.pop("ratio_range")
+    if not isinstance(rng, list) or len(rng) != 2:
+        raise _fail(f"[critical] ratio_range must be two numbers [min, max], got {rng!r}")
+    vals["ratio_min"], vals["ratio_max"] = rng
     for key, val in vals.items():
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-            raise _fail(f"[critical] {key} must be a finite number, got {val!r}")
+            name = f"ratio_range {rng!r}" if key.startswith("ratio_") else f"{key} {val!r}"
+            raise _fail(f"[critical] {name}: must be finite numbers")
     if not 0 < vals["ratio_min"] < vals["ratio_max"]:
-        raise _fail(
-            f"[critical] needs 0 < ratio_min < ratio_max, got {vals['ratio_min']}, {vals['ratio_max']}"
-        )
+        raise _fail(f"[critical] ratio_range needs 0 < min < max, got {rng!r}")
     if not vals["rtol"] > 0:
         raise _fail(f"[critical] rtol must be positive, got {vals['rtol']}")
     if not isinstance(vals["probes"], int) or vals["probes"] < 2:

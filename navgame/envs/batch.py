@@ -58,7 +58,9 @@ RATIO_STREAM = 31_337
 class WorldBatch:
     """The batch, per-episode seeds and per-world speed ratios; used by both VecEnvs."""
 
-    def __init__(self, scen: Scenario, n_worlds: int, ratios: RatioSpec, seed: int, controller: Any) -> None:
+    def __init__(
+        self, scen: Scenario, n_worlds: int, speed_ratios: RatioSpec, seed: int, controller: Any
+    ) -> None:
         if n_worlds < 1:
             raise ValueError(f"n_worlds must be >= 1, got {n_worlds}")
         self.scenario = scen
@@ -67,8 +69,8 @@ class WorldBatch:
         if not math.isfinite(self.ratio):
             raise ValueError("the scenario's obstacles are immobile (v_obstacle_max = 0): nothing to learn")
         self.v_robot = scen.params.v_robot_max
-        self.ratios = ratios
-        if ratios is not None and not isinstance(ratios, LogUniform):
+        self.speed_ratios = speed_ratios
+        if speed_ratios is not None and not isinstance(speed_ratios, LogUniform):
             self.ratio_list(0)  # validate now
         self.sim: BatchSim = scen.make_sim(controller)
         self.seed_base = int(seed) * SEED_STRIDE
@@ -79,10 +81,12 @@ class WorldBatch:
         self.dist_prev = np.zeros(self.B)
 
     def ratio_list(self, steps: int) -> list[float]:
-        spec = self.ratios
+        spec = self.speed_ratios
         vals = list(spec(steps) if callable(spec) else spec)  # type: ignore[arg-type]
         if not vals or not all(float(r) > 0 and math.isfinite(float(r)) for r in vals):
-            raise ValueError(f"ratios must be a non-empty list of positive finite speed ratios, got {vals}")
+            raise ValueError(
+                f"speed_ratios must be a non-empty list of positive finite speed ratios, got {vals}"
+            )
         return [float(r) for r in vals]
 
     def set_seed(self, seed: int) -> None:
@@ -97,10 +101,10 @@ class WorldBatch:
         return s
 
     def draw_ratios(self, seeds: NDArray[np.int64]) -> FloatArray:
-        if self.ratios is None:
+        if self.speed_ratios is None:
             return np.full(seeds.shape[0], self.ratio)
-        if isinstance(self.ratios, LogUniform):
-            lo, hi = math.log(self.ratios.lo), math.log(self.ratios.hi)
+        if isinstance(self.speed_ratios, LogUniform):
+            lo, hi = math.log(self.speed_ratios.lo), math.log(self.speed_ratios.hi)
             return np.exp(lo + (hi - lo) * rng.uniform(seeds, RATIO_STREAM, ()))
         vals = np.asarray(self.ratio_list(self.steps_done))
         u = rng.uniform(seeds, RATIO_STREAM, ())
@@ -130,7 +134,7 @@ class WorldBatch:
         return seeds
 
     def _set_ratios(self, idx: NDArray[np.int64], seeds: NDArray[np.int64]) -> None:
-        if self.ratios is None:
+        if self.speed_ratios is None:
             return
         self.world_ratio[idx] = self.draw_ratios(seeds)
         self.sim.set_speed_caps(idx, v_obstacle_max=self.v_robot / self.world_ratio[idx])

@@ -41,7 +41,7 @@ Infos of finished slots add ``terminal_observation`` and ``TimeLimit.truncated``
 Speed ratios
 ------------
 
-``ratios`` (a list, a callable ``steps_done -> list``, or :class:`~navgame.envs.batch.LogUniform` ``(lo, hi)``, a continuous
+``speed_ratios`` (a list, a callable ``steps_done -> list``, or :class:`~navgame.envs.batch.LogUniform` ``(lo, hi)``, a continuous
 log-uniform range) makes every world draw its speed ratio per episode
 (from the episode's seed), so one policy trains over a range of ratios. The robot's cap stays at the
 scenario's ``v_robot_max`` (at ``speed_ratio``) in every world and each world's *obstacle* cap is set to
@@ -68,7 +68,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from navgame.compat import moved
+from navgame.compat import moved, renamed
 from navgame.envs.batch import BatchVecEnv, RatioSpec, WorldBatch, finished_info
 from navgame.game import scenarios
 from navgame.game.rules import Rules
@@ -120,9 +120,10 @@ class ObstacleVecEnv(BatchVecEnv, VecEnv):
         Worlds simulated at once; ``num_envs = n_worlds * m``.
     speed_ratio:
         ``v_robot_max / v_obstacle_max`` (default: the scenario's).
-    ratios:
+    speed_ratios:
         A list of ratios each world draws from per episode, or a callable ``steps_done -> list``
-        (``steps_done`` counts world-steps of this env); ``None``: every world at ``speed_ratio``.
+        (``steps_done`` counts world-steps of this env); ``None``: every world at ``speed_ratio``. Its former
+        name ``ratios`` still works, with a FutureWarning.
     reward_shaping:
         Weight of the potential-based term ``phi_t - phi_{t-1}`` (0 switches it off).
     distance_shaping:
@@ -178,7 +179,7 @@ class ObstacleVecEnv(BatchVecEnv, VecEnv):
         scenario: str | Scenario = "swarm4",
         n_worlds: int = 16,
         speed_ratio: float | None = None,
-        ratios: RatioSpec = None,
+        speed_ratios: RatioSpec = None,
         reward_shaping: float = 0.0,
         collision_reward: float = 1.0,
         seed: int = 0,
@@ -191,7 +192,10 @@ class ObstacleVecEnv(BatchVecEnv, VecEnv):
         block_reward: float | None = None,
         joint_slots: int | None = None,
         joint_action: str = "velocity",
+        *,
+        ratios: RatioSpec = None,
     ) -> None:
+        speed_ratios = renamed("ObstacleVecEnv", "ratios", ratios, speed_ratios)
         if joint_slots is not None and (base is not None or int(joint_slots) < 1):
             raise ValueError(
                 f"joint_slots must be >= 1 and has no residual base (a joint policy plays every obstacle "
@@ -216,7 +220,7 @@ class ObstacleVecEnv(BatchVecEnv, VecEnv):
             )
         self.block_reward = None if block_reward is None else float(block_reward)
         scen = scenarios.resolve(scenario, speed_ratio, overrides)
-        self._core = WorldBatch(scen, n_worlds, ratios, seed, controller)
+        self._core = WorldBatch(scen, n_worlds, speed_ratios, seed, controller)
         p = scen.params
         self.m, self.n = p.m, p.n
         if self.m < 1:
@@ -342,7 +346,7 @@ class RobotVecEnv(BatchVecEnv, VecEnv):
         n_worlds: int = 16,
         adversary: Any = None,
         speed_ratio: float | None = None,
-        ratios: RatioSpec = None,
+        speed_ratios: RatioSpec = None,
         reward_shaping: float = 0.0,
         seed: int = 0,
         overrides: dict[str, Any] | None = None,
@@ -351,14 +355,17 @@ class RobotVecEnv(BatchVecEnv, VecEnv):
         safety_layer: float = 0.0,
         safety_k: float = DEFAULT_K,
         obstacle_slots: int | None = None,
+        *,
+        ratios: RatioSpec = None,
     ) -> None:
+        speed_ratios = renamed("RobotVecEnv", "ratios", ratios, speed_ratios)
         if obstacle_slots is not None and int(obstacle_slots) < 1:
             raise ValueError(f"obstacle_slots must be >= 1 (or None: the scenario's m), got {obstacle_slots}")
         scen = scenarios.resolve(scenario, speed_ratio, overrides)
         ctrl: Controller = ExternalController(_agent_velocity, name="rl")
         if safety_layer:
             ctrl = SafetyFilter(ctrl, layer=safety_layer, k=safety_k)
-        self._core = WorldBatch(scen, n_worlds, ratios, seed, ctrl)
+        self._core = WorldBatch(scen, n_worlds, speed_ratios, seed, ctrl)
         self.adversary = make_adversary(adversary if adversary is not None else scen.adversary)
         p = scen.params
         self.m, self.n = p.m, p.n
