@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -55,30 +54,26 @@ from baselines.geometry import GeometryFeatures
 from baselines.ppo_robot import NF_FEATURES_ATTR, OBSTACLE_SLOTS_ATTR, PPORobotController, load_robot_model
 from baselines.robot_config import RobotTrainConfig, resolve_adversary
 from baselines.robot_env import make_env, robot_env
-from navgame.cli import Command, show_progress
+from navgame.cli import Command
 from navgame.compat import moved
 from navgame.game import scenarios
 from navgame.policies import make_adversary
 from navgame.policies.controllers import SafetyFilter
 from navgame.sim.observations import robot_obs_dim, robot_obs_layout
-from training import ppo, runs
-from training.config import ConfigError, add_field_flags, flag_changes
+from training.config import flag_changes
 from training.evaluate import evaluate_robots, write_rows
 from training.imitation import clone, collect_robot_demonstrations
 from training.runs import (
     INTERRUPTED_OUTSIDE_LEARN,
-    RunFile,
-    latest_checkpoint,
-    resume_command,
-    says_how_to_resume,
-    start_or_resume,
 )
-from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed_table
+from training.trainer import Trainer
 
 __all__ = [
     "warm_start",
     "check_init_model",
     "start_from",
+    "RobotTrainer",
+    "TRAINER",
     "train",
     "evaluate",
     "add_arguments",
@@ -93,6 +88,90 @@ EVAL_SEED_BASE = 7_000_000_000
 # ------------------------------------------------------------------------------------ training
 
 
+class RobotTrainer(Trainer):
+    """``navgame train-robot``: the robot learns (:class:`training.trainer.Trainer`, this side's hooks)."""
+
+    command = "train-robot"
+    config = RobotTrainConfig
+    config_help = "TOML file with RobotTrainConfig keys"
+    tb_log_name = "ppo_robot"
+    resume_free = ("eval_episodes", "eval_speed_ratios", "eval_adversaries")
+    seed_table_title = (
+        "final evaluation of each seed's robot (capture rate pooled over its evaluation cells):"
+    )
+
+    def make_env(self, cfg: RobotTrainConfig, ckpt: Path | None) -> Any:
+        return make_env(cfg)
+
+    def prepare(self, model: Any, cfg: RobotTrainConfig, fresh: bool) -> None:
+        """The observation's settings saved with the model (``ppo:PATH`` observes the same); a fresh model
+        starts from ``init_model``'s weights or a clone of the navigation function."""
+        setattr(model, NF_FEATURES_ATTR, cfg.nf_features or None)
+        setattr(model, OBSTACLE_SLOTS_ATTR, cfg.slots())
+        if cfg.init_model and fresh:
+            start_from(model, cfg)
+        elif cfg.imitate_k and fresh:
+            warm_start(model, cfg)
+
+    def evaluate(self, cfg: RobotTrainConfig, out: Path, model_path: Path) -> dict[str, Any] | None:
+        """The robot x adversaries x ratios table (:func:`evaluate`, ``eval.csv``), printed."""
+        if cfg.eval_episodes <= 0:
+            return None
+        t0 = time.perf_counter()
+        rows = evaluate(
+            model_path,
+            cfg.scenario_list(),
+            cfg.eval_adversaries,
+            cfg.eval_speed_ratios,
+            cfg.eval_episodes,
+            out / "eval.csv",
+            safety_layer=cfg.safety_layer,
+        )
+        for r in rows:
+            print(
+                f"{r['controller']:6s} on {r['scenario']} vs {r['adversary']:18s} ratio {r['speed_ratio']:g}: capture "
+                f"{r['capture_rate']:.2f} [{r['capture_lo']:.2f}, {r['capture_hi']:.2f}], collision "
+                f"{r['collision_rate']:.2f} [{r['collision_lo']:.2f}, {r['collision_hi']:.2f}]"
+            )
+        return {"eval": rows, "eval_wall_s": round(time.perf_counter() - t0, 1)}
+
+    def evaluated(self, out: Path, cfg: RobotTrainConfig) -> bool:
+        meta = json.loads((out / "config.json").read_text()) if (out / "config.json").is_file() else {}
+        return cfg.eval_episodes <= 0 or "eval" in meta
+
+    def check(self, cfg: RobotTrainConfig) -> None:
+        """The scenarios, ``init_model`` and every adversary name, before ``--out`` exists."""
+        cfg.check_scenarios()
+        if cfg.init_model:
+            check_init_model(cfg)
+        for name in cfg.scenario_list():
+            for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:
+                make_adversary(resolve_adversary(spec, name))
+
+    def seed_counts(self, meta: dict[str, Any]) -> tuple[int, int]:
+        mine = [r for r in meta.get("eval") or [] if r.get("controller") == "ppo"]
+        return (
+            sum(int(r["capture"]) for r in mine),
+            sum(int(r["capture"]) + int(r["collision"]) + int(r["timeout"]) for r in mine),
+        )
+
+    def changes(self, args: argparse.Namespace) -> dict[str, Any]:
+        """The flags' fields; a ``--ratio-range`` replaces the ratio list unless ``--speed-ratios`` is given."""
+        changes = flag_changes(args, RobotTrainConfig)
+        if changes.get("ratio_range") is not None and "speed_ratios" not in changes:
+            changes["speed_ratios"] = None
+        return changes
+
+    def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        super().add_arguments(p)
+        p.add_argument(
+            "--progress", action="store_true", help=argparse.SUPPRESS
+        )  # the default now (old scripts)
+
+
+TRAINER = RobotTrainer()
+
+
 def train(
     cfg: RobotTrainConfig,
     out: str | Path,
@@ -101,35 +180,10 @@ def train(
     command: str | None = None,
     verbose: int = 0,
 ) -> Path:
-    """Train (or resume) the PPO robot; writes the run files into ``out``; returns ``out/model.zip``.
-
-    PPO, checkpoints, resume and the run's ``config.json`` are the training core's (:mod:`training.ppo`,
-    :mod:`training.runs`), as for ``navgame train-adversary``: checkpoints at rollout boundaries every
-    ``checkpoint_every`` timesteps, ``--resume`` continues from the latest one up to the same total.
-    """
-
-    out = Path(out)
-
-    # 1. a fresh run or the latest checkpoint
-    ckpt = start_or_resume(out, resume)
-
-    # 2. environment and model
-    env = make_env(cfg)
-    model = ppo.open_model(cfg, env, out, ckpt, verbose=verbose)
-    setattr(model, NF_FEATURES_ATTR, cfg.nf_features or None)  # saved in the zip: ppo:PATH observes them too
-    setattr(model, OBSTACLE_SLOTS_ATTR, cfg.slots())  # and observes these slots
-    if cfg.init_model and ckpt is None:
-        start_from(model, cfg)
-    elif cfg.imitate_k and ckpt is None:
-        warm_start(model, cfg)
-    run_file = RunFile(out, cfg)
-    run_file.start(command, model.num_timesteps, env.num_envs)
-
-    # 3. learn: checkpoints at rollout boundaries, outcome rates in tb, optional progress bar
-    wall = ppo.learn(model, cfg, out, progress=progress, tb_log_name="ppo_robot")
-    run_file.finish(model.num_timesteps, wall)
-    env.close()
-    return out / "model.zip"
+    """Train (or resume) the PPO robot; writes the run files into ``out``; returns ``out/model.zip``
+    (:meth:`training.trainer.Trainer.train`; the final evaluation is :meth:`RobotTrainer.evaluate`)."""
+    TRAINER.train(cfg, out, resume=resume, progress=progress, command=command, verbose=verbose)
+    return Path(out) / "model.zip"
 
 
 def check_init_model(cfg: RobotTrainConfig) -> Any:
@@ -234,116 +288,11 @@ def evaluate(
 
 # ------------------------------------------------------------------------------------------ CLI
 
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Flags of ``navgame train-robot``: one per :class:`RobotTrainConfig` field (its docstring the help; lists
-    comma-separated, ``none`` for an optional one), which override ``--config``, which overrides the
-    defaults."""
-    p.add_argument("--config", default=None, help="TOML file with RobotTrainConfig keys")
-    p.add_argument(
-        "--out", required=True, help="run directory (model.zip, config.json, checkpoints, tb, eval.csv)"
-    )
-    add_field_flags(p, RobotTrainConfig)
-    add_run_arguments(p)
-    p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the default now (old scripts)
-
-
-def config_from_args(args: argparse.Namespace) -> RobotTrainConfig:
-    """defaults < the run's saved config (with ``--resume``) < ``--config FILE`` < explicit flags (a
-    ``--ratio-range`` replaces the ratio list unless ``--ratios`` is given too)."""
-    changes = flag_changes(args, RobotTrainConfig)
-    if changes.get("ratio_range") is not None and "speed_ratios" not in changes:
-        changes["speed_ratios"] = None
-    return RobotTrainConfig.for_run(
-        args.out,
-        args.resume,
-        args.config,
-        changes,
-        getattr(args, "override", False),
-        free=("eval_episodes", "eval_speed_ratios", "eval_adversaries"),
-    )
-
-
-def command_line(args: argparse.Namespace) -> str:
-    """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    return runs.command_line("train-robot", args, ("config", *RobotTrainConfig.field_names()))
-
-
-def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
-    """One seed's run (a Ray task or a local call): trains or resumes ``out`` and evaluates its model, unless
-    that is done; returns the model path."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-    outp = Path(out)
-    cfg = RobotTrainConfig.from_dict(cfg_dict)
-    meta = json.loads((outp / "config.json").read_text()) if (outp / "config.json").is_file() else {}
-    if not (outp / "model.zip").exists() or (cfg.eval_episodes > 0 and "eval" not in meta):
-        _train_and_evaluate(cfg, outp, latest_checkpoint(outp) is not None, False, command, 0)
-    return str(outp / "model.zip")
-
-
-def run(args: argparse.Namespace) -> int:
-    """``navgame train-robot``: everything is checked (config, resume, scenario, adversaries, ``--out``) before
-    any work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume."""
-
-    try:
-        cfg = config_from_args(args)
-    except ConfigError as exc:
-        raise ValueError(str(exc)) from exc
-    cfg.check_scenarios()
-    if cfg.init_model:  # a missing, corrupt or unfitting model fails before --out exists
-        check_init_model(cfg)
-    for name in cfg.scenario_list():  # unknown names fail before --out exists
-        for spec in {*cfg.adversary_list(), *cfg.eval_adversaries}:
-            make_adversary(resolve_adversary(spec, name))
-    seeds = check_run_args(args)
-    if not seeds:
-        with says_how_to_resume(f"resume with: {resume_command('train-robot', args.out)}"):
-            _train_and_evaluate(
-                cfg, Path(args.out), args.resume, show_progress(args), command_line(args), args.verbose
-            )
-        return 0
-    done = run_seed_set(train_seed, cfg, args, seeds, command_line)
-    counts = {}
-    for sd in seeds:
-        rows = json.loads((Path(done[sd]).parent / "config.json").read_text()).get("eval") or []
-        mine = [r for r in rows if r.get("controller") == "ppo"]
-        counts[sd] = (
-            sum(int(r["capture"]) for r in mine),
-            sum(int(r["capture"]) + int(r["collision"]) + int(r["timeout"]) for r in mine),
-        )
-    print("final evaluation of each seed's robot (capture rate pooled over its evaluation cells):")
-    print("\n".join(seed_table(counts)))
-    return 0
-
-
-def _train_and_evaluate(
-    cfg: RobotTrainConfig, out: Path, resume: bool, progress: bool, command: str, verbose: int
-) -> Path:
-    """:func:`train`, then the final evaluation (``eval.csv``, the run's ``config.json``), printed."""
-
-    model = train(cfg, out, resume=resume, progress=progress, command=command, verbose=verbose)
-    meta = json.loads((out / "config.json").read_text())
-    print(f"{meta['final_timesteps']} timesteps in {meta['train_wall_s']} s of training -> {model}")
-    if cfg.eval_episodes > 0:
-        t0 = time.perf_counter()
-        rows = evaluate(
-            model,
-            cfg.scenario_list(),
-            cfg.eval_adversaries,
-            cfg.eval_speed_ratios,
-            cfg.eval_episodes,
-            out / "eval.csv",
-            safety_layer=cfg.safety_layer,
-        )
-        RunFile(out, cfg).write(eval=rows, eval_wall_s=round(time.perf_counter() - t0, 1))
-        for r in rows:
-            print(
-                f"{r['controller']:6s} on {r['scenario']} vs {r['adversary']:18s} ratio {r['speed_ratio']:g}: capture "
-                f"{r['capture_rate']:.2f} [{r['capture_lo']:.2f}, {r['capture_hi']:.2f}], collision "
-                f"{r['collision_rate']:.2f} [{r['collision_lo']:.2f}, {r['collision_hi']:.2f}]"
-            )
-    return model
+add_arguments = TRAINER.add_arguments
+config_from_args = TRAINER.config_from_args
+command_line = TRAINER.command_line
+train_seed = TRAINER.train_seed
+run = TRAINER.run
 
 
 COMMAND = Command(

@@ -26,9 +26,10 @@ import time
 import numpy as np
 
 from navgame.bench.chunks import critical_ratios
-from navgame.bench.config import SEED_STRIDE, CriticalSettings
+from navgame.bench.config import SEED_STRIDE
 from navgame.bench.critical import Status, log_grid
 from navgame.bench.critical_stats import intervals_agree, median_threshold
+from navgame.bench.ratios import CriticalSettings
 from navgame.bench.stats import fit_threshold
 from navgame.game import scenarios
 from navgame.game.rollout import rollout

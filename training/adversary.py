@@ -58,17 +58,15 @@ timestep count) up to the same total; the environments start fresh episodes.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import torch
 from stable_baselines3.common.vec_env import VecMonitor
 
-from navgame.cli import Command, show_progress
+from navgame.cli import Command
 from navgame.envs import pettingzoo as pz
 from navgame.envs.batch import LogUniform
 from navgame.envs.concat import supersuit_vec_env
@@ -83,22 +81,16 @@ from navgame.policies.learned import (
 from training import commands, ppo, runs
 from training.adversary_config import TrainConfig
 from training.callbacks import PeriodicEval
-from training.config import ConfigError, add_field_flags, flag_changes
 from training.evaluate import evaluate_adversary
 from training.imitation import clone, collect_demonstrations
-from training.runs import (
-    INTERRUPTED_OUTSIDE_LEARN,
-    RunFile,
-    latest_checkpoint,
-    resume_command,
-    says_how_to_resume,
-    start_or_resume,
-)
-from training.seeds import add_run_arguments, check_run_args, run_seed_set, seed_table
+from training.runs import INTERRUPTED_OUTSIDE_LEARN
+from training.trainer import Trainer
 
 __all__ = [
     "make_env",
     "make_residual",
+    "AdversaryTrainer",
+    "TRAINER",
     "train",
     "ship_model",
     "train_seed",
@@ -203,6 +195,73 @@ def make_residual(model: Any, cfg: TrainConfig, fresh: bool) -> None:
 # ------------------------------------------------------------------------------------ training
 
 
+class AdversaryTrainer(Trainer):
+    """``navgame train-adversary``: the obstacles learn (:class:`training.trainer.Trainer`, this side's hooks)."""
+
+    command = "train-adversary"
+    config = TrainConfig
+    config_help = "TOML file with TrainConfig keys (training/configs/)"
+    out_help = "run directory (model, checkpoints, logs)"
+    seed_table_title = (
+        "final evaluation of each seed's model (the robot's capture rate against it; lower is stronger):"
+    )
+
+    def make_env(self, cfg: TrainConfig, ckpt: Path | None) -> Any:
+        """:func:`make_env`, in VecNormalize (statistics continued from ``ckpt``) with ``normalize``."""
+        env = make_env(cfg)
+        return ppo.normalize(env, ckpt, cfg.gamma) if cfg.normalize else env
+
+    def seed_env(self, cfg: TrainConfig) -> bool:
+        return cfg.path == "native"
+
+    def prepare(self, model: Any, cfg: TrainConfig, fresh: bool) -> None:
+        """A fresh model clones ``imitate``; with ``base`` the model is marked (and a fresh one zeroed) as a
+        residual on it."""
+        if cfg.imitate and fresh:
+            warm_start(model, cfg)
+        if cfg.base is not None:
+            make_residual(model, cfg, fresh=fresh)
+
+    def callbacks(self, cfg: TrainConfig, out: Path) -> list[Any]:
+        """The deterministic policy evaluated as an adversary every ``eval_every`` timesteps (``eval.csv``,
+        ``best_model.zip``)."""
+
+        def evaluate(m: Any) -> Any:
+            return evaluate_adversary(
+                eval_policy(m),
+                cfg.scenario,
+                cfg.speed_ratio,
+                cfg.eval_episodes,
+                cfg.eval_seed,
+                cfg.horizon,
+                robot=cfg.robot,
+            )
+
+        return [PeriodicEval(evaluate, cfg.eval_every, out / "eval.csv")]
+
+    def after_learn(
+        self, model: Any, cfg: TrainConfig, out: Path, env: Any, callbacks: list[Any]
+    ) -> dict[str, Any]:
+        """The VecNormalize statistics saved, the final model evaluated (printed, and in the run file)."""
+        if cfg.normalize:
+            env.save(str(out / "vecnormalize.pkl"))
+        final = callbacks[0].evaluate_now(model)
+        if getattr(model, "_logger", None) is not None:
+            model.logger.dump(model.num_timesteps)
+        print(f"timesteps {model.num_timesteps}: {final.summary()}  -> {out / 'model.zip'}")
+        return {"final_eval": final.to_dict()}
+
+    def check(self, cfg: TrainConfig) -> None:
+        scenarios.make(cfg.scenario)  # an unknown scenario fails here, before --out is created
+
+    def seed_counts(self, meta: dict[str, Any]) -> tuple[int, int]:
+        ev = meta.get("final_eval") or {}
+        return int(ev.get("captures", 0)), int(ev.get("episodes", 0))
+
+
+TRAINER = AdversaryTrainer()
+
+
 def train(
     cfg: TrainConfig,
     out: str | Path,
@@ -211,52 +270,9 @@ def train(
     command: str | None = None,
     verbose: int = 0,
 ) -> Any:
-    """Train (or resume) a PPO adversary as ``cfg`` says; writes the run files into ``out``; returns the model."""
-
-    out = Path(out)
-
-    # 1. where do we start: a fresh run or the latest checkpoint
-    ckpt = start_or_resume(out, resume)
-
-    # 2. environments (VecNormalize statistics continue from the checkpoint's)
-    env = make_env(cfg)
-    if cfg.normalize:
-        env = ppo.normalize(env, ckpt, cfg.gamma)
-
-    # 3. the model: PPO with a small MLP shared by every obstacle
-    model = ppo.open_model(cfg, env, out, ckpt, seed_env=cfg.path == "native", verbose=verbose)
-    run_file = RunFile(out, cfg)
-    run_file.start(command, model.num_timesteps, env.num_envs)
-    if cfg.imitate and ckpt is None:
-        warm_start(model, cfg)
-    if cfg.base is not None:
-        make_residual(model, cfg, fresh=ckpt is None)
-
-    # 4. learn, evaluating the deterministic policy as an adversary every eval_every timesteps
-    def evaluate(m: Any) -> Any:
-        return evaluate_adversary(
-            eval_policy(m),
-            cfg.scenario,
-            cfg.speed_ratio,
-            cfg.eval_episodes,
-            cfg.eval_seed,
-            cfg.horizon,
-            robot=cfg.robot,
-        )
-
-    eval_cb = PeriodicEval(evaluate, cfg.eval_every, out / "eval.csv")
-    wall = ppo.learn(model, cfg, out, [eval_cb], progress=progress, tb_log_name="ppo")
-
-    # 5. the final model's evaluation
-    if cfg.normalize:
-        env.save(str(out / "vecnormalize.pkl"))
-    final = eval_cb.evaluate_now(model)
-    if getattr(model, "_logger", None) is not None:
-        model.logger.dump(model.num_timesteps)
-    run_file.finish(model.num_timesteps, wall, final_eval=final.to_dict())
-    print(f"timesteps {model.num_timesteps}: {final.summary()}  -> {out / 'model.zip'}")
-    env.close()
-    return model
+    """Train (or resume) a PPO adversary as ``cfg`` says; writes the run files into ``out``; returns the model
+    (:meth:`training.trainer.Trainer.train`)."""
+    return TRAINER.train(cfg, out, resume=resume, progress=progress, command=command, verbose=verbose)
 
 
 def warm_start(model: Any, cfg: TrainConfig) -> None:
@@ -341,67 +357,11 @@ def ship_model(
 
 # ------------------------------------------------------------------------------------------ CLI
 
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``navgame train-adversary``: one flag per :class:`TrainConfig` field (its docstring the
-    help; lists comma-separated, ``none`` for an optional one), which override ``--config``, which overrides
-    the defaults."""
-    p.add_argument("--out", required=True, help="run directory (model, checkpoints, logs)")
-    p.add_argument("--config", default=None, help="TOML file with TrainConfig keys (training/configs/)")
-    add_field_flags(p, TrainConfig)
-    add_run_arguments(p)
-
-
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """defaults < the run's saved config (with --resume) < --config FILE < explicit flags."""
-    changes = flag_changes(args, TrainConfig)
-    return TrainConfig.for_run(args.out, args.resume, args.config, changes, getattr(args, "override", False))
-
-
-def command_line(args: argparse.Namespace) -> str:
-    """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-    return runs.command_line("train-adversary", args, ("config", *TrainConfig.field_names()))
-
-
-def train_seed(cfg_dict: dict[str, Any], out: str, command: str) -> str:
-    """One seed's run (a Ray task or a local call): trains, or resumes, ``out``; returns the model path."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    outp = Path(out)
-    if not (outp / "model.zip").exists():
-        cfg = TrainConfig.from_dict(cfg_dict)
-        train(cfg, outp, resume=latest_checkpoint(outp) is not None, progress=False, command=command)
-    return str(outp / "model.zip")
-
-
-def run(args: argparse.Namespace) -> int:
-    """``navgame train-adversary``: everything is checked (config, resume, scenario, ``--out``) before any
-    work; Ctrl-C or SIGTERM keeps a checkpoint and says how to resume (:class:`training.ppo.TrainingInterrupted`)."""
-
-    try:
-        cfg = config_from_args(args)
-    except ConfigError as exc:
-        raise ValueError(str(exc)) from exc
-    scenarios.make(cfg.scenario)  # an unknown scenario fails here, before --out is created
-    seeds = check_run_args(args)
-    if not seeds:
-        with says_how_to_resume(f"resume with: {resume_command('train-adversary', args.out)}"):
-            train(
-                cfg,
-                args.out,
-                resume=args.resume,
-                progress=show_progress(args),
-                command=command_line(args),
-                verbose=args.verbose,
-            )
-        return 0
-    done = run_seed_set(train_seed, cfg, args, seeds, command_line)
-    counts = {}
-    for sd in seeds:
-        ev = json.loads((Path(done[sd]).parent / "config.json").read_text()).get("final_eval") or {}
-        counts[sd] = (int(ev.get("captures", 0)), int(ev.get("episodes", 0)))
-    print("final evaluation of each seed's model (the robot's capture rate against it; lower is stronger):")
-    print("\n".join(seed_table(counts)))
-    return 0
+add_arguments = TRAINER.add_arguments
+config_from_args = TRAINER.config_from_args
+command_line = TRAINER.command_line
+train_seed = TRAINER.train_seed
+run = TRAINER.run
 
 
 COMMAND = Command(

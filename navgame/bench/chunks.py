@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from navgame.bench.config import FORMAT_VERSION, SEED_STRIDE, BenchConfig, CriticalSettings, model_digest
+from navgame.bench.config import FORMAT_VERSION, SEED_STRIDE, BenchConfig, model_digest
 from navgame.bench.critical import CriticalRatios, Status, bisect_critical_ratios
+from navgame.bench.ratios import CriticalSettings
 from navgame.bench.tables import csv_text, episode_rows, fmt_float
 from navgame.game import scenarios
 from navgame.game.rollout import Episodes, rollout

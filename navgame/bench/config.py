@@ -57,11 +57,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 import tomllib
-import warnings
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from importlib import resources
@@ -69,7 +67,7 @@ from pathlib import Path
 from typing import Any
 
 from navgame import __version__, registry
-from navgame.bench.critical import log_grid
+from navgame.bench.ratios import CriticalSettings, fail, parse_critical, parse_speed_ratios
 from navgame.game import scenarios
 from navgame.game.rollout import rollout
 from navgame.policies import make_adversary, make_controller
@@ -79,7 +77,6 @@ __all__ = [
     "model_digest",
     "FORMAT_VERSION",
     "MODES",
-    "CriticalSettings",
     "SEED_STRIDE",
     "BenchConfig",
     "parse_config",
@@ -118,30 +115,8 @@ _KEYS = {
 _REQUIRED = ["controllers", "adversaries", "scenarios", "episodes"]
 MODES = ("grid", "critical")
 """The sweep modes: every start at every ratio, or every start's critical ratio by bisection."""
-_CRITICAL_DEFAULTS: dict[str, Any] = {"ratio_range": [0.25, 8.0], "rtol": 0.01, "probes": 8}
 _PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _GRID_AXES = {"speed_ratio", "adversary", "controller", "k"}
-
-
-@dataclass(frozen=True)
-class CriticalSettings:
-    """The ``[critical]`` table: bisection range ``ratio_range = [ratio_min, ratio_max]``, ``rtol`` and
-    ``probes``."""
-
-    ratio_min: float = 0.25
-    ratio_max: float = 8.0
-    rtol: float = 0.01
-    probes: int = 8
-
-    @property
-    def ratio_range(self) -> tuple[float, float]:
-        """The bisection range ``(ratio_min, ratio_max)``."""
-        return (self.ratio_min, self.ratio_max)
-
-    @property
-    def grid(self) -> tuple[float, ...]:
-        """The probe ratios (:func:`navgame.bench.critical.log_grid`): the grid tables' speed ratios."""
-        return tuple(float(r) for r in log_grid(self.ratio_min, self.ratio_max, self.probes))
 
 
 @dataclass(frozen=True)
@@ -272,78 +247,17 @@ def _placeholder_text(value: Any) -> str:
     return str(value)
 
 
-def _parse_critical(raw: Any) -> CriticalSettings:
-    """The ``[critical]`` table, checked (defaults: :data:`_CRITICAL_DEFAULTS`)."""
-    if not isinstance(raw, dict):
-        raise _fail("[critical] must be a table")
-    raw = dict(raw)
-    former = [k for k in ("ratio_min", "ratio_max") if k in raw]
-    if former:  # the range's keys before 2026-12-24
-        if "ratio_range" in raw:
-            raise _fail(
-                "[critical] ratio_min / ratio_max are the former form of ratio_range; keep ratio_range"
-            )
-        warnings.warn(
-            "[critical] ratio_min / ratio_max are now one key, ratio_range = [min, max]; rename them",
-            FutureWarning,
-            stacklevel=4,
-        )
-        lo, hi = _CRITICAL_DEFAULTS["ratio_range"]
-        raw["ratio_range"] = [raw.pop("ratio_min", lo), raw.pop("ratio_max", hi)]
-    unknown = sorted(set(raw) - set(_CRITICAL_DEFAULTS))
-    if unknown:
-        raise _fail(f"unknown key(s) {unknown} in [critical]; known keys: {sorted(_CRITICAL_DEFAULTS)}")
-    vals = {**_CRITICAL_DEFAULTS, **raw}
-    rng = vals.pop("ratio_range")
-    if not isinstance(rng, list) or len(rng) != 2:
-        raise _fail(f"[critical] ratio_range must be two numbers [min, max], got {rng!r}")
-    vals["ratio_min"], vals["ratio_max"] = rng
-    for key, val in vals.items():
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-            name = f"ratio_range {rng!r}" if key.startswith("ratio_") else f"{key} {val!r}"
-            raise _fail(f"[critical] {name}: must be finite numbers")
-    if not 0 < vals["ratio_min"] < vals["ratio_max"]:
-        raise _fail(f"[critical] ratio_range needs 0 < min < max, got {rng!r}")
-    if not vals["rtol"] > 0:
-        raise _fail(f"[critical] rtol must be positive, got {vals['rtol']}")
-    if not isinstance(vals["probes"], int) or vals["probes"] < 2:
-        raise _fail(f"[critical] probes must be an integer >= 2, got {vals['probes']!r}")
-    return CriticalSettings(
-        float(vals["ratio_min"]), float(vals["ratio_max"]), float(vals["rtol"]), int(vals["probes"])
-    )
-
-
 def _parse_placeholders(raw: dict[str, Any], lists: dict[str, tuple[str, ...]]) -> dict[str, dict[str, Any]]:
     """The ``[placeholders]`` sub-tables, checked against the specs that use them."""
     for scen, table in raw.items():
         if scen not in lists["scenarios"] or not isinstance(table, dict):
-            raise _fail(f"[placeholders.{scen}] must be a table for a scenario in {lists['scenarios']}")
+            raise fail(f"[placeholders.{scen}] must be a table for a scenario in {lists['scenarios']}")
     used = {n for key in ("controllers", "adversaries") for v in lists[key] for n in _PLACEHOLDER.findall(v)}
     for scen in lists["scenarios"]:
         missing = sorted(used - set(raw.get(scen, {})))
         if missing:
-            raise _fail(f"placeholder(s) {missing} used in a spec but not set in [placeholders.{scen}]")
+            raise fail(f"placeholder(s) {missing} used in a spec but not set in [placeholders.{scen}]")
     return {k: dict(raw[k]) for k in lists["scenarios"] if k in raw}
-
-
-def _parse_ratios(raw: Any) -> list[float]:
-    """``speed_ratios``: a non-empty list of distinct positive finite numbers."""
-    if not raw:
-        raise _fail("'speed_ratios' is empty: the grid needs at least one ratio")
-    ratios: list[float] = []
-    for r in raw:
-        if isinstance(r, bool) or not isinstance(r, (int, float)):
-            raise _fail(f"speed ratios must be numbers, got {r!r}")
-        if not (r > 0 and math.isfinite(r)):
-            raise _fail(f"speed ratios must be positive and finite, got {r!r}")
-        ratios.append(float(r))
-    if len(set(ratios)) != len(ratios):
-        raise _fail(f"'speed_ratios' has duplicate entries: {ratios}")
-    return ratios
-
-
-def _fail(msg: str) -> ValueError:
-    return ValueError(f"bad bench config: {msg}")
 
 
 def parse_config(raw: dict[str, Any], name: str = "custom") -> BenchConfig:
@@ -352,76 +266,76 @@ def parse_config(raw: dict[str, Any], name: str = "custom") -> BenchConfig:
     Does not construct controllers, adversaries or scenarios; :func:`validate` does.
     """
     if not isinstance(raw, dict):
-        raise _fail("expected a table of keys")
+        raise fail("expected a table of keys")
     unknown = sorted(set(raw) - set(_KEYS))
     if unknown:
-        raise _fail(f"unknown key(s) {unknown}; known keys: {sorted(_KEYS)}")
+        raise fail(f"unknown key(s) {unknown}; known keys: {sorted(_KEYS)}")
     missing = [k for k in _REQUIRED if k not in raw]
     if missing:
-        raise _fail(f"missing key(s) {missing}")
+        raise fail(f"missing key(s) {missing}")
     for key, typ in _KEYS.items():
         if key in raw:
             val = raw[key]
             ok = isinstance(val, typ) and not (typ is int and isinstance(val, bool))
             if not ok:
-                raise _fail(f"{key!r} must be a {typ.__name__}, got {type(val).__name__} {val!r}")
+                raise fail(f"{key!r} must be a {typ.__name__}, got {type(val).__name__} {val!r}")
     lists: dict[str, tuple[str, ...]] = {}
     for key in ("controllers", "adversaries", "scenarios"):
         vals = raw[key]
         if not vals:
-            raise _fail(f"{key!r} is empty: the grid needs at least one entry")
+            raise fail(f"{key!r} is empty: the grid needs at least one entry")
         if not all(isinstance(v, str) and v.strip() for v in vals):
-            raise _fail(f"{key!r} must be a list of non-empty strings, got {vals!r}")
+            raise fail(f"{key!r} must be a list of non-empty strings, got {vals!r}")
         vals = [v.strip() for v in vals]
         if len(set(vals)) != len(vals):
-            raise _fail(f"{key!r} has duplicate entries: {vals!r}")
+            raise fail(f"{key!r} has duplicate entries: {vals!r}")
         lists[key] = tuple(vals)
     mode = raw.get("mode", "grid")
     if mode not in MODES:
-        raise _fail(f"'mode' must be one of {list(MODES)}, got {mode!r}")
+        raise fail(f"'mode' must be one of {list(MODES)}, got {mode!r}")
     critical: CriticalSettings | None = None
     if mode == "critical":
         if "speed_ratios" in raw:
-            raise _fail("critical mode takes no 'speed_ratios': its probe ratios come from [critical]")
-        critical = _parse_critical(raw.get("critical", {}))
+            raise fail("critical mode takes no 'speed_ratios': its probe ratios come from [critical]")
+        critical = parse_critical(raw.get("critical", {}))
         ratios = list(critical.grid)
     else:
         if "critical" in raw:
-            raise _fail('[critical] applies to mode = "critical" only')
+            raise fail('[critical] applies to mode = "critical" only')
         if "speed_ratios" not in raw:
-            raise _fail("missing key(s) ['speed_ratios']")
-        ratios = _parse_ratios(raw["speed_ratios"])
+            raise fail("missing key(s) ['speed_ratios']")
+        ratios = parse_speed_ratios(raw["speed_ratios"])
     placeholders = _parse_placeholders(raw.get("placeholders", {}), lists)
     episodes = raw["episodes"]
     if not 1 <= episodes <= SEED_STRIDE:
-        raise _fail(f"'episodes' must be between 1 and {SEED_STRIDE}, got {episodes}")
+        raise fail(f"'episodes' must be between 1 and {SEED_STRIDE}, got {episodes}")
     seed = raw.get("seed", 0)
     if seed < 0 or seed > (2**62) // SEED_STRIDE:
-        raise _fail(f"'seed' must be a non-negative integer below {(2**62) // SEED_STRIDE}, got {seed}")
+        raise fail(f"'seed' must be a non-negative integer below {(2**62) // SEED_STRIDE}, got {seed}")
     chunk = raw.get("chunk_size", 256)
     if chunk < 1:
-        raise _fail(f"'chunk_size' must be >= 1, got {chunk}")
+        raise fail(f"'chunk_size' must be >= 1, got {chunk}")
     boot = raw.get("bootstrap", 300)
     if boot < 0:
-        raise _fail(f"'bootstrap' must be >= 0, got {boot}")
+        raise fail(f"'bootstrap' must be >= 0, got {boot}")
     common: dict[str, Any] = {}
     specific: dict[str, dict[str, Any]] = {}
     for key, val in raw.get("overrides", {}).items():
         if isinstance(val, dict):
             if key not in lists["scenarios"]:
-                raise _fail(
+                raise fail(
                     f"[overrides.{key}] names a scenario that is not in 'scenarios' {lists['scenarios']}"
                 )
             for k2 in val:
                 if isinstance(val[k2], dict):
-                    raise _fail(f"[overrides.{key}.{k2}]: overrides nest one level only")
+                    raise fail(f"[overrides.{key}.{k2}]: overrides nest one level only")
             specific[key] = dict(val)
         else:
             common[key] = val
     for where, ov in [("overrides", common)] + [(f"overrides.{k}", v) for k, v in specific.items()]:
         bad = sorted(set(ov) & _GRID_AXES)
         if bad:
-            raise _fail(
+            raise fail(
                 f"[{where}] sets {bad}: speed ratio, adversary and controller are grid axes; set them with "
                 "'speed_ratios', 'adversaries' and 'controllers' (k with e.g. 'navfn:k=50')"
             )
@@ -494,23 +408,23 @@ def validate(cfg: BenchConfig) -> None:
             try:
                 make_controller(spec)
             except Exception as exc:  # noqa: BLE001 - re-raised with the entry named
-                raise _fail(f"controller {spec!r}: {exc}") from exc
+                raise fail(f"controller {spec!r}: {exc}") from exc
         for spec in cfg.specs("adversary", name):
             try:
                 make_adversary(spec)
             except Exception as exc:  # noqa: BLE001
-                raise _fail(f"adversary {spec!r}: {exc}") from exc
+                raise fail(f"adversary {spec!r}: {exc}") from exc
     for name in cfg.scenarios:
         kw = cfg.scenario_kwargs(name)
         for r in cfg.speed_ratios:
             try:
                 sc = scenarios.make(name, speed_ratio=r, **kw)
             except Exception as exc:  # noqa: BLE001
-                raise _fail(f"scenario {name!r} with overrides {kw} at speed ratio {r:g}: {exc}") from exc
+                raise fail(f"scenario {name!r} with overrides {kw} at speed ratio {r:g}: {exc}") from exc
         try:
             sc.sample_start([cfg.seed * SEED_STRIDE])
         except Exception as exc:  # noqa: BLE001
-            raise _fail(f"scenario {name!r}: cannot sample a start: {exc}") from exc
+            raise fail(f"scenario {name!r}: cannot sample a start: {exc}") from exc
         # a learned policy must fit the scenario (its observation size): one step of one world tells
         for kind, specs in (
             ("controller", cfg.specs("controller", name)),
@@ -523,4 +437,4 @@ def validate(cfg: BenchConfig) -> None:
                     rollout(sc, spec if kind == "controller" else None, spec if kind == "adversary" else None,
                             [cfg.seed * SEED_STRIDE], max_steps=1)  # fmt: skip
                 except ValueError as exc:
-                    raise _fail(f"{kind} {spec!r} on scenario {name!r}: {exc}") from exc
+                    raise fail(f"{kind} {spec!r} on scenario {name!r}: {exc}") from exc
