@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 from training.adversary_config import TrainConfig
 from training.config import ConfigError
@@ -72,6 +73,24 @@ def test_wilson_interval() -> None:
 
 
 # ------------------------------------------------------------------------------- train, resume
+
+
+def test_seed_set_in_parallel_trains_each_seed_as_alone(tmp_path: Path) -> None:
+    """``--seeds 0-1 --jobs 2`` trains the seeds in two worker processes; each seed's model is the one a run
+    of that seed alone gives, bit for bit, and the set's table is printed."""
+    from stable_baselines3 import PPO
+
+    from training.adversary import run
+
+    tiny = ("--config", str(TINY), "--timesteps", "128", "--eval-episodes", "2", "--no-progress")
+    assert run(_args(*tiny, "--out", str(tmp_path / "set"), "--seeds", "0-1", "--jobs", "2")) == 0
+    assert run(_args(*tiny, "--out", str(tmp_path / "alone"), "--seed", "1")) == 0
+    a = PPO.load(tmp_path / "set" / "seed-1" / "model.zip").policy.state_dict()
+    b = PPO.load(tmp_path / "alone" / "model.zip").policy.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / "set" / "seed-0" / "model.zip").exists()
+    with pytest.raises(ValueError, match="--jobs"):
+        run(_args(*tiny, "--out", str(tmp_path / "bad"), "--seeds", "0-1", "--jobs", "0"))
 
 
 def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:

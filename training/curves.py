@@ -86,11 +86,15 @@ def plot_curves(
         for ax, tag in zip(axes[0], tags):
             ax.set_xlabel("training steps")
             ax.set_ylabel(tag.split("/")[-1].replace("_", " "))
-            ax.set_ylim(-0.02, 1.02)
+            if tag.endswith(
+                "_rate"
+            ):  # rates share the unit interval; rewards and losses keep their own range
+                ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
         handles, labels = axes[0][0].get_legend_handles_labels()
         if handles:
-            fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 3), frameon=False)
+            ncol = min(len(handles), 3) if sum(map(len, labels)) < 100 else 1  # long labels: one per line
+            fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
         paths = style.save(fig, out)
     return paths
 

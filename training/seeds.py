@@ -1,4 +1,5 @@
-"""One training run per seed (``--seeds 0-7``), one after another here or as Ray tasks.
+"""One training run per seed (``--seeds 0-7``): one after another here, ``--jobs N`` at a time in worker
+processes here, or as Ray tasks.
 
 Each seed's run lives in ``OUT/seed-S`` with its own checkpoints and logs; a finished run
 (``OUT/seed-S/model.zip``) is skipped and an interrupted one resumes, so rerunning the command completes a set.
@@ -9,8 +10,10 @@ spread (standard deviation, min-max) across seeds.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import statistics
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +51,9 @@ def check_run_args(args: argparse.Namespace) -> list[int] | None:
     seeds = parse_seeds(args.seeds) if getattr(args, "seeds", None) else None
     if seeds and args.resume:
         raise ValueError("--seeds resumes interrupted runs by itself; drop --resume")
+    jobs = getattr(args, "jobs", None)
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {jobs}")
     if not seeds and getattr(args, "backend", "local") == "ray":
         raise ValueError("--backend ray runs several seeds: add --seeds, e.g. --seeds 0-7")
     check_writable(Path(args.out))
@@ -62,7 +68,8 @@ def run_seeds(
     address: str | None = None,
     jobs: int | None = None,
 ) -> dict[int, str]:
-    """Run ``train_one(*task)`` for each seed's task, here in turn (``local``) or as Ray tasks (``ray``);
+    """Run ``train_one(*task)`` for each seed's task, here (``local``: in turn, or ``jobs`` at a time in
+    worker processes) or as Ray tasks (``ray``, ``jobs`` CPUs of a local Ray);
     ``train_one`` is a module-level function (Ray pickles it by name) that returns the model's path.
     Returns seed -> model path."""
     done: dict[int, str] = {}
@@ -74,6 +81,16 @@ def run_seeds(
             num_cpus=jobs,
             on_result=lambda i, path: done.__setitem__(seeds[i], path),
         )
+    elif jobs is not None and jobs > 1 and len(tasks) > 1:
+        # fresh interpreters (spawn): torch and numba are not fork-safe once used; a Ctrl-C reaches the workers
+        # too, each saves its checkpoint, and a rerun resumes every seed
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as pool:
+            futures = {pool.submit(train_one, *task): sd for sd, task in zip(seeds, tasks, strict=True)}
+            for fut in as_completed(futures):
+                done[futures[fut]] = fut.result()
+                print(f"seed {futures[fut]}: {done[futures[fut]]}")
+        done = {sd: done[sd] for sd in seeds}
     else:
         for sd, task in zip(seeds, tasks, strict=True):
             done[sd] = train_one(*task)
@@ -148,7 +165,14 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "--backend",
         choices=["local", "ray"],
         default="local",
-        help="run --seeds one after another here (local) or as Ray tasks (ray; pip install -e '.[ray]')",
+        help="run --seeds here (local: one after another, or --jobs at a time) or as Ray tasks (ray; "
+        "pip install -e '.[ray]')",
     )
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--jobs", type=int, default=None, help="local Ray CPUs (default: all cores)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="seeds trained at once (local: worker processes, default 1; ray: the local Ray's CPUs, default "
+        "all cores)",
+    )
