@@ -35,6 +35,9 @@ contenders run ``--repeats`` times in turn and the table shows each one's median
 the drift leaves alone. Takes a few minutes::
 
     OMP_NUM_THREADS=1 python benchmarks/train_throughput.py [--side robot] [--iters 4] [--repeats 3]
+
+``--activations`` only times a forward and backward pass of a (1024, 64) activation, tanh against ReLU (why
+the trainers default to ReLU: torch's CPU tanh is not vectorised in this build).
 """
 
 from __future__ import annotations
@@ -146,7 +149,7 @@ def robot_supersuit() -> tuple[Any, Any, bool]:
     pe = pz.parallel_env(cfg.scenario, robot_agent=True, adversary=mix, speed_ratio=cfg.speed_ratio)
     venv: Any = VecMonitor(supersuit_vec_env(pe, n_copies=cfg.n_worlds, seed=cfg.seed))
     if cfg.progress_shaping:
-        venv = progress_shaping(venv, pe.n, cfg.progress_shaping)
+        venv = progress_shaping(venv, cfg.observed()[1], cfg.progress_shaping)
     return cfg, venv, False
 
 
@@ -168,6 +171,26 @@ ROBOT = [
 
 
 # ----------------------------------------------------------------------------------------- measuring
+
+
+def activations(reps: int = 500) -> None:
+    """Forward + backward of a (1024, 64) activation, microseconds per pass, best of 3 rounds."""
+    import torch
+
+    torch.set_num_threads(1)
+    x = torch.randn(1024, 64, requires_grad=True)
+    g = torch.randn(1024, 64)
+    times = {}
+    for name, f in (("tanh", torch.tanh), ("relu", torch.relu), ("sigmoid", torch.sigmoid)):
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            for _ in range(reps):
+                f(x).backward(g)
+            best = min(best, (time.perf_counter() - t) / reps * 1e6)
+        times[name] = best
+        print(f"{name:8s} {best:7.1f} us per forward + backward of (1024, 64)")
+    print(f"tanh / relu: {times['tanh'] / times['relu']:.1f}x")
 
 
 def measure(make: Callable[[], tuple[Any, Any, bool]], iters: int) -> dict[str, float]:
@@ -200,7 +223,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iters", type=int, default=4, help="measured PPO iterations (after one warm-up)")
     ap.add_argument("--repeats", type=int, default=3, help="rounds over the contenders (the median is shown)")
     ap.add_argument("--check-peers", action="store_true", help="only build the peers' vec envs, then exit")
+    ap.add_argument("--activations", action="store_true", help="only time tanh against ReLU, then exit")
     args = ap.parse_args(argv)
+    if args.activations:
+        activations()
+        return 0
     sys.path.insert(0, str(ROOT))  # training/ and baselines/ from this checkout
 
     try:

@@ -56,3 +56,17 @@ def test_api_tests_do_not_warn_about_infinite_bounds() -> None:
         api_test(aec_env(scenario="swarm4", max_steps=40), num_cycles=60)  # this one checked the bounds
         state_test(aec_env(scenario="swarm4", max_steps=40), aec_env(scenario="swarm4", max_steps=40))
     assert _bound_warnings(caught) == []
+
+
+def test_training_throughput_peer_builds() -> None:
+    """``benchmarks/train_throughput.py --side robot --check-peers`` builds the SuperSuit peer of the robot
+    trainer (the same game through navgame's PettingZoo env) without error."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "train_throughput.py"
+    spec = importlib.util.spec_from_file_location("train_throughput", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--side", "robot", "--check-peers"]) == 0
