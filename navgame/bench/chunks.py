@@ -221,13 +221,15 @@ def _adversary(spec: str) -> Adversary:
 
 
 def simulate_chunk(ch: Chunk) -> str:
-    """Run one grid chunk's episodes through :func:`navgame.game.rollout.rollout` (one batch) and return its
+    """Run one grid chunk's episodes through :func:`navgame.game.rollout.rollout` (one batch, the chunk's ratio
+    as every world's obstacle speed cap ``v_robot_max / ratio``: the one mechanism of the ratio) and return its
     CSV rows (``EPISODE_COLUMNS``, no header)."""
-    sc = scenarios.make(ch.scenario, speed_ratio=ch.speed_ratio, **ch.overrides)
+    sc = scenarios.make(ch.scenario, **ch.overrides)
     episodes = np.arange(ch.start, ch.stop, dtype=np.int64)
     seeds = ch.seed * SEED_STRIDE + episodes
-    ep = rollout(sc, _controller(ch.controller), _adversary(ch.adversary), seeds)
     ratios = np.full(seeds.size, ch.speed_ratio)
+    caps = sc.params.v_robot_max / ratios  # the ratio as per-world caps, as in critical mode and the envs
+    ep = rollout(sc, _controller(ch.controller), _adversary(ch.adversary), seeds, v_obstacle_max=caps)
     return csv_text(None, episode_rows(ch.controller, ch.adversary, ch.scenario, ratios, episodes, ep))
 
 
