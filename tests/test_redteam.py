@@ -410,3 +410,30 @@ def test_trap_score_stop_times_park_the_obstacles():
 
     assert score(vel, np.zeros(4)) == score(np.zeros((4, 2)), np.full(4, 4.0))
     assert score(vel, np.full(4, 4.0)) == score(vel, np.full(4, 1e9))
+
+
+def test_slot_assignment_is_the_cheapest_permutation() -> None:
+    """The formations' slot assignment (compiled) picks, per world, the permutation of least weighted cost
+    sum_j w_j |obstacle_perm(j) - slot_j|^power: checked against brute force in plain
+    Python over every permutation, for 1-5 obstacles, powers 1, 1.5 and 2, and slots that coincide with the
+    obstacles (ties)."""
+    import itertools
+    import math
+
+    rng = np.random.default_rng(3)
+    for trial in range(60):
+        m, B = int(rng.integers(1, 6)), int(rng.integers(1, 9))
+        pos = rng.normal(size=(B, m, 2))
+        ref = pos[:, rng.permutation(m)].copy() if trial % 3 == 0 else rng.normal(size=(B, m, 2))
+        w = rng.uniform(0.1, 3.0, m)
+        for power in (1.0, 1.5, 2.0):
+            got = F._best_assignment(pos, ref, w, power)  # noqa: SLF001 - the function under test
+            for b in range(B):
+                costs = [
+                    (sum(w[j] * math.dist(pos[b, p[j]], ref[b, j]) ** power for j in range(m)), p)
+                    for p in itertools.permutations(range(m))
+                ]
+                best = min(c for c, _ in costs)
+                # the chosen permutation is a cheapest one (to rounding)
+                chosen = next(c for c, p in costs if list(p) == list(got[b]))
+                assert chosen <= best * (1 + 1e-12) + 1e-300

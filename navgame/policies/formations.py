@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from navgame.policies.adversaries import Adversary, track
@@ -36,17 +37,52 @@ def _wrap(a):
 _PERMS: dict[int, np.ndarray] = {}
 
 
-def _best_assignment(pos, ref, weights, power=2.0):
-    """perm (B, m): slot j gets obstacle perm[b, j], minimising sum_j w_j |pos - ref_j|^power (all m!)."""
-    B, m, _ = pos.shape
+def _perms(m: int) -> np.ndarray:
+    """Every permutation of ``range(m)``, (m!, m), in itertools order."""
     if m not in _PERMS:
         _PERMS[m] = np.array(list(itertools.permutations(range(m))), dtype=np.int64)
-    perms = _PERMS[m]
-    d = np.linalg.norm(pos[:, None, :, :] - ref[:, :, None, :], axis=-1)  # (B, slot, obstacle)
-    cost = np.zeros((B, perms.shape[0]))
-    for j in range(m):
-        cost += weights[j] * d[:, j, :][:, perms[:, j]] ** power
-    return perms[np.argmin(cost, axis=1)]
+    return _PERMS[m]
+
+
+@numba.njit(cache=True)
+def _argmin_cost(pos, ref, weights, power, perms):  # pragma: no cover - compiled
+    """perm index (B,) minimising sum_j w_j |pos_perm[j] - ref_j|^power; the numpy expression's operations in its
+    order (the distance as sqrt(dx^2 + dy^2 ...), the terms added j = 0, 1, ...), so the same bits; ties: the
+    first permutation."""
+    B, m, n = pos.shape
+    P = perms.shape[0]
+    out = np.empty(B, np.int64)
+    d = np.empty((m, m))
+    for b in range(B):
+        for j in range(m):
+            for i in range(m):
+                acc = 0.0
+                for k in range(n):
+                    t = pos[b, i, k] - ref[b, j, k]
+                    acc += t * t
+                d[j, i] = np.sqrt(acc)
+        best = 0
+        best_cost = np.inf
+        for q in range(P):
+            c = 0.0
+            for j in range(m):
+                x = d[j, perms[q, j]]
+                c += weights[j] * (x * x if power == 2.0 else x**power)
+            if c < best_cost:
+                best_cost = c
+                best = q
+        out[b] = best
+    return out
+
+
+def _best_assignment(pos, ref, weights, power=2.0):
+    """perm (B, m): slot j gets obstacle perm[b, j], minimising sum_j w_j |pos - ref_j|^power (all m!)."""
+    perms = _perms(pos.shape[1])
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    idx = _argmin_cost(
+        np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(ref, np.float64), w, float(power), perms
+    )
+    return perms[idx]
 
 
 def assign_slots(pos, slots, weights, power=2.0):
