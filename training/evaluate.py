@@ -19,15 +19,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from navgame.bench.stats import wilson_interval
 from navgame.game import scenarios
 from navgame.game.rollout import Episodes, rollout
-from navgame.game.scenarios import Scenario
 from navgame.policies import Adversary, Controller
 from navgame.policies.learned import PolicyAdversary
 
-__all__ = ["EvalResult", "game", "evaluate_adversary", "evaluate_robot", "evaluate_robots", "write_rows"]
+__all__ = ["EvalResult", "play", "evaluate_adversary", "evaluate_robot", "evaluate_robots", "write_rows"]
 
 
 @dataclass(frozen=True)
@@ -124,12 +124,24 @@ class EvalResult:
         )
 
 
-def game(scenario: str, speed_ratio: float, horizon: int | None = None, **overrides: Any) -> Scenario:
-    """Scenario ``scenario`` at ``speed_ratio`` (and ``horizon``, and further scenario overrides, if given)."""
-    ov: dict[str, Any] = {**overrides, "speed_ratio": float(speed_ratio)}
+def play(
+    scenario: str,
+    speed_ratio: float,
+    horizon: int | None,
+    robot: str | Controller | None,
+    adversary: Any,
+    seeds: NDArray[np.int64],
+    **overrides: Any,
+) -> Episodes:
+    """The episodes ``seeds`` of ``scenario`` (with ``horizon`` and further scenario overrides, if given) at
+    ``speed_ratio``, played as every world's obstacle cap ``v_robot_max / speed_ratio``: the one mechanism of
+    the ratio, as in the benchmark and the envs."""
+    ov: dict[str, Any] = dict(overrides)
     if horizon is not None:
         ov["horizon"] = int(horizon)
-    return scenarios.make(scenario, **ov)
+    sc = scenarios.make(scenario, **ov)
+    caps = np.full(seeds.shape[0], sc.params.v_robot_max / float(speed_ratio))
+    return rollout(sc, robot, adversary, seeds, v_obstacle_max=caps)
 
 
 def _seeds(seed: int, episodes: int) -> np.ndarray[Any, np.dtype[np.int64]]:
@@ -159,8 +171,9 @@ def evaluate_adversary(
         if isinstance(adversary, str | Adversary)
         else PolicyAdversary(adversary, deterministic=True)
     )
-    sc = game(scenario, speed_ratio, horizon, **overrides)
-    return EvalResult.of(rollout(sc, robot, adv, _seeds(seed, episodes)))
+    return EvalResult.of(
+        play(scenario, speed_ratio, horizon, robot, adv, _seeds(seed, episodes), **overrides)
+    )
 
 
 def evaluate_robot(
@@ -174,8 +187,7 @@ def evaluate_robot(
 ) -> EvalResult:
     """``episodes`` games of ``scenario`` (with its target motion) at ``speed_ratio`` in one batch: the robot
     ``controller`` against ``adversary``."""
-    sc = game(scenario, speed_ratio, horizon)
-    return EvalResult.of(rollout(sc, controller, adversary, _seeds(seed, episodes)))
+    return EvalResult.of(play(scenario, speed_ratio, horizon, controller, adversary, _seeds(seed, episodes)))
 
 
 def evaluate_robots(
