@@ -173,27 +173,29 @@ def test_supersuit_path_trains(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ shipped model
 
 
-def test_shipped_model_reproduces_its_capture_rate() -> None:
-    """Every shipped adversary, re-evaluated on the first 100 of the 200 held-out starts its .json reports,
-    lands in the interval it reports (against the robot it was trained to beat); one that claims to beat its
-    baseline does."""
+def test_adversaries_are_shipped() -> None:
+    assert sorted(MODELS.glob("*.json")), "no shipped model in training/models"
+
+
+@pytest.mark.parametrize("card", sorted(MODELS.glob("*.json")), ids=lambda p: p.stem)
+def test_shipped_model_reproduces_its_capture_rate(card: Path) -> None:
+    """Every shipped adversary (one test each, so the workers share them), re-evaluated on the first 100 of the
+    200 held-out starts its .json reports, lands in the interval it reports (against the robot it was trained to
+    beat); one that claims to beat its baseline does."""
     from training.evaluate import evaluate_adversary
 
-    metas = sorted(MODELS.glob("*.json"))
-    assert metas, "no shipped model in training/models"
-    for f in metas:
-        meta = json.loads(f.read_text())
-        model = MODELS / meta["model"]
-        assert model.exists() and model.stat().st_size <= 1 << 20  # at most 1 MiB
-        ev = meta["evaluation"]
-        res = evaluate_adversary(
-            f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"],
-            robot=meta.get("robot"), **meta.get("evaluation_overrides", {}),
-        )  # fmt: skip
-        lo, hi = ev["capture_ci95"]
-        assert lo <= res.capture_rate <= hi, (f.name, res.summary(), (lo, hi))
-        if meta.get("beats_baseline"):
-            assert res.capture_rate < ev["baseline"]["capture_ci95"][0]
+    meta = json.loads(card.read_text())
+    model = MODELS / meta["model"]
+    assert model.exists() and model.stat().st_size <= 1 << 20  # at most 1 MiB
+    ev = meta["evaluation"]
+    res = evaluate_adversary(
+        f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"],
+        robot=meta.get("robot"), **meta.get("evaluation_overrides", {}),
+    )  # fmt: skip
+    lo, hi = ev["capture_ci95"]
+    assert lo <= res.capture_rate <= hi, (card.name, res.summary(), (lo, hi))
+    if meta.get("beats_baseline"):
+        assert res.capture_rate < ev["baseline"]["capture_ci95"][0]
 
 
 # ------------------------------------------------------------------------- interruption, --resume checks
