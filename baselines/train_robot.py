@@ -135,7 +135,7 @@ class RobotTrainer(Trainer):
             )
         return {"eval": rows, "eval_wall_s": round(time.perf_counter() - t0, 1)}
 
-    def evaluated(self, out: Path, cfg: RobotTrainConfig) -> bool:
+    def evaluated(self, cfg: RobotTrainConfig, out: Path) -> bool:
         meta = json.loads((out / "config.json").read_text()) if (out / "config.json").is_file() else {}
         return cfg.eval_episodes <= 0 or "eval" in meta
 

@@ -138,7 +138,7 @@ class Trainer:
             RunFile(out, cfg).write(**extra)
         return model_path
 
-    def evaluated(self, out: Path, cfg: Any) -> bool:
+    def evaluated(self, cfg: Any, out: Path) -> bool:
         """Whether the run in ``out`` has its final evaluation (:meth:`evaluate`; always, for a side without
         one)."""
         return True
@@ -148,7 +148,7 @@ class Trainer:
         is not done; returns the model path."""
         outp = Path(out)
         cfg = self.config.from_dict(cfg_dict)
-        if not (outp / "model.zip").exists() or not self.evaluated(outp, cfg):
+        if not (outp / "model.zip").exists() or not self.evaluated(cfg, outp):
             resume = latest_checkpoint(outp) is not None
             self.train_and_evaluate(cfg, outp, resume, False, command, 0)
         return str(outp / "model.zip")
