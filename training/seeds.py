@@ -70,7 +70,8 @@ def run_seeds(
 ) -> dict[int, str]:
     """Run ``train_one(*task)`` for each seed's task, here (``local``: in turn, or ``jobs`` at a time in
     worker processes) or as Ray tasks (``ray``, ``jobs`` CPUs of a local Ray);
-    ``train_one`` is a module-level function (Ray pickles it by name) that returns the model's path.
+    ``train_one`` is a module-level function or a method of a module-level object (Ray and the worker
+    processes pickle it by name) that returns the model's path.
     Returns seed -> model path."""
     done: dict[int, str] = {}
     if backend == "ray":
@@ -82,8 +83,8 @@ def run_seeds(
             on_result=lambda i, path: done.__setitem__(seeds[i], path),
         )
     elif jobs is not None and jobs > 1 and len(tasks) > 1:
-        # fresh interpreters (spawn): torch and numba are not fork-safe once used; a Ctrl-C reaches the workers
-        # too, each saves its checkpoint, and a rerun resumes every seed
+        # fresh interpreters (spawn): torch and numba are not fork-safe once used. The workers share the
+        # terminal's process group, so a Ctrl-C reaches each one's learn loop, which keeps a checkpoint
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as pool:
             futures = {pool.submit(train_one, *task): sd for sd, task in zip(seeds, tasks, strict=True)}
