@@ -23,14 +23,16 @@ def main() -> None:
     if os.environ["OMP_NUM_THREADS"] == "1":
         torch.set_num_threads(1)  # torch was imported (with training.league) before this was set
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("league", help="the --out DIR of navgame robot-league (league.json)")
+    p.add_argument("league", help="the --out DIR of navgame robot-league or navgame league (league.json)")
     p.add_argument("robots", nargs="+", help="robot specs, e.g. ppo:PATH/model.zip navfn:k=10")
     a = p.parse_args()
     summary = json.loads((Path(a.league) / "league.json").read_text())
     first, last = (int(x) for x in summary["eval_seeds"].split(".."))
     ratios = summary.get("eval_speed_ratios", summary.get("eval_ratios"))  # its name before 2026-12-24
     for robot in a.robots:
-        pool = [Member(spec, "pool") for spec in summary["pool"]]
+        # the pool's entries: {"adversary": spec, ...}; a spec alone in a robot-league before 2026-12-24
+        specs = [m if isinstance(m, str) else m["adversary"] for m in summary["pool"]]
+        pool = [Member(spec, "pool") for spec in specs]
         evaluate_pool(pool, robot, summary["scenario"], ratios, last - first + 1, summary.get("horizon"))
         print(robot)
         for m in pool:
