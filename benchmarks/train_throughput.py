@@ -11,6 +11,8 @@ training run does but the warm start and the evaluations). Only the environment 
   :class:`~navgame.envs.vec.ObstacleVecEnv` on ``swarm4``, 64 worlds x 4 obstacles).
 * **train-adversary, previous defaults**: the same with the defaults this trainer had before (tanh, 16 worlds,
   minibatches of 1,024): the change of defaults in one number.
+* **train-adversary --net-arch 32,32** and **--n-epochs 4 --batch-size 8192**: cheaper PPO updates, which
+  learn slower per step (``docs/performance.md`` has the curves): why the defaults keep [64, 64] and 5 epochs.
 * **train-adversary --path supersuit**: the same config on navgame's PettingZoo env through SuperSuit
   (``ss.pettingzoo_env_to_vec_env_v1`` + ``ss.concat_vec_envs_v1``), the conventional recipe.
 * **mpe2 simple_tag_v3 + SuperSuit**: the same PPO on mpe2's predator-prey game (continuous actions, 3 chasers
@@ -159,6 +161,9 @@ ADVERSARY = [
         "train-adversary, previous defaults",
         train_adversary(activation="tanh", n_worlds=16, batch_size=1024),
     ),
+    # cheaper updates, measured and rejected: they learn slower per step (docs/performance.md's curves)
+    ("train-adversary --net-arch 32,32", train_adversary(net_arch=[32, 32])),
+    ("train-adversary --n-epochs 4 --batch-size 8192", train_adversary(n_epochs=4, batch_size=8192)),
     ("train-adversary --path supersuit", train_adversary(path="supersuit")),
     ("mpe2 simple_tag_v3 + SuperSuit", mpe2_simple_tag),
 ]

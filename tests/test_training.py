@@ -308,3 +308,37 @@ def test_compact_model_keeps_the_policy_and_drops_adams_moments(tmp_path) -> Non
     x = np.random.default_rng(0).uniform(-1, 1, (64, 4)).astype(np.float32)
     np.testing.assert_array_equal(a.predict(x, deterministic=True)[0], b.predict(x, deterministic=True)[0])
     assert b.navgame_residual == {"base": "cage", "scale": 0.5}
+
+
+def test_tensor_rollout_buffer_gives_sb3s_minibatches() -> None:
+    """The trainers' rollout buffer yields SB3's own minibatches (the same rows, order and values) from the
+    same rollout and the same permutation seed, rollout after rollout."""
+    import numpy as np
+    import torch
+    from gymnasium import spaces
+    from stable_baselines3.common.buffers import RolloutBuffer
+
+    from training.ppo import TensorRolloutBuffer
+
+    obs_space = spaces.Box(-np.inf, np.inf, (5,), np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    bufs = [cls(16, obs_space, act_space, n_envs=3) for cls in (RolloutBuffer, TensorRolloutBuffer)]
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # a second rollout must not reuse the first one's tensors
+        for b in bufs:
+            b.reset()
+        for _ in range(16):
+            step = (rng.normal(size=(3, 5)), rng.normal(size=(3, 2)), rng.normal(size=3), rng.random(3) < 0.1)
+            value, logp = torch.as_tensor(rng.normal(size=3)), torch.as_tensor(rng.normal(size=3))
+            for b in bufs:
+                b.add(*step, value, logp)
+        for b in bufs:
+            b.compute_returns_and_advantage(torch.zeros(3), np.zeros(3, dtype=bool))
+        batches = []
+        for b in bufs:
+            np.random.seed(7)
+            batches.append(list(b.get(10)))
+        assert len(batches[0]) == len(batches[1]) == 5
+        for ours, sb3 in zip(batches[1], batches[0], strict=True):
+            for a, c in zip(ours, sb3, strict=True):
+                assert a.dtype == c.dtype and torch.equal(a, c)

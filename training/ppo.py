@@ -32,7 +32,9 @@ from typing import Any
 
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
@@ -111,6 +113,49 @@ def normalize(env: VecEnv, ckpt: Path | None, gamma: float) -> VecNormalize:
     return VecNormalize.load(str(path), env)
 
 
+class TensorRolloutBuffer(RolloutBuffer):
+    """SB3's rollout buffer whose minibatches are rows of tensors made once per rollout.
+
+    SB3's :class:`~stable_baselines3.common.buffers.RolloutBuffer` copies every minibatch out of its numpy
+    arrays into new tensors (``_get_samples``: fancy indexing, then ``torch.tensor``), a sixth of the update of
+    the adversary trainer's default network. This one wraps the flattened arrays as tensors once (no copy)
+    and gathers rows (``index_select``, 5x faster than numpy's indexing and a copy); the permutation, the values and so the training are SB3's, bit for bit.
+    """
+
+    _FIELDS = ("observations", "actions", "values", "log_probs", "advantages", "returns")
+
+    def reset(self) -> None:
+        super().reset()
+        self._tensors: tuple[torch.Tensor, ...] | None = None
+
+    def _get_samples(self, batch_inds: Any, env: Any = None) -> RolloutBufferSamples:
+        if self._tensors is None:  # after get() flattened the arrays (generator_ready)
+            arrays = [getattr(self, name) for name in self._FIELDS]
+            self._tensors = tuple(
+                torch.as_tensor(a if i < 2 else a.reshape(-1), device=self.device)
+                for i, a in enumerate(arrays)
+            )
+        idx = torch.as_tensor(batch_inds, device=self.device)
+        return RolloutBufferSamples(*(torch.index_select(t, 0, idx) for t in self._tensors))
+
+
+def tensor_buffer(model: PPO) -> PPO:
+    """``model`` with a :class:`TensorRolloutBuffer` in place of SB3's (the same size and settings; the class
+    is not saved with the model, so its files load anywhere SB3 does)."""
+    b = model.rollout_buffer
+    if type(b) is RolloutBuffer:
+        model.rollout_buffer = TensorRolloutBuffer(
+            b.buffer_size,
+            b.observation_space,
+            b.action_space,
+            device=b.device,
+            gamma=b.gamma,
+            gae_lambda=b.gae_lambda,
+            n_envs=b.n_envs,
+        )
+    return model
+
+
 def open_model(
     cfg: PPOConfig, env: VecEnv, out: Path, ckpt: Path | None, seed_env: bool = True, verbose: int = 0
 ) -> PPO:
@@ -126,23 +171,25 @@ def open_model(
         set_random_seed(cfg.seed)
         if seed_env:
             env.seed(cfg.seed)
-        return PPO(
-            "MlpPolicy",
-            env,
-            n_steps=cfg.n_steps,
-            batch_size=min(cfg.batch_size, cfg.n_steps * env.num_envs),
-            n_epochs=cfg.n_epochs,
-            learning_rate=cfg.learning_rate,
-            gamma=cfg.gamma,
-            gae_lambda=cfg.gae_lambda,
-            clip_range=cfg.clip_range,
-            ent_coef=cfg.ent_coef,
-            vf_coef=cfg.vf_coef,
-            max_grad_norm=cfg.max_grad_norm,
-            policy_kwargs=policy_kwargs(cfg),
-            tensorboard_log=tb,
-            device="cpu",
-            verbose=verbose,
+        return tensor_buffer(
+            PPO(
+                "MlpPolicy",
+                env,
+                n_steps=cfg.n_steps,
+                batch_size=min(cfg.batch_size, cfg.n_steps * env.num_envs),
+                n_epochs=cfg.n_epochs,
+                learning_rate=cfg.learning_rate,
+                gamma=cfg.gamma,
+                gae_lambda=cfg.gae_lambda,
+                clip_range=cfg.clip_range,
+                ent_coef=cfg.ent_coef,
+                vf_coef=cfg.vf_coef,
+                max_grad_norm=cfg.max_grad_norm,
+                policy_kwargs=policy_kwargs(cfg),
+                tensorboard_log=tb,
+                device="cpu",
+                verbose=verbose,
+            )
         )
     try:
         model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
@@ -165,7 +212,7 @@ def open_model(
         if not isinstance(base, ObstacleVecEnv | RobotVecEnv | ConcatVecEnv):
             raise TypeError(f"seed_env needs one of navgame's VecEnvs, not a {type(base).__name__}")
         base.skip_episodes(model.num_timesteps + cfg.n_worlds)  # episode seeds not yet used
-    return model
+    return tensor_buffer(model)
 
 
 def learn(
