@@ -336,7 +336,7 @@ def test_tensor_rollout_buffer_gives_sb3s_minibatches() -> None:
             b.compute_returns_and_advantage(torch.zeros(3), np.zeros(3, dtype=bool))
         batches = []
         for b in bufs:
-            np.random.seed(7)
+            np.random.seed(7)  # noqa: NPY002 (SB3 permutes with the legacy global generator)
             batches.append(list(b.get(10)))
         assert len(batches[0]) == len(batches[1]) == 5
         for ours, sb3 in zip(batches[1], batches[0], strict=True):
