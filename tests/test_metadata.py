@@ -15,7 +15,7 @@ PERSON_KEYS = {"family-names", "given-names", "name-particle", "name-suffix", "a
 
 def test_license_file_is_the_mit_license_of_pyproject() -> None:
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    assert project["license"] == {"text": "MIT"}
+    assert project["license"] == "MIT" and project["license-files"] == ["LICENSE"]  # SPDX (PEP 639)
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License\n")
     assert "Copyright (c)" in text and "The navgame developers" in text.splitlines()[2]
