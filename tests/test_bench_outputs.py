@@ -163,6 +163,7 @@ def _bench(cfg: Path, out: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
 
 
+@pytest.mark.slow
 def test_a_second_bench_into_the_same_dir_fails_at_once_and_a_dead_holder_does_not_block(
     tmp_path: Path,
 ) -> None:

@@ -23,6 +23,7 @@ def _navgame(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.slow
 def test_evaluate_a_robot_on_the_suites_starts(tmp_path):
     suite = tmp_path / "mini.toml"
     suite.write_text(

@@ -319,6 +319,7 @@ def _bench_tables(
     return summary, thresholds, robust
 
 
+@pytest.mark.slow
 def test_bench_plots_follow_the_style(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Every benchmark figure: PNG + PDF, at most 7 in wide with fonts >= 8 pt, at most 4 panel columns (6
     controllers), the legend outside every axes, each adversary's lines in its fixed colour; the robust

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 TINY = """[train]
 scenario = "swarm4"
 speed_ratio = 3.0
@@ -35,6 +37,7 @@ def _league(tmp: Path, *extra: str) -> subprocess.CompletedProcess[str]:
                           "PATH": "/usr/bin:/bin", "HOME": str(Path.home())})  # fmt: skip
 
 
+@pytest.mark.slow
 def test_league_round_pool_payoff_and_resume(tmp_path: Path) -> None:
     r = _league(tmp_path)
     assert r.returncode == 0, r.stderr
@@ -75,6 +78,7 @@ eval_episodes = 0
 """
 
 
+@pytest.mark.slow
 def test_robot_league_alternates_best_responses_from_the_robots_weights(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     """One round: an adversary trained against the initial robot joins the pool, the robot's best response
     starts from the initial robot's weights and trains against the learned member too, and the payoff table

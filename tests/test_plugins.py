@@ -48,6 +48,7 @@ def test_module_class_spec_in_python(monkeypatch: pytest.MonkeyPatch) -> None:
     assert np.all(np.isfinite(seen[0]))
 
 
+@pytest.mark.slow
 def test_plugin_config_runs_with_worker_processes_from_any_folder(tmp_path: Path) -> None:
     """``chaser:Chaser`` is found beside the config: from the repository root (a relative --config, two
     worker processes) and from an unrelated folder (an absolute one), not only from examples/plugins/."""
@@ -68,6 +69,7 @@ def test_plugin_config_runs_with_worker_processes_from_any_folder(tmp_path: Path
     assert (one / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_plugin_config_runs_on_ray(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     out = tmp_path / "out"

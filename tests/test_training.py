@@ -75,6 +75,7 @@ def test_wilson_interval() -> None:
 # ------------------------------------------------------------------------------- train, resume
 
 
+@pytest.mark.slow
 def test_seed_set_in_parallel_trains_each_seed_as_alone(tmp_path: Path) -> None:
     """``--seeds 0-1 --jobs 2`` trains the seeds in two worker processes; each seed's model is the one a run
     of that seed alone gives, bit for bit, and the set's table is printed."""
@@ -177,6 +178,7 @@ def test_adversaries_are_shipped() -> None:
     assert sorted(MODELS.glob("*.json")), "no shipped model in training/models"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("card", sorted(MODELS.glob("*.json")), ids=lambda p: p.stem)
 def test_shipped_model_reproduces_its_capture_rate(card: Path) -> None:
     """Every shipped adversary (one test each, so the workers share them), re-evaluated on the first 100 of the
@@ -201,6 +203,7 @@ def test_shipped_model_reproduces_its_capture_rate(card: Path) -> None:
 # ------------------------------------------------------------------------- interruption, --resume checks
 
 
+@pytest.mark.slow
 def test_sigint_keeps_a_checkpoint_and_resume_reaches_the_same_total(tmp_path: Path) -> None:
     """Ctrl-C in a 20,000-step run: a checkpoint at the interruption (no periodic one is due), one line with
     the resume command, exit 130; ``--resume`` then reaches the planned total."""
