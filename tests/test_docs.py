@@ -232,3 +232,19 @@ def test_each_results_folder_is_one_run_from_an_empty_directory():
         assert runs[0]["commit"] and runs[0]["code"] and meta["versions"], folder.name
         for f in ("report.md", "robust.csv", "summary.csv", "thresholds.csv", "config.json"):
             assert (folder / f).is_file(), f"results/{folder.name} lacks {f}"
+
+
+def test_gated_residual_table_is_the_committed_results():
+    """docs/red-team.md's gated-residual table is what ``results/redteam_gated`` gives (``python -m
+    navgame.bench.headline results/redteam_gated docs/red-team.md --compare portfolio_snare SPEC --name gated``
+    writes it): a row per robot of the run."""
+    from navgame.bench.headline import comparison_table, replace_block, table_markers
+
+    spec = "ppo:training/models/gated_portfolio.zip,base=portfolio_snare"
+    block = comparison_table(ROOT / "results" / "redteam_gated", "portfolio_snare", spec)
+    page = (ROOT / "docs" / "red-team.md").read_text(encoding="utf-8")
+    assert block.count("\n") == 2 + 3, "a row per robot: navfn k = 2, 10, 1000 and the PPO robot"
+    assert replace_block(page, block, table_markers("gated")) == page, (
+        "docs/red-team.md's gated table differs from results/redteam_gated: run python -m navgame.bench.headline "
+        f"results/redteam_gated docs/red-team.md --compare portfolio_snare {spec} --name gated"
+    )

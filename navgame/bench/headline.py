@@ -38,7 +38,14 @@ __all__ = [
 
 START = "<!-- redteam-table:start -->"
 END = "<!-- redteam-table:end -->"
-JOINT = ("<!-- joint-table:start -->", "<!-- joint-table:end -->")
+
+
+def table_markers(name: str) -> tuple[str, str]:
+    """The markers of a comparison table (:func:`comparison_table`), e.g. ``<!-- joint-table:start -->``."""
+    return f"<!-- {name}-table:start -->", f"<!-- {name}-table:end -->"
+
+
+JOINT = table_markers("joint")
 """The markers of the learned red team's table (:func:`comparison_table` of ``results/redteam_joint``)."""
 _RATIOS = (2.82842712475, 4.0, 5.65685424949, 8.0)
 
@@ -167,9 +174,10 @@ def main(argv: list[str] | None = None) -> int:
         "--compare",
         nargs=2,
         metavar=("REFERENCE", "CANDIDATE"),
-        help="write the comparison table of two adversaries of the run between the joint-table markers "
-        "instead (e.g. portfolio_snare ppo:training/models/redteam_joint.zip)",
+        help="write the comparison table of two adversaries of the run between the NAME-table markers "
+        "(--name) instead (e.g. portfolio_snare ppo:training/models/redteam_joint.zip)",
     )
+    p.add_argument("--name", default="joint", help="the markers of --compare's table (default joint)")
     p.add_argument(
         "--robust",
         metavar="NAME",
@@ -179,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         text = a.readme.read_text()
         if a.compare:
-            new = replace_block(text, comparison_table(a.results, *a.compare), JOINT)
+            new = replace_block(text, comparison_table(a.results, *a.compare), table_markers(a.name))
         elif a.robust:
             new = replace_block(text, robust_table(a.results), robust_markers(a.robust))
         else:
