@@ -117,9 +117,9 @@ class TensorRolloutBuffer(RolloutBuffer):
     """SB3's rollout buffer whose minibatches are rows of tensors made once per rollout.
 
     SB3's :class:`~stable_baselines3.common.buffers.RolloutBuffer` copies every minibatch out of its numpy
-    arrays into new tensors (``_get_samples``: fancy indexing, then ``torch.tensor``), a sixth of the update of
-    the adversary trainer's default network. This one wraps the flattened arrays as tensors once (no copy)
-    and gathers rows (``index_select``, 5x faster than numpy's indexing and a copy); the permutation, the values and so the training are SB3's, bit for bit.
+    arrays into new tensors (``_get_samples``: fancy indexing, then ``torch.tensor``). This one wraps the
+    flattened arrays as tensors once (no copy) and gathers rows with ``index_select``; the permutation, the
+    values and so the training are SB3's, bit for bit.
     """
 
     _FIELDS = ("observations", "actions", "values", "log_probs", "advantages", "returns")
