@@ -8,11 +8,14 @@ training run does but the warm start and the evaluations). Only the environment 
 ``--side adversary`` (agent-steps/s: one obstacle of one world for one step)
 
 * **train-adversary**: the adversary trainer at its defaults (:class:`training.adversary_config.TrainConfig`:
-  :class:`~navgame.envs.vec.ObstacleVecEnv` on ``swarm4``, 64 worlds x 4 obstacles).
-* **train-adversary, previous defaults**: the same with the defaults this trainer had before (tanh, 16 worlds,
-  minibatches of 1,024): the change of defaults in one number.
-* **train-adversary --net-arch 32,32** and **--n-epochs 4 --batch-size 8192**: cheaper PPO updates, which
-  learn slower per step (``docs/performance.md`` has the curves): why the defaults keep [64, 64] and 5 epochs.
+  :class:`~navgame.envs.vec.ObstacleVecEnv` on ``swarm4``, 64 worlds x 4 obstacles, one [64, 64] ReLU trunk
+  that the policy and the value share).
+* **train-adversary --no-shared-trunk**: the same with one MLP each for the policy and the value (SB3's
+  layout; the defaults before the shared trunk).
+* **train-adversary, previous defaults**: the defaults this trainer had before that (tanh, 16 worlds,
+  minibatches of 1,024, separate networks): the change of defaults in one number.
+* **--no-shared-trunk --net-arch 32,32** and **--no-shared-trunk --n-epochs 4 --batch-size 8192**: cheaper
+  updates of the separate networks, which learn slower per step (``docs/performance.md`` has the curves).
 * **train-adversary --path supersuit**: the same config on navgame's PettingZoo env through SuperSuit
   (``ss.pettingzoo_env_to_vec_env_v1`` + ``ss.concat_vec_envs_v1``), the conventional recipe.
 * **mpe2 simple_tag_v3 + SuperSuit**: the same PPO on mpe2's predator-prey game (continuous actions, 3 chasers
@@ -157,13 +160,21 @@ def robot_supersuit() -> tuple[Any, Any, bool]:
 
 ADVERSARY = [
     ("train-adversary (defaults)", train_adversary()),
+    ("train-adversary --no-shared-trunk", train_adversary(shared_trunk=False)),
     (
         "train-adversary, previous defaults",
-        train_adversary(activation="tanh", n_worlds=16, batch_size=1024),
+        train_adversary(activation="tanh", n_worlds=16, batch_size=1024, shared_trunk=False),
     ),
-    # cheaper updates, measured and rejected: they learn slower per step (docs/performance.md's curves)
-    ("train-adversary --net-arch 32,32", train_adversary(net_arch=[32, 32])),
-    ("train-adversary --n-epochs 4 --batch-size 8192", train_adversary(n_epochs=4, batch_size=8192)),
+    # cheaper updates of separate networks, measured and rejected: they learn slower per step
+    # (docs/performance.md's curves)
+    (
+        "train-adversary --no-shared-trunk --net-arch 32,32",
+        train_adversary(net_arch=[32, 32], shared_trunk=False),
+    ),
+    (
+        "train-adversary --no-shared-trunk --n-epochs 4 --batch-size 8192",
+        train_adversary(n_epochs=4, batch_size=8192, shared_trunk=False),
+    ),
     ("train-adversary --path supersuit", train_adversary(path="supersuit")),
     ("mpe2 simple_tag_v3 + SuperSuit", mpe2_simple_tag),
 ]
@@ -270,19 +281,24 @@ def main(argv: list[str] | None = None) -> int:
                 failed.add(name)
     res = {name: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for name, rs in runs.items() if rs}
     print(f"{unit}-steps per second of process CPU time, median of the rounds (wall-clock in brackets)")
-    print(f"{'contender':40s} {'slots':>5s} {'rollout':>22s} {'overall':>22s} {'update %':>9s}")
+    print(f"{'contender':64s} {'slots':>5s} {'rollout':>22s} {'overall':>22s} {'update %':>9s}")
     for name, r in res.items():
         print(
-            f"{name:40s} {int(r['slots']):5d} {r['rollout']:10,.0f} [{r['wall_rollout']:9,.0f}]"
+            f"{name:64s} {int(r['slots']):5d} {r['rollout']:10,.0f} [{r['wall_rollout']:9,.0f}]"
             f" {r['overall']:10,.0f} [{r['wall_overall']:9,.0f}] {100 * r['update_fraction']:8.0f}%"
         )
     base = rows[0][0]
+    print(f"{base} against each, median over the rounds of the ratio within a round (the drift cancels):")
     for name, _ in rows[1:]:
         if base in res and name in res:
-            a, b = res[base], res[name]
+            pairs = list(zip(runs[base], runs[name], strict=False))
+
+            def ratio(key: str, pairs: list[tuple[dict[str, float], dict[str, float]]] = pairs) -> float:
+                return float(np.median([a[key] / b[key] for a, b in pairs]))
+
             print(
-                f"{base} / {name}: overall {a['overall'] / b['overall']:.1f}x CPU time, "
-                f"{a['wall_overall'] / b['wall_overall']:.1f}x wall-clock (rollouts {a['rollout'] / b['rollout']:.1f}x)"
+                f"  / {name}: overall {ratio('overall'):.2f}x CPU time, {ratio('wall_overall'):.2f}x wall-clock "
+                f"(rollouts {ratio('rollout'):.2f}x)"
             )
     if failed:
         print(

@@ -42,10 +42,27 @@ def _observations(model: Any, n: int, seed: int) -> np.ndarray:
 
 @pytest.mark.parametrize("path", [PLAIN, RESIDUAL, ROBOT, ROBOT_NF])
 def test_mean_actions_are_predicts_bit_for_bit(path: str) -> None:
-    model = load_sb3_model(path, "")
+    _check_bit_for_bit(load_sb3_model(path, ""), seed=len(path))
+
+
+def test_mean_actions_of_a_shared_trunk_are_predicts_bit_for_bit() -> None:
+    """The adversary trainer's default network (one MLP read by both heads) takes the fast path too."""
+    import gymnasium
+    from stable_baselines3 import PPO
+
+    from training.adversary_config import TrainConfig
+    from training.ppo import policy_kwargs
+
+    assert TrainConfig().shared_trunk
+    env = gymnasium.make("Pendulum-v1")
+    model = PPO("MlpPolicy", env, policy_kwargs=policy_kwargs(TrainConfig()), seed=0, device="cpu")
+    _check_bit_for_bit(model, seed=3)
+
+
+def _check_bit_for_bit(model: Any, seed: int) -> None:
     fast = mean_actions(model)
     assert isinstance(fast, MeanActions)
-    obs = _observations(model, 520, seed=len(path))
+    obs = _observations(model, 520, seed=seed)
     for rows in (1, 2, 3, 4, 5, 17, 100, 400, 520):
         got = fast(obs[:rows])
         assert got.dtype == np.float32

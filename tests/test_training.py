@@ -345,3 +345,38 @@ def test_tensor_rollout_buffer_gives_sb3s_minibatches() -> None:
         for ours, sb3 in zip(batches[1], batches[0], strict=True):
             for a, c in zip(ours, sb3, strict=True):
                 assert a.dtype == c.dtype and torch.equal(a, c)
+
+
+def test_shared_trunk_is_one_mlp_that_both_heads_read() -> None:
+    """``shared_trunk``: the policy mean and the value are linear functions of one hidden layer (recomputed
+    here from the weights), and the network has one MLP's parameters, not two."""
+    import numpy as np
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from training.ppo import policy_kwargs
+
+    kw = policy_kwargs(TrainConfig(shared_trunk=True, net_arch=[16, 8]))
+    kw.pop("optimizer_kwargs")
+    obs_space = spaces.Box(-np.inf, np.inf, (5,), np.float32)
+    pol = ActorCriticPolicy(obs_space, spaces.Box(-1.0, 1.0, (2,), np.float32), lambda _: 3e-4, **kw)
+    n_params = sum(p.numel() for p in pol.parameters())
+    assert n_params == (5 * 16 + 16) + (16 * 8 + 8) + (8 * 2 + 2) + (8 + 1) + 2  # trunk, heads, log std
+    linears = [m for m in pol.features_extractor.modules() if isinstance(m, torch.nn.Linear)]
+    x = torch.as_tensor(np.random.default_rng(0).normal(size=(7, 5)), dtype=torch.float32)
+    h = x
+    for lin in linears:
+        h = torch.relu(h @ lin.weight.T + lin.bias)
+    with torch.no_grad():
+        mean = pol.get_distribution(x).distribution.mean
+        value = pol.predict_values(x)
+        torch.testing.assert_close(mean, h @ pol.action_net.weight.T + pol.action_net.bias)
+        torch.testing.assert_close(value, h @ pol.value_net.weight.T + pol.value_net.bias)
+
+
+def test_shared_trunk_refuses_a_trainers_own_features_extractor() -> None:
+    from baselines.robot_config import RobotTrainConfig
+    from training.ppo import policy_kwargs
+
+    with pytest.raises(ConfigError, match="shared_trunk"):
+        policy_kwargs(RobotTrainConfig(geometry_features=True, shared_trunk=True))

@@ -17,6 +17,8 @@ class TrainConfig(PPOConfig):
     """Everything that defines a PPO adversary run (the fields of :class:`~training.config.PPOConfig` and
     these). Lengths are in timesteps = agent-steps (one obstacle of one world for one step)."""
 
+    FORMER_DEFAULTS = {"shared_trunk": False}  # runs saved before the shared trunk became the default
+
     path: str = "native"
     """``native`` (:class:`navgame.envs.vec.ObstacleVecEnv`) or ``supersuit`` (PettingZoo env through SuperSuit)."""
     robot: str | None = None
@@ -49,6 +51,10 @@ class TrainConfig(PPOConfig):
     """Demonstration (observation, action) pairs for the warm start."""
     imitate_epochs: int = 10
     """Passes over the demonstrations."""
+    shared_trunk: bool = True
+    """The policy and the value share their hidden layers (one MLP, two linear heads): half the update's
+    arithmetic of separate networks, and as fast to learn (``docs/performance.md`` has the timings and the
+    curves). ``false``: one MLP each (SB3's layout, and every shipped model's)."""
     n_worlds: int = 64
     """Worlds simulated at once (native path) or env copies (SuperSuit path); 64 worlds of 4 obstacles fill a
     rollout of 32,768 agent-steps at ``n_steps = 128``."""

@@ -69,6 +69,9 @@ class ConfigIO:
     TOML_TABLE = "train"
     RESUME_FREE: tuple[str, ...] = ("timesteps", "checkpoint_every")
     """The keys a resumed run may change without ``--override`` (its budget and bookkeeping)."""
+    FORMER_DEFAULTS: dict[str, Any] = {}
+    """Keys added after runs were saved whose default differs from what those runs did: the value a saved
+    ``config.json`` without the key stands for (:meth:`from_json`)."""
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -134,7 +137,10 @@ class ConfigIO:
             ) from exc
         if not isinstance(data, dict) or "config" not in data:
             raise ConfigError(f"run config {str(p)!r} has no 'config' entry; it was not written by navgame")
-        return cls.from_dict(data["config"], source=str(p), warn=False)
+        saved = data["config"]
+        if isinstance(saved, dict):
+            saved = {**cls.FORMER_DEFAULTS, **saved}
+        return cls.from_dict(saved, source=str(p), warn=False)
 
     @classmethod
     def layered(cls, out: str | Path, resume: bool, config_file: str | None, changes: dict[str, Any]) -> Self:
@@ -230,6 +236,9 @@ class PPOConfig(ConfigIO):
     """Gradient clipping."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of the policy and of the value network."""
+    shared_trunk: bool = False
+    """The policy and the value share their hidden layers (``net_arch``: one MLP, two linear heads) instead
+    of one MLP each: about half the update's arithmetic."""
     activation: str = "relu"
     """``relu`` or ``tanh`` (SB3's default; several times slower here, where torch's tanh is not vectorised:
     ``docs/performance.md``)."""

@@ -45,9 +45,9 @@ from training.ppo import learn
 from training.runs import RunFile, command_line, latest_checkpoint, resume_command, says_how_to_resume
 from training.teacher import fits
 
-__all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "train"]
+__all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "open_model", "train"]
 
-_UNUSED = ("scenario", "speed_ratio", "speed_ratios", "net_arch", "activation")
+_UNUSED = ("scenario", "speed_ratio", "speed_ratios", "net_arch", "shared_trunk", "activation")
 """PPOConfig fields this trainer does not use (the policy is the init model's; the mix has its own names)."""
 
 
@@ -184,7 +184,9 @@ class CriticWarmup(BaseCallback):
         return True
 
 
-def _open(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
+def open_model(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
+    """The model to train into ``out``: ``cfg.init`` on the mix's env, or with ``resume`` the latest
+    checkpoint in ``out``; and whether it resumed."""
     ckpt = latest_checkpoint(out) if resume else None
     fix = "give --init a joint model (navgame distill's DIR/model.zip)"
     if ckpt is None and not cfg.init:
@@ -227,7 +229,7 @@ def _open(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
 def train(cfg: JointPPOConfig, out: Path, resume: bool = False, command: str = "") -> PPO:
     """Improve ``cfg.init`` by PPO into ``out`` (module docstring); returns the model."""
     out.mkdir(parents=True, exist_ok=True)
-    model, resumed = _open(cfg, out, resume)
+    model, resumed = open_model(cfg, out, resume)
     run = RunFile(out, cfg)
     if not resumed:
         before = evaluate_student(cfg.as_distill(), model)

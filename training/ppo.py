@@ -30,10 +30,13 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
+from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -41,10 +44,10 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from navgame.envs.concat import ConcatVecEnv
 from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
-from training.config import PPOConfig
+from training.config import ConfigError, PPOConfig
 from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
 
-__all__ = ["policy_kwargs", "normalize", "open_model", "learn", "TrainingInterrupted"]
+__all__ = ["SharedTrunk", "policy_kwargs", "normalize", "open_model", "learn", "TrainingInterrupted"]
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -90,16 +93,51 @@ def _signals_held() -> Iterator[None]:
             signal.signal(sig, old)
 
 
+class SharedTrunk(BaseFeaturesExtractor):
+    """One MLP (``net_arch``, ``activation``) whose last hidden layer both the policy's and the value's linear
+    heads read: SB3's features extractor, shared (``share_features_extractor``), with empty ``net_arch``
+    heads. SB3 stores the class by reference, so such a model loads wherever navgame is installed."""
+
+    def __init__(
+        self, observation_space: spaces.Box, net_arch: Sequence[int], activation: str = "relu"
+    ) -> None:
+        super().__init__(observation_space, features_dim=int(net_arch[-1]))
+        act = torch.nn.Tanh if activation == "tanh" else torch.nn.ReLU
+        layers: list[torch.nn.Module] = [torch.nn.Flatten()]
+        width = int(np.prod(observation_space.shape))
+        for h in net_arch:
+            layers += [torch.nn.Linear(width, int(h)), act()]
+            width = int(h)
+        self.mlp = torch.nn.Sequential(*layers)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.mlp(observations)
+
+
 def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
     """The MLP of ``cfg``: layer sizes, activation, initial log standard deviation, and the trainer's own
-    additions (:meth:`~training.config.PPOConfig.extra_policy_kwargs`, e.g. a features extractor)."""
+    additions (:meth:`~training.config.PPOConfig.extra_policy_kwargs`, e.g. a features extractor). With
+    ``shared_trunk`` the MLP is a :class:`SharedTrunk` and the heads are linear."""
+    extra = cfg.extra_policy_kwargs()
+    if cfg.shared_trunk:
+        if "features_extractor_class" in extra:
+            raise ConfigError(
+                "shared_trunk replaces the features extractor, and this config has its own "
+                f"({extra['features_extractor_class'].__name__}); set shared_trunk = false"
+            )
+        extra = {
+            "features_extractor_class": SharedTrunk,
+            "features_extractor_kwargs": {"net_arch": list(cfg.net_arch), "activation": cfg.activation},
+            "share_features_extractor": True,
+            **extra,
+        }
     return {
-        "net_arch": list(cfg.net_arch),
+        "net_arch": [] if cfg.shared_trunk else list(cfg.net_arch),
         "activation_fn": torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU,
         "log_std_init": cfg.initial_log_std(),
         # fused Adam: one kernel per step instead of a loop over the parameters (the same algorithm)
         "optimizer_kwargs": {"fused": True},
-        **cfg.extra_policy_kwargs(),
+        **extra,
     }
 
 
