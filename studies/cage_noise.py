@@ -55,6 +55,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--starts", type=int, default=50)
     p.add_argument("--controller", default="navfn:k=10")
+    p.add_argument("--base", default="cage", help="the one-step-tracking strategy to perturb (default cage)")
     a = p.parse_args()
     seeds = 777_000_000 + np.arange(a.starts)
     levels = {
@@ -66,7 +67,7 @@ def main() -> None:
         sc = make("swarm4", speed_ratio=ratio, horizon=1200)
         for kind, sigmas in levels.items():
             row = [
-                f"{s}: {np.mean(rollout(sc, a.controller, Noisy('cage', s, kind), seeds).outcome == CAPTURE):.2f}"
+                f"{s}: {np.mean(rollout(sc, a.controller, Noisy(a.base, s, kind), seeds).outcome == CAPTURE):.2f}"
                 for s in sigmas
             ]
             print(f"ratio {ratio:.3g}, {kind} noise sigma -> capture rate: " + ", ".join(row), flush=True)
