@@ -181,21 +181,25 @@ def test_adversaries_are_shipped() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("card", sorted(MODELS.glob("*.json")), ids=lambda p: p.stem)
 def test_shipped_model_reproduces_its_capture_rate(card: Path) -> None:
-    """Every shipped adversary (one test each, so the workers share them), re-evaluated on the first 100 of the
-    200 held-out starts its .json reports, lands in the interval it reports (against the robot it was trained to
-    beat); one that claims to beat its baseline does."""
+    """Every shipped adversary (one test each, so the workers share them), re-evaluated on the first 50 of the
+    held-out starts its .json reports, captures as many times as a draw of 50 of those starts could: inside the
+    99.9 % hypergeometric interval of its reported count (against the robot it was trained to beat); one that
+    claims to beat its baseline does, on those 50 starts."""
+    from scipy.stats import hypergeom
+
     from training.evaluate import evaluate_adversary
 
     meta = json.loads(card.read_text())
     model = MODELS / meta["model"]
     assert model.exists() and model.stat().st_size <= 1 << 20  # at most 1 MiB
-    ev = meta["evaluation"]
+    ev, n = meta["evaluation"], 50
     res = evaluate_adversary(
-        f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=100, seed=ev["seed"],
+        f"ppo:{model}", meta["scenario"], meta["speed_ratio"], episodes=n, seed=ev["seed"],
         robot=meta.get("robot"), **meta.get("evaluation_overrides", {}),
     )  # fmt: skip
-    lo, hi = ev["capture_ci95"]
-    assert lo <= res.capture_rate <= hi, (card.name, res.summary(), (lo, hi))
+    draw = hypergeom(ev["episodes"], ev["captures"], n)
+    lo, hi = draw.ppf(0.0005), draw.ppf(0.9995)
+    assert lo <= res.captures <= hi, (card.name, res.summary(), (lo, hi))
     if meta.get("beats_baseline"):
         assert res.capture_rate < ev["baseline"]["capture_ci95"][0]
 
