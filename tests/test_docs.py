@@ -220,6 +220,43 @@ def test_docs_results_tables_are_the_committed_results():
     assert seen >= 3  # quick, default and k_sweep at least
 
 
+def test_docs_threshold_tables_are_the_committed_results():
+    """Every ``<!-- NAME-thresholds:start -->`` table of the docs is what ``results/NAME`` gives (``python -m
+    navgame.bench.headline results/NAME PAGE --thresholds NAME`` writes it)."""
+    from navgame.bench.headline import replace_block, thresholds_markers, thresholds_table
+
+    seen = 0
+    for page in (ROOT / "docs").glob("*.md"):
+        text = page.read_text(encoding="utf-8")
+        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-thresholds:start -->", text):
+            results = ROOT / "results" / name
+            assert (results / "thresholds.csv").is_file(), f"{page.name} shows results/{name}, not there"
+            assert replace_block(text, thresholds_table(results), thresholds_markers(name)) == text, (
+                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
+                f"results/{name} docs/{page.name} --thresholds {name}"
+            )
+            seen += 1
+    assert seen >= 1  # the learned red team's seeds
+
+
+def test_thresholds_table_has_a_column_per_adversary_and_a_dash_for_a_missing_cell(tmp_path):
+    from navgame.bench.headline import thresholds_table
+
+    cols = "controller,adversary,scenario,ratio_min,ratio_max,status,threshold,ci_low,ci_high"
+    rows = [
+        "navfn:k=2,a,swarm4,1,8,crossed,2.5,2.25,2.75",
+        "navfn:k=2,b,swarm4,1,8,always captures,nan,nan,nan",
+        "navfn:k=2,a,fig4,1,8,crossed,1.5,1.25,1.75",
+    ]
+    (tmp_path / "thresholds.csv").write_text("\n".join([cols, *rows]) + "\n")
+    assert thresholds_table(tmp_path).splitlines() == [
+        "| robot | scenario | `a` | `b` |",
+        "|---|---|---|---|",
+        "| `navfn:k=2` | swarm4 | 2.50 [2.25, 2.75] | not reached (always captures: threshold < 1) |",
+        "| `navfn:k=2` | fig4 | 1.50 [1.25, 1.75] | - |",
+    ]
+
+
 def test_each_results_folder_is_one_run_from_an_empty_directory():
     """A folder of results/ is one ``navgame bench`` invocation that simulated every episode (none reused from
     an earlier run or another commit), with the tables a reader needs."""

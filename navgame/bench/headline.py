@@ -8,7 +8,9 @@ difference) when the README's block is not what the results give, which is how C
 markers instead: ``python -m navgame.bench.headline results/redteam_joint README.md --compare
 portfolio_snare ppo:training/models/redteam_joint.zip``. With ``--robust NAME`` it writes the run's robust
 thresholds (:func:`robust_table`) between ``<!-- NAME-robust:start -->`` and ``<!-- NAME-robust:end -->``:
-``python -m navgame.bench.headline results/quick docs/benchmark.md --robust quick``.
+``python -m navgame.bench.headline results/quick docs/benchmark.md --robust quick``. With ``--thresholds NAME``
+it writes every adversary's capture-failure threshold per robot and scenario (:func:`thresholds_table`) between
+``<!-- NAME-thresholds:start -->`` and ``<!-- NAME-thresholds:end -->``.
 
 Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
 attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
@@ -32,6 +34,8 @@ __all__ = [
     "comparison_table",
     "robust_markers",
     "robust_table",
+    "thresholds_markers",
+    "thresholds_table",
     "replace_block",
     "main",
 ]
@@ -153,6 +157,30 @@ def robust_table(results: Path) -> str:
     return "\n".join(lines)
 
 
+def thresholds_markers(name: str) -> tuple[str, str]:
+    """The markers of a run's per-adversary threshold table (:func:`thresholds_table`), e.g. ``<!--
+    redteam_joint_seeds-thresholds:start -->``."""
+    return f"<!-- {name}-thresholds:start -->", f"<!-- {name}-thresholds:end -->"
+
+
+def thresholds_table(results: Path) -> str:
+    """Every adversary's capture-failure threshold of a finished run (``thresholds.csv``): a row per robot and
+    scenario, a column per adversary (in the run's order), each cell the threshold with its 95 % interval."""
+    th = read_csv(results / "thresholds.csv")
+    adversaries = list(dict.fromkeys(t["adversary"] for t in th))
+    cells = {(t["controller"], t["scenario"], t["adversary"]): t for t in th}
+    keys = list(dict.fromkeys((t["controller"], t["scenario"]) for t in th))
+    head = ["robot", "scenario"] + [f"`{adv}`" for adv in adversaries]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for ctrl, scen in keys:
+        row = [f"`{ctrl}`", scen]
+        for adv in adversaries:
+            t = cells.get((ctrl, scen, adv))
+            row.append("-" if t is None else threshold_text(t))
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def replace_block(text: str, block: str, markers: tuple[str, str] = (START, END)) -> str:
     """``text`` with the lines between the markers replaced by ``block`` (ValueError if the markers are
     missing or out of order)."""
@@ -183,11 +211,19 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME",
         help="write the run's robust-threshold table between the NAME-robust markers instead (e.g. quick)",
     )
+    p.add_argument(
+        "--thresholds",
+        metavar="NAME",
+        help="write every adversary's threshold per robot and scenario between the NAME-thresholds markers "
+        "instead (e.g. redteam_joint_seeds)",
+    )
     a = p.parse_args(argv)
     try:
         text = a.readme.read_text()
         if a.compare:
             new = replace_block(text, comparison_table(a.results, *a.compare), table_markers(a.name))
+        elif a.thresholds:
+            new = replace_block(text, thresholds_table(a.results), thresholds_markers(a.thresholds))
         elif a.robust:
             new = replace_block(text, robust_table(a.results), robust_markers(a.robust))
         else:
