@@ -30,6 +30,7 @@ __all__ = [
     "START",
     "END",
     "JOINT",
+    "table_markers",
     "headline_table",
     "comparison_table",
     "robust_markers",
