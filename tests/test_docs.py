@@ -239,6 +239,32 @@ def test_docs_threshold_tables_are_the_committed_results():
     assert seen >= 1  # the learned red team's seeds
 
 
+def test_docs_comparison_tables_of_named_runs_are_the_committed_results():
+    """Every ``<!-- NAME-table:start -->`` comparison of the docs whose NAME is a folder of ``results/`` is what
+    ``python -m navgame.bench.headline results/NAME PAGE --compare REFERENCE CANDIDATE --name NAME`` writes,
+    the two specs read from the table's header."""
+    from navgame.bench.headline import comparison_table, replace_block, table_markers
+
+    seen = 0
+    for page in (ROOT / "docs").glob("*.md"):
+        text = page.read_text(encoding="utf-8")
+        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-table:start -->", text):
+            results = ROOT / "results" / name
+            if not results.is_dir():
+                continue  # e.g. joint: results/redteam_joint, checked above
+            start = text.index(f"<!-- {name}-table:start -->")
+            header = text[start:].splitlines()[1]
+            reference, candidate = re.findall(r"`([^`]+)`", header)[:2]
+            block = comparison_table(results, reference, candidate)
+            assert block.count("\n") >= 2, f"{page.name}'s {name} table has no rows"
+            assert replace_block(text, block, table_markers(name)) == text, (
+                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
+                f"results/{name} docs/{page.name} --compare {reference} {candidate} --name {name}"
+            )
+            seen += 1
+    assert seen >= 1  # the learned red team on worlds it was not trained on
+
+
 def test_thresholds_table_has_a_column_per_adversary_and_a_dash_for_a_missing_cell(tmp_path):
     from navgame.bench.headline import thresholds_table
 
