@@ -8,6 +8,8 @@ import re
 from pathlib import Path
 from urllib.parse import unquote
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CI = ROOT / ".ci" / "run"
@@ -200,43 +202,32 @@ def test_comparison_table_places_the_candidate_against_the_reference_interval(tm
     ]
 
 
-def test_docs_results_tables_are_the_committed_results():
-    """Every ``<!-- NAME-robust:start -->`` table of the docs is what ``results/NAME`` gives (``python -m
-    navgame.bench.headline results/NAME PAGE --robust NAME`` writes it)."""
-    from navgame.bench.headline import replace_block, robust_markers, robust_table
-
-    seen = 0
-    for page in (ROOT / "docs").glob("*.md"):
+def marked_tables(kind: str) -> list[tuple[Path, str, str, Path]]:
+    """Every ``<!-- NAME-KIND:start -->`` block of the docs: (page, its text, NAME, ``results/NAME``)."""
+    found = []
+    for page in sorted((ROOT / "docs").glob("*.md")):
         text = page.read_text(encoding="utf-8")
-        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-robust:start -->", text):
-            results = ROOT / "results" / name
-            assert (results / "robust.csv").is_file(), f"{page.name} shows results/{name}, which is not there"
-            want = replace_block(text, robust_table(results), robust_markers(name))
-            assert want == text, (
-                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
-                f"results/{name} docs/{page.name} --robust {name}"
-            )
-            seen += 1
-    assert seen >= 3  # quick, default and k_sweep at least
+        for name in re.findall(rf"<!-- ([A-Za-z0-9_]+)-{kind}:start -->", text):
+            found.append((page, text, name, ROOT / "results" / name))
+    return found
 
 
-def test_docs_threshold_tables_are_the_committed_results():
-    """Every ``<!-- NAME-thresholds:start -->`` table of the docs is what ``results/NAME`` gives (``python -m
-    navgame.bench.headline results/NAME PAGE --thresholds NAME`` writes it)."""
-    from navgame.bench.headline import replace_block, thresholds_markers, thresholds_table
+@pytest.mark.parametrize(("kind", "minimum"), [("robust", 3), ("thresholds", 1)])
+def test_docs_results_tables_are_the_committed_results(kind: str, minimum: int) -> None:
+    """Every ``<!-- NAME-robust:start -->`` (``-thresholds``) table of the docs is what ``results/NAME`` gives
+    (``python -m navgame.bench.headline results/NAME PAGE --robust NAME``, or ``--thresholds NAME``, writes
+    it): at least quick, default and k_sweep's robust tables, and the learned red team's seeds."""
+    from navgame.bench import headline
 
-    seen = 0
-    for page in (ROOT / "docs").glob("*.md"):
-        text = page.read_text(encoding="utf-8")
-        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-thresholds:start -->", text):
-            results = ROOT / "results" / name
-            assert (results / "thresholds.csv").is_file(), f"{page.name} shows results/{name}, not there"
-            assert replace_block(text, thresholds_table(results), thresholds_markers(name)) == text, (
-                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
-                f"results/{name} docs/{page.name} --thresholds {name}"
-            )
-            seen += 1
-    assert seen >= 1  # the learned red team's seeds
+    tables = marked_tables(kind)
+    for page, text, name, results in tables:
+        assert (results / f"{kind}.csv").is_file(), f"{page.name} shows results/{name}, which is not there"
+        block = getattr(headline, f"{kind}_table")(results)
+        assert headline.replace_block(text, block, getattr(headline, f"{kind}_markers")(name)) == text, (
+            f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
+            f"results/{name} docs/{page.name} --{kind} {name}"
+        )
+    assert len(tables) >= minimum
 
 
 def test_docs_comparison_tables_of_named_runs_are_the_committed_results():
@@ -245,24 +236,18 @@ def test_docs_comparison_tables_of_named_runs_are_the_committed_results():
     the two specs read from the table's header."""
     from navgame.bench.headline import comparison_table, replace_block, table_markers
 
-    seen = 0
-    for page in (ROOT / "docs").glob("*.md"):
-        text = page.read_text(encoding="utf-8")
-        for name in re.findall(r"<!-- ([A-Za-z0-9_]+)-table:start -->", text):
-            results = ROOT / "results" / name
-            if not results.is_dir():
-                continue  # e.g. joint: results/redteam_joint, checked above
-            start = text.index(f"<!-- {name}-table:start -->")
-            header = text[start:].splitlines()[1]
-            reference, candidate = re.findall(r"`([^`]+)`", header)[:2]
-            block = comparison_table(results, reference, candidate)
-            assert block.count("\n") >= 2, f"{page.name}'s {name} table has no rows"
-            assert replace_block(text, block, table_markers(name)) == text, (
-                f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
-                f"results/{name} docs/{page.name} --compare {reference} {candidate} --name {name}"
-            )
-            seen += 1
-    assert seen >= 1  # the learned red team on worlds it was not trained on
+    tables = [t for t in marked_tables("table") if t[3].is_dir()]  # joint: results/redteam_joint, above
+    for page, text, name, results in tables:
+        start = text.index(f"<!-- {name}-table:start -->")
+        header = text[start:].splitlines()[1]
+        reference, candidate = re.findall(r"`([^`]+)`", header)[:2]
+        block = comparison_table(results, reference, candidate)
+        assert block.count("\n") >= 2, f"{page.name}'s {name} table has no rows"
+        assert replace_block(text, block, table_markers(name)) == text, (
+            f"{page.name}'s {name} table differs from results/{name}: run python -m navgame.bench.headline "
+            f"results/{name} docs/{page.name} --compare {reference} {candidate} --name {name}"
+        )
+    assert len(tables) >= 1  # the learned red team on worlds it was not trained on
 
 
 def test_thresholds_table_has_a_column_per_adversary_and_a_dash_for_a_missing_cell(tmp_path):
