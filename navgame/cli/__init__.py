@@ -104,6 +104,10 @@ _BUILTIN = {
         "list scenarios, adversaries, controllers or target motions with their options",
     ),
     "scenarios": ("navgame.cli.listing:SCENARIOS", "list the scenarios with what each shows"),
+    "reproduce": (
+        "navgame.cli.reproduce:COMMAND",
+        "rerun a sample of a finished sweep's chunks (e.g. results/redteam) and compare them row by row",
+    ),
     "evaluate": (
         "navgame.cli.evaluate:COMMAND",
         "one robot or adversary against a suite's opponents (default: the red team), beside its references",
@@ -125,7 +129,7 @@ def prepare_process() -> None:
         os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
 
 
-SIMULATING = frozenset({"bench", "evaluate", "render", "certify", "train-adversary", "train-robot"})
+SIMULATING = frozenset({"bench", "evaluate", "reproduce", "render", "certify", "train-adversary", "train-robot"})
 """The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
 
 
