@@ -12,7 +12,6 @@ from navgame.game.rollout import rollout
 from navgame.game.scenarios import make
 from navgame.policies import make_adversary
 from navgame.policies.joint import (
-    OFFSET_SCALE,
     REFERENCE_SCALE,
     JointAdversary,
     joint_commands,
@@ -209,43 +208,6 @@ def test_reference_labels_replay_the_teachers_commands(teacher):
                 saw_far |= bool((ahead > 0.2).any())
         sim.step(vel)
     assert teacher != "intercept" or saw_far
-
-
-@pytest.mark.parametrize("teacher", ["cage", "intercept", "cupguard"])
-def test_offset_labels_replay_the_teachers_commands(teacher):
-    """As offsets, a teacher's labels turn back into the commands the simulator executes for it (norms capped
-    by hand here), over an independent rollout; a move within one step at the cap is its own displacement over
-    OFFSET_SCALE rho0, in the frame, and a full-speed one a unit heading."""
-    sc = make("swarm4", horizon=80)
-    seeds = np.arange(6, dtype=np.int64) + 40
-    sim = sc.make_sim("navfn:k=10")
-    sim.reset(seeds, *sc.sample_start(seeds))
-    sim.set_speed_caps(np.arange(6), v_obstacle_max=sim.v_robot_max / np.geomspace(1.0, 8.0, 6))
-    adv = make_adversary(teacher)
-    adv.reset(sim)
-    dt, cap, r0 = sim.params.dt, sim.v_obstacle_max, sim.params.rho0
-    kinds = set()
-    for _ in range(60):
-        vel = np.asarray(adv.act(sim), np.float64)
-        lab = joint_targets(sim, vel, 5, "offset")
-        assert not lab[:, 4:].any() and np.abs(lab).max() <= 1.0
-        got = joint_commands(sim, lab.reshape(6, 10), "offset")
-        sp = np.linalg.norm(vel, axis=-1, keepdims=True)
-        want = vel * np.minimum(1.0, cap[:, None, None] / np.maximum(sp, 1e-300))
-        np.testing.assert_allclose(got, want, atol=1e-4 * cap.min())
-        s = sim.state
-        for b in range(6):
-            R = _frame(s.robot[b], s.target[b])
-            step = np.linalg.norm(vel[b], axis=-1) * dt
-            near = step < cap[b] * dt * 0.999
-            d = vel[b] * dt @ R.T  # the displacement this step, frame
-            np.testing.assert_allclose(lab[b, :4][near], d[near] / (OFFSET_SCALE * r0), atol=1e-6)
-            heading = d[~near] / np.linalg.norm(d[~near], axis=-1, keepdims=True)
-            np.testing.assert_allclose(lab[b, :4][~near], heading, atol=1e-6)
-            kinds |= {"near"} if near.any() else set()
-            kinds |= {"far"} if (~near).any() else set()
-        sim.step(vel)
-    assert "far" in kinds and (teacher == "intercept" or "near" in kinds)
 
 
 def test_a_reference_model_plays_as_references(tmp_path):

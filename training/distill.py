@@ -127,8 +127,8 @@ class DistillConfig(ConfigIO):
     slots: int = 8
     """Obstacle slots (the most obstacles the policy plays)."""
     action: str = "velocity"
-    """How the student's actions are read: 'velocity' (over the cap), 'reference' (a point each obstacle heads
-    for) or 'offset' (that point relative to the obstacle): navgame.policies.joint."""
+    """How the student's actions are read: 'velocity' (over the cap) or 'reference' (a point each obstacle heads
+    for: navgame.policies.joint)."""
     seed: int = 0
     """Seed: training starts (100 + seed) * 1e6 + i, network initialisation."""
     eval_speed_ratios: list[float] = field(default_factory=lambda: [2.82842712475, 4.0, 5.65685424949])

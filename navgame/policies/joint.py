@@ -52,11 +52,7 @@ The action is ``slots * n`` numbers in ``[-1, 1]`` (empty slots' are ignored), r
   :func:`navgame.policies.adversaries.track`, which the cage, cups and traps use). The red team holds its
   formations with that law, whose velocity near a slot is ``(slot - o) / dt``: a function of the obstacle's
   position with a gain of ``1 / (v_o dt)`` (70-500 here), which a network imitating velocities cannot
-  resolve; as a reference the same behaviour is the slot itself, a smooth function of the geometry;
-- ``"offset"``: they are the same point relative to the obstacle, ``o_i + a * OFFSET_SCALE * rho0`` (a gain
-  of ``1 / OFFSET_SCALE`` = 10 between the two: the slot's position is resolved 12.5 times finer per unit of
-  the network's error than as a reference, and the target no longer saturates within one step as a velocity
-  does).
+  resolve; as a reference the same behaviour is the slot itself, a smooth function of the geometry.
 
 A joint model is self-describing: its zip stores ``{"slots": S, "n": n, "action": A}`` as the model attribute
 ``navgame_joint`` (:data:`JOINT_ATTR`; no ``"action"``: ``"velocity"``), so ``ppo:PATH`` plays it as a :class:`JointAdversary` with nothing else
@@ -78,7 +74,6 @@ from navgame.sim import BatchSim
 __all__ = [
     "ACTIONS",
     "JOINT_ATTR",
-    "OFFSET_SCALE",
     "REFERENCE_REACH",
     "REFERENCE_SCALE",
     "JointAdversary",
@@ -96,15 +91,8 @@ __all__ = [
 JOINT_ATTR = "navgame_joint"
 """The model attribute that makes an SB3 model a joint adversary: ``{"slots": S, "n": n, "action": A}``."""
 
-ACTIONS = ("velocity", "reference", "offset")
-"""How a joint action is read (module docstring): a velocity over the cap, a reference point, or a reference
-point relative to the obstacle."""
-
-OFFSET_SCALE = 0.1
-"""An offset action ``a`` in ``[-1, 1]`` is the point ``o + a * OFFSET_SCALE * rho0`` (``o`` the obstacle, in the
-joint frame): about 7 steps at the largest obstacle speed here (one step at ratio 1 is 0.015 rho0), so a
-full-speed move stays expressible, while an error of the network in box units costs 12.5 times less distance
-than a reference's (:data:`REFERENCE_SCALE`)."""
+ACTIONS = ("velocity", "reference")
+"""How a joint action is read (module docstring): a velocity over the cap, or a reference point."""
 
 REFERENCE_SCALE = 1.25
 """A reference action ``a`` in ``[-1, 1]`` is the point ``a * REFERENCE_SCALE * rho0`` of the joint frame: the
@@ -222,13 +210,9 @@ def joint_velocities(sim: BatchSim, act: NDArray[Any]) -> NDArray[np.float64]:
 def joint_commands(sim: BatchSim, act: NDArray[Any], action: str = "velocity") -> NDArray[np.float64]:
     """Obstacle velocities (B, m, n, world frame, each within its cap) of joint actions (B, slots * n) read as
     ``action`` (:data:`ACTIONS`): :func:`joint_velocities`, or reference points (module docstring)."""
-    kind = check_action(action)
-    if kind == "velocity":
+    if check_action(action) == "velocity":
         return joint_velocities(sim, act)
-    if kind == "offset":
-        ref = sim.state.obstacles + _from_frame(sim, act) * (OFFSET_SCALE * sim.params.rho0)
-    else:
-        ref = _from_frame(sim, act) * (REFERENCE_SCALE * sim.params.rho0)
+    ref = _from_frame(sim, act) * (REFERENCE_SCALE * sim.params.rho0)
     return clip_norm(track(sim, ref), sim.v_obstacle_max[:, None, None])
 
 
@@ -248,13 +232,10 @@ def joint_targets(
     out = np.zeros((B, slots, n), np.float32)
     R = joint_frame(sim)
     v = np.asarray(velocity, np.float64)
-    kind = check_action(action)
-    if kind == "velocity":
+    if check_action(action) == "velocity":
         out[:, :m] = _rot(R, command_over_cap(sim, v))
         return out
     p = sim.params
-    if kind == "offset":
-        return _offset_targets(sim, _rot(R, v) * p.dt, out)
     scale = REFERENCE_SCALE * p.rho0
     cap = sim.v_obstacle_max[:, None]
     d = _rot(R, v) * p.dt  # the aimed displacement (B, m, n), frame
@@ -272,26 +253,6 @@ def joint_targets(
         np.where(L > one, np.clip(L, one, edge), L),  # beyond the cap: the point it aims at
     )
     out[:, :m] = o + u * (reach / scale)[..., None]
-    return out
-
-
-def _offset_targets(sim: BatchSim, d: NDArray[np.float64], out: NDArray[np.float32]) -> NDArray[np.float32]:
-    """:func:`joint_targets` of offset actions from the aimed displacements ``d`` (B, m, n, frame): one within a
-    step at the cap is itself (the point reached this step); a longer one (a heading at or beyond the cap)
-    the point ``OFFSET_SCALE * rho0`` along it, which the tracking law also moves to at full speed."""
-    p = sim.params
-    scale = OFFSET_SCALE * p.rho0
-    one = (sim.v_obstacle_max * p.dt)[:, None]  # one step at the cap (B, 1)
-    if np.any(one > scale):
-        raise ValueError(
-            f"offset actions reach {OFFSET_SCALE} rho0 and one step at the obstacles' cap here is "
-            f"{float(one.max() / p.rho0):.3g} rho0; use a smaller dt or speed, or the reference action"
-        )
-    L = np.linalg.norm(d, axis=-1)
-    far = L >= one * (1.0 - 1e-6)  # at the cap or beyond: a heading, no point of its own this step
-    u = d / np.maximum(L, 1e-300)[..., None]
-    m = d.shape[1]
-    out[:, :m] = np.where(far[..., None], u, d / scale)
     return out
 
 
