@@ -218,8 +218,9 @@ def reproduce(
         raise ValueError(
             f"no chunk of {str(directory)!r} matches {match!r}; give a part of a spec or scenario"
         )
-    rep = Reproduction(Path(directory), len(every), info["code"], code_digest(), info["fingerprint"], "")
-    rep.fingerprint = cfg.fingerprint()
+    rep = Reproduction(
+        Path(directory), len(every), info["code"], code_digest(), info["fingerprint"], cfg.fingerprint()
+    )
     runnable = []
     for ch in picked:
         why = _missing(ch)
