@@ -341,6 +341,10 @@ def test_train_joint_warms_the_critic_first_then_resumes(saved, tmp_path):
     after = model.policy.state_dict()
     moved = {k for k in before if not torch.equal(before[k], after[k])}
     assert moved and all(k.startswith("value_net") for k in moved), moved
+    with pytest.raises(ValueError, match="already holds checkpoints.*--resume"):
+        train(cfg, tmp_path / "warm")  # a fresh run would mix its checkpoints with the first run's
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        train(cfg, tmp_path / "empty", resume=True)
     model = train(cfg.replace(timesteps=128), tmp_path / "warm", resume=True)
     assert model.num_timesteps == 128
     moved = {k for k in before if not torch.equal(before[k], model.policy.state_dict()[k])}

@@ -42,7 +42,7 @@ from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
 from training.distill import DistillConfig, bar_separated, evaluate_student
 from training.ppo import learn
-from training.runs import RunFile, command_line, latest_checkpoint, resume_command, says_how_to_resume
+from training.runs import RunFile, command_line, resume_command, says_how_to_resume, start_or_resume
 from training.teacher import fits
 
 __all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "open_model", "train"]
@@ -186,8 +186,9 @@ class CriticWarmup(BaseCallback):
 
 def open_model(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
     """The model to train into ``out``: ``cfg.init`` on the mix's env, or with ``resume`` the latest
-    checkpoint in ``out``; and whether it resumed."""
-    ckpt = latest_checkpoint(out) if resume else None
+    checkpoint in ``out``; and whether it resumed. A fresh run into a directory that holds another run's
+    checkpoints, and ``--resume`` where there is none, are one-line errors (:func:`training.runs.start_or_resume`)."""
+    ckpt = start_or_resume(out, resume)
     fix = "give --init a joint model (navgame distill's DIR/model.zip)"
     if ckpt is None and not cfg.init:
         raise ConfigError(f"no model to start from: {fix}")
