@@ -205,6 +205,37 @@ def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
     assert not list(out.glob("chunks/.*.tmp"))  # a temp file left by the killed writer is cleaned up
 
 
+def test_sigterm_mid_sweep_records_the_invocation_and_says_how_to_resume(tmp_path: Path) -> None:
+    """SIGTERM (kill, a scheduler) stops a sweep as Ctrl-C does: exit 130, one line saying how to resume, its
+    finished chunks counted in meta.json as an interrupted invocation; the rerun completes and the totals
+    count both invocations' episodes exactly once."""
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(TINY_TOML.replace("chunk_size = 4", "chunk_size = 1"))
+    out = tmp_path / "termed"
+    args = ["--config", str(cfg_file), "--out", str(out), "--jobs", "1", "--no-progress"]
+    cmd = [sys.executable, "-m", "navgame.cli", "bench", *args]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None:
+        if len(list(out.glob("chunks/*.csv"))) >= 4:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    lines = [ln for ln in err.splitlines() if ln.startswith("navgame bench: ") and "->" not in ln]
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert lines[-1].startswith("navgame bench: interrupted") and "resume" in lines[-1], err
+    meta = json.loads((out / "meta.json").read_text())
+    (first,) = meta["invocations"]
+    done = len(list((out / "chunks").glob("*.csv")))
+    assert first["interrupted"] and first["episodes_run"] == done and 0 < done < 32
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert [i["episodes_run"] for i in meta["invocations"]] == [done, 32 - done]
+    assert meta["totals"]["episodes_simulated"] == 32 and meta["totals"]["interrupted"] == 1
+
+
 def test_chunks_are_named_by_what_decides_them(reference: Path, tmp_path: Path, monkeypatch: Any) -> None:
     """Content-addressed chunks: a reordered config in the same DIR reuses every chunk (and gives the same
     rows, in its own order); more episodes reuse the chunks they share; a change of the code that decides

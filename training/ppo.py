@@ -41,6 +41,7 @@ from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from navgame.cli import sigterm_interrupts
 from navgame.envs.concat import ConcatVecEnv
 from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
@@ -60,23 +61,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.checkpoint = checkpoint
         self.timesteps = timesteps
         self.planned = planned
-
-
-@contextlib.contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
-    """SIGTERM raises ``KeyboardInterrupt`` (as Ctrl-C does) while the block runs (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def on_term(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, on_term)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 @contextlib.contextmanager
@@ -281,7 +265,7 @@ def learn(
     start = int(model.num_timesteps)
     t0 = time.perf_counter()
     try:
-        with _sigterm_interrupts():
+        with sigterm_interrupts():
             if cfg.timesteps > start:
                 model.learn(
                     total_timesteps=cfg.timesteps - start,

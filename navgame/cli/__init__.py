@@ -10,15 +10,19 @@ imports torch and Stable-Baselines3 at its top; the benchmark's does not).
 
 Every user mistake or fault ends in one line on stderr naming the problem and the fix, never a traceback:
 ``ValueError`` / ``TypeError`` (bad input), ``FileNotFoundError`` and other ``OSError`` (paths), and Ctrl-C
-(``KeyboardInterrupt``: what was kept and how to resume, as the command reports it).
+(``KeyboardInterrupt``, and SIGTERM, which raises it: what was kept and how to resume, as the command reports
+it).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +43,7 @@ __all__ = [
     "show_progress",
     "numba_compile_notice",
     "check_output_file",
+    "sigterm_interrupts",
 ]
 
 
@@ -129,7 +134,9 @@ def prepare_process() -> None:
         os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
 
 
-SIMULATING = frozenset({"bench", "evaluate", "reproduce", "render", "certify", "train-adversary", "train-robot"})
+SIMULATING = frozenset(
+    {"bench", "evaluate", "reproduce", "render", "certify", "train-adversary", "train-robot"}
+)
 """The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
 
 
@@ -230,6 +237,24 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM (``kill``, a scheduler's pre-emption) raises ``KeyboardInterrupt`` while the block runs, as Ctrl-C
+    does, so a long command keeps and records what it finished and says how to resume (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``navgame`` console script."""
     prepare_process()
@@ -252,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     cmd = args._command
     try:
         numba_compile_notice(args.command)
-        return int(cmd.run(args) or 0)
+        with sigterm_interrupts():
+            return int(cmd.run(args) or 0)
     except KeyboardInterrupt as exc:
         said = exc.args[0] if exc.args and isinstance(exc.args[0], str) else cmd.interrupted
         print(f"navgame {args.command}: {said}", file=sys.stderr)
