@@ -13,7 +13,15 @@ import platform
 import subprocess
 from pathlib import Path
 
-__all__ = ["BENCHMARK_VERSION", "versions", "git_commit", "code_digest", "numba_cache_dir", "EPISODE_SOURCES"]
+__all__ = [
+    "BENCHMARK_VERSION",
+    "versions",
+    "git_commit",
+    "git_changes",
+    "code_digest",
+    "numba_cache_dir",
+    "EPISODE_SOURCES",
+]
 
 BENCHMARK_VERSION = "navgame-bench-0.2"
 """The version of the benchmark's definition (scenarios, start distributions, horizons, suites); results of
@@ -46,6 +54,34 @@ def git_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
+
+
+def git_changes(
+    exclude: str | os.PathLike[str] | None = None, package: str | os.PathLike[str] | None = None
+) -> list[str] | None:
+    """The checkout's uncommitted changes to tracked files (``git status --porcelain`` lines: empty when the
+    run is exactly its commit), those under the directory ``exclude`` (a run's own output) left out; None
+    outside a git checkout. ``package``: the package folder whose checkout it is (default navgame's)."""
+    here = Path(package) if package is not None else _HERE
+    try:
+        out = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    skip = ""
+    if exclude is not None:
+        try:
+            skip = Path(exclude).resolve().relative_to(here.resolve().parent).as_posix() + "/"
+        except ValueError:  # outside the checkout
+            skip = ""
+    return [ln for ln in out.stdout.splitlines() if not (skip and ln[3:].startswith(skip))]
 
 
 def versions() -> dict[str, str]:

@@ -235,3 +235,27 @@ def test_meta_json_adds_up_every_invocation_of_a_resumed_sweep(tmp_path: Path) -
     for i in invs:
         assert i["started"] <= i["finished"] and i["code"] and "commit" in i
     assert invs[0]["commit"] == invs[1]["commit"]
+
+
+def test_git_changes_lists_edits_outside_the_output_folder(tmp_path):
+    """meta.json's ``uncommitted``: a scratch git checkout with an edited tracked file lists it, and an edit under
+    the excluded output folder is left out (an independent ``git`` repository, not this checkout)."""
+    import subprocess
+
+    import navgame.provenance as prov
+
+    repo = tmp_path / "repo"
+    (repo / "pkg").mkdir(parents=True)
+    (repo / "out").mkdir()
+    for f in ("pkg/a.py", "out/r.csv", "b.toml"):
+        (repo / f).write_text("x\n")
+    git = ["git", "-C", str(repo), "-c", "user.email=t@t", "-c", "user.name=t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "c"], check=True)
+    pkg = repo / "pkg"
+    assert prov.git_changes(package=pkg) == []
+    (repo / "b.toml").write_text("y\n")
+    (repo / "out" / "r.csv").write_text("y\n")
+    assert prov.git_changes(package=pkg) == [" M b.toml", " M out/r.csv"]
+    assert prov.git_changes(exclude=repo / "out", package=pkg) == [" M b.toml"]

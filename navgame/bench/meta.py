@@ -7,7 +7,9 @@ A sweep may take several invocations (interrupted, then resumed): each appends i
 key                    meaning
 =====================  =====================================================================================
 ``invocations``        one record per invocation, oldest first: ``started``, ``finished``, ``commit`` (git),
-                       ``code`` (:func:`navgame.provenance.code_digest`), ``wall_s``, ``sim_wall_s``, ``jobs``,
+                       ``uncommitted`` (the tracked files that differed from it as the sweep started, the
+                       output folder aside: :func:`navgame.provenance.git_changes`; ``[]``: exactly the
+                       commit), ``code`` (:func:`navgame.provenance.code_digest`), ``wall_s``, ``sim_wall_s``, ``jobs``,
                        ``backend``, ``episodes_run`` (simulated by it), ``episodes_reused``, ``episodes_per_s``,
                        ``command``, ``interrupted``
 ``totals``             over every invocation: ``invocations``, ``interrupted``, ``wall_s``, ``sim_wall_s``,

@@ -199,7 +199,7 @@ from navgame.bench.tables import (
     csv_text,
     parse_rows,
 )
-from navgame.provenance import code_digest, git_commit
+from navgame.provenance import code_digest, git_changes, git_commit
 
 __all__ = ["OUTPUT_FILES", "Chunk", "CritChunk", "chunks_of", "simulate_chunk", "horizon_rule", "run_sweep"]
 
@@ -335,6 +335,7 @@ def _sweep(
     after_chunk: Callable[[int], None] | None,
 ) -> dict[str, Any]:
     """:func:`run_sweep` once DIR's lock is held."""
+    changes = git_changes(exclude=outp)  # the checkout as the sweep starts (edits during it do not count)
     _prepare_dir(cfg, outp, force)
     chunk_dir = outp / "chunks"
     all_chunks = chunks_of(cfg)
@@ -393,6 +394,7 @@ def _sweep(
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t_start)),
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "commit": git_commit(),
+            "uncommitted": changes,
             "code": code_digest(),
             "wall_s": round(time.time() - t_start, 3),
             "sim_wall_s": round(sim_wall, 3),
