@@ -112,3 +112,40 @@ def test_bad_folders_get_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "Traceback" not in err and len([ln for ln in lines if ": error: " in ln]) == 1, err
     assert {"no folder": "not a directory", "no config": "config.json", "corrupt config": "config record",
             "no episodes": "did not finish", "no match": "no chunk"}[fault] in lines[-1]  # fmt: skip
+
+
+def _results_commands() -> list[tuple[str, str]]:
+    """``(folder, command)`` of every row of results/README.md's table."""
+    import re
+
+    text = (ROOT / "results" / "README.md").read_text()
+    return re.findall(r"^\| `(\w+)/` \| `navgame bench ([^`]*)`", text, re.M)
+
+
+@pytest.mark.parametrize("name,command", _results_commands(), ids=[n for n, _ in _results_commands()])
+def test_every_results_folder_is_its_commands_config(name: str, command: str) -> None:
+    """Each committed run was made from the config its results/README.md command names, as that config
+    stands now (description aside): a suite edited after its run fails here until it is rerun."""
+    import re
+    import warnings
+
+    from navgame.bench.config import load_config, load_suite
+
+    found = re.search(r"--config (\S+)", command)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        if found:
+            cfg = load_config(
+                str(ROOT / found.group(1)) if found.group(1).endswith(".toml") else found.group(1)
+            )
+        else:
+            cfg = load_suite("quick" if "--quick" in command else "default")
+    recorded, _, _ = load_run(ROOT / "results" / name)
+    now, then = cfg.to_dict(), recorded.to_dict()
+    now.pop("description"), then.pop("description")
+    assert now == then, f"results/{name} was made from another config; rerun `navgame bench {command}`"
+
+
+def test_results_readme_lists_every_folder() -> None:
+    folders = {p.name for p in (ROOT / "results").iterdir() if p.is_dir()}
+    assert folders and folders == {n for n, _ in _results_commands()}
