@@ -179,21 +179,30 @@ def test_resume_after_interrupt_loses_and_duplicates_nothing(reference: Path, tm
     assert meta["invocations"][-1]["episodes_run"] == 0 and _tables(d) == _tables(reference)
 
 
-def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
+def _bench_mid_sweep(
+    tmp_path: Path, name: str
+) -> tuple[subprocess.Popen[str], list[str], Path, dict[str, str]]:
+    """``navgame bench`` of the tiny config (one episode per chunk) in a child process, returned once it has
+    finished 4 chunks: ``(process, its command, its --out, its env)``; stderr is piped."""
     cfg_file = tmp_path / "tiny.toml"
     cfg_file.write_text(TINY_TOML.replace("chunk_size = 4", "chunk_size = 1"))
-    out = tmp_path / "killed"
+    out = tmp_path / name
     args = ["--config", str(cfg_file), "--out", str(out), "--jobs", "1", "--no-progress"]
     cmd = [sys.executable, "-m", "navgame.cli", "bench", *args]
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and proc.poll() is None:
         if len(list(out.glob("chunks/*.csv"))) >= 4:
             break
         time.sleep(0.02)
+    return proc, cmd, out, env
+
+
+def test_sigkill_mid_sweep_then_rerun(tmp_path: Path) -> None:
+    proc, cmd, out, env = _bench_mid_sweep(tmp_path, "killed")
     proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.communicate()
     n_before = len(list((out / "chunks").glob("*.csv")))
     assert 0 < n_before < 32, n_before  # killed mid-way
     assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
@@ -209,18 +218,7 @@ def test_sigterm_mid_sweep_records_the_invocation_and_says_how_to_resume(tmp_pat
     """SIGTERM (kill, a scheduler) stops a sweep as Ctrl-C does: exit 130, one line saying how to resume, its
     finished chunks counted in meta.json as an interrupted invocation; the rerun completes and the totals
     count both invocations' episodes exactly once."""
-    cfg_file = tmp_path / "tiny.toml"
-    cfg_file.write_text(TINY_TOML.replace("chunk_size = 4", "chunk_size = 1"))
-    out = tmp_path / "termed"
-    args = ["--config", str(cfg_file), "--out", str(out), "--jobs", "1", "--no-progress"]
-    cmd = [sys.executable, "-m", "navgame.cli", "bench", *args]
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and proc.poll() is None:
-        if len(list(out.glob("chunks/*.csv"))) >= 4:
-            break
-        time.sleep(0.02)
+    proc, cmd, out, env = _bench_mid_sweep(tmp_path, "termed")
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     lines = [ln for ln in err.splitlines() if ln.startswith("navgame bench: ") and "->" not in ln]
