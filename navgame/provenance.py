@@ -45,43 +45,39 @@ _PACKAGES = (
 )
 
 
-def git_commit() -> str | None:
-    """The checkout's commit, or None outside a git checkout."""
+def _git(cwd: Path, *args: str) -> str | None:
+    """``git ARGS`` run in ``cwd``: its stdout, or None outside a git checkout (or without git)."""
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=_HERE, capture_output=True, text=True, timeout=5
-        )
+        out = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=5)
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None
+    return out.stdout if out.returncode == 0 else None
+
+
+def git_commit() -> str | None:
+    """The checkout's commit, or None outside a git checkout."""
+    return (_git(_HERE, "rev-parse", "HEAD") or "").strip() or None
 
 
 def git_changes(
     exclude: str | os.PathLike[str] | None = None, package: str | os.PathLike[str] | None = None
 ) -> list[str] | None:
-    """The checkout's uncommitted changes to tracked files (``git status --porcelain`` lines: empty when the
-    run is exactly its commit), those under the directory ``exclude`` (a run's own output) left out; None
-    outside a git checkout. ``package``: the package folder whose checkout it is (default navgame's)."""
+    """The checkout's uncommitted changes to tracked files (``git status --porcelain`` lines, paths relative to
+    the checkout's top: empty when the run is exactly its commit), those under the directory ``exclude`` (a
+    run's own output) left out; None outside a git checkout. ``package``: a folder of the checkout (default
+    navgame's)."""
     here = Path(package) if package is not None else _HERE
-    try:
-        out = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
+    status = _git(here, "status", "--porcelain", "--untracked-files=no")
+    top = _git(here, "rev-parse", "--show-toplevel")
+    if status is None or top is None:
         return None
     skip = ""
     if exclude is not None:
         try:
-            skip = Path(exclude).resolve().relative_to(here.resolve().parent).as_posix() + "/"
+            skip = Path(exclude).resolve().relative_to(Path(top.strip()).resolve()).as_posix() + "/"
         except ValueError:  # outside the checkout
             skip = ""
-    return [ln for ln in out.stdout.splitlines() if not (skip and ln[3:].startswith(skip))]
+    return [ln for ln in status.splitlines() if not (skip and ln[3:].startswith(skip))]
 
 
 def versions() -> dict[str, str]:

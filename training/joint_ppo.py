@@ -229,7 +229,6 @@ def open_model(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]
 
 def train(cfg: JointPPOConfig, out: Path, resume: bool = False, command: str = "") -> PPO:
     """Improve ``cfg.init`` by PPO into ``out`` (module docstring); returns the model."""
-    out.mkdir(parents=True, exist_ok=True)
     model, resumed = open_model(cfg, out, resume)
     run = RunFile(out, cfg)
     if not resumed:

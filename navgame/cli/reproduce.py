@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from navgame.bench.reproduce import ChunkCheck, reproduce
+from navgame.bench.reproduce import VERDICTS, ChunkCheck, reproduce
 from navgame.bench.tables import csv_text
 from navgame.cli import Command
 
@@ -86,9 +86,7 @@ def run(args: argparse.Namespace) -> int:
         else "; note: the config's fingerprint differs from the run's (it covers the model files, the package "
         "version and the chunk format; the rows are what counts)"
     )
-    counts = ", ".join(
-        f"{rep.count(v)} {v}" for v in ("same", "outcomes", "differs", "skipped") if rep.count(v)
-    )
+    counts = ", ".join(f"{rep.count(v)} {v}" for v in VERDICTS if rep.count(v))
     print(
         f"navgame reproduce: {args.dir}: {len(rep.checks)} of {rep.chunks_total} chunks rerun at {code}{models}: "
         f"{counts}",
