@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -384,3 +385,43 @@ def test_shared_trunk_refuses_a_trainers_own_features_extractor() -> None:
 
     with pytest.raises(ConfigError, match="shared_trunk"):
         policy_kwargs(RobotTrainConfig(geometry_features=True, shared_trunk=True))
+
+
+def test_navppo_trains_as_sb3s_ppo() -> None:
+    """The trainers' PPO (episode statistics read from finished slots only, distributions unchecked as inside
+    ``learn``) trains exactly as SB3's PPO from the same seed on the same env: the same weights bit for bit
+    and the same episode statistics, over rollouts in which episodes end."""
+    from stable_baselines3 import PPO
+
+    from training.adversary import make_env
+    from training.ppo import NavPPO, policy_kwargs, unchecked_distributions
+
+    cfg = TrainConfig(n_worlds=4, n_steps=64, batch_size=128, n_epochs=2, horizon=40, seed=3)
+    models = []
+    for cls in (PPO, NavPPO):
+        model = cls(
+            "MlpPolicy",
+            make_env(cfg),
+            n_steps=cfg.n_steps,
+            batch_size=cfg.batch_size,
+            n_epochs=cfg.n_epochs,
+            policy_kwargs=policy_kwargs(cfg),
+            seed=0,
+            device="cpu",
+        )
+        checked = torch.distributions.Distribution._validate_args
+        with unchecked_distributions() if cls is NavPPO else contextlib.nullcontext():
+            model.learn(3 * cfg.n_steps * model.n_envs)
+        assert torch.distributions.Distribution._validate_args == checked  # restored
+        models.append(model)
+    sb3, ours = models
+    assert len(sb3.ep_info_buffer) >= 4, "episodes ended in the rollouts"
+
+    def stats(m: PPO) -> list[dict[str, float]]:  # "t" is wall-clock time since the start
+        return [{k: v for k, v in ep.items() if k != "t"} for ep in m.ep_info_buffer]
+
+    assert stats(ours) == stats(sb3)
+    for (name, a), (_, b) in zip(
+        sb3.policy.state_dict().items(), ours.policy.state_dict().items(), strict=True
+    ):
+        assert torch.equal(a, b), name

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from tqdm.auto import tqdm
 
@@ -176,8 +177,10 @@ class OutcomeLogger(BaseCallback):
         self.n = self.cap = self.col = 0
 
     def _on_step(self) -> bool:
-        for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done and "is_capture" in info:
+        infos = self.locals["infos"]
+        for i in np.flatnonzero(self.locals["dones"]):
+            info = infos[i]
+            if "is_capture" in info:
                 self.n += 1
                 self.cap += info["is_capture"]
                 self.col += info["is_collision"]

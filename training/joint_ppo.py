@@ -41,7 +41,7 @@ from navgame.policies.learned import load_sb3_model
 from training import commands
 from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
 from training.distill import DistillConfig, bar_separated, evaluate_student
-from training.ppo import learn
+from training.ppo import NavPPO, learn
 from training.runs import RunFile, command_line, resume_command, says_how_to_resume, start_or_resume
 from training.teacher import fits
 
@@ -212,7 +212,7 @@ def open_model(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]
         "tensorboard_log": str(out / "tb"),
     }
     torch.set_num_threads(1)
-    model = PPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
+    model = NavPPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
     if ckpt is None:
         set_random_seed(cfg.seed)
         env.seed(cfg.seed)

@@ -48,7 +48,16 @@ from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
 from training.config import ConfigError, PPOConfig
 from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
 
-__all__ = ["SharedTrunk", "policy_kwargs", "normalize", "open_model", "learn", "TrainingInterrupted"]
+__all__ = [
+    "NavPPO",
+    "SharedTrunk",
+    "policy_kwargs",
+    "normalize",
+    "open_model",
+    "learn",
+    "TrainingInterrupted",
+    "unchecked_distributions",
+]
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -161,6 +170,35 @@ class TensorRolloutBuffer(RolloutBuffer):
         return RolloutBufferSamples(*(torch.index_select(t, 0, idx) for t in self._tensors))
 
 
+class NavPPO(PPO):
+    """SB3's PPO, reading a step's episode statistics from the slots that finished it only.
+
+    SB3 looks up ``"episode"`` and ``"is_success"`` in every slot's info at every step (256 dictionaries a
+    step at the adversary trainer's defaults, a tenth of its rollout time); Monitor and VecMonitor put them in
+    finished slots' infos only, so this reads the same values. The training is SB3's, bit for bit, and a saved
+    model is SB3's PPO file (``PPO.load`` loads it).
+    """
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        if dones is not None:
+            done = np.flatnonzero(dones)
+            infos, dones = [infos[i] for i in done], np.asarray(dones)[done]
+        super()._update_info_buffer(infos, dones)
+
+
+@contextlib.contextmanager
+def unchecked_distributions() -> Iterator[None]:
+    """torch.distributions without argument validation (restored on exit): SB3 builds a ``Normal`` at every
+    rollout step and every minibatch, and validating its arguments and samples is pure overhead for a policy
+    whose mean and standard deviation are finite by construction (the numbers are the same)."""
+    before = torch.distributions.Distribution._validate_args  # no public getter
+    torch.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(before)
+
+
 def tensor_buffer(model: PPO) -> PPO:
     """``model`` with a :class:`TensorRolloutBuffer` in place of SB3's (the same size and settings; the class
     is not saved with the model, so its files load anywhere SB3 does)."""
@@ -194,7 +232,7 @@ def open_model(
         if seed_env:
             env.seed(cfg.seed)
         return tensor_buffer(
-            PPO(
+            NavPPO(
                 "MlpPolicy",
                 env,
                 n_steps=cfg.n_steps,
@@ -214,7 +252,7 @@ def open_model(
             )
         )
     try:
-        model = PPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
+        model = NavPPO.load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
     except ValueError as exc:
         if "spaces do not match" not in str(exc):
             raise
@@ -265,7 +303,7 @@ def learn(
     start = int(model.num_timesteps)
     t0 = time.perf_counter()
     try:
-        with sigterm_interrupts():
+        with sigterm_interrupts(), unchecked_distributions():
             if cfg.timesteps > start:
                 model.learn(
                     total_timesteps=cfg.timesteps - start,
