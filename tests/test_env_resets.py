@@ -62,3 +62,29 @@ def test_a_block_sampled_start_plays_as_a_lone_one() -> None:
 
     for a, b in zip(run(True), run(False)):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("scenario", ["swarm4", "random"])
+def test_vecenv_restarts_give_each_episode_seed_its_own_start(scenario: str) -> None:
+    """The VecEnvs' worlds restart (one, two, several at a time, starts served from blocks) at exactly the
+    start ``scenario.sample_start([seed])`` gives their episode seed alone: seed ``s * 2**32 + e`` for the
+    run's ``e``-th episode, worlds restarting in index order."""
+    from navgame.envs.vec import ObstacleVecEnv
+
+    B = 5
+    env = ObstacleVecEnv(scenario, n_worlds=B, seed=3, overrides={"horizon": 7})
+    env.reset()
+    base, episode = 3 * 2**32, B
+    rng = np.random.default_rng(1)
+    restarted = 0
+    for _ in range(60):
+        _, _, dones, _ = env.step(rng.uniform(-1, 1, (env.num_envs, 2)).astype(np.float32))
+        worlds = np.flatnonzero(dones.reshape(B, -1)[:, 0])
+        s = env.sim.state
+        for b in worlds:
+            want = env.scenario.sample_start(np.array([base + episode], np.int64))
+            for got, ref in zip((s.robot[b], s.obstacles[b], s.target[b]), want, strict=True):
+                np.testing.assert_array_equal(got, ref[0])
+            episode += 1
+        restarted += len(worlds)
+    assert restarted >= 20

@@ -20,6 +20,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 from navgame.core import rng
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
+from navgame.game.starts import SeedBlocks
 from navgame.sim import TIMEOUT, BatchSim
 
 __all__ = [
@@ -53,6 +54,10 @@ SEED_STRIDE = 2**32
 """Run seed ``s`` gives episode ``e`` the start seed ``s * SEED_STRIDE + e``."""
 RATIO_STREAM = 31_337
 """The random stream (:mod:`navgame.core.rng`) of an episode's speed-ratio draw."""
+START_BLOCK = 64
+"""Starts are sampled for this many consecutive episode seeds at once (:class:`~navgame.game.starts.SeedBlocks`):
+a training env restarts its worlds one or two at a time, and on swarm4 a block of 64 costs what about five
+single starts do."""
 
 
 class WorldBatch:
@@ -79,6 +84,7 @@ class WorldBatch:
         self.world_ratio = np.full(self.B, self.ratio)
         self.phi_prev = np.zeros(self.B)
         self.dist_prev = np.zeros(self.B)
+        self.starts = SeedBlocks(scen.sample_start, START_BLOCK)  # episode seeds are consecutive
 
     def ratio_list(self, steps: int) -> list[float]:
         spec = self.speed_ratios
@@ -112,7 +118,7 @@ class WorldBatch:
 
     def reset_all(self) -> NDArray[np.int64]:
         seeds = self.next_seeds(self.B)
-        self.sim.reset(seeds, *self.scenario.sample_start(seeds))
+        self.sim.reset(seeds, *self.starts.run(seeds))
         self._set_ratios(np.arange(self.B), seeds)
         self.phi_prev = self.sim.state.phi.copy()
         self.dist_prev = self.target_distance()
@@ -128,7 +134,7 @@ class WorldBatch:
         self._set_ratios(
             idx, seeds
         )  # first: the restarted worlds' hooks see their new caps (reset keeps them)
-        self.sim.reset_worlds(idx, seeds, *self.scenario.sample_start(seeds))
+        self.sim.reset_worlds(idx, seeds, *self.starts.run(seeds))
         self.phi_prev[idx] = self.sim.state.phi[idx]
         self.dist_prev[idx] = self.target_distance()[idx]
         return seeds

@@ -258,26 +258,38 @@ Start = tuple[FloatArray, FloatArray, FloatArray]
 
 
 class SeedBlocks:
-    """``sample([seed])`` (robot, obstacles, target of one world) for one seed at a time; seeds that follow
-    each other (a ``reset(seed=episode)`` loop) are sampled ``block`` at a time in one vectorized call. A
+    """``sample(seeds)`` (robot, obstacles, target) for runs of consecutive seeds: a run that continues the
+    previous one (a ``reset(seed=episode)`` loop, a VecEnv's episode seeds) is served from a block of the
+    next ``block`` seeds sampled in one vectorized call, which costs about what a few single starts do. A
     world's start depends only on its seed, so a block gives each seed the start it gets alone."""
 
     def __init__(self, sample: Callable[[NDArray[np.int64]], Start], block: int = 32) -> None:
         self.sample = sample
         self.block = int(block)
-        self._cache: dict[int, Start] = {}
-        self._last = -2
+        self._lo = 0
+        self._held: Start | None = None
+        self._next = -1
 
     def __call__(self, seed: int) -> Start:
-        start = self._cache.get(seed)
-        if start is None:
-            if seed == self._last + 1 and seed < 2**62:
-                r, o, t = self.sample(np.arange(seed, seed + self.block, dtype=np.int64))
-                self._cache = {
-                    seed + i: (r[i : i + 1], o[i : i + 1], t[i : i + 1]) for i in range(self.block)
-                }
-                start = self._cache[seed]
+        """One world's start, arrays of batch size 1."""
+        return self.run(np.array([seed], np.int64))
+
+    def run(self, seeds: NDArray[np.int64]) -> Start:
+        """The starts of ``seeds``, consecutive integers (``seeds[0] + arange(k)``); copies."""
+        lo, k = int(seeds[0]), int(seeds.shape[0])
+        if not np.array_equal(seeds, lo + np.arange(k)):
+            raise ValueError(f"SeedBlocks.run takes consecutive seeds, got {seeds}")
+        held = self._held
+        fits = held is not None and self._lo <= lo and lo + k <= self._lo + held[0].shape[0]
+        if not fits and lo == self._next and lo < 2**62:
+            try:
+                held = self.sample(np.arange(lo, lo + max(k, self.block), dtype=np.int64))
+            except ValueError:  # a seed past these cannot be placed: left to the episode that needs it
+                held = None
             else:
-                start = self.sample(np.array([seed], np.int64))
-        self._last = seed
-        return start
+                self._lo, self._held, fits = lo, held, True
+        self._next = lo + k
+        if not fits or held is None:
+            return self.sample(seeds)
+        i = lo - self._lo
+        return held[0][i : i + k].copy(), held[1][i : i + k].copy(), held[2][i : i + k].copy()
