@@ -8,8 +8,8 @@ obstacles, horizon 1200), on one CPU thread, in agent-steps per second (one obst
 step), rollouts and PPO updates together:
 
 * **navgame train-joint**: :func:`training.joint_ppo.open_model` and :func:`training.ppo.learn` (what a
-  ``navgame train-joint`` run does but its evaluations) with the shipped joint model
-  (``training/models/redteam_joint.zip``) on ``--worlds`` worlds of :class:`navgame.envs.vec.ObstacleVecEnv`
+  ``navgame train-joint`` run does but its evaluations) with the distilled joint model
+  (``training/models/redteam_joint_distilled.zip``) on ``--worlds`` worlds of :class:`navgame.envs.vec.ObstacleVecEnv`
   in joint mode; its settings (``n_steps`` 256, minibatches of 2,048 world-steps, 4 epochs).
 * **torchrl MAPPO**: the recipe of torchrl's ``examples/multiagent/mappo_ippo.py`` on navgame's PettingZoo
   env: ``PettingZooWrapper`` in a ``SerialEnv`` of ``--worlds`` copies, a ``MultiAgentMLP`` actor (shared
@@ -48,7 +48,7 @@ def navgame_joint(worlds: int, iters: int) -> float:
     from training.ppo import learn
 
     cfg = JointPPOConfig(
-        init=str(ROOT / "training" / "models" / "redteam_joint.zip"),
+        init=str(ROOT / "training" / "models" / "redteam_joint_distilled.zip"),
         scenarios=SCENARIO,
         robots=ROBOT,
         ratio_range=[RATIO, RATIO],

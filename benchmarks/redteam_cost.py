@@ -2,7 +2,10 @@
 
 Plays each adversary on the same held-out starts of one cell (in one batch, as a bench chunk) and prints CPU
 seconds per episode (its model loaded before the clock starts), the ratio to the first adversary (the
-reference) measured in the same process, and the starts each blocks:
+reference) measured in the same process, CPU milliseconds per step of the batch (the batch steps until its
+longest episode ends, and an episode that blocks runs the whole horizon whatever plays it: a cost per step
+near ``static``'s, an adversary that computes nothing, is the simulator's and the robot's own), and the
+starts each blocks:
 
     python benchmarks/redteam_cost.py --controller navfn:k=10 --ratio 4 --starts 20
     python benchmarks/redteam_cost.py --adversaries cage portfolio_snare falsify redteam
@@ -55,8 +58,10 @@ def main() -> None:
         ref = cpu if ref is None else ref
         blocked = np.flatnonzero(ep.outcome != CAPTURE)
         frac = f"1/{ref / cpu:,.0f}" if cpu < ref else f"{cpu / ref:.1f}x"
+        per_step = cpu * a.starts / max(int(ep.steps.max()), 1) * 1e3
         print(
-            f"  {spec:18s} {cpu:8.4f} CPU s/episode  {frac:>8s} of the reference's   "
+            f"  {spec:18s} {cpu:8.4f} CPU s/episode  {frac:>8s} of the reference's  "
+            f"{per_step:6.3f} ms/batch step ({int(ep.steps.max())} steps)   "
             f"blocks {blocked.size:3d}: {blocked.tolist()}"
         )
 

@@ -88,3 +88,31 @@ def test_vecenv_restarts_give_each_episode_seed_its_own_start(scenario: str) -> 
             episode += 1
         restarted += len(worlds)
     assert restarted >= 20
+
+
+def test_seed_blocks_leave_an_unplaceable_seed_to_its_own_episode() -> None:
+    """A block that holds a seed whose start cannot be placed does not fail the seeds before it: they get
+    their own starts, and only the unplaceable seed's own episode raises."""
+    from navgame.core.world import InvalidWorldError
+    from navgame.game.starts import SeedBlocks
+
+    calls: list[int] = []
+
+    def sample(seeds: np.ndarray):  # type: ignore[no-untyped-def]
+        calls.append(len(seeds))
+        if (seeds == 110).any():
+            raise InvalidWorldError("seed 110 cannot be placed")
+        f = seeds.astype(np.float64)
+        return f[:, None] * np.ones(2), f[:, None, None] * np.ones((1, 3, 2)), -f[:, None] * np.ones(2)
+
+    blocks = SeedBlocks(sample, block=16)
+    for s in range(100, 110):
+        r, o, t = blocks(s)
+        np.testing.assert_array_equal(r, [[s, s]])
+        np.testing.assert_array_equal(t, [[-s, -s]])
+        assert o.shape == (1, 3, 2)
+    with pytest.raises(InvalidWorldError):
+        blocks(110)
+    assert calls.count(16) == 1, "a failing block is not sampled again seed after seed"
+    r, *_ = blocks.run(np.arange(120, 123))
+    np.testing.assert_array_equal(r[:, 0], [120, 121, 122])

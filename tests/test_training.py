@@ -425,3 +425,20 @@ def test_navppo_trains_as_sb3s_ppo() -> None:
         sb3.policy.state_dict().items(), ours.policy.state_dict().items(), strict=True
     ):
         assert torch.equal(a, b), name
+
+
+def test_a_diverged_update_stops_training_with_one_line() -> None:
+    """An update that leaves non-finite weights raises the trainers' one-line error (a ValueError naming the
+    timestep and the fix) instead of training on, and checkpointing, NaN weights."""
+    from training.adversary import make_env
+    from training.ppo import NavPPO, policy_kwargs, unchecked_distributions
+
+    cfg = TrainConfig(n_worlds=2, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    model = NavPPO(
+        "MlpPolicy", make_env(cfg), n_steps=16, batch_size=32, n_epochs=1, policy_kwargs=policy_kwargs(cfg)
+    )
+    model.learn(16 * model.n_envs)  # a healthy update passes the check
+    with torch.no_grad():
+        next(model.policy.action_net.parameters())[0, 0] = float("nan")
+    with unchecked_distributions(), pytest.raises(ValueError, match="diverged.*--resume"):
+        model.train()

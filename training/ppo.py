@@ -176,8 +176,20 @@ class NavPPO(PPO):
     SB3 looks up ``"episode"`` and ``"is_success"`` in every slot's info at every step (256 dictionaries a
     step at the adversary trainer's defaults, a tenth of its rollout time); Monitor and VecMonitor put them in
     finished slots' infos only, so this reads the same values. The training is SB3's, bit for bit, and a saved
-    model is SB3's PPO file (``PPO.load`` loads it).
+    model is SB3's PPO file (``PPO.load`` loads it). An update that leaves a weight NaN or infinite raises a
+    one-line ``ValueError`` (with the distributions unchecked, nothing else would stop it before a
+    checkpoint).
     """
+
+    def train(self) -> None:
+        """SB3's update, then a check that it left every weight finite: a diverged update stops the run
+        before a checkpoint could keep it (the checkpoints before it are intact)."""
+        super().train()
+        if not all(bool(torch.isfinite(w).all()) for w in self.policy.parameters()):
+            raise ValueError(
+                f"PPO diverged: the update after {self.num_timesteps} timesteps left non-finite weights; "
+                "--resume from the last checkpoint with a lower learning_rate or max_grad_norm"
+            )
 
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
         if dones is not None:
@@ -189,8 +201,8 @@ class NavPPO(PPO):
 @contextlib.contextmanager
 def unchecked_distributions() -> Iterator[None]:
     """torch.distributions without argument validation (restored on exit): SB3 builds a ``Normal`` at every
-    rollout step and every minibatch, and validating its arguments and samples is pure overhead for a policy
-    whose mean and standard deviation are finite by construction (the numbers are the same)."""
+    rollout step and every minibatch, and validating its arguments and samples costs time without changing a
+    number; :meth:`NavPPO.train` checks the weights after every update instead."""
     before = torch.distributions.Distribution._validate_args  # no public getter
     torch.distributions.Distribution.set_default_validate_args(False)
     try:

@@ -1,8 +1,8 @@
 """Ship a joint adversary (``navgame distill`` or ``navgame train-joint`` run) as ``training/models/NAME.zip``
 with its card:
 
-    python -m training.ship_joint runs/joint_ppo redteam_joint
-    python -m training.ship_joint runs/distill redteam_joint --round 7 --why "..."
+    python -m training.ship_joint runs/joint_ppo redteam_joint --replace
+    python -m training.ship_joint runs/distill redteam_joint_distilled --round 7 --why "..." --replace
 
 The card (``NAME.json``) holds the run's commands (its own and, for a PPO run, its init model's distillation
 run when that is given with ``--distill``), configs, versions, per-round imitation and capture rates
@@ -122,7 +122,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distill", help="the distillation run the PPO run started from (its card is included)")
     p.add_argument("--round", type=int, help="ship this round of a distillation run (DIR/round-R/model.zip)")
     p.add_argument("--why", default="", help="the rule that picked this model, for the card")
+    p.add_argument("--replace", action="store_true", help="overwrite a model of that name shipped already")
     a = p.parse_args(argv)
+    if (MODELS / f"{a.name}.zip").exists() and not a.replace:
+        print(
+            f"ship_joint: error: {MODELS / (a.name + '.zip')} is shipped already; pick another name or add "
+            "--replace to overwrite it (and its card)",
+            file=sys.stderr,
+        )
+        return 2
     try:
         card = ship_joint(
             Path(a.run), a.name, Path(a.distill) if a.distill else None, round_=a.round, why=a.why

@@ -269,6 +269,7 @@ class SeedBlocks:
         self._lo = 0
         self._held: Start | None = None
         self._next = -1
+        self._unplaceable = -(2**63)
 
     def __call__(self, seed: int) -> Start:
         """One world's start, arrays of batch size 1."""
@@ -276,16 +277,20 @@ class SeedBlocks:
 
     def run(self, seeds: NDArray[np.int64]) -> Start:
         """The starts of ``seeds``, consecutive integers (``seeds[0] + arange(k)``); copies."""
-        lo, k = int(seeds[0]), int(seeds.shape[0])
+        k = int(seeds.shape[0])
+        if k == 0:
+            return self.sample(seeds)
+        lo = int(seeds[0])
         if not np.array_equal(seeds, lo + np.arange(k)):
             raise ValueError(f"SeedBlocks.run takes consecutive seeds, got {seeds}")
         held = self._held
         fits = held is not None and self._lo <= lo and lo + k <= self._lo + held[0].shape[0]
-        if not fits and lo == self._next and lo < 2**62:
+        if not fits and lo == self._next and self._unplaceable <= lo < 2**62:
+            end = lo + max(k, self.block)
             try:
-                held = self.sample(np.arange(lo, lo + max(k, self.block), dtype=np.int64))
-            except ValueError:  # a seed past these cannot be placed: left to the episode that needs it
-                held = None
+                held = self.sample(np.arange(lo, end, dtype=np.int64))
+            except ValueError:  # a seed of the block cannot be placed: left to the episode that needs it
+                self._unplaceable, held = end, None  # and no block tried again before the block's end
             else:
                 self._lo, self._held, fits = lo, held, True
         self._next = lo + k
