@@ -138,15 +138,15 @@ def test_readme_headline_table_is_the_committed_red_team_results():
 def test_readme_learned_red_team_table_is_the_committed_results():
     """The README's learned-vs-search table is what ``results/redteam_joint`` gives (``python -m
     navgame.bench.headline results/redteam_joint README.md --compare portfolio_snare
-    ppo:training/models/redteam_joint_ppo.zip`` writes it: the distilled-then-RL model), and that run played
-    the shipped models."""
+    ppo:training/models/redteam_joint.zip`` writes it: the distilled-then-RL model), and that run played
+    the shipped models (it and its distilled init)."""
     import json
 
     from navgame.bench.chunks import spec_digests
     from navgame.bench.headline import JOINT, comparison_table, replace_block
 
     results = ROOT / "results" / "redteam_joint"
-    spec = "ppo:training/models/redteam_joint_ppo.zip"
+    spec = "ppo:training/models/redteam_joint.zip"
     block = comparison_table(results, "portfolio_snare", spec)
     page = (ROOT / "docs" / "learned-red-team.md").read_text(encoding="utf-8")
     assert replace_block(page, block, JOINT) == page, (
@@ -162,7 +162,7 @@ def test_readme_learned_red_team_table_is_the_committed_results():
 
     fp = json.loads((results / "config.json").read_text())
     assert spec in fp["config"]["adversaries"]
-    for shipped in ("redteam_joint.zip", "redteam_joint_ppo.zip"):  # the shipped files are there
+    for shipped in ("redteam_joint.zip", "redteam_joint_distilled.zip"):  # the shipped files are there
         assert f"ppo:training/models/{shipped}" in fp["config"]["adversaries"]
         assert spec_digests(f"ppo:training/models/{shipped}")[f"training/models/{shipped}"] is not None
     # the fingerprint holds the model file's digest: the results are of the model shipped now

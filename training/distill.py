@@ -81,7 +81,7 @@ __all__ = [
 class DistillConfig(ConfigIO):
     """``navgame distill``'s settings: each field is a flag (``--teacher``) and a TOML key (``teacher``), its
     docstring the flag's help (:func:`training.config.add_field_flags`). The defaults are the shipped
-    model's run (``training/models/redteam_joint.json``)."""
+    distilled model's run (``training/models/redteam_joint_distilled.json``)."""
 
     TOML_TABLE = "distill"
     RESUME_FREE = ("rounds",)
