@@ -9,13 +9,15 @@ training run does but the warm start and the evaluations). Only the environment 
 
 * **train-adversary**: the adversary trainer at its defaults (:class:`training.adversary_config.TrainConfig`:
   :class:`~navgame.envs.vec.ObstacleVecEnv` on ``swarm4``, 64 worlds x 4 obstacles, one [64, 64] ReLU trunk
-  that the policy and the value share).
-* **train-adversary --no-shared-trunk**: the same with one MLP each for the policy and the value (SB3's
-  layout; the defaults before the shared trunk).
+  that the policy and the value share, 4 epochs of minibatches of 4,096).
+* **--n-epochs 5**: the defaults until 2026-12-25 (five epochs).
+* **--no-shared-trunk --n-epochs 5**: that with one MLP each for the policy and the value (SB3's layout; the
+  defaults before the shared trunk).
 * **train-adversary, previous defaults**: the defaults this trainer had before that (tanh, 16 worlds,
   minibatches of 1,024, separate networks): the change of defaults in one number.
-* **--no-shared-trunk --net-arch 32,32** and **--no-shared-trunk --n-epochs 4 --batch-size 8192**: cheaper
-  updates of the separate networks, which learn slower per step (``docs/performance.md`` has the curves).
+* **--no-shared-trunk --net-arch 32,32 --n-epochs 5** and **--no-shared-trunk --n-epochs 4 --batch-size
+  8192**: cheaper updates of the separate networks, which learn slower per step (``docs/performance.md`` has
+  the curves).
 * **train-adversary --path supersuit**: the same config on navgame's PettingZoo env through SuperSuit
   (``ss.pettingzoo_env_to_vec_env_v1`` + ``ss.concat_vec_envs_v1``), the conventional recipe.
 * **mpe2 simple_tag_v3 + SuperSuit**: the same PPO on mpe2's predator-prey game (continuous actions, 3 chasers
@@ -160,16 +162,17 @@ def robot_supersuit() -> tuple[Any, Any, bool]:
 
 ADVERSARY = [
     ("train-adversary (defaults)", train_adversary()),
-    ("train-adversary --no-shared-trunk", train_adversary(shared_trunk=False)),
+    ("train-adversary --n-epochs 5 (defaults before 2026-12-25)", train_adversary(n_epochs=5)),
+    ("train-adversary --no-shared-trunk --n-epochs 5", train_adversary(shared_trunk=False, n_epochs=5)),
     (
         "train-adversary, previous defaults",
-        train_adversary(activation="tanh", n_worlds=16, batch_size=1024, shared_trunk=False),
+        train_adversary(activation="tanh", n_worlds=16, batch_size=1024, shared_trunk=False, n_epochs=5),
     ),
     # cheaper updates of separate networks, measured and rejected: they learn slower per step
     # (docs/performance.md's curves)
     (
-        "train-adversary --no-shared-trunk --net-arch 32,32",
-        train_adversary(net_arch=[32, 32], shared_trunk=False),
+        "train-adversary --no-shared-trunk --net-arch 32,32 --n-epochs 5",
+        train_adversary(net_arch=[32, 32], shared_trunk=False, n_epochs=5),
     ),
     (
         "train-adversary --no-shared-trunk --n-epochs 4 --batch-size 8192",

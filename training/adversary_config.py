@@ -62,6 +62,10 @@ class TrainConfig(PPOConfig):
     """Minibatch size (at most one rollout): 8 minibatches per epoch of the default rollout. With ``n_worlds``
     and the ReLU network, the defaults train twice as fast as 16 worlds, minibatches of 1,024 and tanh, and
     learn at least as well (``docs/performance.md``)."""
+    n_epochs: int = 4
+    """Passes over each rollout. Four rather than PPO's usual five: a fifth less update for the same learning
+    per second (``docs/performance.md`` has the curves: the 0.05 capture rate a few steps later, as soon in
+    seconds, and as low at the end). Runs saved with five resume with five (their ``config.json``)."""
     reward_shaping: float = 1.0
     """Weight of the potential-based term ``phi_t - phi_{t-1}`` (0: off); see :mod:`navgame.envs.vec`."""
     collision_reward: float = 1.0
