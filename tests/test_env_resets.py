@@ -116,3 +116,33 @@ def test_seed_blocks_leave_an_unplaceable_seed_to_its_own_episode() -> None:
     assert calls.count(16) == 1, "a failing block is not sampled again seed after seed"
     r, *_ = blocks.run(np.arange(120, 123))
     np.testing.assert_array_equal(r[:, 0], [120, 121, 122])
+
+
+def test_seeded_resets_seed_each_agents_spaces_as_gymnasium_does() -> None:
+    """After ``reset(seed=s)`` every agent's action and observation space samples what a gymnasium ``Box`` seeded
+    with the same seed at once samples (agent i: ``s + i`` and ``s + 1000 + i``), whether or not it was
+    sampled in between, and a space seeded by hand (``seed(7)``, ``seed(None)``) behaves as a Box."""
+    import copy
+    import pickle
+
+    from gymnasium.spaces import Box
+
+    env = parallel_env("fig4")
+    for s in (3, 4, 10**6):
+        env.reset(seed=s)
+        for i, a in enumerate(env.possible_agents):
+            for space, off in ((env.action_space(a), 0), (env.observation_space(a), 1000)):
+                eager = Box(space.low, space.high, space.shape, space.dtype)
+                eager.seed(s + off + i)
+                for _ in range(3):
+                    np.testing.assert_array_equal(space.sample(), eager.sample())
+    space = env.action_space(env.possible_agents[0])
+    space.seed(7)
+    twin = copy.deepcopy(space)
+    again = pickle.loads(pickle.dumps(space))
+    eager = Box(-1.0, 1.0, space.shape, np.float32, seed=7)
+    want = eager.sample()
+    for sp in (space, twin, again):
+        np.testing.assert_array_equal(sp.sample(), want)
+    space.seed(None)  # an unseeded generator: still a working Box
+    assert space.contains(space.sample()) and isinstance(space, Box) and space == eager

@@ -30,6 +30,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from navgame.envs.actions import checked_action, raise_bad_keys, raise_nonfinite
 from navgame.envs.rendering import EnvRenderer
+from navgame.envs.spaces import LazySeedBox
 from navgame.game.rules import Rules
 from navgame.game.scenarios import Scenario
 from navgame.game.scenarios import resolve as resolve_scenario
@@ -230,12 +231,10 @@ class NavGameParallelEnv(ParallelEnv):
         # one space object per agent (seeding one agent's space must not reseed another's), cached
         bounds_o, bounds_r = obstacle_obs_bounds(p), robot_obs_bounds(p)
         self.observation_spaces = {
-            a: gymnasium.spaces.Box(*(bounds_r if a == ROBOT else bounds_o), dtype=np.float32)
+            a: LazySeedBox(*(bounds_r if a == ROBOT else bounds_o), dtype=np.float32)
             for a in self.possible_agents
         }
-        self.action_spaces = {
-            a: gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float32) for a in self.possible_agents
-        }
+        self.action_spaces = {a: LazySeedBox(-1.0, 1.0, (n,), np.float32) for a in self.possible_agents}
         self.state_space = gymnasium.spaces.Box(*state_bounds(p), dtype=np.float32)
 
         # hot-path constants
