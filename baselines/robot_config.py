@@ -21,6 +21,7 @@ class RobotTrainConfig(PPOConfig):
     keys in a ``[train_robot]`` table."""
 
     TOML_TABLE = "train_robot"
+    FORMER_DEFAULTS = {"shared_trunk": False}  # runs saved before the shared trunk became the default
 
     # --- the game
     scenarios: list[str] = field(default_factory=list)
@@ -84,6 +85,12 @@ class RobotTrainConfig(PPOConfig):
     # --- the run and PPO (defaults that differ from PPOConfig's)
     n_worlds: int = 32
     """Worlds simulated at once."""
+    n_epochs: int = 4
+    """Passes over each rollout (4 learn as well as 5 here, in less time: ``docs/performance.md``)."""
+    shared_trunk: bool = True
+    """The policy and the value share their hidden layers (``net_arch``: one MLP, two linear heads; with
+    :attr:`geometry_features` the MLP reads the geometry layer) instead of one MLP each (the shipped robots'
+    layout: their recipes say ``shared_trunk = false``)."""
     log_std_init: float = -0.5
     """Initial log standard deviation of the Gaussian policy."""
     # --- the final evaluation

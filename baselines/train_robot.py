@@ -63,6 +63,7 @@ from navgame.sim.observations import robot_obs_dim, robot_obs_layout
 from training.config import flag_changes
 from training.evaluate import evaluate_robots, write_rows
 from training.imitation import clone, collect_robot_demonstrations
+from training.ppo import SharedTrunk, features_extractor, trunk_arch
 from training.runs import (
     INTERRUPTED_OUTSIDE_LEARN,
 )
@@ -193,26 +194,27 @@ def check_init_model(cfg: RobotTrainConfig) -> Any:
 
     other = load_robot_model(cfg.init_model)
     params = scenarios.make(cfg.scenario_list()[0]).params
-    arch = other.policy.net_arch
     mine = {
         NF_FEATURES_ATTR: cfg.nf_features or None,
         OBSTACLE_SLOTS_ATTR: cfg.slots(),
         "observation size": robot_obs_dim(params, cfg.nf_features or None, cfg.slots()),
         "geometry_features": cfg.geometry_features,
+        "shared_trunk": cfg.shared_trunk,
         "net_arch": list(cfg.net_arch),
     }
     theirs = {
         NF_FEATURES_ATTR: getattr(other, NF_FEATURES_ATTR, None),
         OBSTACLE_SLOTS_ATTR: getattr(other, OBSTACLE_SLOTS_ATTR, None),
         "observation size": int(other.observation_space.shape[0]),
-        "geometry_features": isinstance(other.policy.features_extractor, GeometryFeatures),
-        "net_arch": list(arch["pi"] if isinstance(arch, dict) else arch),
+        "geometry_features": isinstance(features_extractor(other.policy), GeometryFeatures),
+        "shared_trunk": isinstance(other.policy.features_extractor, SharedTrunk),
+        "net_arch": trunk_arch(other.policy),
     }
     for key, val in mine.items():
         if theirs[key] != val:
             raise ValueError(
                 f"init_model {cfg.init_model!r} has {key} = {theirs[key]}, this run {val}: start from a robot "
-                "trained with the same scenarios, obstacle slots, features and net_arch, or drop init_model"
+                "trained with the same scenarios, obstacle slots, features, shared_trunk and net_arch, or drop init_model"
             )
     return other
 

@@ -27,7 +27,9 @@ training run does but the warm start and the evaluations). Only the environment 
 
 ``--side robot`` (robot-steps/s: one robot for one step)
 
-* **train-robot**: the robot trainer at its defaults (:class:`baselines.robot_config.RobotTrainConfig`).
+* **train-robot**: the robot trainer at its defaults (:class:`baselines.robot_config.RobotTrainConfig`: a
+  shared [64, 64] ReLU trunk, 4 epochs).
+* **--n-epochs 5 --no-shared-trunk**: its defaults until 2026-12-25 (separate networks, five epochs).
 * **train-robot, robot_geo.toml / robot_geo_fast.toml**: the shipped robot's config (a [256, 256] tanh
   network over the geometry layer, ten adversaries with the cage) and its fast variant ([64, 64] ReLU, the rest
   the same; the curves are in ``docs/performance.md``).
@@ -132,11 +134,11 @@ def robot_config(config: str | None = None, **changes: Any) -> Any:
     return RobotTrainConfig.from_toml(ROOT / config).replace(**changes)
 
 
-def train_robot(config: str | None = None) -> Callable[[], tuple[Any, Any, bool]]:
+def train_robot(config: str | None = None, **changes: Any) -> Callable[[], tuple[Any, Any, bool]]:
     def make() -> tuple[Any, Any, bool]:
         from baselines.robot_env import make_env
 
-        cfg = robot_config(config)
+        cfg = robot_config(config, **changes)
         return cfg, make_env(cfg), True
 
     return make
@@ -183,6 +185,10 @@ ADVERSARY = [
 ]
 ROBOT = [
     ("train-robot (defaults)", train_robot()),
+    (
+        "train-robot --n-epochs 5 --no-shared-trunk (before 2026-12-25)",
+        train_robot(n_epochs=5, shared_trunk=False),
+    ),
     ("train-robot robot_geo.toml (shipped)", train_robot("baselines/configs/robot_geo.toml")),
     ("train-robot robot_geo_fast.toml", train_robot("baselines/configs/robot_geo_fast.toml")),
     ("train-robot defaults, SuperSuit", robot_supersuit),

@@ -523,30 +523,39 @@ def test_geometry_features_reject_a_short_observation() -> None:
         GeometryFeatures(spaces.Box(-1.0, 1.0, (10,)), m=4, n=2)
 
 
-def test_train_robot_with_geometry_features_runs_as_ppo_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """`geometry_features = true` trains through the extractor; the zip carries it (SB3 stores the class), so
-    `ppo:PATH` runs the model in the bench with nothing else given, and its resume keeps it."""
+@pytest.mark.parametrize("shared", [True, False])
+def test_train_robot_with_geometry_features_runs_as_ppo_spec(tmp_path, shared) -> None:  # type: ignore[no-untyped-def]
+    """`geometry_features = true` trains through the extractor (under the shared trunk, the default, or in
+    the shipped robots' separate networks); the zip carries it (SB3 stores the class), so `ppo:PATH` runs
+    the model in the bench with nothing else given, and its resume keeps it."""
     from baselines.geometry import GeometryFeatures
     from baselines.ppo_robot import PPORobotController
     from navgame.cli import main
     from navgame.game.rollout import rollout
     from navgame.game.scenarios import make
+    from training.ppo import SharedTrunk, features_extractor
 
     out = tmp_path / "run"
     cfg = tmp_path / "geo.toml"
-    cfg.write_text("n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\ngeometry_features = true\n")
+    cfg.write_text(
+        "n_steps = 32\nbatch_size = 64\nn_epochs = 1\nhorizon = 50\ngeometry_features = true\n"
+        f"shared_trunk = {str(shared).lower()}\n"
+    )
     argv = ["train-robot", "--adversary", "random", "--timesteps", "128", "--n-worlds", "4", "--out", str(out),
             "--eval-episodes", "0", "--config", str(cfg)]  # fmt: skip
     assert main(argv) == 0
     ctrl = PPORobotController(out / "model.zip")
-    assert isinstance(ctrl.model.policy.features_extractor, GeometryFeatures)
+    assert isinstance(features_extractor(ctrl.model.policy), GeometryFeatures)
+    assert isinstance(ctrl.model.policy.features_extractor, SharedTrunk) is shared
     res = rollout(make("swarm4"), f"ppo:{out / 'model.zip'}", "random", np.arange(4), max_steps=20)
     assert res.steps.shape == (4,)
     assert (
         main(["train-robot", "--out", str(out), "--resume", "--timesteps", "256", "--eval-episodes", "0"])
         == 0
     )
-    assert isinstance(PPORobotController(out / "model.zip").model.policy.features_extractor, GeometryFeatures)
+    assert isinstance(
+        features_extractor(PPORobotController(out / "model.zip").model.policy), GeometryFeatures
+    )
 
 
 def test_weighted_clone_fits_the_weighted_mean_of_conflicting_labels() -> None:

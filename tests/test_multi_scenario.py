@@ -128,6 +128,7 @@ def test_robot_trained_over_scenarios_plays_every_obstacle_count(tmp_path) -> No
     from baselines.ppo_robot import PPORobotController
     from navgame.cli import main
     from navgame.game.rollout import rollout
+    from training.ppo import features_extractor
 
     out = tmp_path / "run"
     cfg = tmp_path / "multi.toml"
@@ -140,7 +141,7 @@ def test_robot_trained_over_scenarios_plays_every_obstacle_count(tmp_path) -> No
     assert main(argv) == 0
     ctrl = PPORobotController(out / "model.zip")
     assert ctrl.slots == 6
-    assert ctrl.model.policy.features_extractor.m == 6
+    assert features_extractor(ctrl.model.policy).m == 6
     for name in ("fig4", "swarm4", "random:m=6"):
         res = rollout(make(name), f"ppo:{out / 'model.zip'}", "random", np.arange(3), max_steps=10)
         assert res.steps.shape == (3,)
@@ -213,3 +214,20 @@ def test_shipped_multi_scenario_robot_rarely_collides_with_static_and_random_obs
             episodes += len(ep.seeds)
     assert collisions <= 0.05 * episodes, (collisions, episodes)
     assert captures >= 0.5 * episodes, (captures, episodes)
+
+
+def test_init_model_of_another_network_layout_is_refused(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Fine-tuning the shipped robot (separate policy and value networks) at the trainer's defaults (a shared
+    trunk) names the mismatch and the fix before any work."""
+    from navgame.cli import main
+
+    cfg = tmp_path / "geo.toml"
+    cfg.write_text(
+        'geometry_features = true\nnet_arch = [256, 256]\nactivation = "tanh"\n'
+        'init_model = "baselines/models/ppo_robot_swarm4.zip"\n'
+    )
+    code = main(["train-robot", "--out", str(tmp_path / "r"), "--config", str(cfg), "--timesteps", "64",
+                 "--n-worlds", "4", "--eval-episodes", "0"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code != 0 and "shared_trunk = False, this run True" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()

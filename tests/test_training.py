@@ -379,12 +379,43 @@ def test_shared_trunk_is_one_mlp_that_both_heads_read() -> None:
         torch.testing.assert_close(value, h @ pol.value_net.weight.T + pol.value_net.bias)
 
 
-def test_shared_trunk_refuses_a_trainers_own_features_extractor() -> None:
-    from baselines.robot_config import RobotTrainConfig
-    from training.ppo import policy_kwargs
+def test_shared_trunk_reads_a_trainers_own_features_extractor() -> None:
+    """With the robot's geometry layer the shared trunk is that layer, then one MLP both heads read: the
+    policy mean and the value recomputed from the layer's output and the weights, and the layer is found
+    where the init-model check looks for it."""
+    import numpy as np
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
 
-    with pytest.raises(ConfigError, match="shared_trunk"):
-        policy_kwargs(RobotTrainConfig(geometry_features=True, shared_trunk=True))
+    from baselines.geometry import GeometryFeatures, geometry_dim
+    from baselines.robot_config import RobotTrainConfig
+    from navgame.game.scenarios import make
+    from navgame.sim.observations import robot_obs_dim
+    from training.ppo import SharedTrunk, features_extractor, policy_kwargs, trunk_arch
+
+    cfg = RobotTrainConfig(geometry_features=True, shared_trunk=True, net_arch=[16, 8])
+    kw = policy_kwargs(cfg)
+    kw.pop("optimizer_kwargs")
+    params = make("swarm4").params
+    d = robot_obs_dim(params)
+    obs_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+    pol = ActorCriticPolicy(obs_space, spaces.Box(-1.0, 1.0, (2,), np.float32), lambda _: 3e-4, **kw)
+    assert isinstance(pol.features_extractor, SharedTrunk) and pol.share_features_extractor
+    geo = features_extractor(pol)
+    assert isinstance(geo, GeometryFeatures) and trunk_arch(pol) == [16, 8]
+    width = d + geometry_dim(params.m, params.n)
+    n_params = sum(p.numel() for p in pol.parameters())
+    assert n_params == (width * 16 + 16) + (16 * 8 + 8) + (8 * 2 + 2) + (8 + 1) + 2  # trunk, heads, log std
+    rng = np.random.default_rng(0)
+    x = torch.as_tensor(rng.uniform(-0.5, 0.5, size=(7, d)), dtype=torch.float32)
+    h = GeometryFeatures(obs_space, params.m, params.n)(x)
+    for lin in [m for m in pol.features_extractor.modules() if isinstance(m, torch.nn.Linear)]:
+        h = torch.relu(h @ lin.weight.T + lin.bias)
+    with torch.no_grad():
+        torch.testing.assert_close(
+            pol.get_distribution(x).distribution.mean, h @ pol.action_net.weight.T + pol.action_net.bias
+        )
+        torch.testing.assert_close(pol.predict_values(x), h @ pol.value_net.weight.T + pol.value_net.bias)
 
 
 def test_navppo_trains_as_sb3s_ppo() -> None:

@@ -260,3 +260,39 @@ def test_contains() -> None:
     w = _world()
     pts = np.array([[0.0, 0.0], [0.5, 0.0], [0.99, 0.0], [1.01, 0.0], [0.5, 0.25]])
     np.testing.assert_array_equal(w.contains(pts), [True, False, True, False, True])
+
+
+@pytest.mark.parametrize("m", [0, 1, 3, 8])
+@pytest.mark.parametrize("n", [2, 3])
+def test_pairwise_gaps_match_each_pair_measured_on_its_own(m: int, n: int) -> None:
+    """Every column of pairwise_gaps (batched) is the boundary-to-boundary gap its name says, measured one
+    pair at a time with math.dist."""
+    import math
+
+    from navgame.core.world import pairwise_gaps
+
+    rng = np.random.default_rng(10 * m + n)
+    rho0, r_t = 1.3, 0.1
+    oc = rng.normal(size=(4, 3, m, n))
+    tc = rng.normal(size=(4, 3, n))
+    radii = rng.uniform(0.05, 0.3, m)
+    gaps, names = pairwise_gaps(rho0, oc, radii, tc, r_t)
+    assert gaps.shape == (4, 3, len(names)) and len(set(names)) == len(names) == 1 + 2 * m + m * (m - 1) // 2
+    origin = [0.0] * n
+    for b in np.ndindex(4, 3):
+        for col, name in enumerate(names):
+            words = name.split(" / ")
+            centers, radius = [], []
+            for w in words:
+                if w == "boundary":
+                    continue
+                if w == "target":
+                    centers.append(tc[b]), radius.append(r_t)
+                else:
+                    j = int(w.split()[1])
+                    centers.append(oc[b][j]), radius.append(radii[j])
+            if "boundary" in words:
+                want = rho0 - radius[0] - math.dist(centers[0], origin)
+            else:
+                want = math.dist(centers[0], centers[1]) - radius[0] - radius[1]
+            assert gaps[b + (col,)] == pytest.approx(want, abs=1e-12), name

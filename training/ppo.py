@@ -28,7 +28,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -45,12 +45,14 @@ from navgame.cli import sigterm_interrupts
 from navgame.envs.concat import ConcatVecEnv
 from navgame.envs.vec import ObstacleVecEnv, RobotVecEnv
 from training.callbacks import OutcomeLogger, RolloutCheckpoint, TqdmProgress
-from training.config import ConfigError, PPOConfig
+from training.config import PPOConfig
 from training.runs import RunFile, checkpoint_path, latest_checkpoint, planned_timesteps, vecnormalize_path
 
 __all__ = [
     "NavPPO",
     "SharedTrunk",
+    "features_extractor",
+    "trunk_arch",
     "policy_kwargs",
     "normalize",
     "open_model",
@@ -89,22 +91,56 @@ def _signals_held() -> Iterator[None]:
 class SharedTrunk(BaseFeaturesExtractor):
     """One MLP (``net_arch``, ``activation``) whose last hidden layer both the policy's and the value's linear
     heads read: SB3's features extractor, shared (``share_features_extractor``), with empty ``net_arch``
-    heads. SB3 stores the class by reference, so such a model loads wherever navgame is installed."""
+    heads. ``inner_class`` (with ``inner_kwargs``): a features extractor of the trainer's own (the robot's
+    :class:`~baselines.geometry.GeometryFeatures`) that the MLP reads instead of the observation. SB3 stores
+    the classes by reference, so such a model loads wherever navgame is installed."""
 
     def __init__(
-        self, observation_space: spaces.Box, net_arch: Sequence[int], activation: str = "relu"
+        self,
+        observation_space: spaces.Box,
+        net_arch: Sequence[int],
+        activation: str = "relu",
+        inner_class: type[BaseFeaturesExtractor] | None = None,
+        inner_kwargs: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(observation_space, features_dim=int(net_arch[-1]))
         act = torch.nn.Tanh if activation == "tanh" else torch.nn.ReLU
         layers: list[torch.nn.Module] = [torch.nn.Flatten()]
         width = int(np.prod(observation_space.shape))
+        self._has_inner = inner_class is not None
+        if inner_class is not None:
+            inner = inner_class(observation_space, **(inner_kwargs or {}))
+            layers, width = [inner], int(inner.features_dim)
         for h in net_arch:
             layers += [torch.nn.Linear(width, int(h)), act()]
             width = int(h)
         self.mlp = torch.nn.Sequential(*layers)
 
+    @property
+    def inner(self) -> BaseFeaturesExtractor | None:
+        """The trainer's features extractor the MLP reads (``inner_class``), or None."""
+        return cast(BaseFeaturesExtractor, self.mlp[0]) if self._has_inner else None
+
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         return self.mlp(observations)
+
+
+def features_extractor(policy: Any) -> Any:
+    """The features extractor an SB3 policy reads its observations with: inside a :class:`SharedTrunk`, the
+    trunk's ``inner`` (None: the observation itself); else the policy's own (SB3's ``FlattenExtractor``
+    where the trainer adds none)."""
+    ext = policy.features_extractor
+    return ext.inner if isinstance(ext, SharedTrunk) else ext
+
+
+def trunk_arch(policy: Any) -> list[int]:
+    """The hidden layer sizes of an SB3 policy built by :func:`policy_kwargs` (the config's ``net_arch``):
+    its :class:`SharedTrunk`'s, or its policy network's."""
+    ext = policy.features_extractor
+    if isinstance(ext, SharedTrunk):
+        return [m.out_features for m in ext.mlp if isinstance(m, torch.nn.Linear)]
+    arch = policy.net_arch
+    return list(arch["pi"] if isinstance(arch, dict) else arch)
 
 
 def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
@@ -113,14 +149,13 @@ def policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
     ``shared_trunk`` the MLP is a :class:`SharedTrunk` and the heads are linear."""
     extra = cfg.extra_policy_kwargs()
     if cfg.shared_trunk:
-        if "features_extractor_class" in extra:
-            raise ConfigError(
-                "shared_trunk replaces the features extractor, and this config has its own "
-                f"({extra['features_extractor_class'].__name__}); set shared_trunk = false"
-            )
+        trunk: dict[str, Any] = {"net_arch": list(cfg.net_arch), "activation": cfg.activation}
+        if "features_extractor_class" in extra:  # the trunk reads the trainer's own extractor
+            trunk["inner_class"] = extra.pop("features_extractor_class")
+            trunk["inner_kwargs"] = dict(extra.pop("features_extractor_kwargs", {}))
         extra = {
             "features_extractor_class": SharedTrunk,
-            "features_extractor_kwargs": {"net_arch": list(cfg.net_arch), "activation": cfg.activation},
+            "features_extractor_kwargs": trunk,
             "share_features_extractor": True,
             **extra,
         }

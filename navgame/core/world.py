@@ -12,6 +12,8 @@ violation raises :class:`InvalidWorldError` naming the pair and the shortfall.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +26,14 @@ FloatArray = NDArray[np.float64]
 
 class InvalidWorldError(ValueError):
     """A sphere world violates validity (Section 2.2 / Assumption 2) or is malformed."""
+
+
+def _as_finite_float(name: str, value: ArrayLike) -> float:
+    """A scalar field as a float: a finite Python number at once, anything else through
+    :func:`_as_float_array` (its errors)."""
+    if (type(value) is float or type(value) is int) and math.isfinite(value):
+        return float(value)
+    return float(_as_float_array(name, value))
 
 
 def _as_float_array(name: str, value: ArrayLike) -> FloatArray:
@@ -54,25 +64,36 @@ def pairwise_gaps(
     n = target_center.shape[-1]
     obstacle_centers = np.broadcast_to(obstacle_centers, batch + obstacle_centers.shape[-2:])
     target_center = np.broadcast_to(target_center, batch + (n,))
-    cols: list[FloatArray] = []
-    names: list[str] = []
     t_norm = np.linalg.norm(target_center, axis=-1)
-    cols.append(rho0 - target_radius - t_norm)
-    names.append("target / boundary")
+    gaps = np.empty(batch + (1 + 2 * m + m * (m - 1) // 2,))
+    gaps[..., 0] = rho0 - target_radius - t_norm
     if m:
         o_norm = np.linalg.norm(obstacle_centers, axis=-1)  # batch + (m,)
         to_t = np.linalg.norm(obstacle_centers - target_center[..., None, :], axis=-1)
-        for j in range(m):
-            cols.append(rho0 - obstacle_radii[j] - o_norm[..., j])
-            names.append(f"obstacle {j} / boundary")
-            cols.append(to_t[..., j] - obstacle_radii[j] - target_radius)
-            names.append(f"obstacle {j} / target")
-        for i in range(m):
-            for j in range(i + 1, m):
-                d = np.linalg.norm(obstacle_centers[..., i, :] - obstacle_centers[..., j, :], axis=-1)
-                cols.append(d - obstacle_radii[i] - obstacle_radii[j])
-                names.append(f"obstacle {i} / obstacle {j}")
-    return np.stack(cols, axis=-1), names
+        gaps[..., 1 : 1 + 2 * m : 2] = rho0 - obstacle_radii - o_norm
+        gaps[..., 2 : 2 + 2 * m : 2] = to_t - obstacle_radii - target_radius
+        i, j = _pairs(m)
+        d = np.linalg.norm(obstacle_centers[..., i, :] - obstacle_centers[..., j, :], axis=-1)
+        gaps[..., 1 + 2 * m :] = d - obstacle_radii[i] - obstacle_radii[j]
+    return gaps, list(_pair_names(m))
+
+
+@functools.cache
+def _pairs(m: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The obstacle pairs ``i < j`` in row-major order (:func:`pairwise_gaps`' columns after the first
+    ``1 + 2m``)."""
+    i, j = np.triu_indices(m, 1)
+    return i, j
+
+
+@functools.cache
+def _pair_names(m: int) -> tuple[str, ...]:
+    """What each column of :func:`pairwise_gaps` measures, for ``m`` obstacles."""
+    names = ["target / boundary"]
+    for j in range(m):
+        names += [f"obstacle {j} / boundary", f"obstacle {j} / target"]
+    names += [f"obstacle {i} / obstacle {j}" for i, j in zip(*_pairs(m), strict=True)]
+    return tuple(names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,13 +136,13 @@ class SphereWorld:
     validate: bool = True
 
     def __post_init__(self) -> None:
-        rho0 = float(_as_float_array("rho0", self.rho0))
+        rho0 = _as_finite_float("rho0", self.rho0)
         if not rho0 > 0:
             raise InvalidWorldError(f"rho0 (workspace radius) must be > 0, got {rho0}")
-        r_t = float(_as_float_array("target_radius", self.target_radius))
+        r_t = _as_finite_float("target_radius", self.target_radius)
         if not r_t > 0:
             raise InvalidWorldError(f"target_radius must be > 0, got {r_t}")
-        sep = float(_as_float_array("separation", self.separation))
+        sep = _as_finite_float("separation", self.separation)
         if sep < 0:
             raise InvalidWorldError(f"separation must be >= 0, got {sep}")
         tc = _as_float_array("target_center", self.target_center)

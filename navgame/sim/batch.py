@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navgame import jit
-from navgame.core.navfn import evaluate
+from navgame.core.navfn import evaluate_batch
 from navgame.core.world import InvalidWorldError, SphereWorld
 from navgame.sim import kernel
 from navgame.sim.params import KINEMATIC_NAMES, RUNNING, RobotLaw, SimParams, TargetLaw
@@ -323,27 +323,23 @@ class BatchSim:
         self._tparams[idx] = tparams
         self._waypoints[idx] = waypoints
         self._wp_idx[idx] = 0
-        r0 = p.rho0
-        w = SphereWorld(
-            1.0, obstacles / r0, self._orad / r0, target / r0, p.target_radius / r0, validate=False
-        )
-        s.phi[idx] = evaluate(w, robot / r0, p.report_k).phi
+        s.phi[idx] = self._phi(robot, obstacles, target)
         restarted = np.zeros(s.robot.shape[0], bool)
         restarted[idx] = True
         reset_hook(self.controller, self, restarted, warn_partial=False)
 
     def _update_phi(self) -> None:
         s = self.state
-        r0 = self.params.rho0
-        w = SphereWorld(
-            1.0,
-            s.obstacles / r0,
-            self._orad / r0,
-            s.target / r0,
-            self.params.target_radius / r0,
-            validate=False,
-        )
-        s.phi[:] = evaluate(w, s.robot / r0, self.params.report_k).phi
+        s.phi[:] = self._phi(s.robot, s.obstacles, s.target)
+
+    def _phi(self, robot: FloatArray, obstacles: FloatArray, target: FloatArray) -> FloatArray:
+        """phi (the reported ``k``) at the robots (K, n) in the valid worlds ``obstacles`` (K, m, n),
+        ``target`` (K, n), in units of rho0."""
+        p = self.params
+        r0 = p.rho0
+        return evaluate_batch(
+            1.0, obstacles / r0, self._orad / r0, target / r0, p.target_radius / r0, robot / r0, p.report_k
+        ).phi
 
     def world(self) -> SphereWorld:
         """The current sphere worlds (batch ``(B,)``), without re-validation."""
