@@ -7,7 +7,7 @@ engine of BenchMARL. This script times both on one task, swarm4 against navfn k 
 obstacles, horizon 1200), on one CPU thread, in agent-steps per second (one obstacle of one world for one
 step), rollouts and PPO updates together:
 
-* **navgame train-joint**: :func:`training.joint_ppo.open_model` and :func:`training.ppo.learn` (what a
+* **navgame train-joint**: :meth:`training.joint_ppo.JointTrainer.open_model` and :func:`training.ppo.learn` (what a
   ``navgame train-joint`` run does but its evaluations) with the distilled joint model
   (``training/models/redteam_joint_distilled.zip``) on ``--worlds`` worlds of :class:`navgame.envs.vec.ObstacleVecEnv`
   in joint mode; its settings (``n_steps`` 256, minibatches of 2,048 world-steps, 4 epochs).
@@ -44,7 +44,7 @@ def navgame_joint(worlds: int, iters: int) -> float:
     """Agent-steps per second of ``navgame train-joint``'s training loop (rollouts and updates)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from training.joint_ppo import JointPPOConfig, open_model
+    from training.joint_ppo import TRAINER, JointPPOConfig
     from training.ppo import learn
 
     cfg = JointPPOConfig(
@@ -77,7 +77,7 @@ def navgame_joint(worlds: int, iters: int) -> float:
             self.t.append(time.perf_counter())
 
     with tempfile.TemporaryDirectory() as tmp:
-        model, _ = open_model(cfg, Path(tmp), resume=False)
+        model, _ = TRAINER.open_model(cfg, Path(tmp), None)
         starts = Starts()
         learn(model, cfg, Path(tmp), [starts], tb_log_name="bench")
     m = 4  # swarm4's obstacles: the agents of one world-step

@@ -352,6 +352,33 @@ def test_train_joint_warms_the_critic_first_then_resumes(saved, tmp_path):
     assert (tmp_path / "warm" / "model.zip").is_file()
 
 
+def test_train_joint_trains_a_seed_set_from_the_command_line(saved, tmp_path, capsys):
+    """``navgame train-joint --seeds 0-1``: one run per seed (each with its evaluation before and after and the
+    command that reruns it), distinct weights, and the table across seeds; a second call finds both done."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from navgame.cli import main
+
+    out = tmp_path / "set"
+    argv = ["train-joint", "--init", str(saved), "--scenarios", "fig4", "--robots", "navfn:k=2", "--n-worlds",
+            "2", "--n-steps", "16", "--batch-size", "32", "--n-epochs", "1", "--timesteps", "32", "--critic-warmup",
+            "0", "--horizon", "30", "--eval-episodes", "2", "--eval-speed-ratios", "3", "--eval-scenarios", "fig4",
+            "--learning-rate", "1e-3", "--seeds", "0-1", "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    assert "held-out evaluation of each seed's model" in table and "2 seeds" in table
+    weights = []
+    for s in (0, 1):
+        meta = json.loads((out / f"seed-{s}" / "config.json").read_text())
+        assert set(meta["eval_before"]) == set(meta["eval_after"]) == {"fig4/navfn:k=2/3"}
+        assert meta["config"]["seed"] == s and "--seed" in meta["history"][0]["command"]
+        weights.append(PPO.load(out / f"seed-{s}" / "model.zip", device="cpu").policy.state_dict())
+    assert any(not torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert main(argv) == 0  # both seeds are done: nothing is trained again
+    assert "held-out evaluation" in capsys.readouterr().out
+
+
 def test_numpy_forward_is_predict(student):
     """The numpy inference path gives SB3's deterministic predict (to float32 rounding), on every obstacle
     count and with finished worlds skipped."""

@@ -11,16 +11,15 @@ collision), with the potential-based distance shaping of :class:`~navgame.envs.v
 A distilled actor meets an untrained critic: for the first ``critic_warmup`` timesteps only the value head
 learns (the shared encoder, the action head and the log standard deviations are frozen), so the first policy
 updates follow a critic that knows the distilled policy's returns. Checkpoints, Ctrl-C, ``--resume`` and
-TensorBoard are :func:`training.ppo.learn`'s; the run's evaluation is the student evaluation of
+TensorBoard are :func:`training.ppo.learn`'s, and ``--seeds 0-2 --jobs 2`` trains a set
+(:class:`training.trainer.Trainer`); the run's evaluation is the student evaluation of
 :func:`training.distill.evaluate_student` (held-out ``eval_seed`` starts), before and after.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,6 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import set_random_seed
 
-from navgame.bench.files import check_writable
 from navgame.cli import Command
 from navgame.envs.batch import LogUniform
 from navgame.envs.concat import ConcatVecEnv
@@ -39,13 +37,14 @@ from navgame.game.scenarios import make
 from navgame.policies.joint import joint_of
 from navgame.policies.learned import load_sb3_model
 from training import commands
-from training.config import ConfigError, PPOConfig, add_field_flags, flag_changes
+from training.config import ConfigError, PPOConfig
 from training.distill import DistillConfig, bar_separated, evaluate_student
-from training.ppo import NavPPO, learn
-from training.runs import RunFile, command_line, resume_command, says_how_to_resume, start_or_resume
+from training.ppo import NavPPO
+from training.runs import INTERRUPTED_OUTSIDE_LEARN, RunFile
 from training.teacher import fits
+from training.trainer import Trainer
 
-__all__ = ["JointPPOConfig", "CriticWarmup", "make_env", "open_model", "train"]
+__all__ = ["JointPPOConfig", "JointTrainer", "CriticWarmup", "make_env", "train", "TRAINER"]
 
 _UNUSED = ("scenario", "speed_ratio", "speed_ratios", "net_arch", "shared_trunk", "activation")
 """PPOConfig fields this trainer does not use (the policy is the init model's; the mix has its own names)."""
@@ -184,83 +183,98 @@ class CriticWarmup(BaseCallback):
         return True
 
 
-def open_model(cfg: JointPPOConfig, out: Path, resume: bool) -> tuple[PPO, bool]:
-    """The model to train into ``out``: ``cfg.init`` on the mix's env, or with ``resume`` the latest
-    checkpoint in ``out``; and whether it resumed. A fresh run into a directory that holds another run's
-    checkpoints, and ``--resume`` where there is none, are one-line errors (:func:`training.runs.start_or_resume`)."""
-    ckpt = start_or_resume(out, resume)
-    fix = "give --init a joint model (navgame distill's DIR/model.zip)"
-    if ckpt is None and not cfg.init:
-        raise ConfigError(f"no model to start from: {fix}")
-    src = ckpt if ckpt is not None else cfg.init
-    probe = load_sb3_model(src, fix)
-    meta = joint_of(probe)
-    if meta is None:
-        raise ValueError(f"{src}: not a joint adversary model; {fix}")
-    env = make_env(cfg, meta["slots"], meta["action"])
-    custom: dict[str, Any] = {
-        "n_steps": cfg.n_steps,
-        "batch_size": min(cfg.batch_size, cfg.n_steps * env.num_envs),
-        "n_epochs": cfg.n_epochs,
-        "learning_rate": cfg.learning_rate,
-        "gamma": cfg.gamma,
-        "gae_lambda": cfg.gae_lambda,
-        "clip_range": cfg.clip_range,
-        "ent_coef": cfg.ent_coef,
-        "vf_coef": cfg.vf_coef,
-        "max_grad_norm": cfg.max_grad_norm,
-        "tensorboard_log": str(out / "tb"),
-    }
-    torch.set_num_threads(1)
-    model = NavPPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
-    if ckpt is None:
-        set_random_seed(cfg.seed)
-        env.seed(cfg.seed)
-        if cfg.log_std_init is not None:
-            with torch.no_grad():
-                model.policy.log_std.fill_(float(cfg.log_std_init))
-        model.num_timesteps = 0
-    else:
-        set_random_seed(cfg.seed + model.num_timesteps)
-        env.seed(cfg.seed)
-        env.skip_episodes(model.num_timesteps + cfg.n_worlds)
-    return model, ckpt is not None
+class JointTrainer(Trainer):
+    """``navgame train-joint`` (:class:`training.trainer.Trainer`, this side's hooks): the model is the joint
+    adversary of ``init`` (or the run's checkpoint) on the mix's env, its evaluation before and after is
+    :func:`training.distill.evaluate_student`'s."""
+
+    command = "train-joint"
+    config = JointPPOConfig
+    config_help = "a TOML file of the settings (flags override it)"
+    out_help = "the run directory (model.zip, config.json, checkpoints, tb)"
+    tb_log_name = "joint"
+    unused_fields = _UNUSED
+    seed_table_title = (
+        "held-out evaluation of each seed's model (the robots' capture rate against it; lower is stronger):"
+    )
+
+    def open_model(
+        self, cfg: JointPPOConfig, out: Path, ckpt: Path | None, verbose: int = 0
+    ) -> tuple[PPO, ConcatVecEnv]:
+        """``cfg.init`` on the mix's env, or the checkpoint ``ckpt`` (:func:`training.runs.start_or_resume`
+        found it) with its optimizer state."""
+        fix = "give --init a joint model (navgame distill's DIR/model.zip)"
+        if ckpt is None and not cfg.init:
+            raise ConfigError(f"no model to start from: {fix}")
+        src = ckpt if ckpt is not None else cfg.init
+        probe = load_sb3_model(src, fix)
+        meta = joint_of(probe)
+        if meta is None:
+            raise ValueError(f"{src}: not a joint adversary model; {fix}")
+        env = make_env(cfg, meta["slots"], meta["action"])
+        custom: dict[str, Any] = {
+            "n_steps": cfg.n_steps,
+            "batch_size": min(cfg.batch_size, cfg.n_steps * env.num_envs),
+            "n_epochs": cfg.n_epochs,
+            "learning_rate": cfg.learning_rate,
+            "gamma": cfg.gamma,
+            "gae_lambda": cfg.gae_lambda,
+            "clip_range": cfg.clip_range,
+            "ent_coef": cfg.ent_coef,
+            "vf_coef": cfg.vf_coef,
+            "max_grad_norm": cfg.max_grad_norm,
+            "tensorboard_log": str(out / "tb"),
+            "verbose": verbose,
+        }
+        torch.set_num_threads(1)
+        model = NavPPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
+        if ckpt is None:
+            set_random_seed(cfg.seed)
+            env.seed(cfg.seed)
+            if cfg.log_std_init is not None:
+                with torch.no_grad():
+                    model.policy.log_std.fill_(float(cfg.log_std_init))
+            model.num_timesteps = 0
+        else:
+            set_random_seed(cfg.seed + model.num_timesteps)
+            env.seed(cfg.seed)
+            env.skip_episodes(model.num_timesteps + cfg.n_worlds)
+        return model, env
+
+    def prepare(self, model: PPO, cfg: JointPPOConfig, fresh: bool) -> dict[str, Any] | None:
+        """A fresh run evaluates the model it starts from (``eval_before``)."""
+        return {"eval_before": evaluate_student(cfg.as_distill(), model)} if fresh else None
+
+    def callbacks(self, cfg: JointPPOConfig, out: Path) -> list[BaseCallback]:
+        return [CriticWarmup(cfg.critic_warmup)]
+
+    def after_learn(
+        self, model: PPO, cfg: JointPPOConfig, out: Path, env: Any, callbacks: list[BaseCallback]
+    ) -> dict[str, Any]:
+        """The evaluation after (``eval_after``)."""
+        return {"eval_after": evaluate_student(cfg.as_distill(), model)}
+
+    def evaluate(self, cfg: JointPPOConfig, out: Path, model_path: Path) -> dict[str, Any] | None:
+        """Prints the evaluation after (``after_learn`` recorded it); records nothing more."""
+        print(f"play it as ppo:{model_path}; the robots' capture rates against it (held-out starts):")
+        print(json.dumps(RunFile(out, cfg).read().get("eval_after", {}), indent=1))
+        return None
+
+    def seed_counts(self, meta: dict[str, Any]) -> tuple[int, int]:
+        """Captures and episodes of the evaluation after (rates of ``eval_episodes`` starts per cell)."""
+        rates = meta.get("eval_after", {})
+        eps = int(meta["config"]["eval_episodes"])
+        return round(sum(float(r) * eps for r in rates.values())), eps * len(rates)
 
 
-def train(cfg: JointPPOConfig, out: Path, resume: bool = False, command: str = "") -> PPO:
-    """Improve ``cfg.init`` by PPO into ``out`` (module docstring); returns the model."""
-    model, resumed = open_model(cfg, out, resume)
-    run = RunFile(out, cfg)
-    if not resumed:
-        before = evaluate_student(cfg.as_distill(), model)
-        run.write(eval_before=before)
-    env = model.get_env()
-    assert env is not None  # _open gave it one
-    run.start(command, model.num_timesteps, env.num_envs)
-    t0 = time.perf_counter()
-    wall = learn(model, cfg, out, callbacks=[CriticWarmup(cfg.critic_warmup)], tb_log_name="joint")
-    after = evaluate_student(cfg.as_distill(), model)
-    run.finish(model.num_timesteps, wall, eval_after=after, total_wall_s=round(time.perf_counter() - t0, 1))
-    return model
+TRAINER = JointTrainer()
+train = TRAINER.train
+"""Improve ``cfg.init`` by PPO into ``out`` (module docstring; ``resume`` from its latest checkpoint); returns
+the model."""
 
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", help="a TOML file of the settings (flags override it)")
-    p.add_argument("--out", required=True, help="the run directory")
-    p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
-    add_field_flags(p, JointPPOConfig, skip=_UNUSED)
-
-
-def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    check_writable(out)
-    cfg = JointPPOConfig.for_run(out, args.resume, args.config, flag_changes(args, JointPPOConfig))
-    flags = ("config", *(f for f in JointPPOConfig.field_names() if f not in _UNUSED))
-    with says_how_to_resume(f"resume with: {resume_command('train-joint', out)}"):
-        train(cfg, out, args.resume, command=command_line("train-joint", args, flags))
-    print(f"model: {out / 'model.zip'} (play it as ppo:{out / 'model.zip'})")
-    print(json.dumps(RunFile(out, cfg).read().get("eval_after", {}), indent=1))
-    return 0
-
-
-COMMAND = Command(help=commands.TRAIN_JOINT.help, add_arguments=add_arguments, run=run)
+COMMAND = Command(
+    help=commands.TRAIN_JOINT.help,
+    add_arguments=TRAINER.add_arguments,
+    run=TRAINER.run,
+    interrupted=INTERRUPTED_OUTSIDE_LEARN,
+)

@@ -3,7 +3,9 @@ loop, seed sets, the final table) and a side says only what differs, by overridi
 
 ``navgame train-adversary`` (:class:`training.adversary.AdversaryTrainer`: the obstacles learn, the robot is
 fixed) and ``navgame train-robot`` (:class:`baselines.train_robot.RobotTrainer`: the robot learns against a
-scripted or learned mix) are two instances of it:
+scripted or learned mix) are two instances of it; ``navgame train-joint``
+(:class:`training.joint_ppo.JointTrainer`: PPO on a distilled joint adversary, its model opened from the
+distilled one by :meth:`Trainer.open_model`) is a third:
 
 ==========================  ==================================================================================
 what a side defines         adversary / robot
@@ -58,6 +60,8 @@ class Trainer:
     resume_free: ClassVar[tuple[str, ...]] = ()
     """Keys a resumed run may change without ``--override`` besides the config's ``RESUME_FREE``."""
     seed_table_title: ClassVar[str] = "final evaluation of each seed's model:"
+    unused_fields: ClassVar[tuple[str, ...]] = ()
+    """Config fields this side does not use: no flag, not in the recorded command line."""
 
     # ------------------------------------------------------------------------------- what a side defines
 
@@ -69,8 +73,16 @@ class Trainer:
         """Whether PPO seeds the env (navgame's VecEnvs; not SuperSuit's, seeded when built)."""
         return True
 
-    def prepare(self, model: Any, cfg: Any, fresh: bool) -> None:
-        """Before learning: attributes saved with the model, warm starts of a ``fresh`` one (default none)."""
+    def open_model(self, cfg: Any, out: Path, ckpt: Path | None, verbose: int) -> tuple[Any, Any]:
+        """The model to train (fresh, or the checkpoint ``ckpt``) and its VecEnv: :meth:`make_env` and
+        :func:`training.ppo.open_model` (a side whose model comes from elsewhere overrides this)."""
+        env = self.make_env(cfg, ckpt)
+        return ppo.open_model(cfg, env, out, ckpt, seed_env=self.seed_env(cfg), verbose=verbose), env
+
+    def prepare(self, model: Any, cfg: Any, fresh: bool) -> dict[str, Any] | None:
+        """Before learning: attributes saved with the model, warm starts of a ``fresh`` one; returns what to
+        record in the run file before learning starts (default none)."""
+        return None
 
     def callbacks(self, cfg: Any, out: Path) -> list[BaseCallback]:
         """Callbacks of the learn loop besides the core's checkpoints and outcome logging (default none)."""
@@ -113,10 +125,11 @@ class Trainer:
         ``config.json``, ``tb/``); returns the model."""
         out = Path(out)
         ckpt = start_or_resume(out, resume)
-        env = self.make_env(cfg, ckpt)
-        model = ppo.open_model(cfg, env, out, ckpt, seed_env=self.seed_env(cfg), verbose=verbose)
-        self.prepare(model, cfg, fresh=ckpt is None)
+        model, env = self.open_model(cfg, out, ckpt, verbose)
+        before = self.prepare(model, cfg, fresh=ckpt is None)
         run_file = RunFile(out, cfg)
+        if before:
+            run_file.write(**before)
         run_file.start(command, model.num_timesteps, env.num_envs)
         cbs = self.callbacks(cfg, out)
         wall = ppo.learn(model, cfg, out, cbs, progress=progress, tb_log_name=self.tb_log_name)
@@ -160,7 +173,7 @@ class Trainer:
         ``none`` for an optional one) and the run arguments (``--resume``, ``--seeds``, ...)."""
         p.add_argument("--out", required=True, help=self.out_help)
         p.add_argument("--config", default=None, help=self.config_help)
-        add_field_flags(p, self.config)
+        add_field_flags(p, self.config, skip=self.unused_fields)
         add_run_arguments(p)
 
     def config_from_args(self, args: argparse.Namespace) -> Any:
@@ -176,7 +189,8 @@ class Trainer:
 
     def command_line(self, args: argparse.Namespace) -> str:
         """The canonical command that reruns ``args`` (with ``--resume`` / ``--override`` when given)."""
-        return runs.command_line(self.command, args, ("config", *self.config.field_names()))
+        fields = [f for f in self.config.field_names() if f not in self.unused_fields]
+        return runs.command_line(self.command, args, ("config", *fields))
 
     def run(self, args: argparse.Namespace) -> int:
         """The command: everything is checked (config, resume, :meth:`check`, ``--seeds``) before any work;
