@@ -153,4 +153,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; finished runs are kept: run the same command again to resume",
+    simulates=True,
 )

@@ -213,8 +213,9 @@ def check_init_model(cfg: RobotTrainConfig) -> Any:
     for key, val in mine.items():
         if theirs[key] != val:
             raise ValueError(
-                f"init_model {cfg.init_model!r} has {key} = {theirs[key]}, this run {val}: start from a robot "
-                "trained with the same scenarios, obstacle slots, features, shared_trunk and net_arch, or drop init_model"
+                f"init_model {cfg.init_model!r} has {key} = {theirs[key]}, this run {val}: set the run's {key} "
+                "to the model's (the shipped robots: separate networks, --no-shared-trunk / shared_trunk = false), "
+                "or start from a robot trained with the same scenarios, obstacle slots, features and network"
             )
     return other
 
@@ -302,6 +303,7 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,
+    simulates=True,
 )
 
 

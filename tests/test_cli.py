@@ -4,6 +4,7 @@ behind; model files that are corrupt or made for another scenario; the numba not
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -89,11 +90,29 @@ def test_numba_notice_only_without_cached_kernels(
     from navgame.cli import NUMBA_NOTICE, numba_compile_notice
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
-    assert numba_compile_notice("bench") and capsys.readouterr().err.strip() == NUMBA_NOTICE
-    assert not numba_compile_notice("list")  # does not simulate
+    assert numba_compile_notice(True) and capsys.readouterr().err.strip() == NUMBA_NOTICE
+    assert not numba_compile_notice(False)  # a command that does not simulate
     (tmp_path / "cache" / "navgame" / "sim").mkdir(parents=True)
     (tmp_path / "cache" / "navgame" / "sim" / "kernel.step-1.py311.nbi").write_bytes(b"")
-    assert not numba_compile_notice("train-robot") and capsys.readouterr().err == ""
+    assert not numba_compile_notice(True) and capsys.readouterr().err == ""
+
+
+def test_the_commands_that_simulate_say_so_in_their_registration() -> None:
+    """Each command's own registration says whether it runs numba kernels (the notice before a first
+    compile), not a list of names in navgame.cli."""
+    from navgame import registry
+    from navgame.cli import LazyCommand
+
+    def command(name: str) -> Any:
+        cmd = registry.resolve("command", name)
+        return cmd.load() if isinstance(cmd, LazyCommand) else cmd
+
+    simulating = {e.name for e in registry.entries("command") if command(e.name).simulates}
+    for name in ("bench", "evaluate", "reproduce", "render", "certify", "train-adversary", "train-robot",
+                 "train-joint", "distill", "league", "robot-league"):  # fmt: skip
+        assert name in simulating, name
+    for name in ("list", "scenarios", "plot", "figures", "curves"):
+        assert name not in simulating, name
 
 
 def test_seed_table() -> None:

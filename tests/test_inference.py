@@ -59,6 +59,23 @@ def test_mean_actions_of_a_shared_trunk_are_predicts_bit_for_bit() -> None:
     _check_bit_for_bit(model, seed=3)
 
 
+def test_mean_actions_of_a_robot_trunk_over_the_geometry_layer_are_predicts_bit_for_bit() -> None:
+    """The robot trainer's defaults with the geometry layer (the shared trunk reading it) take the fast path,
+    on the robot's own observations."""
+    from stable_baselines3 import PPO
+
+    from baselines.robot_config import RobotTrainConfig
+    from baselines.robot_env import make_env
+    from training.ppo import policy_kwargs
+
+    cfg = RobotTrainConfig(geometry_features=True, n_worlds=4)
+    assert cfg.shared_trunk
+    env = make_env(cfg)
+    model = PPO("MlpPolicy", env, policy_kwargs=policy_kwargs(cfg), seed=0, device="cpu")
+    _check_bit_for_bit(model, seed=5)
+    env.close()
+
+
 def _check_bit_for_bit(model: Any, seed: int) -> None:
     fast = mean_actions(model)
     assert isinstance(fast, MeanActions)

@@ -95,6 +95,24 @@ def test_seed_set_in_parallel_trains_each_seed_as_alone(tmp_path: Path) -> None:
         run(_args(*tiny, "--out", str(tmp_path / "bad"), "--seeds", "0-1", "--jobs", "0"))
 
 
+def test_seed_set_refuses_to_mix_settings_into_its_runs(tmp_path: Path) -> None:
+    """Rerunning ``--seeds`` over a set started with other settings (another flag, or other defaults) names
+    them before any work instead of resuming or tabulating runs of another config; a larger budget is
+    allowed, and ``--override`` applies the change (recorded in the run's history)."""
+    from training.adversary import run
+
+    tiny = ("--config", str(TINY), "--timesteps", "128", "--eval-episodes", "2", "--no-progress")
+    out = tmp_path / "set"
+    assert run(_args(*tiny, "--out", str(out), "--seeds", "0")) == 0
+    before = (out / "seed-0" / "config.json").read_text()
+    with pytest.raises(ValueError, match=r"seed-0.*n_epochs=2.*n_epochs=1.*--override"):
+        run(_args(*tiny, "--n-epochs", "1", "--out", str(out), "--seeds", "0"))
+    assert (out / "seed-0" / "config.json").read_text() == before and not (out / "seed-1").exists()
+    assert run(_args(*tiny[:2], "--timesteps", "256", *tiny[4:], "--out", str(out), "--seeds", "0")) == 0
+    assert run(_args(*tiny, "--n-epochs", "1", "--override", "--out", str(out), "--seeds", "0-1")) == 0
+    assert json.loads((out / "seed-1" / "config.json").read_text())["config"]["n_epochs"] == 1
+
+
 def test_train_resume_and_load_as_adversary(tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 

@@ -369,4 +369,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,
+    simulates=True,
 )

@@ -401,4 +401,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; the finished rounds are kept: rerun the command with --resume",
+    simulates=True,
 )

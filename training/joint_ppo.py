@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -241,9 +242,19 @@ class JointTrainer(Trainer):
             env.skip_episodes(model.num_timesteps + cfg.n_worlds)
         return model, env
 
+    def check(self, cfg: JointPPOConfig) -> None:
+        """``init``, when given, is a joint adversary model (before any work; a resumed run may omit it)."""
+        if cfg.init:
+            fix = "give --init a joint model (navgame distill's DIR/model.zip)"
+            if joint_of(load_sb3_model(cfg.init, fix)) is None:
+                raise ValueError(f"{cfg.init}: not a joint adversary model; {fix}")
+
     def prepare(self, model: PPO, cfg: JointPPOConfig, fresh: bool) -> dict[str, Any] | None:
-        """A fresh run evaluates the model it starts from (``eval_before``)."""
-        return {"eval_before": evaluate_student(cfg.as_distill(), model)} if fresh else None
+        """A fresh run evaluates the model it starts from (``eval_before``); the clock of ``total_wall_s``
+        starts."""
+        before = {"eval_before": evaluate_student(cfg.as_distill(), model)} if fresh else None
+        self._t0 = time.perf_counter()
+        return before
 
     def callbacks(self, cfg: JointPPOConfig, out: Path) -> list[BaseCallback]:
         return [CriticWarmup(cfg.critic_warmup)]
@@ -251,8 +262,14 @@ class JointTrainer(Trainer):
     def after_learn(
         self, model: PPO, cfg: JointPPOConfig, out: Path, env: Any, callbacks: list[BaseCallback]
     ) -> dict[str, Any]:
-        """The evaluation after (``eval_after``)."""
-        return {"eval_after": evaluate_student(cfg.as_distill(), model)}
+        """The evaluation after (``eval_after``) and the time from the start of learning to its end
+        (``total_wall_s``)."""
+        after = evaluate_student(cfg.as_distill(), model)
+        return {"eval_after": after, "total_wall_s": round(time.perf_counter() - self._t0, 1)}
+
+    def evaluated(self, cfg: JointPPOConfig, out: Path) -> bool:
+        """Whether the run in ``out`` has its evaluation after (a seed stopped during it is finished again)."""
+        return "eval_after" in RunFile(out, cfg).read()
 
     def evaluate(self, cfg: JointPPOConfig, out: Path, model_path: Path) -> dict[str, Any] | None:
         """Prints the evaluation after (``after_learn`` recorded it); records nothing more."""
@@ -277,4 +294,5 @@ COMMAND = Command(
     add_arguments=TRAINER.add_arguments,
     run=TRAINER.run,
     interrupted=INTERRUPTED_OUTSIDE_LEARN,
+    simulates=True,
 )

@@ -363,4 +363,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; finished members are kept: run the same command again to resume",
+    simulates=True,
 )

@@ -20,10 +20,10 @@ from typing import Any
 from navgame.bench import ray_backend
 from navgame.bench.files import check_writable
 from navgame.bench.stats import wilson_interval
-from training.config import PPOConfig
+from training.config import ConfigError, PPOConfig, config_diff
 from training.runs import says_how_to_resume
 
-__all__ = ["parse_seeds", "check_run_args", "run_seeds", "run_seed_set", "seed_table"]
+__all__ = ["parse_seeds", "check_run_args", "run_seeds", "run_seed_set", "check_same_settings", "seed_table"]
 
 SeedTask = tuple[dict[str, Any], str, str]
 """What one seed's run needs: the config as a dict, its ``--out`` and its command line."""
@@ -105,16 +105,40 @@ def run_seed_set(
     args: argparse.Namespace,
     seeds: Sequence[int],
     command_line: Callable[[argparse.Namespace], str],
+    free: tuple[str, ...] = (),
 ) -> dict[int, str]:
     """A trainer's ``--seeds``: one task per seed (``cfg`` with that seed, ``OUT/seed-S``, its command line
-    from ``command_line``) run by :func:`run_seeds` with ``args``' backend; seed -> model path."""
-    Path(args.out).mkdir(parents=True, exist_ok=True)
+    from ``command_line``) run by :func:`run_seeds` with ``args``' backend; seed -> model path. A seed run
+    already in ``OUT`` (finished, or interrupted and so resumed) must have been started with the same
+    settings (beyond ``RESUME_FREE`` and ``free``), else a :class:`~training.config.ConfigError` naming them,
+    before any work, unless ``args.override``."""
     tasks = []
     for sd in seeds:
         sub = argparse.Namespace(**{**vars(args), "out": str(Path(args.out) / f"seed-{sd}"), "seed": sd})
-        tasks.append((cfg.replace(seed=sd).to_dict(), sub.out, command_line(sub)))
+        mine = cfg.replace(seed=sd)
+        if not getattr(args, "override", False):
+            check_same_settings(mine, Path(sub.out), free)
+        tasks.append((mine.to_dict(), sub.out, command_line(sub)))
+    Path(args.out).mkdir(parents=True, exist_ok=True)
     with says_how_to_resume("run the same command again to resume the set"):
         return run_seeds(train_one, seeds, tasks, args.backend, args.address, args.jobs)
+
+
+def check_same_settings(cfg: PPOConfig, out: Path, free: tuple[str, ...] = ()) -> None:
+    """A :class:`~training.config.ConfigError` if the run in ``out`` (its ``config.json``) was started with
+    other settings than ``cfg`` (beyond ``RESUME_FREE`` and ``free``); nothing if there is none yet."""
+    saved = out / "config.json"
+    if not saved.exists():
+        return
+    diff = config_diff(type(cfg).from_json(saved), cfg, skip=(*cfg.RESUME_FREE, *free))
+    if diff:
+        was = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
+        now = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+        raise ConfigError(
+            f"--seeds: the run in {str(out)!r} was started with {was}, this command asks for {now}; give the "
+            "settings it was started with (its config.json), another --out, or --override to apply them to "
+            "the unfinished runs (recorded in their history)"
+        )
 
 
 def seed_table(counts: Mapping[int, tuple[int, int]], what: str = "capture rate") -> list[str]:

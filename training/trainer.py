@@ -8,17 +8,23 @@ scripted or learned mix) are two instances of it; ``navgame train-joint``
 distilled one by :meth:`Trainer.open_model`) is a third:
 
 ==========================  ==================================================================================
-what a side defines         adversary / robot
+what a side defines         adversary / robot / joint adversary
 ==========================  ==================================================================================
 ``config``                  :class:`~training.adversary_config.TrainConfig` /
-                            :class:`~baselines.robot_config.RobotTrainConfig` (fields = flags = TOML keys)
-:meth:`make_env`            ObstacleVecEnv (or SuperSuit's) / RobotVecEnv with the adversary mix
+                            :class:`~baselines.robot_config.RobotTrainConfig` /
+                            :class:`~training.joint_ppo.JointPPOConfig` (fields = flags = TOML keys)
+:meth:`open_model`          a fresh PPO on :meth:`make_env`, or the checkpoint (the default) / the same / the
+                            distilled model on the mix's env, or the checkpoint
+:meth:`make_env`            ObstacleVecEnv (or SuperSuit's) / RobotVecEnv with the adversary mix / unused
 :meth:`prepare`             a warm start by cloning a scripted adversary, the residual's base / the robot's
-                            observation attributes, a clone of the navigation function or another robot
-:meth:`callbacks`           the periodic evaluation (``eval.csv``, ``best_model.zip``) / none
-:meth:`after_learn`         the final evaluation of the policy as an adversary / none
-:meth:`evaluate`            none / the robot x adversaries x ratios table (``eval.csv``)
-:meth:`check`               the scenario / the scenarios, adversaries and ``init_model``, before any work
+                            observation attributes, a clone of the navigation function or another robot / the
+                            evaluation before (recorded in the run file)
+:meth:`callbacks`           the periodic evaluation (``eval.csv``, ``best_model.zip``) / none / the critic
+                            warm-up
+:meth:`after_learn`         the final evaluation of the policy as an adversary / none / the evaluation after
+:meth:`evaluate`            none / the robot x adversaries x ratios table (``eval.csv``) / prints it
+:meth:`check`               the scenario / the scenarios, adversaries and ``init_model`` / ``init``, before
+                            any work
 :meth:`seed_counts`         a seed's captures and episodes, for the table across ``--seeds``
 ==========================  ==================================================================================
 
@@ -212,7 +218,7 @@ class Trainer:
                     args.verbose,
                 )
             return 0
-        done = run_seed_set(self.train_seed, cfg, args, seeds, self.command_line)
+        done = run_seed_set(self.train_seed, cfg, args, seeds, self.command_line, free=self.resume_free)
         counts = {
             sd: self.seed_counts(json.loads((Path(done[sd]).parent / "config.json").read_text()))
             for sd in seeds

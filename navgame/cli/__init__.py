@@ -57,6 +57,8 @@ class Command:
     interrupted: str = "interrupted; nothing was lost that the command had finished"
     """What to say on Ctrl-C (a command that resumes says how; a ``KeyboardInterrupt`` raised with a message,
     e.g. the checkpoint a trainer kept and the command that resumes it, is printed instead)."""
+    simulates: bool = False
+    """The command runs numba kernels: :func:`numba_compile_notice` says so before a first compile."""
 
 
 @dataclass(frozen=True)
@@ -134,17 +136,12 @@ def prepare_process() -> None:
         os.environ["PYTHONPATH"] = os.pathsep.join([cwd, *parts])
 
 
-SIMULATING = frozenset(
-    {"bench", "evaluate", "reproduce", "render", "certify", "train-adversary", "train-robot"}
-)
-"""The commands that run numba kernels (:func:`numba_compile_notice` before them)."""
-
-
-def numba_compile_notice(command: str, file: Any = None) -> bool:
-    """Print :data:`NUMBA_NOTICE` on stderr when ``command`` simulates and numba's cache directory (navgame's
-    :func:`~navgame.provenance.numba_cache_dir`, or the user's ``NUMBA_CACHE_DIR``) holds no compiled step
-    kernel yet (:func:`navgame.jit.kernels_cached`); returns whether it did."""
-    return command in SIMULATING and compile_notice(file or sys.stderr, once=False)  # navgame.jit
+def numba_compile_notice(simulates: bool, file: Any = None) -> bool:
+    """Print :data:`NUMBA_NOTICE` on stderr when a command ``simulates`` (:attr:`Command.simulates`) and
+    numba's cache directory (navgame's :func:`~navgame.provenance.numba_cache_dir`, or the user's
+    ``NUMBA_CACHE_DIR``) holds no compiled step kernel yet (:func:`navgame.jit.kernels_cached`); returns
+    whether it did."""
+    return simulates and compile_notice(file or sys.stderr, once=False)  # navgame.jit
 
 
 def show_progress(args: argparse.Namespace) -> bool:
@@ -276,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cmd = args._command
     try:
-        numba_compile_notice(args.command)
+        numba_compile_notice(cmd.simulates)
         with sigterm_interrupts():
             return int(cmd.run(args) or 0)
     except KeyboardInterrupt as exc:

@@ -113,4 +113,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; finished chunks are kept: run the same command again to resume",
+    simulates=True,
 )

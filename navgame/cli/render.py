@@ -113,4 +113,4 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMAND = Command(help="", add_arguments=add_arguments, run=run)
+COMMAND = Command(help="", add_arguments=add_arguments, run=run, simulates=True)

@@ -100,4 +100,5 @@ COMMAND = Command(
     add_arguments=add_arguments,
     run=run,
     interrupted="interrupted; nothing is written, so there is nothing to resume: run it again",
+    simulates=True,
 )
