@@ -179,19 +179,27 @@ def test_train_robot_rejects_bad_scenario_options_in_one_line(
     assert not (tmp_path / "r").exists()
 
 
-def test_init_model_of_another_observation_is_refused(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    """Fine-tuning the swarm4-only robot in a run over several scenarios (other slots) names the mismatch."""
+@pytest.mark.parametrize(
+    ("toml", "names"),
+    [
+        # the swarm4-only robot in a run over several scenarios (other obstacle slots)
+        ('scenarios = ["fig4", "swarm4"]\ngeometry_features = true\nn_steps = 32\nbatch_size = 64\n',
+         "navgame_obstacle_slots = None, this run 4"),
+        # the shipped robot (separate policy and value networks) at the trainer's defaults (a shared trunk)
+        ('geometry_features = true\nnet_arch = [256, 256]\nactivation = "tanh"\n',
+         "shared_trunk = False, this run True"),
+    ],
+)  # fmt: skip
+def test_init_model_of_another_robot_is_refused(tmp_path, capsys, toml: str, names: str) -> None:  # type: ignore[no-untyped-def]
+    """Fine-tuning a robot of another observation or network layout names the mismatch before any work."""
     from navgame.cli import main
 
-    cfg = tmp_path / "multi.toml"
-    cfg.write_text(
-        'scenarios = ["fig4", "swarm4"]\ngeometry_features = true\nn_steps = 32\nbatch_size = 64\n'
-        'init_model = "baselines/models/ppo_robot_swarm4.zip"\n'
-    )
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(toml + 'init_model = "baselines/models/ppo_robot_swarm4.zip"\n')
     code = main(["train-robot", "--out", str(tmp_path / "r"), "--config", str(cfg), "--timesteps", "64",
                  "--n-worlds", "4", "--eval-episodes", "0"])  # fmt: skip
     err = capsys.readouterr().err
-    assert code != 0 and "navgame_obstacle_slots = None, this run 4" in err and "Traceback" not in err
+    assert code != 0 and names in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
 
 
@@ -214,20 +222,3 @@ def test_shipped_multi_scenario_robot_rarely_collides_with_static_and_random_obs
             episodes += len(ep.seeds)
     assert collisions <= 0.05 * episodes, (collisions, episodes)
     assert captures >= 0.5 * episodes, (captures, episodes)
-
-
-def test_init_model_of_another_network_layout_is_refused(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    """Fine-tuning the shipped robot (separate policy and value networks) at the trainer's defaults (a shared
-    trunk) names the mismatch and the fix before any work."""
-    from navgame.cli import main
-
-    cfg = tmp_path / "geo.toml"
-    cfg.write_text(
-        'geometry_features = true\nnet_arch = [256, 256]\nactivation = "tanh"\n'
-        'init_model = "baselines/models/ppo_robot_swarm4.zip"\n'
-    )
-    code = main(["train-robot", "--out", str(tmp_path / "r"), "--config", str(cfg), "--timesteps", "64",
-                 "--n-worlds", "4", "--eval-episodes", "0"])  # fmt: skip
-    err = capsys.readouterr().err
-    assert code != 0 and "shared_trunk = False, this run True" in err and "Traceback" not in err
-    assert not (tmp_path / "r").exists()

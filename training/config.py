@@ -36,6 +36,7 @@ __all__ = [
     "PPOConfig",
     "read_toml_table",
     "config_diff",
+    "settings_differ",
     "add_field_flags",
     "field_docs",
     "flag_changes",
@@ -171,13 +172,11 @@ class ConfigIO:
         saved = Path(out) / "config.json"
         if not resume or not saved.exists():
             return cfg
-        diff = config_diff(cls.from_json(saved), cfg, skip=(*cls.RESUME_FREE, *free))
-        if diff and not override:
-            was = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
-            now = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+        differs = settings_differ(cls.from_json(saved), cfg, skip=(*cls.RESUME_FREE, *free))
+        if differs and not override:
             raise ConfigError(
-                f"--resume: the run in {str(out)!r} was trained with {was}, this command asks for {now}; "
-                "resume without changing them, or add --override to apply them (recorded in the run's history)"
+                f"--resume: the run in {str(out)!r} was trained with {differs}; resume without changing them, "
+                "or add --override to apply them (recorded in the run's history)"
             )
         return cfg
 
@@ -296,6 +295,17 @@ def config_diff(old: ConfigIO, new: ConfigIO, skip: tuple[str, ...] = ()) -> dic
     """Key -> (old value, new value) for every key (not in ``skip``) whose value differs."""
     a, b = old.to_dict(), new.to_dict()
     return {k: (a.get(k), b[k]) for k in b if k not in skip and a.get(k) != b[k]}
+
+
+def settings_differ(old: ConfigIO, new: ConfigIO, skip: tuple[str, ...] = ()) -> str:
+    """``"a=1, b=2, this command asks for a=3, b=4"``: the keys (not in ``skip``) whose values differ, as a run
+    saved with ``old`` and a command asking for ``new`` see them; empty if none do."""
+    diff = config_diff(old, new, skip)
+    if not diff:
+        return ""
+    was = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
+    now = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+    return f"{was}, this command asks for {now}"
 
 
 def split_specs(text: str) -> list[str]:

@@ -20,7 +20,7 @@ from typing import Any
 from navgame.bench import ray_backend
 from navgame.bench.files import check_writable
 from navgame.bench.stats import wilson_interval
-from training.config import ConfigError, PPOConfig, config_diff
+from training.config import ConfigError, PPOConfig, settings_differ
 from training.runs import says_how_to_resume
 
 __all__ = ["parse_seeds", "check_run_args", "run_seeds", "run_seed_set", "check_same_settings", "seed_table"]
@@ -130,14 +130,12 @@ def check_same_settings(cfg: PPOConfig, out: Path, free: tuple[str, ...] = ()) -
     saved = out / "config.json"
     if not saved.exists():
         return
-    diff = config_diff(type(cfg).from_json(saved), cfg, skip=(*cfg.RESUME_FREE, *free))
-    if diff:
-        was = ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items())
-        now = ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+    differs = settings_differ(type(cfg).from_json(saved), cfg, skip=(*cfg.RESUME_FREE, *free))
+    if differs:
         raise ConfigError(
-            f"--seeds: the run in {str(out)!r} was started with {was}, this command asks for {now}; give the "
-            "settings it was started with (its config.json), another --out, or --override to apply them to "
-            "the unfinished runs (recorded in their history)"
+            f"--seeds: the run in {str(out)!r} was started with {differs}; give the settings it was started "
+            "with (its config.json), another --out, or --override to apply them to the unfinished runs "
+            "(recorded in their history)"
         )
 
 
