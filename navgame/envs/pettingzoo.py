@@ -398,10 +398,16 @@ class NavGameParallelEnv(ParallelEnv):
             scale_r = float(sim.v_robot_max[0])
         if with_robot and not np.isfinite(self._act_r).all():
             raise_nonfinite(self._who(p.m))
-        if not np.isfinite(src).all():
-            raise_nonfinite(self._who(int(np.argmin(np.isfinite(src).all(axis=-1)))))
         rv = self._act_r[None] if with_robot else None
-        sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
+        try:  # the simulator checks the velocities are finite before it writes anything
+            sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
+            finite = True
+        except ValueError:
+            if np.isfinite(src).all():
+                raise
+            finite = False
+        if not finite:  # name who gave the bad action (outside the handler: one error, not two)
+            raise_nonfinite(self._who(int(np.argmin(np.isfinite(src).all(axis=-1)))))
         outcome = int(s.outcome[0])
         rules = self.rules
         phi_prev = self._phi_prev
