@@ -9,7 +9,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-__all__ = ["checked_action", "raise_bad_keys", "raise_nonfinite"]
+__all__ = ["checked_action", "raise_bad_keys", "nonfinite_error"]
 
 
 def checked_action(actions: dict[str, Any], agent: str, shape: tuple[int, ...], live: Sequence[str]) -> Any:
@@ -45,6 +45,6 @@ def raise_bad_keys(actions: dict[str, Any], live: Sequence[str]) -> NoReturn:
     raise ValueError(f"actions for unknown or finished agent(s) {extra}; the live agents are {list(live)}")
 
 
-def raise_nonfinite(who: str) -> NoReturn:
-    """The error for an action of ``who`` with NaN or inf."""
-    raise ValueError(f"action for {who} contains NaN or inf; pass finite numbers (in [-1, 1])")
+def nonfinite_error(who: str) -> ValueError:
+    """The error for an action of ``who`` with NaN or inf (to raise)."""
+    return ValueError(f"action for {who} contains NaN or inf; pass finite numbers (in [-1, 1])")

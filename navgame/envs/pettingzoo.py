@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from navgame.envs.actions import checked_action, raise_bad_keys, raise_nonfinite
+from navgame.envs.actions import checked_action, nonfinite_error, raise_bad_keys
 from navgame.envs.rendering import EnvRenderer
 from navgame.envs.spaces import LazySeedBox
 from navgame.game.rules import Rules
@@ -397,17 +397,14 @@ class NavGameParallelEnv(ParallelEnv):
         else:
             scale_r = float(sim.v_robot_max[0])
         if with_robot and not np.isfinite(self._act_r).all():
-            raise_nonfinite(self._who(p.m))
+            raise nonfinite_error(self._who(p.m))
         rv = self._act_r[None] if with_robot else None
         try:  # the simulator checks the velocities are finite before it writes anything
             sim.step(src[None], rv, obstacle_scale=scale, robot_scale=scale_r)
-            finite = True
         except ValueError:
             if np.isfinite(src).all():
                 raise
-            finite = False
-        if not finite:  # name who gave the bad action (outside the handler: one error, not two)
-            raise_nonfinite(self._who(int(np.argmin(np.isfinite(src).all(axis=-1)))))
+            raise nonfinite_error(self._who(int(np.argmin(np.isfinite(src).all(axis=-1))))) from None
         outcome = int(s.outcome[0])
         rules = self.rules
         phi_prev = self._phi_prev
