@@ -40,7 +40,7 @@ from navgame.policies.learned import load_sb3_model
 from training import commands
 from training.config import ConfigError, PPOConfig
 from training.distill import DistillConfig, bar_separated, evaluate_student
-from training.ppo import NavPPO
+from training.ppo import NavPPO, ppo_settings
 from training.runs import INTERRUPTED_OUTSIDE_LEARN, RunFile
 from training.teacher import fits
 from training.trainer import Trainer
@@ -213,20 +213,7 @@ class JointTrainer(Trainer):
         if meta is None:
             raise ValueError(f"{src}: not a joint adversary model; {fix}")
         env = make_env(cfg, meta["slots"], meta["action"])
-        custom: dict[str, Any] = {
-            "n_steps": cfg.n_steps,
-            "batch_size": min(cfg.batch_size, cfg.n_steps * env.num_envs),
-            "n_epochs": cfg.n_epochs,
-            "learning_rate": cfg.learning_rate,
-            "gamma": cfg.gamma,
-            "gae_lambda": cfg.gae_lambda,
-            "clip_range": cfg.clip_range,
-            "ent_coef": cfg.ent_coef,
-            "vf_coef": cfg.vf_coef,
-            "max_grad_norm": cfg.max_grad_norm,
-            "tensorboard_log": str(out / "tb"),
-            "verbose": verbose,
-        }
+        custom = {**ppo_settings(cfg, env.num_envs), "tensorboard_log": str(out / "tb"), "verbose": verbose}
         torch.set_num_threads(1)
         model = NavPPO.load(str(probe.navgame_file), env=env, device="cpu", custom_objects=custom)
         if ckpt is None:

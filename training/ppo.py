@@ -54,6 +54,7 @@ __all__ = [
     "features_extractor",
     "trunk_arch",
     "policy_kwargs",
+    "ppo_settings",
     "normalize",
     "open_model",
     "learn",
@@ -263,6 +264,23 @@ def tensor_buffer(model: PPO) -> PPO:
     return model
 
 
+def ppo_settings(cfg: PPOConfig, num_envs: int) -> dict[str, Any]:
+    """SB3 PPO's hyperparameters from ``cfg`` for an env of ``num_envs`` slots (the minibatch at most one
+    rollout): a fresh model's arguments, or the ``custom_objects`` of a loaded one."""
+    return {
+        "n_steps": cfg.n_steps,
+        "batch_size": min(cfg.batch_size, cfg.n_steps * num_envs),
+        "n_epochs": cfg.n_epochs,
+        "learning_rate": cfg.learning_rate,
+        "gamma": cfg.gamma,
+        "gae_lambda": cfg.gae_lambda,
+        "clip_range": cfg.clip_range,
+        "ent_coef": cfg.ent_coef,
+        "vf_coef": cfg.vf_coef,
+        "max_grad_norm": cfg.max_grad_norm,
+    }
+
+
 def open_model(
     cfg: PPOConfig, env: VecEnv, out: Path, ckpt: Path | None, seed_env: bool = True, verbose: int = 0
 ) -> PPO:
@@ -282,16 +300,7 @@ def open_model(
             NavPPO(
                 "MlpPolicy",
                 env,
-                n_steps=cfg.n_steps,
-                batch_size=min(cfg.batch_size, cfg.n_steps * env.num_envs),
-                n_epochs=cfg.n_epochs,
-                learning_rate=cfg.learning_rate,
-                gamma=cfg.gamma,
-                gae_lambda=cfg.gae_lambda,
-                clip_range=cfg.clip_range,
-                ent_coef=cfg.ent_coef,
-                vf_coef=cfg.vf_coef,
-                max_grad_norm=cfg.max_grad_norm,
+                **ppo_settings(cfg, env.num_envs),
                 policy_kwargs=policy_kwargs(cfg),
                 tensorboard_log=tb,
                 device="cpu",
