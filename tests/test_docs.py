@@ -299,3 +299,52 @@ def test_gated_residual_table_is_the_committed_results():
         "docs/red-team.md's gated table differs from results/redteam_gated: run python -m navgame.bench.headline "
         f"results/redteam_gated docs/red-team.md --compare portfolio_snare {spec} --name gated"
     )
+
+
+def test_seeds_table_formats_each_metric_and_counts_each_seeds_safety_collisions(tmp_path):
+    """The across-seeds table: IQM [interval] per metric as ``seeds.csv`` gives it, each seed's threshold (one
+    beyond the sweep as ``> 8``), and each seed's collisions against static and random obstacles at ratios >= 1
+    summed from ``summary.csv`` by hand here (seed 1: 2 + 1; the ratio-0.5 cell and the swarm do not count)."""
+    from navgame.bench.headline import seeds_table
+
+    var = "ppo:runs/r/seed-*/model.zip"
+    seeds = ["role,variant,scenario,against,seeds,metric,iqm,ci_low,ci_high,median,min,max,per_seed"]
+    for metric, vals in (
+        ("capture_rate", "0.61,0.6,0.62"),
+        ("collision_rate", "0.05,0.04,0.06"),
+        ("robust_threshold", "4.5,4.25,inf"),
+    ):
+        per = "4.25 4.5 inf" if metric == "robust_threshold" else "0.6 0.61 0.62"
+        seeds.append(f"controller,{var},swarm4,every adversary,0 1 2,{metric},{vals},0,0,0,{per}")
+    seeds.append(f"adversary,{var},swarm4,navfn:k=2,0 1 2,threshold,3,2,4,3,2,4,2 3 4")  # not a robot's row
+    (tmp_path / "seeds.csv").write_text("\n".join(seeds) + "\n")
+    summary = ["controller,adversary,scenario,speed_ratio,episodes,captures,collisions"]
+    for seed, adv, ratio, coll in (
+        (0, "static", 1.0, 0),
+        (0, "random", 2.0, 1),
+        (1, "static", 1.0, 2),
+        (1, "random", 4.0, 1),
+        (1, "random", 0.5, 5),
+        (1, "swarm", 1.0, 7),
+        (2, "static", 8.0, 0),
+        (2, "random", 8.0, 0),
+    ):
+        summary.append(f"ppo:runs/r/seed-{seed}/model.zip,{adv},swarm4,{ratio},30,20,{coll}")
+    summary.append("ppo:runs/r/seed-0/model.zip,static,swarm4,4.0,30,30,0")
+    summary.append("ppo:runs/r/seed-1/model.zip,static,swarm4,4.0,30,30,0")
+    summary.append("ppo:runs/r/seed-2/model.zip,static,swarm4,4.0,30,30,0")
+    (tmp_path / "summary.csv").write_text("\n".join(summary) + "\n")
+    th = "controller,adversary,scenario,ratio_min,ratio_max,status,threshold,ci_low,ci_high\n"
+    (tmp_path / "thresholds.csv").write_text(th + "x,static,swarm4,1,8,crossed,2,1.5,2.5\n")
+    lines = seeds_table(tmp_path).splitlines()
+    assert len(lines) == 3
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells == [
+        f"`{var}` (0, 1, 2)",
+        "swarm4",
+        "0.610 [0.600, 0.620]",
+        "0.050 [0.040, 0.060]",
+        "4.50 [4.25, > 8]",
+        "4.25, 4.50, > 8",
+        "1, 3, 0 (of 90)",
+    ]

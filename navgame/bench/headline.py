@@ -10,7 +10,9 @@ portfolio_snare ppo:training/models/redteam_joint.zip``. With ``--robust NAME`` 
 thresholds (:func:`robust_table`) between ``<!-- NAME-robust:start -->`` and ``<!-- NAME-robust:end -->``:
 ``python -m navgame.bench.headline results/quick docs/benchmark.md --robust quick``. With ``--thresholds NAME``
 it writes every adversary's capture-failure threshold per robot and scenario (:func:`thresholds_table`) between
-``<!-- NAME-thresholds:start -->`` and ``<!-- NAME-thresholds:end -->``.
+``<!-- NAME-thresholds:start -->`` and ``<!-- NAME-thresholds:end -->``. With ``--seeds NAME`` it writes the
+learned robots across their training seeds (:func:`seeds_table`, from ``seeds.csv``) between ``<!--
+NAME-seeds:start -->`` and ``<!-- NAME-seeds:end -->``.
 
 Per robot: its robust threshold (the largest capture-failure threshold over the suite's adversaries, with the
 attaining adversary's 95 % interval), the adversary that attains it, and ``redteam``'s capture rate at the
@@ -37,6 +39,8 @@ __all__ = [
     "robust_table",
     "thresholds_markers",
     "thresholds_table",
+    "seeds_markers",
+    "seeds_table",
     "replace_block",
     "main",
 ]
@@ -182,6 +186,69 @@ def thresholds_table(results: Path) -> str:
     return "\n".join(lines)
 
 
+def seeds_markers(name: str) -> tuple[str, str]:
+    """The markers of a run's across-seeds table (:func:`seeds_table`), e.g. ``<!-- robots-seeds:start -->``."""
+    return f"<!-- {name}-seeds:start -->", f"<!-- {name}-seeds:end -->"
+
+
+SEED_METRICS = ("capture_rate", "collision_rate", "robust_threshold")
+"""The columns of :func:`seeds_table`, metrics of ``seeds.csv`` (:mod:`navgame.bench.seeds`)."""
+
+
+def seeds_table(results: Path) -> str:
+    """The controllers listed with several training seeds in a finished run (``seeds.csv``): a row per variant
+    and scenario, each metric's interquartile mean across the seeds with its 95 % bootstrap interval (rates
+    pooled per seed over the ratios >= 1), and the robust threshold and the collisions against static and
+    random obstacles (where the run has them) of each seed, in seed order. A threshold beyond the sweep's
+    ratios reads ``> MAX`` (never captured), one below them ``< MIN`` (always captured)."""
+    rows = [r for r in read_csv(results / "seeds.csv") if r["role"] == "controller"]
+    summary = read_csv(results / "summary.csv")
+    th = read_csv(results / "thresholds.csv")
+    lo_r = min((float(t["ratio_min"]) for t in th), default=float("nan"))
+    hi_r = max((float(t["ratio_max"]) for t in th), default=float("nan"))
+
+    def num(x: str, rate: bool) -> str:
+        v = float(x)
+        if rate:
+            return f"{v:.3f}"
+        return f"> {hi_r:.3g}" if v == float("inf") else (f"< {lo_r:.3g}" if v == 0 else f"{v:.2f}")
+
+    safety = [a for a in ("static", "random") if any(s["adversary"] == a for s in summary)]
+    head = (
+        ["robot (seeds)", "scenario"] + [m.replace("_", " ") for m in SEED_METRICS] + ["threshold per seed"]
+    )
+    if safety:
+        head.append(f"collisions vs {' + '.join(safety)} per seed")
+    metric = {(r["variant"], r["scenario"], r["metric"]): r for r in rows}
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for variant, scen in dict.fromkeys((r["variant"], r["scenario"]) for r in rows):
+        first = next(r for r in rows if r["variant"] == variant and r["scenario"] == scen)
+        cells = [f"`{variant}` ({', '.join(first['seeds'].split())})", scen]
+        for m in SEED_METRICS:
+            r = metric.get((variant, scen, m))
+            rate = m != "robust_threshold"
+            cells.append(
+                "-" if r is None
+                else f"{num(r['iqm'], rate)} [{num(r['ci_low'], rate)}, {num(r['ci_high'], rate)}]"
+            )  # fmt: skip
+        r = metric.get((variant, scen, "robust_threshold"))
+        cells.append("-" if r is None else ", ".join(num(v, False) for v in r["per_seed"].split()))
+        if safety:
+            counts = []
+            for seed in first["seeds"].split():
+                spec = variant.replace("seed-*", f"seed-{seed}")
+                cells_of = [s for s in summary if s["controller"] == spec and s["scenario"] == scen
+                            and s["adversary"] in safety and float(s["speed_ratio"]) >= 1.0]  # fmt: skip
+                counts.append(
+                    (sum(int(s["collisions"]) for s in cells_of), sum(int(s["episodes"]) for s in cells_of))
+                )
+            total = {n for _c, n in counts}
+            of = f" (of {total.pop()})" if len(total) == 1 else ""
+            cells.append(", ".join(str(c) for c, _n in counts) + of)
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def replace_block(text: str, block: str, markers: tuple[str, str] = (START, END)) -> str:
     """``text`` with the lines between the markers replaced by ``block`` (ValueError if the markers are
     missing or out of order)."""
@@ -218,6 +285,12 @@ def main(argv: list[str] | None = None) -> int:
         help="write every adversary's threshold per robot and scenario between the NAME-thresholds markers "
         "instead (e.g. redteam_joint_seeds)",
     )
+    p.add_argument(
+        "--seeds",
+        metavar="NAME",
+        help="write the learned robots across their training seeds (seeds.csv) between the NAME-seeds markers "
+        "instead (e.g. robots)",
+    )
     a = p.parse_args(argv)
     try:
         text = a.readme.read_text()
@@ -225,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
             new = replace_block(text, comparison_table(a.results, *a.compare), table_markers(a.name))
         elif a.thresholds:
             new = replace_block(text, thresholds_table(a.results), thresholds_markers(a.thresholds))
+        elif a.seeds:
+            new = replace_block(text, seeds_table(a.results), seeds_markers(a.seeds))
         elif a.robust:
             new = replace_block(text, robust_table(a.results), robust_markers(a.robust))
         else:
