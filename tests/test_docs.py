@@ -215,7 +215,7 @@ def marked_tables(kind: str) -> list[tuple[Path, str, str, Path]]:
     return found
 
 
-@pytest.mark.parametrize(("kind", "minimum"), [("robust", 3), ("thresholds", 1)])
+@pytest.mark.parametrize(("kind", "minimum"), [("robust", 3), ("thresholds", 1), ("seeds", 1)])
 def test_docs_results_tables_are_the_committed_results(kind: str, minimum: int) -> None:
     """Every ``<!-- NAME-robust:start -->`` (``-thresholds``) table of the docs is what ``results/NAME`` gives
     (``python -m navgame.bench.headline results/NAME PAGE --robust NAME``, or ``--thresholds NAME``, writes
