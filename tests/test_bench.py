@@ -715,3 +715,15 @@ def test_learned_vs_scripted_compares_each_robots_best_of_each_kind() -> None:
     assert set(rows) == {"a", "b", "c"}
     assert rows["a"]["learned"]["adversary"] == "ppo:m1.zip" and rows["a"]["scripted"]["adversary"] == "cage"
     assert [rows[c]["learned_matches"] for c in "abc"] == ["within CI", "yes", "no"]
+
+
+def test_threshold_interval_ends_beyond_the_sweep_read_as_its_bounds():
+    """An interval end outside the swept ratios [1, 8] (a logistic bootstrap extrapolates, e.g. 0.90 and 10.73,
+    as a run of results/robots_multi gives) reads ``<1`` / ``>8``; ends inside it, or on its end up to a config's
+    rounding, are printed; 0 and inf are beyond it too."""
+    from navgame.bench.report import interval_text
+
+    assert interval_text("crossed", 3.0, 0.8983, 10.733, 1.0, 8.0) == "3.00 [<1, >8]"
+    assert interval_text("crossed", 3.0, 1.5, 8.0000000001, 1.0, 8.0) == "3.00 [1.50, 8.00]"
+    assert interval_text("crossed", 3.0, 0.0, float("inf"), 1.0, 8.0) == "3.00 [<1, >8]"
+    assert interval_text("crossed", 2.5, 2.25, 2.75, 1.0, 8.0) == "2.50 [2.25, 2.75]"

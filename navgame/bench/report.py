@@ -44,14 +44,17 @@ def _f(s: str) -> float:
 def interval_text(
     st: str, thr: float, lo: float, hi: float, rmin: float, rmax: float, short: bool = False
 ) -> str:
-    """A threshold in words: ``2.24 [2.00, 2.50]``, or ``not reached (...)`` (``short``: ``never (> 8)``)."""
+    """A threshold in words: ``2.24 [2.00, 2.50]``, or ``not reached (...)`` (``short``: ``never (> 8)``). An
+    interval end beyond the swept ratios (0 or inf, or a logistic bootstrap's extrapolation) reads ``<MIN`` or
+    ``>MAX``: the sweep says nothing about where it lies out there."""
     if st != "crossed":
         bound = f"< {rmin:g}" if st == "always captures" else f"> {rmax:g}"
         if short:
             return f"{'always' if st == 'always captures' else 'never'} ({bound})"
         return f"not reached ({st}: threshold {bound})"
-    los = f"{lo:.2f}" if lo > 0 else f"<{rmin:g}"
-    his = f"{hi:.2f}" if math.isfinite(hi) else f">{rmax:g}"
+    tol = 1e-9  # a config's rounded ratio against the computed one
+    los = f"{lo:.2f}" if lo > 0 and not lo < rmin * (1 - tol) else f"<{rmin:g}"
+    his = f"{hi:.2f}" if math.isfinite(hi) and not hi > rmax * (1 + tol) else f">{rmax:g}"
     return f"{thr:.2f} [{los}, {his}]"
 
 
